@@ -1,0 +1,1 @@
+"""Amaranth hardware mirroring the fixed-point model (not yet written: see the issues)."""

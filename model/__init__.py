@@ -1,0 +1,1 @@
+"""Float and fixed-point models of the FAMNN navigation controller."""

@@ -1,0 +1,106 @@
+"""The versioned model file: FAMNN1, FAMNN2, NN3 and how they were made.
+
+Format ``famnn-model`` version 1 is a JSON object::
+
+    {"format": "famnn-model", "version": 1,
+     "sha256": <hex digest of the canonical JSON of "payload">,
+     "payload": {"famnn1": {...}, "famnn2": {...}, "nn3": {...}, "meta": {...}}}
+
+Floats are written with Python's shortest round-trip repr, so a load gives
+back exactly the numbers saved. Later format versions add sections (the
+fixed-point model); a reader refuses versions it does not know.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from model.nn3 import NN3
+from model.sfam import SFAM
+
+FORMAT = "famnn-model"
+VERSION = 1
+FILENAME = "model.json"
+
+
+class ModelFileError(ValueError):
+    """A model file that cannot be used; the message names the file and the fault."""
+
+
+def _canonical(obj) -> bytes:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()
+
+
+def atomic_write_text(path: Path, text: str):
+    """Write ``text`` to ``path`` through a temporary file and a rename: never half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass
+class TrainedModel:
+    famnn1: SFAM
+    famnn2: SFAM
+    nn3: NN3
+    meta: dict = field(default_factory=dict)
+
+    def to_payload(self) -> dict:
+        return {
+            "famnn1": self.famnn1.to_dict(),
+            "famnn2": self.famnn2.to_dict(),
+            "nn3": self.nn3.to_dict(),
+            "meta": self.meta,
+        }
+
+    def save(self, directory) -> Path:
+        payload = self.to_payload()
+        doc = {
+            "format": FORMAT,
+            "version": VERSION,
+            "sha256": hashlib.sha256(_canonical(payload)).hexdigest(),
+            "payload": payload,
+        }
+        path = Path(directory) / FILENAME
+        atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path) -> "TrainedModel":
+        path = Path(path)
+        if path.is_dir():
+            path = path / FILENAME
+        if not path.exists():
+            raise ModelFileError(f"{path}: no model file here (train one with 'famnn train --out DIR')")
+        try:
+            doc = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ModelFileError(f"{path}: not valid JSON (truncated or corrupted?): {e}") from None
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            raise ModelFileError(f"{path}: not a famnn model file (format must be {FORMAT!r})")
+        if doc.get("version") != VERSION:
+            raise ModelFileError(f"{path}: model format version {doc.get('version')!r} is not supported (this reads {VERSION})")
+        payload = doc.get("payload")
+        if hashlib.sha256(_canonical(payload)).hexdigest() != doc.get("sha256"):
+            raise ModelFileError(f"{path}: checksum mismatch: the file was modified or corrupted")
+        try:
+            return cls(
+                famnn1=SFAM.from_dict(payload["famnn1"]),
+                famnn2=SFAM.from_dict(payload["famnn2"]),
+                nn3=NN3.from_dict(payload["nn3"]),
+                meta=payload.get("meta", {}),
+            )
+        except (KeyError, TypeError, ValueError) as e:
+            raise ModelFileError(f"{path}: bad model contents: {e}") from None

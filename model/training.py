@@ -1,0 +1,128 @@
+"""Training sets of Section 4.1 and the training of the whole controller.
+
+FAMNN1 (Figure 9(a)): ``n_famnn1`` random positions and orientations of the
+vehicle in an obstacle-free square arena with the target at its centre.
+
+FAMNN2 (Figure 9(b)): ``n_famnn2`` random obstacle configurations. Each draws
+an obstacle class (balanced: every class the same number of times, in random
+order), puts one small disc in each blocked direction's cone at a random
+distance within sensor range, and reads the five sensors with the same sensor
+model as navigation. The label is what the sensors detect; a draw whose
+detection differs from the class asked for (a disc seen by two cones) is
+drawn again, so that the labels stay balanced and always agree with the
+readings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from model import situations as S
+from model.nn3 import NN3, TrialSchedule
+from model.sfam import SFAM
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """Every training choice, by name (paper values where the paper gives them)."""
+
+    n_famnn1: int = 24
+    n_famnn2: int = 150
+    rho1: float = 0.4
+    rho2: float = 0.25
+    alpha: float = 1e-7
+    beta: float = 1.0
+    epsilon: float = 1e-4
+    epochs: int = 1
+    arena_m: float = 20.0
+    obstacle_radius_m: tuple = (0.1, 0.5)
+    balanced_famnn2: bool = True
+    nn3_schedule: TrialSchedule = TrialSchedule()
+
+
+def famnn1_training_set(rng, *, n, arena_m):
+    """X_T (n, 5) and T labels (n,) from random poses around a central target."""
+    half = arena_m / 2
+    pos = rng.uniform(-half, half, size=(n, 2))
+    heading = rng.uniform(0.0, 360.0, size=n)
+    bearing = S.wrap_deg(np.degrees(np.arctan2(-pos[:, 1], -pos[:, 0])) - heading + 90.0)
+    return S.temperature(bearing), S.target_class(bearing), bearing
+
+
+def famnn2_configuration(rng, mask, *, world_params, radius_range):
+    """One random configuration with the obstacle class ``mask``: (x_o, detected mask)."""
+    from sim.world import Obstacles, World  # sim depends on model, not the reverse at import
+
+    blocked = S.mask_to_blocked(mask)
+    R = world_params.sensor_range_m
+    discs = []
+    for k in np.flatnonzero(blocked):
+        r = rng.uniform(*radius_range)
+        # The reading is the free travel of the inflated vehicle: choose it uniformly.
+        reading = rng.uniform(0.0, 1.0) * R
+        dist = reading + r + world_params.sense_radius_m
+        ang = np.radians(S.ACTION_DEG[k] + rng.uniform(-S.SENSOR_HALF_WIDTH_DEG, S.SENSOR_HALF_WIDTH_DEG))
+        discs.append([dist * np.cos(ang), dist * np.sin(ang), r])
+    obstacles = Obstacles(circles=np.array(discs, dtype=float).reshape(-1, 3))
+    # Vehicle at the origin facing +y: vehicle-frame bearings equal world angles.
+    world = World(
+        obstacles=obstacles,
+        starts=[[0.0, 0.0]],
+        targets=[[0.0, 1e6]],  # far away: no range gate in training
+        headings_deg=[90.0],
+        controllers=[None],
+        params=world_params,
+    )
+    x_o = world.sense().x_o[0]
+    return x_o, int(S.blocked_mask(x_o < 1.0))
+
+
+def famnn2_training_set(rng, *, n, world_params, radius_range, balanced=True, max_tries=20_000):
+    """X_O (n, 5) and O labels (n,), drawn as described in the module docstring."""
+    if balanced:
+        classes = np.resize(np.arange(1, S.N_OBSTACLE_CLASSES + 1), n)
+        rng.shuffle(classes)
+    else:
+        classes = rng.integers(1, S.N_OBSTACLE_CLASSES + 1, size=n)
+    X = np.empty((n, S.N_ACTIONS))
+    for i, c in enumerate(classes):
+        for _ in range(max_tries):
+            x, got = famnn2_configuration(rng, int(c), world_params=world_params, radius_range=radius_range)
+            if got == c:
+                break
+        else:
+            raise RuntimeError(f"could not draw a configuration of obstacle class {c} in {max_tries} tries")
+        X[i] = x
+    return X, classes.astype(np.int64)
+
+
+def train(*, seed: int, config: TrainingConfig | None = None, world_params=None):
+    """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1. Returns (TrainedModel, training data)."""
+    from model.bundle import TrainedModel
+    from sim.world import WorldParams
+
+    config = config or TrainingConfig()
+    world_params = world_params or WorldParams()
+    rng = np.random.default_rng(seed)
+    X1, y1, _ = famnn1_training_set(rng, n=config.n_famnn1, arena_m=config.arena_m)
+    X2, y2 = famnn2_training_set(
+        rng,
+        n=config.n_famnn2,
+        world_params=world_params,
+        radius_range=config.obstacle_radius_m,
+        balanced=config.balanced_famnn2,
+    )
+    kw = dict(alpha=config.alpha, beta=config.beta, epsilon=config.epsilon)
+    f1 = SFAM(rho=config.rho1, **kw).fit(X1, y1, epochs=config.epochs)
+    f2 = SFAM(rho=config.rho2, **kw).fit(X2, y2, epochs=config.epochs)
+    nn3 = NN3(beta=1.0, alpha=5.0, P1=7.0, P2=9.0, schedule=config.nn3_schedule).fit()
+    cfg = asdict(config)
+    model = TrainedModel(
+        famnn1=f1,
+        famnn2=f2,
+        nn3=nn3,
+        meta={"seed": seed, "training": cfg, "world": asdict(world_params)},
+    )
+    return model, {"famnn1": (X1, y1), "famnn2": (X2, y2)}

@@ -1,0 +1,1 @@
+"""The navigation world, the runner, the command line."""

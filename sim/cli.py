@@ -1,0 +1,154 @@
+"""The ``famnn`` command line (docs/usage.md)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+import numpy as np
+
+from model.bundle import ModelFileError, TrainedModel, atomic_write_text
+from sim.scenario import ScenarioError
+
+
+def _load_model(path) -> TrainedModel:
+    try:
+        return TrainedModel.load(path)
+    except ModelFileError as e:
+        raise click.ClickException(str(e)) from None
+
+
+def _write_json(path: Path, obj):
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def main():
+    """famnn: Fuzzy ARTMAP navigation, from the float model to the FPGA."""
+
+
+@main.command()
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Folder for the model and its report.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the training sets.")
+@click.option("--n-test", default=10_000, show_default=True, type=click.IntRange(min=100), help="Test situations per classifier.")
+@click.option("--figures/--no-figures", default=True, show_default=True)
+def train(out: Path, seed: int, n_test: int, figures: bool):
+    """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1 and write DIR/model.json."""
+    from model.training import train as do_train
+    from sim.evaluate import classifier_report
+
+    model, data = do_train(seed=seed)
+    path = model.save(out)
+    report = classifier_report(model, data, n_test=n_test, seed=seed, progress=True)
+    report["nn3"] = {"precedence_margin": model.nn3.precedence_margin()}
+    report["seed"] = seed
+    _write_json(out / "train_report.json", report)
+    if figures:
+        from sim.plots import plot_association, plot_boxes
+
+        plot_association(model.nn3, out / "association.png")
+        plot_boxes(model.famnn1, out / "boxes_famnn1.png", names=[f"t{d}" for d in (30, 60, 90, 120, 150)], title="FAMNN1")
+        plot_boxes(model.famnn2, out / "boxes_famnn2.png", names=[f"d{d}" for d in (30, 60, 90, 120, 150)], title="FAMNN2")
+    for k in ("famnn1", "famnn2"):
+        r = report[k]
+        click.echo(
+            f"{k}: {r['categories']} categories, {r['weights']} weights, {r['epochs']} epoch(s), "
+            f"train {r['train_accuracy']:.4f}, test {r['test_accuracy']:.4f} on {r['test_size']} navigation situations"
+        )
+    click.echo(f"model: {path}")
+
+
+@main.command()
+@click.argument("scenario")
+@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path), help="Folder (or file) of a trained model.")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the NN3 noise.")
+@click.option("--backend", default="float", show_default=True, type=click.Choice(["float"]))
+def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str):
+    """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png."""
+    from sim import scenario as SC
+    from sim.run import make_controllers, run_world, write_outputs
+
+    try:
+        sc = SC.load(scenario)
+    except ScenarioError as e:
+        raise click.ClickException(str(e)) from None
+    model = _load_model(model_dir)
+    result = run_world(sc.world(make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend)))
+    summary = write_outputs(out, result, sc, seed=seed, backend=backend)
+    for v in summary["vehicles"]:
+        click.echo(f"Veh{v['vehicle'] + 1}: {v['outcome']} after {v['steps']} steps, path {v['path_length_m']:.2f} m")
+    click.echo(f"outputs: {out}")
+
+
+@main.command("bench-worlds")
+@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--n", "n", default=200, show_default=True, type=click.IntRange(min=1), help="Number of random worlds.")
+@click.option("--seed", default=0, show_default=True, type=int)
+def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
+    """Run FAMNN and a potential-field baseline on N seeded random worlds."""
+    from sim.evaluate import OUTCOME_NAMES, bench_worlds
+    from sim.plots import plot_bench
+
+    model = _load_model(model_dir)
+    report = bench_worlds(model, n=n, seed=seed)
+    _write_json(out / "bench_worlds.json", report)
+    plot_bench(report, out / "bench_worlds.png")
+    click.echo(f"{'controller':<16}" + "".join(f"{o:>11}" for o in OUTCOME_NAMES) + f"{'path/opt':>10}")
+    for name in ("famnn", "potential_field"):
+        r = report[name]
+        med = r["path_ratio_median"]
+        click.echo(
+            f"{name:<16}"
+            + "".join(f"{100 * r['rates'][o]:>10.1f}%" for o in OUTCOME_NAMES)
+            + (f"{med:>10.3f}" if med is not None else f"{'-':>10}")
+        )
+    click.echo(f"report: {out / 'bench_worlds.json'}")
+
+
+@main.command("train-study")
+@click.option("--seeds", default=20, show_default=True, type=click.IntRange(min=1))
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--n-test", default=10_000, show_default=True, type=click.IntRange(min=100))
+def train_study(seeds: int, out: Path, n_test: int):
+    """Train with seeds 0..SEEDS-1 and tabulate the train_report figures."""
+    from tqdm import tqdm
+
+    from model.training import train as do_train
+    from sim.evaluate import classifier_report
+
+    rows = []
+    for s in tqdm(range(seeds), desc="seeds"):
+        model, data = do_train(seed=s)
+        rep = classifier_report(model, data, n_test=n_test, seed=s)
+        rows.append({"seed": s, "famnn1": rep["famnn1"], "famnn2": rep["famnn2"]})
+    summary = {}
+    for k in ("famnn1", "famnn2"):
+        cats = np.array([r[k]["categories"] for r in rows])
+        acc = np.array([r[k]["test_accuracy"] for r in rows])
+        summary[k] = {
+            "categories_min": int(cats.min()),
+            "categories_median": float(np.median(cats)),
+            "categories_max": int(cats.max()),
+            "seeds_with_paper_count": int(np.sum(cats == (6 if k == "famnn1" else 30))),
+            "test_accuracy_min": float(acc.min()),
+            "test_accuracy_median": float(np.median(acc)),
+            "test_accuracy_max": float(acc.max()),
+        }
+    _write_json(out / "train_study.json", {"seeds": seeds, "n_test": n_test, "summary": summary, "rows": rows})
+    lines = ["| seed | FAMNN1 cat. | weights | train acc. | test acc. | FAMNN2 cat. | weights | train acc. | test acc. |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        a, b = r["famnn1"], r["famnn2"]
+        lines.append(
+            f"| {r['seed']} | {a['categories']} | {a['weights']} | {a['train_accuracy']:.3f} | {a['test_accuracy']:.4f} "
+            f"| {b['categories']} | {b['weights']} | {b['train_accuracy']:.3f} | {b['test_accuracy']:.4f} |"
+        )
+    table = "\n".join(lines)
+    atomic_write_text(out / "train_study.md", table + "\n")
+    click.echo(table)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

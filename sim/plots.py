@@ -1,0 +1,134 @@
+"""Figures: trajectories (Figs. 11-14), association matrices (Fig. 10), category boxes."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+COLOURS = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown"]
+
+
+def _save(fig, path):
+    """Save through a temporary file, so that an interrupted run leaves no half figure."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+        plt.close(fig)
+
+
+def draw_obstacles(ax, obstacles, arena):
+    for x, y, r in obstacles.circles:
+        ax.add_patch(Circle((x, y), r, color="0.45"))
+    for ax_, ay, bx, by in obstacles.segments:
+        ax.plot([ax_, bx], [ay, by], color="0.2", lw=2.5, solid_capstyle="round")
+    for a, b, r in zip(obstacles.osc_a, obstacles.osc_b, obstacles.osc_radius):
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="tab:orange", lw=2 * r * 20, alpha=0.18, solid_capstyle="round")
+        ax.plot([a[0], b[0]], [a[1], b[1]], "--", color="tab:orange", lw=1)
+    x0, y0, x1, y1 = arena
+    ax.set_xlim(x0 - 0.5, x1 + 0.5)
+    ax.set_ylim(y0 - 0.5, y1 + 0.5)
+    ax.set_aspect("equal")
+
+
+def plot_trajectories(scenario, result, path, *, title=""):
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    draw_obstacles(ax, scenario.obstacles, scenario.arena)
+    if result.osc_paths is not None and result.osc_paths.shape[1]:
+        last = result.osc_paths[-1]
+        for (x, y), r in zip(last, scenario.obstacles.osc_radius):
+            ax.add_patch(Circle((x, y), r, fill=False, ec="tab:orange", lw=1.5))
+    for i, (p, s, t, o) in enumerate(zip(result.paths, scenario.starts, scenario.targets, result.outcomes)):
+        c = COLOURS[i % len(COLOURS)]
+        ax.plot(p[:, 0], p[:, 1], "-", color=c, lw=1.4, label=f"Veh{i + 1}: {o}, {len(p) - 1} steps")
+        ax.plot(*s, "o", color=c, ms=8, mfc="white", mew=2)
+        ax.plot(*t, "*", color=c, ms=15, mec="k")
+        ax.text(s[0], s[1] + 0.4, f"Veh{i + 1}", color=c, ha="center", fontsize=8)
+        ax.text(t[0], t[1] + 0.45, f"Tar{i + 1}", color=c, ha="center", fontsize=8)
+        if o == "collision":
+            ax.plot(*p[-1], "x", color="k", ms=12, mew=3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
+    ax.set_title(title)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    _save(fig, path)
+
+
+def plot_association(nn3, path):
+    """U and V as in Figure 10: area proportional to |weight|, filled if positive, hollow if negative."""
+    mats = [("U: target association", nn3.U, "T"), ("V: obstacle association", nn3.V, "O")]
+    fig, axes = plt.subplots(2, 1, figsize=(11, 5.6), gridspec_kw={"height_ratios": [1, 1]})
+    vmax = max(np.abs(nn3.U).max(), np.abs(nn3.V).max())
+    for ax, (title, M, sym) in zip(axes, mats):
+        n_a, n_c = M.shape
+        for i in range(n_a):
+            for j in range(n_c):
+                w = M[i, j]
+                r = 0.45 * np.sqrt(abs(w) / vmax)
+                ax.add_patch(Circle((j, n_a - 1 - i), r, fill=w > 0, fc="k", ec="k", lw=1))
+        ax.set_xlim(-0.6, n_c - 0.4)
+        ax.set_ylim(-0.6, n_a - 0.4)
+        ax.set_aspect("equal")
+        ax.set_xticks(range(n_c), [f"{sym}{j + 1}" for j in range(n_c)], fontsize=7, rotation=90 if n_c > 10 else 0)
+        ax.set_yticks(range(n_a), [f"A{n_a - k}" for k in range(n_a)])
+        ax.set_title(title + "  (filled: positive, hollow: negative; area ~ |weight|)", fontsize=9)
+    _save(fig, path)
+
+
+def plot_boxes(sfam, path, *, names=None, title=""):
+    """Category boxes of an SFAM projected onto the pairs of inputs (k, k+1)."""
+    M = sfam.weights_.shape[1] // 2
+    u = sfam.weights_[:, :M]
+    v = 1.0 - sfam.weights_[:, M:]
+    pairs = [(k, k + 1) for k in range(M - 1)]
+    fig, axes = plt.subplots(1, len(pairs), figsize=(3.2 * len(pairs), 3.4))
+    labels = sfam.labels_
+    cmap = plt.get_cmap("tab20" if labels.max() > 10 else "tab10")
+    classes = sorted(set(labels.tolist()))
+    for ax, (a, b) in zip(axes, pairs):
+        for J in range(len(u)):
+            c = cmap(classes.index(labels[J]) % cmap.N)
+            w, h = max(v[J, a] - u[J, a], 0.004), max(v[J, b] - u[J, b], 0.004)
+            ax.add_patch(Rectangle((u[J, a], u[J, b]), w, h, fill=False, ec=c, lw=1.2))
+        ax.set_xlim(-0.03, 1.03)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"{names[a] if names else a}")
+        ax.set_ylabel(f"{names[b] if names else b}")
+    fig.suptitle(f"{title}: {len(u)} categories, coloured by class", fontsize=10)
+    _save(fig, path)
+
+
+def plot_bench(report, path):
+    """Outcome rates of both controllers side by side, and their path-length ratios."""
+    names = ("famnn", "potential_field")
+    outcomes = ("reached", "collision", "stopped", "timeout")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    x = np.arange(len(outcomes))
+    for k, n in enumerate(names):
+        a1.bar(x + (k - 0.5) * 0.38, [100 * report[n]["rates"][o] for o in outcomes], 0.38, label=n)
+    a1.set_xticks(x, outcomes)
+    a1.set_ylabel("% of worlds")
+    a1.set_title(f"{report['n_worlds']} random worlds")
+    a1.legend()
+    for n in names:
+        r = [w["path_length_m"] / w["shortest_m"] for w in report[n]["worlds"] if w["outcome"] == "reached"]
+        if r:
+            a2.hist(r, bins=30, alpha=0.55, label=f"{n} (median {np.median(r):.3f})")
+    a2.set_xlabel("path length / shortest grid path")
+    a2.set_ylabel("worlds")
+    a2.legend()
+    _save(fig, path)

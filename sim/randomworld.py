@@ -1,0 +1,161 @@
+"""Seeded random worlds for the navigation benchmark (docs/benchmark.md).
+
+The generator, with its defaults (``RandomWorldSpec``):
+
+* a square arena of ``arena_m`` with walls round it;
+* one vehicle starting in the lower-left corner box and a target in the
+  upper-right one (``corner_box_m`` square, ``margin_m`` from the walls),
+  with a random initial heading;
+* ``n_circles`` static discs of radius uniform in ``radius_m``, centres
+  uniform over the arena, none closer than ``clear_m`` to the start or the
+  target;
+* ``n_oscillators`` discs oscillating horizontally or vertically (even odds)
+  over an amplitude uniform in ``osc_amplitude_m``, at a speed that is a
+  fraction ``osc_speed_fraction`` of the vehicle's step, whose whole sweep
+  stays ``clear_m`` from the start and the target;
+* a path is guaranteed: the static obstacles, inflated by the vehicle radius,
+  are rasterised at ``grid_m``, and a world without an 8-connected path from
+  start to target is drawn again. The same grid gives the shortest
+  collision-free path length, the yardstick of path lengths. Moving obstacles
+  do not enter the path check: they sweep, they do not wall off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from sim import geometry as G
+from sim.scenario import Scenario
+from sim.world import Obstacles, WorldParams, rect_segments
+
+
+@dataclass(frozen=True)
+class RandomWorldSpec:
+    arena_m: float = 20.0
+    n_circles: int = 12
+    radius_m: tuple = (0.4, 1.2)
+    n_oscillators: int = 2
+    osc_radius_m: tuple = (0.3, 0.5)
+    osc_amplitude_m: tuple = (2.0, 5.0)
+    osc_speed_fraction: tuple = (0.3, 0.6)
+    margin_m: float = 1.0
+    corner_box_m: float = 3.0
+    clear_m: float = 1.0
+    grid_m: float = 0.1
+    max_tries: int = 200
+
+
+def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float):
+    """Boolean grid (ny, nx) of cells whose centre is within ``inflate`` of a static obstacle."""
+    x0, y0, x1, y1 = arena
+    xs = np.arange(x0 + grid_m / 2, x1, grid_m)
+    ys = np.arange(y0 + grid_m / 2, y1, grid_m)
+    P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    gap = np.full(len(P), np.inf)
+    if len(obstacles.circles):
+        c = obstacles.circles
+        gap = np.minimum(gap, (np.linalg.norm(P[:, None] - c[None, :, :2], axis=-1) - c[None, :, 2]).min(1))
+    if len(obstacles.segments):
+        s = obstacles.segments
+        gap = np.minimum(gap, G.point_segment_distance(P, s[:, :2], s[:, 2:]).min(1))
+    return (gap < inflate).reshape(len(ys), len(xs)), xs, ys
+
+
+def _neighbour_pairs(free, idx, dy, dx):
+    """Index pairs of free cells (y, x) and (y + dy, x + dx), with dy >= 0, no corner cutting."""
+    ny, nx = free.shape
+    ys, yd = slice(0, ny - dy), slice(dy, ny)
+    xs, xd = slice(max(0, -dx), nx - max(0, dx)), slice(max(0, dx), nx - max(0, -dx))
+    ok = free[ys, xs] & free[yd, xd]
+    if dy and dx:
+        ok &= free[ys, xd] & free[yd, xs]
+    return idx[ys, xs][ok], idx[yd, xd][ok]
+
+
+def shortest_path_length(obstacles: Obstacles, arena, start, target, *, inflate: float, grid_m: float) -> float:
+    """Length of the shortest 8-connected grid path between free cells, or inf."""
+    occ, xs, ys = occupancy(obstacles, arena, inflate=inflate, grid_m=grid_m)
+    ny, nx = occ.shape
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    free = ~occ
+    rows, cols, w = [], [], []
+    for dy, dx, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2)), (1, -1, np.sqrt(2))):
+        ia, ib = _neighbour_pairs(free, idx, dy, dx)
+        rows.append(ia)
+        cols.append(ib)
+        w.append(np.full(len(ia), cost * grid_m))
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(ny * nx,) * 2).tocsr()
+
+    def cell(p):
+        return int(np.clip(round((p[1] - ys[0]) / grid_m), 0, ny - 1)), int(np.clip(round((p[0] - xs[0]) / grid_m), 0, nx - 1))
+
+    s, t = cell(start), cell(target)
+    if occ[s] or occ[t]:
+        return float("inf")
+    d = dijkstra(graph, indices=idx[s], min_only=True)
+    return float(d[idx[t]])
+
+
+def random_world(seed: int, *, spec: RandomWorldSpec | None = None, params: WorldParams | None = None):
+    """One random world as a :class:`Scenario`, and its shortest path length."""
+    spec = spec or RandomWorldSpec()
+    params = params or WorldParams()
+    rng = np.random.default_rng(seed)
+    A = spec.arena_m
+    arena = (0.0, 0.0, A, A)
+    lo, hi = spec.margin_m, spec.margin_m + spec.corner_box_m
+    for _ in range(spec.max_tries):
+        start = rng.uniform(lo, hi, 2)
+        target = A - rng.uniform(lo, hi, 2)
+        circles = []
+        while len(circles) < spec.n_circles:
+            r = rng.uniform(*spec.radius_m)
+            c = rng.uniform(0.0, A, 2)
+            if min(np.linalg.norm(c - start), np.linalg.norm(c - target)) - r >= spec.clear_m + params.vehicle_radius_m:
+                circles.append([*c, r])
+        osc_a, osc_b, osc_r = [], [], []
+        while len(osc_a) < spec.n_oscillators:
+            r = rng.uniform(*spec.osc_radius_m)
+            amp = rng.uniform(*spec.osc_amplitude_m)
+            c = rng.uniform(r + 0.5, A - r - 0.5, 2)
+            axis = np.array([1.0, 0.0]) if rng.random() < 0.5 else np.array([0.0, 1.0])
+            a = np.clip(c - axis * amp / 2, r + 0.3, A - r - 0.3)
+            b = np.clip(c + axis * amp / 2, r + 0.3, A - r - 0.3)
+            seg_a, seg_b = a[None], b[None]
+            need = spec.clear_m + r + params.vehicle_radius_m
+            if G.point_segment_distance(np.array([start, target]), seg_a, seg_b).min() >= need:
+                osc_a.append(a)
+                osc_b.append(b)
+                osc_r.append(r)
+        speed = rng.uniform(*spec.osc_speed_fraction, size=len(osc_a)) * params.step_m
+        obstacles = Obstacles(
+            circles=np.array(circles, dtype=float).reshape(-1, 3),
+            segments=rect_segments(0.0, 0.0, A, A),
+            osc_a=np.array(osc_a, dtype=float).reshape(-1, 2),
+            osc_b=np.array(osc_b, dtype=float).reshape(-1, 2),
+            osc_radius=np.array(osc_r, dtype=float),
+            osc_speed=speed,
+            osc_phase=rng.uniform(0.0, 1.0, size=len(osc_a)),
+        )
+        L = shortest_path_length(
+            obstacles, arena, start, target, inflate=params.vehicle_radius_m, grid_m=spec.grid_m
+        )
+        if np.isfinite(L):
+            sc = Scenario(
+                name=f"random-{seed}",
+                description="seeded random world",
+                arena=arena,
+                params=params,
+                obstacles=obstacles,
+                starts=start[None],
+                targets=target[None],
+                headings_deg=np.array([rng.uniform(0.0, 360.0)]),
+                source=f"random_world({seed})",
+            )
+            return sc, L
+    raise RuntimeError(f"random world {seed}: no world with a path in {spec.max_tries} draws")

@@ -1,0 +1,122 @@
+"""Running a world to the end, and the trace / summary files it writes."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from model.bundle import atomic_write_text
+from model.controller import FloatController
+from model.noise import UniformNoise
+from sim.world import World
+
+TRACE_COLUMNS = (
+    ["step", "vehicle", "x", "y", "heading_deg"]
+    + [f"xt{k}" for k in range(1, 6)]
+    + [f"xo{k}" for k in range(1, 6)]
+    + ["t_class", "o_class"]
+    + [f"a{k}" for k in range(1, 6)]
+    + [f"n{k}" for k in range(1, 6)]
+    + ["action", "stop", "unfamiliar_t", "unfamiliar_o"]
+)
+
+
+def vehicle_seeds(seed: int, n: int) -> list[int]:
+    """Independent noise seeds for ``n`` vehicles of one run."""
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
+
+
+BACKENDS = ("float",)
+
+
+def make_controllers(model, *, n: int, seed: int, backend: str = "float"):
+    """One controller per vehicle, each with its own noise stream."""
+    if backend == "float":
+        return [FloatController(model, noise=UniformNoise(seed=s, beta=model.nn3.beta)) for s in vehicle_seeds(seed, n)]
+    raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+
+
+@dataclass
+class RunResult:
+    outcomes: list
+    steps: np.ndarray
+    path_length: np.ndarray
+    paths: list  # per vehicle, (k, 2) positions including the start
+    rows: list = field(default_factory=list)
+    osc_paths: np.ndarray | None = None
+
+    def summary(self, **extra) -> dict:
+        return {
+            **extra,
+            "vehicles": [
+                {
+                    "vehicle": i,
+                    "outcome": o,
+                    "steps": int(self.steps[i]),
+                    "path_length_m": round(float(self.path_length[i]), 6),
+                }
+                for i, o in enumerate(self.outcomes)
+            ],
+            "all_reached": all(o == "reached" for o in self.outcomes),
+        }
+
+
+def run_world(world: World, *, record: bool = True) -> RunResult:
+    """Step ``world`` until no vehicle is active; record a trace row per vehicle-step."""
+    rows = []
+    paths = [[p.copy()] for p in world.pos]
+    osc = [world.obstacles.oscillator_positions(0)]
+    while not world.done():
+        step = world.step_index
+        pos0, head0 = world.pos.copy(), np.degrees(world.heading.copy())
+        act, obs, decs = world.step()
+        for k, v in enumerate(act):
+            paths[v].append(world.pos[v].copy())
+            if record:
+                d = decs[k]
+                rows.append(
+                    [step, int(v), pos0[v, 0], pos0[v, 1], head0[v]]
+                    + obs.x_t[k].tolist()
+                    + obs.x_o[k].tolist()
+                    + [int(d.t_class[0]), int(d.o_class[0])]
+                    + d.activations[0].tolist()
+                    + d.noise[0].tolist()
+                    + [int(d.action[0]), int(d.stop[0]), int(d.unfamiliar_t[0]), int(d.unfamiliar_o[0])]
+                )
+        osc.append(world.obstacles.oscillator_positions(world.step_index))
+    return RunResult(
+        outcomes=world.outcomes(),
+        steps=world.steps_taken.copy(),
+        path_length=world.path_length.copy(),
+        paths=[np.array(p) for p in paths],
+        rows=rows,
+        osc_paths=np.array(osc),
+    )
+
+
+def trace_csv(rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TRACE_COLUMNS)
+    for r in rows:
+        w.writerow([f"{x:.17g}" if isinstance(x, float) else x for x in r])
+    return buf.getvalue()
+
+
+def write_outputs(out: Path, result: RunResult, scenario, *, seed: int, backend: str, figure: bool = True):
+    """Write trace.csv, summary.json and trajectory.png into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "trace.csv", trace_csv(result.rows))
+    summary = result.summary(scenario=scenario.name, seed=seed, backend=backend)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    if figure:
+        from sim.plots import plot_trajectories
+
+        plot_trajectories(scenario, result, out / "trajectory.png", title=f"{scenario.name} (seed {seed}, {backend})")
+    return summary
