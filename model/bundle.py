@@ -78,7 +78,7 @@ class TrainedModel:
         return path
 
     @classmethod
-    def load(cls, path) -> "TrainedModel":
+    def load(cls, path) -> TrainedModel:
         path = Path(path)
         if path.is_dir():
             path = path / FILENAME
@@ -91,7 +91,9 @@ class TrainedModel:
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise ModelFileError(f"{path}: not a famnn model file (format must be {FORMAT!r})")
         if doc.get("version") != VERSION:
-            raise ModelFileError(f"{path}: model format version {doc.get('version')!r} is not supported (this reads {VERSION})")
+            raise ModelFileError(
+                f"{path}: model format version {doc.get('version')!r} is not supported (this reads {VERSION})"
+            )
         payload = doc.get("payload")
         if hashlib.sha256(_canonical(payload)).hexdigest() != doc.get("sha256"):
             raise ModelFileError(f"{path}: checksum mismatch: the file was modified or corrupted")

@@ -57,9 +57,7 @@ class TrialSchedule:
         if not self.tau > 0:
             raise ValueError(f"NN3 tau must be positive, not {self.tau!r}")
         if not 0 < self.neighbour_activation <= 1:
-            raise ValueError(
-                f"NN3 neighbour_activation must lie in (0, 1], not {self.neighbour_activation!r}"
-            )
+            raise ValueError(f"NN3 neighbour_activation must lie in (0, 1], not {self.neighbour_activation!r}")
 
 
 def association_weight(*, activation, t, tau, alpha, P):
@@ -88,9 +86,7 @@ class NN3:
             if not np.isfinite(v) or v <= 0:
                 raise ValueError(f"NN3 {name} must be positive and finite, not {v!r}")
         if not P2 > P1 > alpha:
-            raise ValueError(
-                f"NN3 needs P2 > P1 > alpha (Section 4.1.3); got P2={P2!r}, P1={P1!r}, alpha={alpha!r}"
-            )
+            raise ValueError(f"NN3 needs P2 > P1 > alpha (Section 4.1.3); got P2={P2!r}, P1={P1!r}, alpha={alpha!r}")
         self.beta, self.alpha, self.P1, self.P2 = float(beta), float(alpha), float(P1), float(P2)
         self.schedule = schedule or TrialSchedule()
         self.U = None
@@ -178,7 +174,7 @@ class NN3:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "NN3":
+    def from_dict(cls, d: dict) -> NN3:
         net = cls(beta=d["beta"], alpha=d["alpha"], P1=d["P1"], P2=d["P2"], schedule=TrialSchedule(**d["schedule"]))
         net.U = np.asarray(d["U"], dtype=float)
         net.V = np.asarray(d["V"], dtype=float)

@@ -49,14 +49,10 @@ def check_unit_inputs(X, *, what: str = "SFAM input") -> np.ndarray:
         raise ValueError(f"{what} must be a 1-D or 2-D array, not {X.ndim}-D")
     if not np.all(np.isfinite(X)):
         bad = np.argwhere(~np.isfinite(X))[0]
-        raise ValueError(
-            f"{what} must be finite; element {tuple(int(i) for i in bad)} is {float(X[tuple(bad)])!r}"
-        )
+        raise ValueError(f"{what} must be finite; element {tuple(int(i) for i in bad)} is {float(X[tuple(bad)])!r}")
     if X.size and (X.min() < 0.0 or X.max() > 1.0):
         bad = np.argwhere((X < 0.0) | (X > 1.0))[0]
-        raise ValueError(
-            f"{what} must lie in [0, 1]; element {tuple(int(i) for i in bad)} is {float(X[tuple(bad)])!r}"
-        )
+        raise ValueError(f"{what} must lie in [0, 1]; element {tuple(int(i) for i in bad)} is {float(X[tuple(bad)])!r}")
     return X
 
 
@@ -159,9 +155,7 @@ class SFAM:
             raise TypeError(f"SFAM labels must be integers, not {y.dtype}")
         M = X.shape[1]
         if self.weights_ is not None and self.weights_.shape[1] != 2 * M:
-            raise ValueError(
-                f"SFAM input width {M} does not match the {self.weights_.shape[1] // 2} already learnt"
-            )
+            raise ValueError(f"SFAM input width {M} does not match the {self.weights_.shape[1] // 2} already learnt")
         I_all = np.concatenate([X, 1.0 - X], axis=1)
         W = [] if self.weights_ is None else [w for w in self.weights_]
         L = [] if self.labels_ is None else [int(c) for c in self.labels_]
@@ -257,7 +251,7 @@ class SFAM:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "SFAM":
+    def from_dict(cls, d: dict) -> SFAM:
         net = cls(rho=d["rho"], alpha=d["alpha"], beta=d["beta"], epsilon=d["epsilon"])
         W = np.asarray(d["weights"], dtype=float)
         L = np.asarray(d["labels"], dtype=np.int64)

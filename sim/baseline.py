@@ -22,7 +22,9 @@ from model.controller import Decision, Observation
 
 
 class PotentialFieldController:
-    def __init__(self, *, step_m: float, rays_per_sensor: int, k_att: float = 1.0, k_rep: float = 0.5, d_min: float = 0.05):
+    def __init__(
+        self, *, step_m: float, rays_per_sensor: int, k_att: float = 1.0, k_rep: float = 0.5, d_min: float = 0.05
+    ):
         self.step_m, self.k_att, self.k_rep, self.d_min = step_m, k_att, k_rep, d_min
         offs = np.linspace(-S.SENSOR_HALF_WIDTH_DEG, S.SENSOR_HALF_WIDTH_DEG, rays_per_sensor)
         self.ray_deg = (S.ACTION_DEG[:, None] + offs[None, :]).ravel()  # vehicle frame, 90 ahead

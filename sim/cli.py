@@ -29,9 +29,17 @@ def main():
 
 
 @main.command()
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Folder for the model and its report.")
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder for the model and its report.",
+)
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the training sets.")
-@click.option("--n-test", default=10_000, show_default=True, type=click.IntRange(min=100), help="Test situations per classifier.")
+@click.option(
+    "--n-test", default=10_000, show_default=True, type=click.IntRange(min=100), help="Test situations per classifier."
+)
 @click.option("--figures/--no-figures", default=True, show_default=True)
 def train(out: Path, seed: int, n_test: int, figures: bool):
     """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1 and write DIR/model.json."""
@@ -48,8 +56,12 @@ def train(out: Path, seed: int, n_test: int, figures: bool):
         from sim.plots import plot_association, plot_boxes
 
         plot_association(model.nn3, out / "association.png")
-        plot_boxes(model.famnn1, out / "boxes_famnn1.png", names=[f"t{d}" for d in (30, 60, 90, 120, 150)], title="FAMNN1")
-        plot_boxes(model.famnn2, out / "boxes_famnn2.png", names=[f"d{d}" for d in (30, 60, 90, 120, 150)], title="FAMNN2")
+        plot_boxes(
+            model.famnn1, out / "boxes_famnn1.png", names=[f"t{d}" for d in (30, 60, 90, 120, 150)], title="FAMNN1"
+        )
+        plot_boxes(
+            model.famnn2, out / "boxes_famnn2.png", names=[f"d{d}" for d in (30, 60, 90, 120, 150)], title="FAMNN2"
+        )
     for k in ("famnn1", "famnn2"):
         r = report[k]
         click.echo(
@@ -61,7 +73,9 @@ def train(out: Path, seed: int, n_test: int, figures: bool):
 
 @main.command()
 @click.argument("scenario")
-@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path), help="Folder (or file) of a trained model.")
+@click.option(
+    "--model", "model_dir", required=True, type=click.Path(path_type=Path), help="Folder (or file) of a trained model."
+)
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the NN3 noise.")
 @click.option("--backend", default="float", show_default=True, type=click.Choice(["float"]))
@@ -138,12 +152,16 @@ def train_study(seeds: int, out: Path, n_test: int):
             "test_accuracy_max": float(acc.max()),
         }
     _write_json(out / "train_study.json", {"seeds": seeds, "n_test": n_test, "summary": summary, "rows": rows})
-    lines = ["| seed | FAMNN1 cat. | weights | train acc. | test acc. | FAMNN2 cat. | weights | train acc. | test acc. |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| seed | FAMNN1 cat. | weights | train acc. | test acc. | FAMNN2 cat. | weights | train acc. | test acc. |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         a, b = r["famnn1"], r["famnn2"]
         lines.append(
-            f"| {r['seed']} | {a['categories']} | {a['weights']} | {a['train_accuracy']:.3f} | {a['test_accuracy']:.4f} "
-            f"| {b['categories']} | {b['weights']} | {b['train_accuracy']:.3f} | {b['test_accuracy']:.4f} |"
+            f"| {r['seed']} | {a['categories']} | {a['weights']} | {a['train_accuracy']:.3f} "
+            f"| {a['test_accuracy']:.4f} | {b['categories']} | {b['weights']} | {b['train_accuracy']:.3f} "
+            f"| {b['test_accuracy']:.4f} |"
         )
     table = "\n".join(lines)
     atomic_write_text(out / "train_study.md", table + "\n")

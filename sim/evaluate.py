@@ -107,7 +107,9 @@ def _params(model):
 OUTCOME_NAMES = ("reached", "collision", "stopped", "timeout")
 
 
-def bench_worlds(model, *, n: int, seed: int = 0, spec: RandomWorldSpec | None = None, params=None, progress: bool = True):
+def bench_worlds(
+    model, *, n: int, seed: int = 0, spec: RandomWorldSpec | None = None, params=None, progress: bool = True
+):
     """Run FAMNN (float) and the potential-field baseline on the same ``n`` random worlds."""
     spec = spec or RandomWorldSpec()
     params = params or _params(model)

@@ -89,10 +89,14 @@ def shortest_path_length(obstacles: Obstacles, arena, start, target, *, inflate:
         cols.append(ib)
         w.append(np.full(len(ia), cost * grid_m))
     r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-    graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(ny * nx,) * 2).tocsr()
+    graph = coo_matrix(
+        (np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(ny * nx,) * 2
+    ).tocsr()
 
     def cell(p):
-        return int(np.clip(round((p[1] - ys[0]) / grid_m), 0, ny - 1)), int(np.clip(round((p[0] - xs[0]) / grid_m), 0, nx - 1))
+        return int(np.clip(round((p[1] - ys[0]) / grid_m), 0, ny - 1)), int(
+            np.clip(round((p[0] - xs[0]) / grid_m), 0, nx - 1)
+        )
 
     s, t = cell(start), cell(target)
     if occ[s] or occ[t]:
@@ -142,9 +146,7 @@ def random_world(seed: int, *, spec: RandomWorldSpec | None = None, params: Worl
             osc_speed=speed,
             osc_phase=rng.uniform(0.0, 1.0, size=len(osc_a)),
         )
-        L = shortest_path_length(
-            obstacles, arena, start, target, inflate=params.vehicle_radius_m, grid_m=spec.grid_m
-        )
+        L = shortest_path_length(obstacles, arena, start, target, inflate=params.vehicle_radius_m, grid_m=spec.grid_m)
         if np.isfinite(L):
             sc = Scenario(
                 name=f"random-{seed}",

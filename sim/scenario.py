@@ -214,7 +214,9 @@ def static_gap(ob: Obstacles, pts, *, radius: float, step: int = 0) -> np.ndarra
     pts = np.asarray(pts, dtype=float).reshape(-1, 2)
     gap = np.full(len(pts), np.inf)
     if len(ob.circles):
-        gap = np.minimum(gap, (np.linalg.norm(pts[:, None] - ob.circles[None, :, :2], axis=-1) - ob.circles[None, :, 2]).min(1))
+        gap = np.minimum(
+            gap, (np.linalg.norm(pts[:, None] - ob.circles[None, :, :2], axis=-1) - ob.circles[None, :, 2]).min(1)
+        )
     if len(ob.segments):
         gap = np.minimum(gap, G.point_segment_distance(pts, ob.segments[:, :2], ob.segments[:, 2:]).min(1))
     if len(ob.osc_a):

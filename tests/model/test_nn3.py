@@ -9,9 +9,7 @@ def test_equation_3_limits_and_values():
     # t = 0 gives -P; t -> inf gives alpha - P.
     assert association_weight(activation=1.0, t=0, tau=5.0, alpha=5.0, P=7.0) == pytest.approx(-7.0)
     assert association_weight(activation=1.0, t=1e9, tau=5.0, alpha=5.0, P=0.0) == pytest.approx(5.0)
-    assert association_weight(activation=1.0, t=8, tau=5.0, alpha=5.0, P=9.0) == pytest.approx(
-        -5 * np.exp(-1.6) - 4
-    )
+    assert association_weight(activation=1.0, t=8, tau=5.0, alpha=5.0, P=9.0) == pytest.approx(-5 * np.exp(-1.6) - 4)
 
 
 def test_weights_follow_the_schedule():

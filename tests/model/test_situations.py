@@ -16,7 +16,20 @@ def test_temperature_matches_its_formula():
 
 @pytest.mark.parametrize(
     ("bearing", "cls"),
-    [(30, 1), (0.1, 1), (59.9, 1), (60.1, 2), (90, 2), (150, 3), (210, 4), (270, 5), (330, 6), (359.9, 6), (-30, 6), (240.1, 5)],
+    [
+        (30, 1),
+        (0.1, 1),
+        (59.9, 1),
+        (60.1, 2),
+        (90, 2),
+        (150, 3),
+        (210, 4),
+        (270, 5),
+        (330, 6),
+        (359.9, 6),
+        (-30, 6),
+        (240.1, 5),
+    ],
 )
 def test_target_classes_are_60_degree_sectors(bearing, cls):
     assert S.target_class(bearing) == cls

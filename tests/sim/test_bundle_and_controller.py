@@ -1,0 +1,79 @@
+import json
+
+import numpy as np
+import pytest
+
+from model import situations as S
+from model.bundle import ModelFileError, TrainedModel
+from model.controller import FloatController, Observation
+from model.noise import UniformNoise
+
+
+def test_model_file_round_trip_is_exact(model, tmp_path):
+    path = model.save(tmp_path)
+    back = TrainedModel.load(tmp_path)
+    np.testing.assert_array_equal(back.famnn1.weights_, model.famnn1.weights_)
+    np.testing.assert_array_equal(back.famnn2.labels_, model.famnn2.labels_)
+    np.testing.assert_array_equal(back.nn3.V, model.nn3.V)
+    assert json.loads(path.read_text())["version"] == 1
+
+
+def test_corrupted_truncated_and_foreign_files_are_refused(model, tmp_path):
+    path = model.save(tmp_path)
+    text = path.read_text()
+    doc = json.loads(text)
+    doc["payload"]["famnn1"]["weights"][0][0] = 0.123
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelFileError, match="checksum mismatch: the file was modified or corrupted"):
+        TrainedModel.load(path)
+    path.write_text(text[: len(text) // 2])
+    with pytest.raises(ModelFileError, match=r"not valid JSON \(truncated or corrupted\?\)"):
+        TrainedModel.load(path)
+    doc = json.loads(text)
+    doc["version"] = 99
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelFileError) as e:
+        TrainedModel.load(path)
+    assert str(e.value) == f"{path}: model format version 99 is not supported (this reads 1)"
+    with pytest.raises(ModelFileError, match="no model file here"):
+        TrainedModel.load(tmp_path / "none")
+
+
+def _obs(x_t, x_o):
+    x_t, x_o = np.atleast_2d(x_t), np.atleast_2d(x_o)
+    n = len(x_t)
+    return Observation(
+        x_t=x_t,
+        x_o=x_o,
+        rays=np.full((n, 5, 7), 2.0),
+        target_bearing_deg=np.zeros(n),
+        target_distance_m=np.ones(n),
+        range_m=2.0,
+    )
+
+
+def test_float_controller_gating(model):
+    c = FloatController(model, noise=UniformNoise(seed=3))
+    ahead = S.temperature(90.0)
+    d = c.decide(_obs([ahead, ahead], [[1.0] * 5, [0.1] * 5]))
+    assert d.o_class.tolist() == [0, 31]
+    assert d.stop.tolist() == [False, True] and d.action[1] == 0 and d.turn_deg[1] == 0
+    assert d.t_class[0] == 2 and d.action[0] in (2, 3, 4)
+    np.testing.assert_array_equal(d.activations[1], 0.0)
+
+
+def test_float_controller_avoids_the_class_it_recognises(model):
+    c = FloatController(model, noise=UniformNoise(seed=4))
+    rng = np.random.default_rng(0)
+    masks = rng.integers(1, 31, 2000)
+    x_o = np.where(S.mask_to_blocked(masks), rng.uniform(0.05, 0.45, (2000, 5)), 1.0)
+    d = c.decide(_obs(S.temperature(rng.uniform(0, 360, 2000)), x_o))
+    blocked = S.mask_to_blocked(d.o_class)
+    assert not blocked[np.arange(2000), d.action - 1].any()
+    assert np.mean(d.o_class == masks) > 0.97
+
+
+def test_noise_source_is_reproducible_and_in_range():
+    a, b = UniformNoise(seed=7).draw(1000), UniformNoise(seed=7).draw(1000)
+    np.testing.assert_array_equal(a, b)
+    assert a.min() > 0.0 and a.max() <= 1.0

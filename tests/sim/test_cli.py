@@ -1,0 +1,45 @@
+import json
+
+from click.testing import CliRunner
+
+from sim.cli import main
+
+
+def test_train_run_and_bench(tmp_path):
+    runner = CliRunner()
+    m = tmp_path / "model"
+    r = runner.invoke(main, ["train", "--out", str(m), "--n-test", "300", "--seed", "1"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((m / "train_report.json").read_text())
+    for k in ("famnn1", "famnn2"):
+        assert set(rep[k]) >= {"categories", "epochs", "weights", "train_accuracy", "test_accuracy"}
+        assert rep[k]["weights"] == 10 * rep[k]["categories"] and rep[k]["test_size"] == 300
+    assert (m / "association.png").stat().st_size > 0 and (m / "boxes_famnn2.png").exists()
+
+    out = tmp_path / "run"
+    r = runner.invoke(main, ["run", "vehicles", "--model", str(m), "--out", str(out), "--seed", "3"])
+    assert r.exit_code == 0, r.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["vehicles"]) == 4
+    lines = (out / "trace.csv").read_text().splitlines()
+    assert lines[0].startswith("step,vehicle,x,y,heading_deg,xt1")
+    assert len(lines) - 1 == sum(v["steps"] for v in summary["vehicles"])
+    assert (out / "trajectory.png").exists()
+
+    b = tmp_path / "bench"
+    r = runner.invoke(main, ["bench-worlds", "--model", str(m), "--out", str(b), "--n", "3"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((b / "bench_worlds.json").read_text())
+    assert sum(rep["famnn"]["counts"].values()) == 3 and sum(rep["potential_field"]["counts"].values()) == 3
+
+
+def test_mistakes_print_usage_or_an_error_not_a_traceback(tmp_path):
+    runner = CliRunner()
+    r = runner.invoke(main, ["run"])
+    assert r.exit_code == 2 and "Usage:" in r.output and "Traceback" not in r.output
+    r = runner.invoke(main, ["run", "nowhere", "--model", str(tmp_path), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 1 and "Error: unknown scenario 'nowhere'" in r.output
+    r = runner.invoke(main, ["run", "static", "--model", str(tmp_path), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 1 and "no model file here" in r.output
+    r = runner.invoke(main, ["train", "--out", str(tmp_path), "--n-test", "5"])
+    assert r.exit_code == 2 and "Invalid value for '--n-test'" in r.output
