@@ -19,6 +19,47 @@ def _load_model(path) -> TrainedModel:
         raise click.ClickException(str(e)) from None
 
 
+def _world_overrides(pairs) -> dict:
+    """Parse --world KEY=VALUE options into WorldParams keyword arguments."""
+    import dataclasses
+
+    from sim.world import WorldParams
+
+    known = {f.name: f.type for f in dataclasses.fields(WorldParams)}
+    out = {}
+    for item in pairs:
+        key, sep, text = item.partition("=")
+        if not sep or key not in known:
+            raise click.BadParameter(
+                f"{item!r}: expected KEY=VALUE with KEY one of {', '.join(known)}", param_hint="--world"
+            )
+        kind = known[key]
+        try:
+            if kind in ("bool", bool):
+                if text not in ("true", "false"):
+                    raise ValueError
+                out[key] = text == "true"
+            elif kind in ("int", int):
+                out[key] = int(text)
+            elif kind in ("str", str):
+                out[key] = text
+            else:
+                out[key] = float(text)
+        except ValueError:
+            raise click.BadParameter(f"{item!r}: {text!r} is not a valid {kind}", param_hint="--world") from None
+    try:
+        WorldParams(**out)
+    except (TypeError, ValueError) as e:
+        raise click.BadParameter(str(e), param_hint="--world") from None
+    return out
+
+
+def _model_world(model):
+    from sim.world import WorldParams
+
+    return WorldParams(**model.meta["world"]) if model.meta.get("world") else WorldParams()
+
+
 def _write_json(path: Path, obj):
     atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
 
@@ -41,12 +82,18 @@ def main():
     "--n-test", default=10_000, show_default=True, type=click.IntRange(min=100), help="Test situations per classifier."
 )
 @click.option("--figures/--no-figures", default=True, show_default=True)
-def train(out: Path, seed: int, n_test: int, figures: bool):
-    """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1 and write DIR/model.json."""
+@click.option("--world", "world", multiple=True, metavar="KEY=VALUE", help="Override a world parameter (repeatable).")
+def train(out: Path, seed: int, n_test: int, figures: bool, world: tuple):
+    """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1 and write DIR/model.json.
+
+    The world parameters (sensor range, normalisation...) are saved with the
+    model: 'famnn run' uses them, under each scenario's own [params].
+    """
     from model.training import train as do_train
     from sim.evaluate import classifier_report
+    from sim.world import WorldParams
 
-    model, data = do_train(seed=seed)
+    model, data = do_train(seed=seed, world_params=WorldParams(**_world_overrides(world)))
     path = model.save(out)
     report = classifier_report(model, data, n_test=n_test, seed=seed, progress=True)
     report["nn3"] = {"precedence_margin": model.nn3.precedence_margin()}
@@ -84,11 +131,11 @@ def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str):
     from sim import scenario as SC
     from sim.run import make_controllers, run_world, write_outputs
 
+    model = _load_model(model_dir)
     try:
-        sc = SC.load(scenario)
+        sc = SC.load(scenario, base=_model_world(model))
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
-    model = _load_model(model_dir)
     result = run_world(sc.world(make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend)))
     summary = write_outputs(out, result, sc, seed=seed, backend=backend)
     for v in summary["vehicles"]:
@@ -122,20 +169,58 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
     click.echo(f"report: {out / 'bench_worlds.json'}")
 
 
+@main.command("scenario-study")
+@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--seeds", default=20, show_default=True, type=click.IntRange(min=1))
+@click.argument("scenarios", nargs=-1)
+def scenario_study(model_dir: Path, out: Path, seeds: int, scenarios: tuple):
+    """Run SCENARIOS (default: the paper's four) for noise seeds 0..SEEDS-1 and count outcomes."""
+    from collections import Counter
+
+    from sim import scenario as SC
+    from sim.run import make_controllers, run_world
+
+    model = _load_model(model_dir)
+    report = {"seeds": seeds, "scenarios": {}}
+    for name in scenarios or SC.BUILTIN:
+        try:
+            sc = SC.load(name, base=_model_world(model))
+        except ScenarioError as e:
+            raise click.ClickException(str(e)) from None
+        outcomes, all_ok, steps = Counter(), 0, []
+        for seed in range(seeds):
+            r = run_world(sc.world(make_controllers(model, n=sc.n_vehicles, seed=seed)), record=False)
+            outcomes.update(r.outcomes)
+            all_ok += all(o == "reached" for o in r.outcomes)
+            steps.append(int(r.steps.max()))
+        report["scenarios"][sc.name] = {
+            "vehicles": sc.n_vehicles,
+            "seeds_all_reached": all_ok,
+            "vehicle_outcomes": dict(outcomes),
+            "steps_median": float(np.median(steps)),
+        }
+        click.echo(f"{sc.name:<12} all vehicles reached in {all_ok}/{seeds} seeds; outcomes {dict(outcomes)}")
+    _write_json(out / "scenario_study.json", report)
+
+
 @main.command("train-study")
 @click.option("--seeds", default=20, show_default=True, type=click.IntRange(min=1))
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--n-test", default=10_000, show_default=True, type=click.IntRange(min=100))
-def train_study(seeds: int, out: Path, n_test: int):
+@click.option("--world", "world", multiple=True, metavar="KEY=VALUE", help="Override a world parameter (repeatable).")
+def train_study(seeds: int, out: Path, n_test: int, world: tuple):
     """Train with seeds 0..SEEDS-1 and tabulate the train_report figures."""
     from tqdm import tqdm
 
     from model.training import train as do_train
     from sim.evaluate import classifier_report
+    from sim.world import WorldParams
 
+    wp = WorldParams(**_world_overrides(world))
     rows = []
     for s in tqdm(range(seeds), desc="seeds"):
-        model, data = do_train(seed=s)
+        model, data = do_train(seed=s, world_params=wp)
         rep = classifier_report(model, data, n_test=n_test, seed=s)
         rows.append({"seed": s, "famnn1": rep["famnn1"], "famnn2": rep["famnn2"]})
     summary = {}
@@ -151,7 +236,10 @@ def train_study(seeds: int, out: Path, n_test: int):
             "test_accuracy_median": float(np.median(acc)),
             "test_accuracy_max": float(acc.max()),
         }
-    _write_json(out / "train_study.json", {"seeds": seeds, "n_test": n_test, "summary": summary, "rows": rows})
+    _write_json(
+        out / "train_study.json",
+        {"seeds": seeds, "n_test": n_test, "world": dict(_world_overrides(world)), "summary": summary, "rows": rows},
+    )
     lines = [
         "| seed | FAMNN1 cat. | weights | train acc. | test acc. | FAMNN2 cat. | weights | train acc. | test acc. |",
         "|---|---|---|---|---|---|---|---|---|",

@@ -7,7 +7,7 @@ A scenario is a name or a path. Names are the files shipped in
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -92,7 +92,7 @@ def _value(src, where, key, kind, v):
     return v
 
 
-def _params(src, table) -> WorldParams:
+def _params(src, table, base: WorldParams) -> WorldParams:
     if not isinstance(table, dict):
         raise ScenarioError(f"{src}: [params] must be a table, not {table!r}")
     known = {f.name for f in fields(WorldParams)}
@@ -100,13 +100,18 @@ def _params(src, table) -> WorldParams:
         if k not in known:
             raise ScenarioError(f"{src}: unknown key params.{k} (known: {', '.join(sorted(known))})")
     try:
-        return WorldParams(**table)
+        return replace(base, **table)
     except (TypeError, ValueError) as e:
         raise ScenarioError(f"{src}: [params]: {e}") from None
 
 
-def parse(doc: dict, *, src: str) -> Scenario:
-    """Build a :class:`Scenario` from a parsed TOML document, checking every key."""
+def parse(doc: dict, *, src: str, base: WorldParams | None = None) -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML document, checking every key.
+
+    The world's parameters are ``base`` (by default :class:`WorldParams`'s
+    defaults; ``famnn run`` passes the ones the model was trained with) with
+    the file's ``[params]`` on top.
+    """
     for k in doc:
         if k not in _TOP:
             raise ScenarioError(f"{src}: unknown key {k!r} (known: {', '.join(sorted(_TOP))})")
@@ -119,7 +124,7 @@ def parse(doc: dict, *, src: str) -> Scenario:
     x0, y0, x1, y1 = map(float, arena)
     if not (x1 > x0 and y1 > y0):
         raise ScenarioError(f"{src}: arena must have x1 > x0 and y1 > y0, not {arena!r}")
-    params = _params(src, doc.get("params", {}))
+    params = _params(src, doc.get("params", {}), base or WorldParams())
     items = {}
     for tname, spec in _TABLES.items():
         rows = doc.get(tname, [])
@@ -225,7 +230,7 @@ def static_gap(ob: Obstacles, pts, *, radius: float, step: int = 0) -> np.ndarra
     return gap - radius
 
 
-def load(name_or_path) -> Scenario:
+def load(name_or_path, *, base: WorldParams | None = None) -> Scenario:
     path = resolve(name_or_path)
     try:
         doc = tomllib.loads(path.read_text())
@@ -233,4 +238,4 @@ def load(name_or_path) -> Scenario:
         raise ScenarioError(f"{path}: not valid TOML: {e}") from None
     except UnicodeDecodeError as e:
         raise ScenarioError(f"{path}: not a text file: {e}") from None
-    return parse(doc, src=str(path))
+    return parse(doc, src=str(path), base=base)

@@ -84,8 +84,8 @@ class WorldParams:
             else:
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
                     raise TypeError(f"world {f.name} must be a real number, not {v!r}")
-                if f.name == "detected_reading_max" and not 0 < v < 1:
-                    raise ValueError(f"world detected_reading_max must lie in (0, 1), not {v!r}")
+                if f.name == "detected_reading_max" and not 0 < v <= 1:
+                    raise ValueError(f"world detected_reading_max must lie in (0, 1], not {v!r}")
                 if f.name == "clearance_m":
                     if v < 0:
                         raise ValueError(f"world clearance_m must be >= 0, not {v!r}")

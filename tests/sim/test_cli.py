@@ -33,13 +33,24 @@ def test_train_run_and_bench(tmp_path):
     assert sum(rep["famnn"]["counts"].values()) == 3 and sum(rep["potential_field"]["counts"].values()) == 3
 
 
-def test_mistakes_print_usage_or_an_error_not_a_traceback(tmp_path):
+def test_mistakes_print_usage_or_an_error_not_a_traceback(tmp_path, model):
     runner = CliRunner()
     r = runner.invoke(main, ["run"])
     assert r.exit_code == 2 and "Usage:" in r.output and "Traceback" not in r.output
-    r = runner.invoke(main, ["run", "nowhere", "--model", str(tmp_path), "--out", str(tmp_path / "o")])
+    model.save(tmp_path / "m")
+    r = runner.invoke(main, ["run", "nowhere", "--model", str(tmp_path / "m"), "--out", str(tmp_path / "o")])
     assert r.exit_code == 1 and "Error: unknown scenario 'nowhere'" in r.output
     r = runner.invoke(main, ["run", "static", "--model", str(tmp_path), "--out", str(tmp_path / "o")])
     assert r.exit_code == 1 and "no model file here" in r.output
     r = runner.invoke(main, ["train", "--out", str(tmp_path), "--n-test", "5"])
     assert r.exit_code == 2 and "Invalid value for '--n-test'" in r.output
+
+
+def test_world_overrides_are_checked(tmp_path):
+    runner = CliRunner()
+    r = runner.invoke(main, ["train", "--out", str(tmp_path), "--world", "warp=9"])
+    assert r.exit_code == 2 and "'warp=9': expected KEY=VALUE with KEY one of step_m" in r.output
+    r = runner.invoke(main, ["train", "--out", str(tmp_path), "--world", "detected_reading_max=2"])
+    assert r.exit_code == 2 and "world detected_reading_max must lie in (0, 1], not 2.0" in r.output
+    r = runner.invoke(main, ["train", "--out", str(tmp_path), "--world", "max_steps=x"])
+    assert r.exit_code == 2 and "'max_steps=x': 'x' is not a valid int" in r.output

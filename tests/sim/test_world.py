@@ -100,7 +100,7 @@ def test_reached_vehicles_leave_the_world(fixed_action):
         ({"max_steps": 0}, ValueError, "world max_steps must be a positive integer, not 0"),
         ({"blocked_policy": "fly"}, ValueError, "world blocked_policy must be 'stop' or 'rotate', not 'fly'"),
         ({"remove_reached": 1}, TypeError, "world remove_reached must be a bool, not 1"),
-        ({"detected_reading_max": 1.0}, ValueError, "world detected_reading_max must lie in (0, 1), not 1.0"),
+        ({"detected_reading_max": 1.5}, ValueError, "world detected_reading_max must lie in (0, 1], not 1.5"),
         (
             {"sensor_range_m": 0.1},
             ValueError,
