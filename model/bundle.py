@@ -1,14 +1,16 @@
 """The versioned model file: FAMNN1, FAMNN2, NN3 and how they were made.
 
-Format ``famnn-model`` version 1 is a JSON object::
+Format ``famnn-model`` version 2 is a JSON object::
 
-    {"format": "famnn-model", "version": 1,
+    {"format": "famnn-model", "version": 2,
      "sha256": <hex digest of the canonical JSON of "payload">,
-     "payload": {"famnn1": {...}, "famnn2": {...}, "nn3": {...}, "meta": {...}}}
+     "payload": {"famnn1": {...}, "famnn2": {...}, "nn3": {...}, "meta": {...},
+                 "fixed": {"quantised": {...}, "trained": {...}}}}
 
-Floats are written with Python's shortest round-trip repr, so a load gives
-back exactly the numbers saved. Later format versions add sections (the
-fixed-point model); a reader refuses versions it does not know.
+Version 1 is the same without ``fixed``; it is still read. Floats are
+written with Python's shortest round-trip repr, so a load gives back exactly
+the numbers saved; integer models are integers. A reader refuses versions
+it does not know.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from model.nn3 import NN3
 from model.sfam import SFAM
 
 FORMAT = "famnn-model"
-VERSION = 1
+VERSION = 2
+READABLE = (1, 2)
 FILENAME = "model.json"
 
 
@@ -56,6 +59,7 @@ class TrainedModel:
     famnn2: SFAM
     nn3: NN3
     meta: dict = field(default_factory=dict)
+    fixed: dict = field(default_factory=dict)  # source name -> model.fixed.FixedModel
 
     def to_payload(self) -> dict:
         return {
@@ -63,6 +67,7 @@ class TrainedModel:
             "famnn2": self.famnn2.to_dict(),
             "nn3": self.nn3.to_dict(),
             "meta": self.meta,
+            "fixed": {k: v.to_dict() for k, v in self.fixed.items()},
         }
 
     def save(self, directory) -> Path:
@@ -90,19 +95,23 @@ class TrainedModel:
             raise ModelFileError(f"{path}: not valid JSON (truncated or corrupted?): {e}") from None
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise ModelFileError(f"{path}: not a famnn model file (format must be {FORMAT!r})")
-        if doc.get("version") != VERSION:
+        if doc.get("version") not in READABLE:
             raise ModelFileError(
-                f"{path}: model format version {doc.get('version')!r} is not supported (this reads {VERSION})"
+                f"{path}: model format version {doc.get('version')!r} is not supported "
+                f"(this reads {', '.join(map(str, READABLE))})"
             )
         payload = doc.get("payload")
         if hashlib.sha256(_canonical(payload)).hexdigest() != doc.get("sha256"):
             raise ModelFileError(f"{path}: checksum mismatch: the file was modified or corrupted")
+        from model.fixed import FixedModel
+
         try:
             return cls(
                 famnn1=SFAM.from_dict(payload["famnn1"]),
                 famnn2=SFAM.from_dict(payload["famnn2"]),
                 nn3=NN3.from_dict(payload["nn3"]),
                 meta=payload.get("meta", {}),
+                fixed={k: FixedModel.from_dict(v) for k, v in payload.get("fixed", {}).items()},
             )
         except (KeyError, TypeError, ValueError) as e:
             raise ModelFileError(f"{path}: bad model contents: {e}") from None

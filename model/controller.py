@@ -45,7 +45,8 @@ class Decision:
     ``action`` is 1..5, or 0 when ``stop`` (all five directions blocked).
     ``o_class`` is 0 for "no obstacle" and 31 for "all blocked" (both gated
     before FAMNN2), else 1..30. ``turn_deg`` is the heading change the world
-    applies: ``ACTION_DEG[action - 1] - 90``.
+    applies: ``ACTION_DEG[action - 1] - 90``. ``raw`` holds backend-specific
+    integers (the fixed and HDL backends' codes), or None.
     """
 
     t_class: np.ndarray
@@ -57,6 +58,7 @@ class Decision:
     unfamiliar_t: np.ndarray
     unfamiliar_o: np.ndarray
     turn_deg: np.ndarray
+    raw: dict | None = None
 
 
 class Controller(Protocol):

@@ -23,3 +23,25 @@ class UniformNoise:
 
     def draw(self, n: int) -> np.ndarray:
         return self.beta * (1.0 - self._rng.random((n, N_ACTIONS)))
+
+
+class LFSRNoise:
+    """Noise from the hardware LFSR (:mod:`model.lfsr`): ``N = beta * (v + 1) / 2^bits``.
+
+    ``draw`` gives floats for the float backend; ``draw_ints`` the integers
+    ``N_int = v + 1`` that the fixed-point and HDL backends use. Two sources
+    made with the same seed give the same sequence, in either form.
+    """
+
+    def __init__(self, *, seed: int, bits: int, beta: float = 1.0):
+        from model.lfsr import LFSR
+
+        self.lfsr = LFSR(seed=seed, bits=bits)
+        self.bits = bits
+        self.beta = float(beta)
+
+    def draw_ints(self, n: int) -> np.ndarray:
+        return self.lfsr.draw_ints(n) + 1
+
+    def draw(self, n: int) -> np.ndarray:
+        return self.beta * self.draw_ints(n) / float(1 << self.bits)

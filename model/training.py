@@ -98,9 +98,16 @@ def famnn2_training_set(rng, *, n, world_params, radius_range, balanced=True, ma
     return X, classes.astype(np.int64)
 
 
-def train(*, seed: int, config: TrainingConfig | None = None, world_params=None):
-    """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1. Returns (TrainedModel, training data)."""
+def train(*, seed: int, config: TrainingConfig | None = None, world_params=None, spec=None):
+    """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1. Returns (TrainedModel, training data).
+
+    The model also carries its two integer versions at ``spec`` (default
+    :class:`FixedSpec`): ``fixed["quantised"]``, the float model quantised, and
+    ``fixed["trained"]``, SFAM trained again on the quantised training sets.
+    """
     from model.bundle import TrainedModel
+    from model.fixed import FixedModel
+    from model.fixedpoint import FixedSpec
     from sim.world import WorldParams
 
     config = config or TrainingConfig()
@@ -125,4 +132,20 @@ def train(*, seed: int, config: TrainingConfig | None = None, world_params=None)
         nn3=nn3,
         meta={"seed": seed, "training": cfg, "world": asdict(world_params)},
     )
-    return model, {"famnn1": (X1, y1), "famnn2": (X2, y2)}
+    data = {"famnn1": (X1, y1), "famnn2": (X2, y2)}
+    spec = spec or FixedSpec()
+    model.fixed = {"quantised": FixedModel.quantised(model, spec), "trained": FixedModel.trained(model, data, spec)}
+    return model, data
+
+
+def training_data(model):
+    """The training sets of ``model``, drawn again from its seed and configuration (deterministic)."""
+    from sim.world import WorldParams
+
+    cfg = dict(model.meta["training"])
+    cfg["nn3_schedule"] = TrialSchedule(**cfg["nn3_schedule"])
+    cfg["obstacle_radius_m"] = tuple(cfg["obstacle_radius_m"])
+    _, data = train(
+        seed=model.meta["seed"], config=TrainingConfig(**cfg), world_params=WorldParams(**model.meta["world"])
+    )
+    return data

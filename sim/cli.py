@@ -60,6 +60,12 @@ def _model_world(model):
     return WorldParams(**model.meta["world"]) if model.meta.get("world") else WorldParams()
 
 
+def _spec(bits):
+    from model.fixedpoint import FixedSpec
+
+    return None if bits is None else FixedSpec(n=bits)
+
+
 def _write_json(path: Path, obj):
     atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
 
@@ -125,8 +131,15 @@ def train(out: Path, seed: int, n_test: int, figures: bool, world: tuple):
 )
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the NN3 noise.")
-@click.option("--backend", default="float", show_default=True, type=click.Choice(["float"]))
-def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str):
+@click.option("--backend", default="float", show_default=True, type=click.Choice(["float", "fixed"]))
+@click.option(
+    "--noise",
+    type=click.Choice(["uniform", "lfsr"]),
+    default=None,
+    help="Noise source (default: uniform for float, lfsr for fixed).",
+)
+@click.option("--bits", type=click.IntRange(2, 16), default=None, help="Input width n of the fixed backend.")
+def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, noise: str | None, bits: int | None):
     """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png."""
     from sim import scenario as SC
     from sim.run import make_controllers, run_world, write_outputs
@@ -136,7 +149,11 @@ def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str):
         sc = SC.load(scenario, base=_model_world(model))
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
-    result = run_world(sc.world(make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend)))
+    try:
+        ctrls = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, noise=noise, spec=_spec(bits))
+    except ValueError as e:
+        raise click.UsageError(str(e)) from None
+    result = run_world(sc.world(ctrls))
     summary = write_outputs(out, result, sc, seed=seed, backend=backend)
     for v in summary["vehicles"]:
         click.echo(f"Veh{v['vehicle'] + 1}: {v['outcome']} after {v['steps']} steps, path {v['path_length_m']:.2f} m")
@@ -167,6 +184,107 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
             + (f"{med:>10.3f}" if med is not None else f"{'-':>10}")
         )
     click.echo(f"report: {out / 'bench_worlds.json'}")
+
+
+@main.command()
+@click.argument("scenario")
+@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option(
+    "--bits", type=click.IntRange(2, 16), default=None, help="Input width n (default: the FixedSpec default)."
+)
+@click.option(
+    "--source",
+    type=click.Choice(["quantised", "trained"]),
+    default="quantised",
+    show_default=True,
+    help="Which integer model: the float one quantised, or SFAM trained on quantised inputs.",
+)
+def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits: int | None, source: str):
+    """Run SCENARIO with float and fixed from the same start and the same LFSR noise, and compare."""
+    from model.fixedpoint import FixedSpec
+    from sim import scenario as SC
+    from sim.compare import compare_scenario
+    from sim.plots import plot_compare
+    from sim.run import trace_csv
+
+    model = _load_model(model_dir)
+    try:
+        sc = SC.load(scenario, base=_model_world(model))
+    except ScenarioError as e:
+        raise click.ClickException(str(e)) from None
+    spec = _spec(bits) or FixedSpec()
+    ref, fix, report = compare_scenario(model, sc, seed=seed, spec=spec, source=source)
+    report = {"scenario": sc.name, "seed": seed, **report}
+    atomic_write_text(out / "trace_float.csv", trace_csv(ref.rows))
+    atomic_write_text(out / "trace_fixed.csv", trace_csv(fix.rows))
+    _write_json(out / "compare_report.json", report)
+    plot_compare(sc, ref, fix, report, out / "compare.png", title=f"{sc.name}: float vs fixed n={spec.n} (seed {seed})")
+    click.echo(
+        f"first divergence step: {report['first_divergence_step']}; identical decisions: "
+        f"{100 * report['identical_decision_share']:.2f} % of {report['compared_steps']} steps; "
+        f"max position gap {report['max_position_gap']:.3f} m"
+    )
+    sia = report["same_input_agreement"]
+    click.echo(
+        f"on the float trace's own inputs: decisions {100 * sia['action']:.2f} %, "
+        f"T {100 * sia['t_class']:.2f} %, O {100 * sia['o_class']:.2f} %"
+    )
+    for o in report["outcomes"]:
+        click.echo(f"Veh{o['vehicle'] + 1}: float {o['float']}, fixed {o['fixed']}")
+    click.echo(f"outputs: {out}")
+
+
+@main.command("sweep-bits")
+@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--min-bits", default=4, show_default=True, type=click.IntRange(2, 16))
+@click.option("--max-bits", default=12, show_default=True, type=click.IntRange(2, 16))
+@click.option("--vectors", default=100_000, show_default=True, type=click.IntRange(min=1000))
+@click.option("--scenario-seeds", default=5, show_default=True, type=click.IntRange(min=1))
+@click.option(
+    "--train-seeds",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Also measure the decision agreement of models trained with seeds 0..K-1.",
+)
+def sweep_bits_cmd(
+    model_dir: Path, out: Path, min_bits: int, max_bits: int, vectors: int, scenario_seeds: int, train_seeds: int
+):
+    """Agreement of fixed with float, scenario outcomes and memory, for input widths MIN..MAX."""
+    from sim.compare import sweep_bits
+    from sim.plots import plot_sweep
+
+    if min_bits > max_bits:
+        raise click.UsageError(f"--min-bits {min_bits} is above --max-bits {max_bits}")
+    model = _load_model(model_dir)
+    report = sweep_bits(
+        model,
+        widths=range(min_bits, max_bits + 1),
+        n_vectors=vectors,
+        scenario_seeds=scenario_seeds,
+        train_seeds=train_seeds,
+    )
+    _write_json(out / "sweep_bits.json", report)
+    plot_sweep(report, out / "sweep_bits.png")
+    click.echo(
+        f"{'n':>3} {'source':<10} {'T agree':>9} {'O agree':>9} {'decisions':>10} {'memory bits':>12}  scenarios"
+    )
+    for r in report["rows"]:
+        click.echo(
+            f"{r['n']:>3} {r['source']:<10} {100 * r['t_agreement']:>8.3f}% {100 * r['o_agreement']:>8.3f}% "
+            f"{100 * r['decision_agreement']:>9.3f}% {r['memory_bits']['total']:>12}  {r['scenarios_all_reached']}"
+        )
+    click.echo(f"smallest n with decision agreement >= 99.9 %: {report['smallest_n_at_999']}")
+    if "training_seeds" in report:
+        for ts, row in report["training_seeds"]["decision_agreement"].items():
+            click.echo(f"training seed {ts}: " + ", ".join(f"n={n}: {100 * a:.3f}%" for n, a in row.items()))
+        click.echo(
+            f"smallest n at 99.9 % for every training seed: {report['training_seeds']['smallest_n_at_999_for_all']}"
+        )
+    click.echo(f"report: {out / 'sweep_bits.json'}")
 
 
 @main.command("scenario-study")

@@ -24,40 +24,56 @@ from sim.run import make_controllers, run_world
 TEST_SEED_BASE = 10**6
 
 
-def navigation_samples(model, *, n_t: int, n_o: int, seed: int = 0, params=None, progress: bool = False):
-    """Draw ``n_t`` (X_T, T) and ``n_o`` (X_O, O) pairs from navigation in random worlds."""
-    xt, bt, xo = [], [], []
-    have_t = have_o = 0
+def navigation_observations(
+    model,
+    *,
+    n_steps: int,
+    n_detected: int = 0,
+    seed: int = 0,
+    params=None,
+    progress: bool = False,
+    desc: str = "navigation samples",
+):
+    """Observations of vehicles driven by ``model``'s float controller in random worlds.
+
+    Runs worlds until at least ``n_steps`` vehicle-steps and ``n_detected`` of
+    them with some but not all cones blocked are recorded. Returns X_T, X_O,
+    the true target bearings and the number of worlds used.
+    """
+    xt, xo, bt = [], [], []
+    steps = detected = 0
     k = 0
-    bar = tqdm(total=n_t + n_o, desc="navigation samples", disable=not progress, leave=False)
-    while have_t < n_t or have_o < n_o:
+    bar = tqdm(total=n_steps, desc=desc, disable=not progress, leave=False)
+    while steps < n_steps or detected < n_detected:
         sc, _ = random_world(TEST_SEED_BASE + 1000 * seed + k, params=params)
         k += 1
         world = sc.world(make_controllers(model, n=sc.n_vehicles, seed=TEST_SEED_BASE + k))
         while not world.done():
             act, obs, _ = world.step()
-            if obs is None:
-                break
             xt.append(obs.x_t)
+            xo.append(obs.x_o)
             bt.append(obs.target_bearing_deg)
             m = S.blocked_mask(obs.x_o < 1.0)
-            keep = (m > 0) & (m < S.ALL_BLOCKED)
-            xo.append(obs.x_o[keep])
-            new_t, new_o = len(obs.x_t), int(keep.sum())
-            bar.update(min(new_t, max(n_t - have_t, 0)) + min(new_o, max(n_o - have_o, 0)))
-            have_t += new_t
-            have_o += new_o
+            detected += int(((m > 0) & (m < S.ALL_BLOCKED)).sum())
+            bar.update(min(len(obs.x_t), max(n_steps - steps, 0)))
+            steps += len(obs.x_t)
     bar.close()
-    X_T = np.concatenate(xt)[:n_t]
-    bearing = np.concatenate(bt)[:n_t]
-    X_O = np.concatenate(xo)[:n_o]
+    return {"X_T": np.concatenate(xt), "X_O": np.concatenate(xo), "bearing": np.concatenate(bt), "worlds": k}
+
+
+def navigation_samples(model, *, n_t: int, n_o: int, seed: int = 0, params=None, progress: bool = False):
+    """Draw ``n_t`` (X_T, T) and ``n_o`` (X_O, O) pairs from navigation in random worlds."""
+    obs = navigation_observations(model, n_steps=n_t, n_detected=n_o, seed=seed, params=params, progress=progress)
+    m = S.blocked_mask(obs["X_O"] < 1.0)
+    X_O = obs["X_O"][(m > 0) & (m < S.ALL_BLOCKED)][:n_o]
+    bearing = obs["bearing"][:n_t]
     return {
-        "X_T": X_T,
+        "X_T": obs["X_T"][:n_t],
         "y_T": S.target_class(bearing),
         "bearing": bearing,
         "X_O": X_O,
         "y_O": S.blocked_mask(X_O < 1.0),
-        "worlds": k,
+        "worlds": obs["worlds"],
     }
 
 

@@ -132,3 +132,56 @@ def plot_bench(report, path):
     a2.set_ylabel("worlds")
     a2.legend()
     _save(fig, path)
+
+
+def plot_compare(scenario, ref, other, report, path, *, title=""):
+    """Float and fixed trajectories overlaid, the first divergence of each vehicle marked."""
+    fig, ax = plt.subplots(figsize=(6.5, 6.8))
+    draw_obstacles(ax, scenario.obstacles, scenario.arena)
+    for i, (p, q) in enumerate(zip(ref.paths, other.paths)):
+        c = COLOURS[i % len(COLOURS)]
+        ax.plot(p[:, 0], p[:, 1], "-", color=c, lw=1.6, label=f"Veh{i + 1} float: {ref.outcomes[i]}")
+        ax.plot(q[:, 0], q[:, 1], "--", color="k", lw=1.0, alpha=0.8, label=f"Veh{i + 1} fixed: {other.outcomes[i]}")
+        k = report["first_divergence_step_per_vehicle"][i]
+        if k is not None and k < len(p):
+            ax.plot(*p[k], "D", color=c, mec="k", ms=8, label=f"Veh{i + 1} first divergence (step {k})")
+        ax.plot(*scenario.starts[i], "o", color=c, ms=8, mfc="white", mew=2)
+        ax.plot(*scenario.targets[i], "*", color=c, ms=15, mec="k")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=7, frameon=False)
+    ax.set_title(title)
+    _save(fig, path)
+
+
+def plot_sweep(report, path):
+    """Agreement with float and weight memory against the input width n."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    for source, style in (("quantised", "-"), ("trained", ":")):
+        rows = [r for r in report["rows"] if r["source"] == source]
+        if not rows:
+            continue
+        n = [r["n"] for r in rows]
+        for key, c in (("t_agreement", "tab:blue"), ("o_agreement", "tab:green"), ("decision_agreement", "k")):
+            a1.plot(n, [100 * (1 - r[key]) for r in rows], style, marker="o", color=c, label=f"{key} ({source})")
+        a2.plot(n, [r["memory_bits"]["total"] / 8192 for r in rows], style, marker="o", color="k", label=source)
+    per_seed = report.get("training_seeds", {}).get("decision_agreement", {})
+    for k, row in enumerate(per_seed.values()):
+        n = sorted(row)
+        a1.plot(
+            n,
+            [100 * (1 - row[w]) for w in n],
+            "-",
+            color="0.6",
+            lw=0.8,
+            label="decisions, models of training seeds 0.." + str(len(per_seed) - 1) if k == 0 else None,
+        )
+    a1.axhline(0.1, color="r", lw=0.8, ls="--", label="0.1 % (99.9 % agreement)")
+    a1.set_yscale("log")
+    a1.set_xlabel("input width n (bits)")
+    a1.set_ylabel("disagreement with float (%)")
+    a1.legend(fontsize=7)
+    best = report["smallest_n_at_999"].get("quantised")
+    a1.set_title(f"{report['n_vectors']} navigation vectors; smallest n at 99.9 %: {best}")
+    a2.set_xlabel("input width n (bits)")
+    a2.set_ylabel("weight memory (KiB)")
+    a2.legend(fontsize=7)
+    _save(fig, path)

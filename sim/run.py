@@ -31,14 +31,65 @@ def vehicle_seeds(seed: int, n: int) -> list[int]:
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
-BACKENDS = ("float",)
+BACKENDS = ("float", "fixed")
+NOISES = ("uniform", "lfsr")
 
 
-def make_controllers(model, *, n: int, seed: int, backend: str = "float"):
-    """One controller per vehicle, each with its own noise stream."""
+def fixed_model_for(model, *, spec=None, source: str = "quantised"):
+    """The integer model of ``model`` at ``spec`` (the stored one when it matches)."""
+    from model.fixed import FixedModel
+    from model.fixedpoint import FixedSpec
+
+    stored = model.fixed.get(source)
+    if stored is not None and (spec is None or stored.spec == spec):
+        return stored
+    spec = spec or FixedSpec()
+    if source == "quantised":
+        return FixedModel.quantised(model, spec)
+    if source == "trained":
+        from model.training import training_data
+
+        return FixedModel.trained(model, training_data(model), spec)
+    raise ValueError(f"fixed source must be one of {FixedModel.SOURCES}, not {source!r}")
+
+
+def make_controllers(
+    model,
+    *,
+    n: int,
+    seed: int,
+    backend: str = "float",
+    noise: str | None = None,
+    spec=None,
+    fixed_source: str = "quantised",
+):
+    """One controller per vehicle, each with its own noise stream.
+
+    ``noise`` is "uniform" (numpy, float backend only) or "lfsr" (the hardware
+    generator, scaled to (0, 1] for the float backend). The default is
+    "uniform" for float and "lfsr" for fixed. With "lfsr", vehicle ``k`` of
+    two runs with the same seed gets the same LFSR seed in either backend.
+    """
+    from model.fixed import FixedController
+    from model.lfsr import seed_from
+    from model.noise import LFSRNoise
+
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+    noise = noise or ("uniform" if backend == "float" else "lfsr")
+    if noise not in NOISES:
+        raise ValueError(f"noise must be one of {', '.join(NOISES)}, not {noise!r}")
+    if backend == "fixed" and noise != "lfsr":
+        raise ValueError("the fixed backend draws its noise from the LFSR: use noise='lfsr'")
+    seeds = vehicle_seeds(seed, n)
+    if noise == "uniform":
+        return [FloatController(model, noise=UniformNoise(seed=s, beta=model.nn3.beta)) for s in seeds]
+    fixed = fixed_model_for(model, spec=spec, source=fixed_source)
+    bits = fixed.spec.noise_bits
+    sources = [LFSRNoise(seed=seed_from(s), bits=bits, beta=model.nn3.beta) for s in seeds]
     if backend == "float":
-        return [FloatController(model, noise=UniformNoise(seed=s, beta=model.nn3.beta)) for s in vehicle_seeds(seed, n)]
-    raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+        return [FloatController(model, noise=src) for src in sources]
+    return [FixedController(fixed, noise=src) for src in sources]
 
 
 @dataclass

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from model.sfam import SFAM, complement_code
+from tests.strategies import labelled_sets
 
 ALPHA = 1e-7
 
@@ -82,19 +82,6 @@ def test_one_epoch_is_not_always_perfect():
 def test_slow_learning_moves_part_way():
     net = SFAM(rho=0.0, beta=0.5).fit([[0.2, 0.8], [0.4, 0.6]], [1, 1])
     np.testing.assert_allclose(net.weights_, [[0.2, 0.7, 0.7, 0.2]])
-
-
-@st.composite
-def labelled_sets(draw):
-    M = draw(st.integers(1, 4))
-    n = draw(st.integers(1, 12))
-    grid = st.integers(0, 20).map(lambda k: k / 20)
-    X = np.array(draw(st.lists(st.lists(grid, min_size=M, max_size=M), min_size=n, max_size=n)))
-    y = np.array(draw(st.lists(st.integers(0, 3), min_size=n, max_size=n)))
-    _, keep = np.unique(X, axis=0, return_index=True)  # consistent: one label per input
-    keep.sort()
-    rho = draw(st.sampled_from([0.0, 0.25, 0.4, 0.75]))
-    return X[keep], y[keep], rho
 
 
 @settings(max_examples=150, deadline=None)

@@ -15,7 +15,7 @@ def test_model_file_round_trip_is_exact(model, tmp_path):
     np.testing.assert_array_equal(back.famnn1.weights_, model.famnn1.weights_)
     np.testing.assert_array_equal(back.famnn2.labels_, model.famnn2.labels_)
     np.testing.assert_array_equal(back.nn3.V, model.nn3.V)
-    assert json.loads(path.read_text())["version"] == 1
+    assert json.loads(path.read_text())["version"] == 2
 
 
 def test_corrupted_truncated_and_foreign_files_are_refused(model, tmp_path):
@@ -34,7 +34,7 @@ def test_corrupted_truncated_and_foreign_files_are_refused(model, tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(ModelFileError) as e:
         TrainedModel.load(path)
-    assert str(e.value) == f"{path}: model format version 99 is not supported (this reads 1)"
+    assert str(e.value) == f"{path}: model format version 99 is not supported (this reads 1, 2)"
     with pytest.raises(ModelFileError, match="no model file here"):
         TrainedModel.load(tmp_path / "none")
 
@@ -77,3 +77,16 @@ def test_noise_source_is_reproducible_and_in_range():
     a, b = UniformNoise(seed=7).draw(1000), UniformNoise(seed=7).draw(1000)
     np.testing.assert_array_equal(a, b)
     assert a.min() > 0.0 and a.max() <= 1.0
+
+
+def test_version_1_files_are_still_read(model, tmp_path):
+    import hashlib
+
+    payload = model.to_payload()
+    del payload["fixed"]
+    digest = hashlib.sha256(json.dumps(payload, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    (tmp_path / "model.json").write_text(
+        json.dumps({"format": "famnn-model", "version": 1, "sha256": digest, "payload": payload})
+    )
+    back = TrainedModel.load(tmp_path)
+    assert back.fixed == {} and back.famnn2.n_categories == model.famnn2.n_categories

@@ -1,0 +1,342 @@
+"""The bit-accurate integer model: what the hardware computes, in integers only.
+
+No float enters the decision path: inputs arrive as ``n``-bit codes (see
+:class:`model.fixedpoint.Quantiser`), and everything after is integer
+arithmetic on Python ints or int64 numpy arrays, with the widths of
+:class:`model.fixedpoint.FixedSpec`.
+
+SFAM in integers
+    ``I = [x, Q - x]``; ``S_j = |I ^ w_j|``; ``W_j = |w_j|``. The choice
+    ``T_j = S_j / (alpha + W_j)`` is compared without a divider, with alpha
+    taken as infinitesimal (the limit alpha -> 0+ of the paper's 1e-7):
+    category ``a`` beats ``b`` iff ``S_a W_b > S_b W_a``, or the two cross
+    products are equal and ``S_a > S_b``. Remaining ties go to the lowest index.
+    This is the exact order of the rational choice values for any
+    ``alpha < 1 / (M (2 M Q)^2)``. Vigilance is ``S_J >= ceil(rho M Q)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from model import situations as S
+from model.controller import Decision, gate_obstacles, turn_for
+from model.fixedpoint import FixedSpec, Quantiser
+
+
+def quantise_weights(w_float, spec: FixedSpec) -> np.ndarray:
+    """SFAM weights in [0, 1] to ``n``-bit codes, round half up."""
+    return np.floor(np.asarray(w_float, dtype=float) * spec.q_max + 0.5).astype(np.int64)
+
+
+def choice_beats(Sa, Wa, Sb, Wb):
+    """True where category a's choice beats b's (alpha infinitesimal). Works on ints or arrays."""
+    lhs = Sa * Wb
+    rhs = Sb * Wa
+    return (lhs > rhs) | ((lhs == rhs) & (Sa > Sb))
+
+
+@dataclass(frozen=True)
+class IntPrediction:
+    labels: np.ndarray
+    category: np.ndarray
+    S: np.ndarray
+    W: np.ndarray
+    unfamiliar: np.ndarray
+
+
+class IntSFAM:
+    """Integer SFAM with fast learning (beta = 1).
+
+    Parameters
+    ----------
+    spec : FixedSpec
+    rho, epsilon : float
+        Baseline vigilance and match-tracking increment; they become the
+        integer thresholds ``spec.vigilance_threshold(rho)`` and
+        ``spec.tracking_step(epsilon)``.
+    """
+
+    def __init__(self, *, spec: FixedSpec, rho: float, epsilon: float = 1e-4):
+        self.spec = spec
+        self.rho = float(rho)
+        self.epsilon = float(epsilon)
+        self.theta = spec.vigilance_threshold(rho)
+        self.step = spec.tracking_step(epsilon)
+        self.weights_ = np.zeros((0, 2 * spec.m), dtype=np.int64)
+        self.labels_ = np.zeros(0, dtype=np.int64)
+        self.n_epochs_ = 0
+
+    @classmethod
+    def from_float(cls, sfam, spec: FixedSpec) -> IntSFAM:
+        """Quantise a trained float SFAM (first way to get an integer model)."""
+        if sfam.weights_.shape[1] != 2 * spec.m:
+            raise ValueError(f"FixedSpec m={spec.m} does not fit an SFAM of {sfam.weights_.shape[1] // 2} inputs")
+        net = cls(spec=spec, rho=sfam.rho, epsilon=sfam.epsilon)
+        net.weights_ = quantise_weights(sfam.weights_, spec)
+        net.labels_ = sfam.labels_.copy()
+        net.n_epochs_ = sfam.n_epochs_
+        return net
+
+    def _check_codes(self, Xq) -> np.ndarray:
+        Xq = np.asarray(Xq)
+        if Xq.ndim == 1:
+            Xq = Xq[None]
+        if not np.issubdtype(Xq.dtype, np.integer):
+            raise TypeError(f"IntSFAM inputs must be integer codes, not {Xq.dtype}")
+        if Xq.shape[1] != self.spec.m:
+            raise ValueError(f"IntSFAM input width must be {self.spec.m}, not {Xq.shape[1]}")
+        if Xq.size and (Xq.min() < 0 or Xq.max() > self.spec.q_max):
+            raise ValueError(f"IntSFAM input codes must lie in [0, {self.spec.q_max}]; got {Xq.min()}..{Xq.max()}")
+        return Xq.astype(np.int64)
+
+    def complement(self, Xq) -> np.ndarray:
+        return np.concatenate([Xq, self.spec.q_max - Xq], axis=1)
+
+    # -- learning (second way to get an integer model) --------------------------------
+    def fit(self, Xq, y, *, epochs: int = 1):
+        """Train on integer codes from scratch; weights stay exact integers."""
+        Xq = self._check_codes(Xq)
+        y = np.asarray(y, dtype=np.int64)
+        W, L = [], []
+        self.n_epochs_ = 0
+        for _ in range(epochs):
+            for I, label in zip(self.complement(Xq), y):
+                self._learn_one(W, L, I, int(label))
+            self.n_epochs_ += 1
+        self.weights_ = np.array(W, dtype=np.int64).reshape(len(W), 2 * self.spec.m)
+        self.labels_ = np.array(L, dtype=np.int64)
+        return self
+
+    def _learn_one(self, W, L, I, label):
+        if W:
+            Wa = np.array(W)
+            Sv = np.minimum(Wa, I).sum(axis=1)
+            Wv = Wa.sum(axis=1)
+            # Search order: decreasing choice (S/W, then S), ties by index.
+            order = sorted(
+                range(len(W)),
+                key=lambda j: (-(Fraction(int(Sv[j]), int(Wv[j])) if Wv[j] else Fraction(0)), -int(Sv[j]), j),
+            )
+            theta = self.theta
+            for J in order:
+                if Sv[J] < theta:
+                    continue
+                if L[J] == label:
+                    W[J] = np.minimum(I, W[J])
+                    return
+                theta = int(Sv[J]) + self.step
+        W.append(I.copy())
+        L.append(label)
+
+    # -- recall -------------------------------------------------------------------------
+    def explain(self, Xq) -> IntPrediction:
+        """Winner by sequential comparison over categories, as the hardware does with P = 1."""
+        if len(self.weights_) == 0:
+            raise RuntimeError("IntSFAM is not fitted")
+        I = self.complement(self._check_codes(Xq))
+        Sm = np.minimum(I[:, None, :], self.weights_[None]).sum(axis=2)  # (n, C)
+        Wm = self.weights_.sum(axis=1)  # (C,)
+        n = len(I)
+        best = np.zeros(n, dtype=np.int64)
+        bS, bW = Sm[:, 0].copy(), np.full(n, Wm[0])
+        for j in range(1, len(Wm)):
+            win = choice_beats(Sm[:, j], Wm[j], bS, bW)
+            best[win] = j
+            bS[win] = Sm[win, j]
+            bW[win] = Wm[j]
+        return IntPrediction(labels=self.labels_[best], category=best, S=bS, W=bW, unfamiliar=bS < self.theta)
+
+    def predict(self, Xq) -> np.ndarray:
+        return self.explain(Xq).labels
+
+    @property
+    def n_categories(self) -> int:
+        return len(self.weights_)
+
+    def to_dict(self) -> dict:
+        return {
+            "rho": self.rho,
+            "epsilon": self.epsilon,
+            "epochs": self.n_epochs_,
+            "weights": self.weights_.tolist(),
+            "labels": self.labels_.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict, spec: FixedSpec) -> IntSFAM:
+        net = cls(spec=spec, rho=d["rho"], epsilon=d["epsilon"])
+        W = np.asarray(d["weights"], dtype=np.int64)
+        if W.ndim != 2 or W.shape[1] != 2 * spec.m or len(d["labels"]) != len(W):
+            raise ValueError(f"IntSFAM weights must be (n, {2 * spec.m}) with one label each; got {W.shape}")
+        if W.size and (W.min() < 0 or W.max() > spec.q_max):
+            raise ValueError(f"IntSFAM weights must lie in [0, {spec.q_max}] for n={spec.n}")
+        net.weights_, net.labels_ = W, np.asarray(d["labels"], dtype=np.int64)
+        net.n_epochs_ = int(d.get("epochs", 1))
+        return net
+
+
+class IntNN3:
+    """NN3 with quantised weights: ``A_int = relu(U_int[:, T] + V_int[:, O]) * N_int``."""
+
+    def __init__(self, *, spec: FixedSpec, U, V):
+        self.spec = spec
+        self.U = np.asarray(U, dtype=np.int64)
+        self.V = np.asarray(V, dtype=np.int64)
+        lim = spec.weight_max
+        for name, M in (("U", self.U), ("V", self.V)):
+            if np.abs(M).max() > lim:
+                raise ValueError(
+                    f"IntNN3 {name} holds {int(np.abs(M).max())}, beyond the format's +-{lim}"
+                    f" (FixedSpec weight_bound={spec.weight_bound}, weight_frac={spec.weight_frac})"
+                )
+
+    @classmethod
+    def from_float(cls, nn3, spec: FixedSpec) -> IntNN3:
+        scale = 1 << spec.weight_frac
+        if max(np.abs(nn3.U).max(), np.abs(nn3.V).max()) > spec.weight_bound:
+            raise ValueError(
+                f"FixedSpec weight_bound={spec.weight_bound} is below the largest NN3 weight "
+                f"{max(np.abs(nn3.U).max(), np.abs(nn3.V).max()):.6g}"
+            )
+        q = lambda M: np.floor(np.asarray(M) * scale + 0.5).astype(np.int64)  # noqa: E731
+        return cls(spec=spec, U=q(nn3.U), V=q(nn3.V))
+
+    def preactivation(self, t_class, o_class) -> np.ndarray:
+        t_class = np.atleast_1d(np.asarray(t_class, dtype=np.int64))
+        o_class = np.atleast_1d(np.asarray(o_class, dtype=np.int64))
+        x = self.U[:, t_class - 1].T.copy()
+        has_o = (o_class >= 1) & (o_class <= S.N_OBSTACLE_CLASSES)
+        x[has_o] += self.V[:, o_class[has_o] - 1].T
+        return x
+
+    def activations(self, t_class, o_class, noise_int) -> np.ndarray:
+        return np.maximum(self.preactivation(t_class, o_class), 0) * np.asarray(noise_int, dtype=np.int64)
+
+    def to_dict(self) -> dict:
+        return {"U": self.U.tolist(), "V": self.V.tolist()}
+
+
+class FixedModel:
+    """FAMNN1, FAMNN2 and NN3 in integers, with the spec that fixes their widths."""
+
+    SOURCES = ("quantised", "trained")
+
+    def __init__(self, *, spec: FixedSpec, famnn1: IntSFAM, famnn2: IntSFAM, nn3: IntNN3, source: str):
+        if source not in self.SOURCES:
+            raise ValueError(f"FixedModel source must be one of {self.SOURCES}, not {source!r}")
+        self.spec, self.famnn1, self.famnn2, self.nn3, self.source = spec, famnn1, famnn2, nn3, source
+
+    @classmethod
+    def quantised(cls, model, spec: FixedSpec) -> FixedModel:
+        """First way: quantise the trained float model."""
+        return cls(
+            spec=spec,
+            famnn1=IntSFAM.from_float(model.famnn1, spec),
+            famnn2=IntSFAM.from_float(model.famnn2, spec),
+            nn3=IntNN3.from_float(model.nn3, spec),
+            source="quantised",
+        )
+
+    @classmethod
+    def trained(cls, model, data, spec: FixedSpec) -> FixedModel:
+        """Second way: train SFAM on the quantised training sets (same samples as the float model)."""
+        q = Quantiser(spec)
+        nets = []
+        for key, net in (("famnn1", model.famnn1), ("famnn2", model.famnn2)):
+            X, y = data[key]
+            nets.append(IntSFAM(spec=spec, rho=net.rho, epsilon=net.epsilon).fit(q(X), y, epochs=net.n_epochs_))
+        return cls(spec=spec, famnn1=nets[0], famnn2=nets[1], nn3=IntNN3.from_float(model.nn3, spec), source="trained")
+
+    def memory_bits(self) -> dict:
+        return self.spec.memory_bits(
+            n_categories=[self.famnn1.n_categories, self.famnn2.n_categories],
+            n_classes=[S.N_TARGET_CLASSES, S.N_OBSTACLE_CLASSES],
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "spec": self.spec.describe()["chosen"],
+            "source": self.source,
+            "famnn1": self.famnn1.to_dict(),
+            "famnn2": self.famnn2.to_dict(),
+            "nn3": self.nn3.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FixedModel:
+        spec = FixedSpec(**d["spec"])
+        return cls(
+            spec=spec,
+            famnn1=IntSFAM.from_dict(d["famnn1"], spec),
+            famnn2=IntSFAM.from_dict(d["famnn2"], spec),
+            nn3=IntNN3(spec=spec, U=d["nn3"]["U"], V=d["nn3"]["V"]),
+            source=d["source"],
+        )
+
+    def decide_codes(self, xt_q, xo_q, noise_int) -> dict:
+        """The whole decision on integer codes: every intermediate, all integers."""
+        spec = self.spec
+        pt = self.famnn1.explain(xt_q)
+        gate = gate_obstacles(np.asarray(xo_q) == spec.q_max)
+        o_class = gate.copy()
+        unfamiliar_o = np.zeros(len(gate), dtype=bool)
+        todo = gate < 0
+        if todo.any():
+            po = self.famnn2.explain(np.asarray(xo_q)[todo])
+            o_class[todo] = po.labels
+            unfamiliar_o[todo] = po.unfamiliar
+        stop = o_class == S.ALL_BLOCKED
+        A = self.nn3.activations(pt.labels, np.where(stop, 0, o_class), noise_int)
+        A[stop] = 0
+        action = np.where(stop, 0, np.argmax(A, axis=1) + 1)
+        return {
+            "t_class": pt.labels,
+            "o_class": o_class,
+            "A": A,
+            "action": action,
+            "stop": stop,
+            "unfamiliar_t": pt.unfamiliar,
+            "unfamiliar_o": unfamiliar_o,
+        }
+
+
+class FixedController:
+    """The fixed-point backend: quantise the readings, then decide in integers.
+
+    ``noise`` must give integers (:class:`model.noise.LFSRNoise`). The Decision
+    reports activations and noise in real units (``A_int / 2^(f+k)``,
+    ``N_int / 2^k``, exact binary fractions); ``raw`` holds the integers.
+    """
+
+    def __init__(self, fixed: FixedModel, *, noise):
+        self.fixed = fixed
+        self.noise = noise
+        self.quantiser = Quantiser(fixed.spec)
+        if getattr(noise, "bits", None) != fixed.spec.noise_bits:
+            raise ValueError(
+                f"noise source gives {getattr(noise, 'bits', None)}-bit values; FixedSpec noise_bits is "
+                f"{fixed.spec.noise_bits}"
+            )
+
+    def decide(self, obs) -> Decision:
+        spec = self.fixed.spec
+        xt_q = self.quantiser(obs.x_t)
+        xo_q = self.quantiser(obs.x_o)
+        n_int = self.noise.draw_ints(len(xt_q))
+        r = self.fixed.decide_codes(xt_q, xo_q, n_int)
+        return Decision(
+            t_class=r["t_class"],
+            o_class=r["o_class"],
+            activations=r["A"] / float(spec.activation_scale),
+            noise=n_int / float(spec.noise_max),
+            action=r["action"],
+            stop=r["stop"],
+            unfamiliar_t=r["unfamiliar_t"],
+            unfamiliar_o=r["unfamiliar_o"],
+            turn_deg=turn_for(r["action"]),
+            raw={"xt_q": xt_q, "xo_q": xo_q, "noise_int": n_int, "A_int": r["A"]},
+        )

@@ -1,0 +1,223 @@
+"""Fixed against float: the same start, the same noise, measured (famnn compare, famnn sweep-bits)."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from model.fixed import FixedModel
+from model.fixedpoint import FixedSpec, Quantiser
+from model.lfsr import LFSR
+from sim.run import TRACE_COLUMNS, make_controllers, run_world
+
+ACTION = TRACE_COLUMNS.index("action")
+T_CLASS = TRACE_COLUMNS.index("t_class")
+O_CLASS = TRACE_COLUMNS.index("o_class")
+XT = slice(TRACE_COLUMNS.index("xt1"), TRACE_COLUMNS.index("xt5") + 1)
+XO = slice(TRACE_COLUMNS.index("xo1"), TRACE_COLUMNS.index("xo5") + 1)
+NOISE = slice(TRACE_COLUMNS.index("n1"), TRACE_COLUMNS.index("n5") + 1)
+
+
+def compare_traces(ref, other, ref_rows, other_rows) -> dict:
+    """Step-by-step comparison of two runs of one scenario (``ref`` is the float run)."""
+    a = {(r[0], r[1]): r for r in ref_rows}
+    b = {(r[0], r[1]): r for r in other_rows}
+    common = sorted(set(a) & set(b))
+    same = [a[k][ACTION] == b[k][ACTION] for k in common]
+    diverge = [k[0] for k, s in zip(common, same) if not s]
+    n_veh = len(ref.paths)
+    first_per_vehicle = []
+    for v in range(n_veh):
+        ks = [k[0] for k, s in zip(common, same) if k[1] == v and not s]
+        first_per_vehicle.append(min(ks) if ks else None)
+    gaps = []
+    for p, q in zip(ref.paths, other.paths):
+        k = min(len(p), len(q))
+        gaps.append(float(np.max(np.linalg.norm(p[:k] - q[:k], axis=1))) if k else 0.0)
+    return {
+        "first_divergence_step": min(diverge) if diverge else None,
+        "first_divergence_step_per_vehicle": first_per_vehicle,
+        "identical_decision_share": float(np.mean(same)) if same else 1.0,
+        "compared_steps": len(common),
+        "outcomes": [{"vehicle": v, "float": ref.outcomes[v], "fixed": other.outcomes[v]} for v in range(n_veh)],
+        "max_position_gap": max(gaps) if gaps else 0.0,
+        "max_position_gap_per_vehicle": gaps,
+    }
+
+
+def same_input_agreement(fixed: FixedModel, rows) -> dict:
+    """Decide with the fixed model on exactly the float trace's inputs and noise, and compare.
+
+    This isolates quantisation from trajectory divergence: every float step is
+    replayed through the integer model.
+    """
+    if not rows:
+        return {"t_class": 1.0, "o_class": 1.0, "action": 1.0, "steps": 0}
+    R = np.array(rows, dtype=object)
+    q = Quantiser(fixed.spec)
+    xt = q(np.array(R[:, XT], dtype=float))
+    xo = q(np.array(R[:, XO], dtype=float))
+    n_int = np.rint(np.array(R[:, NOISE], dtype=float) * fixed.spec.noise_max).astype(np.int64)
+    r = fixed.decide_codes(xt, xo, n_int)
+    return {
+        "t_class": float(np.mean(r["t_class"] == R[:, T_CLASS].astype(int))),
+        "o_class": float(np.mean(r["o_class"] == R[:, O_CLASS].astype(int))),
+        "action": float(np.mean(r["action"] == R[:, ACTION].astype(int))),
+        "steps": len(rows),
+    }
+
+
+def compare_scenario(model, scenario, *, seed: int, spec: FixedSpec, source: str = "quantised"):
+    """Run float (LFSR noise) and fixed from the same start with the same noise."""
+    from sim.run import fixed_model_for
+
+    fixed = fixed_model_for(model, spec=spec, source=source)
+    kw = dict(n=scenario.n_vehicles, seed=seed, noise="lfsr", spec=spec, fixed_source=source)
+    ref = run_world(scenario.world(make_controllers(model, backend="float", **kw)))
+    fix = run_world(scenario.world(make_controllers(model, backend="fixed", **kw)))
+    report = compare_traces(ref, fix, ref.rows, fix.rows)
+    report["same_input_agreement"] = same_input_agreement(fixed, ref.rows)
+    report["spec"] = spec.describe()
+    report["fixed_source"] = source
+    return ref, fix, report
+
+
+def float_decisions(model, X_T, X_O, noise):
+    """The float controller's classes and decisions on arrays, with given noise (n, 5) floats."""
+    from model.controller import FloatController, Observation
+
+    class _Given:
+        def draw(self, n):
+            return noise
+
+    n = len(X_T)
+    obs = Observation(
+        x_t=X_T,
+        x_o=X_O,
+        rays=np.zeros((n, 5, 1)),
+        target_bearing_deg=np.zeros(n),
+        target_distance_m=np.zeros(n),
+        range_m=1.0,
+    )
+    d = FloatController(model, noise=_Given()).decide(obs)
+    return d.t_class, d.o_class, d.action
+
+
+def decision_agreement(model, widths, *, n_vectors: int, seed: int = 0, params=None, progress=False) -> dict:
+    """Decision agreement of the quantised model with float, per width, on navigation vectors."""
+    from sim.evaluate import navigation_observations
+
+    obs = navigation_observations(model, n_steps=n_vectors, seed=seed, params=params, progress=progress)
+    X_T, X_O = obs["X_T"][:n_vectors], obs["X_O"][:n_vectors]
+    base = FixedSpec()
+    n_int = LFSR(seed=0xACE1, bits=base.noise_bits).draw_ints(len(X_T)) + 1
+    _, _, fa = float_decisions(model, X_T, X_O, n_int / float(base.noise_max))
+    out = {}
+    for n in widths:
+        spec = FixedSpec(n=n, weight_frac=base.weight_frac, noise_bits=base.noise_bits)
+        q = Quantiser(spec)
+        r = FixedModel.quantised(model, spec).decide_codes(q(X_T), q(X_O), n_int)
+        out[n] = float(np.mean(r["action"] == fa))
+    return out
+
+
+def sweep_bits(
+    model,
+    *,
+    widths,
+    n_vectors: int = 100_000,
+    scenario_seeds: int = 5,
+    sources=("quantised", "trained"),
+    seed: int = 0,
+    train_seeds: int = 0,
+    progress: bool = True,
+) -> dict:
+    """Agreement with float, scenario outcomes and memory for each input width ``n``.
+
+    With ``train_seeds = K > 0`` it also measures the decision agreement of
+    models trained with seeds 0..K-1 (same configuration), and names the
+    smallest ``n`` that reaches 99.9 % for all of them.
+    """
+    from model.training import training_data
+    from sim import scenario as SC
+    from sim.evaluate import _params, navigation_observations
+
+    obs = navigation_observations(
+        model, n_steps=n_vectors, seed=seed, params=_params(model), progress=progress, desc="navigation vectors"
+    )
+    X_T, X_O = obs["X_T"][:n_vectors], obs["X_O"][:n_vectors]
+    data = training_data(model) if "trained" in sources else None
+    world = _params(model)
+    scenarios = [SC.load(name, base=world) for name in SC.BUILTIN]
+    rows = []
+    base = FixedSpec()
+    lfsr = LFSR(seed=0xACE1, bits=base.noise_bits)
+    n_int = lfsr.draw_ints(len(X_T)) + 1
+    ft, fo, fa = float_decisions(model, X_T, X_O, n_int / float(base.noise_max))
+    for n in tqdm(widths, desc="widths", disable=not progress):
+        spec = FixedSpec(n=n, weight_frac=base.weight_frac, noise_bits=base.noise_bits)
+        q = Quantiser(spec)
+        xt, xo = q(X_T), q(X_O)
+        for source in sources:
+            fixed = (
+                FixedModel.quantised(model, spec) if source == "quantised" else FixedModel.trained(model, data, spec)
+            )
+            r = fixed.decide_codes(xt, xo, n_int)
+            scen = {}
+            for sc in scenarios:
+                ok = 0
+                for s in range(scenario_seeds):
+                    from model.fixed import FixedController
+                    from model.lfsr import seed_from
+                    from model.noise import LFSRNoise
+                    from sim.run import vehicle_seeds
+
+                    ctrls = [
+                        FixedController(fixed, noise=LFSRNoise(seed=seed_from(v), bits=spec.noise_bits))
+                        for v in vehicle_seeds(s, sc.n_vehicles)
+                    ]
+                    res = run_world(sc.world(ctrls), record=False)
+                    ok += all(o == "reached" for o in res.outcomes)
+                scen[sc.name] = ok
+            rows.append(
+                {
+                    "n": n,
+                    "source": source,
+                    "t_agreement": float(np.mean(r["t_class"] == ft)),
+                    "o_agreement": float(np.mean(r["o_class"] == fo)),
+                    "decision_agreement": float(np.mean(r["action"] == fa)),
+                    "famnn1_categories": fixed.famnn1.n_categories,
+                    "famnn2_categories": fixed.famnn2.n_categories,
+                    "scenarios_all_reached": scen,
+                    "scenario_seeds": scenario_seeds,
+                    "memory_bits": fixed.memory_bits(),
+                }
+            )
+    best = {}
+    for source in sources:
+        ok = [r["n"] for r in rows if r["source"] == source and r["decision_agreement"] >= 0.999]
+        best[source] = min(ok) if ok else None
+    report = {
+        "n_vectors": int(len(X_T)),
+        "worlds": obs["worlds"],
+        "noise_bits": base.noise_bits,
+        "weight_frac": base.weight_frac,
+        "rows": rows,
+        "smallest_n_at_999": best,
+    }
+    if train_seeds:
+        from model.training import TrainingConfig, train
+
+        cfg = dict(model.meta["training"])
+        cfg.pop("nn3_schedule")
+        cfg["obstacle_radius_m"] = tuple(cfg["obstacle_radius_m"])
+        per_seed = {}
+        for ts in tqdm(range(train_seeds), desc="training seeds", disable=not progress):
+            m, _ = train(seed=ts, config=TrainingConfig(**cfg), world_params=world)
+            per_seed[ts] = decision_agreement(m, widths, n_vectors=n_vectors, seed=ts, params=world)
+        ok = [n for n in widths if all(per_seed[ts][n] >= 0.999 for ts in per_seed)]
+        report["training_seeds"] = {
+            "decision_agreement": per_seed,
+            "smallest_n_at_999_for_all": min(ok) if ok else None,
+        }
+    return report

@@ -1,0 +1,88 @@
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from model.fixedpoint import FixedSpec
+from sim import scenario as SC
+from sim.cli import main
+from sim.compare import compare_scenario, compare_traces
+from sim.run import make_controllers, run_world
+
+
+@pytest.mark.parametrize("name", SC.BUILTIN)
+def test_fixed_agrees_with_float_on_the_four_scenarios(model, name):
+    sc = SC.load(name)
+    same_outcomes = 0
+    for seed in range(5):
+        ref, fix, rep = compare_scenario(model, sc, seed=seed, spec=FixedSpec())
+        same_outcomes += all(o["fixed"] == o["float"] for o in rep["outcomes"])
+        # Replayed on the float run's own inputs and noise, the integer model decides the same.
+        assert rep["same_input_agreement"]["action"] >= 0.995, rep["same_input_agreement"]
+        assert rep["same_input_agreement"]["o_class"] >= 0.999, rep["same_input_agreement"]
+    assert same_outcomes >= 4, f"{name}: float and fixed outcomes differ in {5 - same_outcomes} of 5 seeds"
+
+
+def test_float_and_fixed_share_the_noise_sequence(model):
+    sc = SC.load("static")
+    kw = dict(n=1, seed=4, noise="lfsr")
+    a = run_world(sc.world(make_controllers(model, backend="float", **kw)))
+    b = run_world(sc.world(make_controllers(model, backend="fixed", **kw)))
+    k = min(len(a.rows), len(b.rows))
+    na = np.array([r[22:27] for r in a.rows[:k]], dtype=float)
+    nb = np.array([r[22:27] for r in b.rows[:k]], dtype=float)
+    np.testing.assert_array_equal(na, nb)
+    assert np.all((na * 256) == np.round(na * 256)) and na.min() > 0
+
+
+def test_compare_traces_finds_the_first_divergence():
+    class R:
+        def __init__(self, paths, outcomes):
+            self.paths, self.outcomes = paths, outcomes
+
+    row = lambda step, action: [step, 0] + [0.0] * 25 + [action, 0, 0, 0]  # noqa: E731
+    a = [row(0, 3), row(1, 3), row(2, 2), row(3, 3)]
+    b = [row(0, 3), row(1, 3), row(2, 4), row(3, 3)]
+    p = np.zeros((5, 2))
+    q = p.copy()
+    q[3:] = [[0.3, 0.4], [0.6, 0.8]]
+    rep = compare_traces(R([p], ["reached"]), R([q], ["timeout"]), a, b)
+    assert rep["first_divergence_step"] == 2 and rep["identical_decision_share"] == 0.75
+    assert rep["max_position_gap"] == pytest.approx(1.0)
+    assert rep["outcomes"] == [{"vehicle": 0, "float": "reached", "fixed": "timeout"}]
+
+
+def test_compare_and_run_commands(model, tmp_path):
+    model.save(tmp_path / "m")
+    runner = CliRunner()
+    out = tmp_path / "cmp"
+    r = runner.invoke(
+        main, ["compare", "oscillating", "--model", str(tmp_path / "m"), "--out", str(out), "--bits", "6"]
+    )
+    assert r.exit_code == 0, r.output
+    rep = json.loads((out / "compare_report.json").read_text())
+    assert set(rep) >= {"first_divergence_step", "identical_decision_share", "outcomes", "max_position_gap"}
+    assert rep["spec"]["chosen"]["n"] == 6
+    assert (out / "trace_float.csv").exists() and (out / "trace_fixed.csv").exists() and (out / "compare.png").exists()
+    r = runner.invoke(
+        main, ["run", "static", "--model", str(tmp_path / "m"), "--out", str(tmp_path / "f"), "--backend", "fixed"]
+    )
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "f" / "summary.json").read_text())["backend"] == "fixed"
+    r = runner.invoke(
+        main,
+        [
+            "run",
+            "static",
+            "--model",
+            str(tmp_path / "m"),
+            "--out",
+            str(tmp_path / "g"),
+            "--backend",
+            "fixed",
+            "--noise",
+            "uniform",
+        ],
+    )
+    assert r.exit_code == 2 and "the fixed backend draws its noise from the LFSR" in r.output
