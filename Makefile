@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 DEMO   ?= build/demo
 JOBS   ?= 2
 
-.PHONY: demo test test-slow lint clean venv
+.PHONY: demo test test-slow lint clean venv sweep
 
 venv: $(STAMP)
 
@@ -23,7 +23,14 @@ demo: $(STAMP)
 	  $(BIN)/famnn run $$s --model $(DEMO)/model --out $(DEMO)/$$s || exit 1; \
 	done
 	$(BIN)/famnn bench-worlds --model $(DEMO)/model --out $(DEMO)/bench --n 100
+	$(BIN)/famnn run complex --model $(DEMO)/model --out $(DEMO)/complex-fixed --backend fixed
+	$(BIN)/famnn compare complex --model $(DEMO)/model --out $(DEMO)/compare-complex
 	@echo "demo outputs: $(abspath $(DEMO))"
+
+# The full bit-width sweep of docs/fixed-point.md (about 10 minutes on 2 cores).
+sweep: $(STAMP)
+	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
+	$(BIN)/famnn sweep-bits --model $(DEMO)/model --out $(DEMO)/sweep --train-seeds 6
 
 test: $(STAMP)
 	$(BIN)/ruff check .
