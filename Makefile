@@ -25,6 +25,8 @@ demo: $(STAMP)
 	$(BIN)/famnn bench-worlds --model $(DEMO)/model --out $(DEMO)/bench --n 100
 	$(BIN)/famnn run complex --model $(DEMO)/model --out $(DEMO)/complex-fixed --backend fixed
 	$(BIN)/famnn compare complex --model $(DEMO)/model --out $(DEMO)/compare-complex
+	$(BIN)/famnn verilog --model $(DEMO)/model --out $(DEMO)/verilog --parallel all
+	$(BIN)/famnn synth $(DEMO)/verilog
 	@echo "demo outputs: $(abspath $(DEMO))"
 
 # The full bit-width sweep of docs/fixed-point.md (about 10 minutes on 2 cores).

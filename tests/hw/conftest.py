@@ -1,0 +1,30 @@
+import numpy as np
+import pytest
+
+from model.fixedpoint import Quantiser
+from sim.evaluate import _params, navigation_observations
+
+
+@pytest.fixture(scope="session")
+def fixed(model):
+    return model.fixed["quantised"]
+
+
+@pytest.fixture(scope="session")
+def nav_codes(model, fixed):
+    """A recorded navigation trace, quantised: (X_T codes, X_O codes)."""
+    obs = navigation_observations(model, n_steps=400, seed=7, params=_params(model))
+    q = Quantiser(fixed.spec)
+    return q(obs["X_T"][:400]), q(obs["X_O"][:400])
+
+
+def corner_inputs(spec, m=5):
+    """Named corner cases of inputs: all zero, all one, each single component, and halves."""
+    Q = spec.q_max
+    rows = [np.zeros(m), np.full(m, Q), np.full(m, Q // 2), np.full(m, Q - 1)]
+    for k in range(m):
+        e = np.zeros(m)
+        e[k] = Q
+        rows.append(e)
+        rows.append(Q - e)
+    return np.array(rows, dtype=np.int64)
