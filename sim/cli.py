@@ -363,8 +363,15 @@ def synth_cmd(directory: Path, family: str):
 @click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--seeds", default=20, show_default=True, type=click.IntRange(min=1))
+@click.option("--backend", default="float", show_default=True, type=click.Choice(["float", "fixed"]))
+@click.option(
+    "--noise",
+    type=click.Choice(["uniform", "lfsr"]),
+    default=None,
+    help="Noise source (default: uniform for float, lfsr for fixed).",
+)
 @click.argument("scenarios", nargs=-1)
-def scenario_study(model_dir: Path, out: Path, seeds: int, scenarios: tuple):
+def scenario_study(model_dir: Path, out: Path, seeds: int, backend: str, noise: str | None, scenarios: tuple):
     """Run SCENARIOS (default: the paper's four) for noise seeds 0..SEEDS-1 and count outcomes."""
     from collections import Counter
 
@@ -372,7 +379,7 @@ def scenario_study(model_dir: Path, out: Path, seeds: int, scenarios: tuple):
     from sim.run import make_controllers, run_world
 
     model = _load_model(model_dir)
-    report = {"seeds": seeds, "scenarios": {}}
+    report = {"seeds": seeds, "backend": backend, "noise": noise, "scenarios": {}}
     for name in scenarios or SC.BUILTIN:
         try:
             sc = SC.load(name, base=_model_world(model))
@@ -380,7 +387,11 @@ def scenario_study(model_dir: Path, out: Path, seeds: int, scenarios: tuple):
             raise click.ClickException(str(e)) from None
         outcomes, all_ok, steps = Counter(), 0, []
         for seed in range(seeds):
-            r = run_world(sc.world(make_controllers(model, n=sc.n_vehicles, seed=seed)), record=False)
+            try:
+                ctrls = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, noise=noise)
+            except ValueError as e:
+                raise click.UsageError(str(e)) from None
+            r = run_world(sc.world(ctrls), record=False)
             outcomes.update(r.outcomes)
             all_ok += all(o == "reached" for o in r.outcomes)
             steps.append(int(r.steps.max()))

@@ -73,3 +73,53 @@ def test_parse_stat():
     assert parse_stat(text) == {"BUFG": 1, "CARRY4": 15, "FDRE": 185, "LUT2": 4, "LUT6": 7, "DSP48E1": 2}
     with pytest.raises(ValueError, match="no '=== famnn_nav ===' section"):
         parse_stat("nothing")
+
+
+def _lut(i, o):
+    return {"type": "LUT1", "port_directions": {"I0": "input", "O": "output"}, "connections": {"I0": [i], "O": [o]}}
+
+
+def _ff(d, q):
+    return {
+        "type": "FDRE",
+        "port_directions": {"D": "input", "C": "input", "Q": "output"},
+        "connections": {"D": [d], "C": [1], "Q": [q]},
+    }
+
+
+def test_logic_depth_follows_bits_through_carry_chains():
+    from hw.depth import logic_depth
+
+    cells = {
+        "ff_a": _ff(2, 3),
+        "l1": _lut(3, 4),  # one level into S[0]
+        "l2": _lut(3, 5),
+        "l3": _lut(5, 6),
+        "l4": _lut(6, 7),  # three levels into S[3]
+        "c4": {
+            "type": "CARRY4",
+            "port_directions": {
+                "CI": "input",
+                "CYINIT": "input",
+                "S": "input",
+                "DI": "input",
+                "O": "output",
+                "CO": "output",
+            },
+            "connections": {
+                "CI": ["0"],
+                "CYINIT": ["0"],
+                "S": [4, "0", "0", 7],
+                "DI": ["0"] * 4,
+                "O": [8, 9, 10, 11],
+                "CO": [12, 13, 14, 15],
+            },
+        },
+        "ff_b": _ff(8, 16),  # O[0]: depends on S[0] only -> 1 LUT + 1 CARRY4
+        "ff_c": _ff(15, 17),  # CO[3]: depends on S[3] -> 3 LUTs + 1 CARRY4
+    }
+    net = {"modules": {"top": {"cells": cells, "ports": {"i": {"direction": "input", "bits": [2]}}}}}
+    d = logic_depth(net, "top")
+    assert d == {"levels": 4, "path_cells": {"CARRY4": 1, "LUT1": 3}}
+    del cells["ff_c"]
+    assert logic_depth(net, "top")["levels"] == 2
