@@ -32,6 +32,12 @@ from model.fixed import FixedModel, IntSFAM
 from model.fixedpoint import FixedSpec
 
 
+def _refuse(component, message: str):
+    """Raise ValueError from a constructor, without Amaranth's warning that the object went unused."""
+    component._MustUse__silence = True
+    raise ValueError(message)
+
+
 def _index_width(n: int) -> int:
     return max(1, (n - 1).bit_length())
 
@@ -141,7 +147,7 @@ class VigilanceTest(wiring.Component):
 
     def __init__(self, *, spec: FixedSpec, theta: int):
         if not 0 <= theta <= spec.sum_max:
-            raise ValueError(f"VigilanceTest theta must lie in [0, {spec.sum_max}], not {theta}")
+            _refuse(self, f"VigilanceTest theta must lie in [0, {spec.sum_max}], not {theta}")
         self.spec, self.theta = spec, theta
         super().__init__({"s": In(unsigned(spec.sum_width)), "resonant": Out(1)})
 
@@ -200,11 +206,9 @@ class FAMNNClassifier(wiring.Component):
     def __init__(self, *, spec: FixedSpec, net: IntSFAM, n_classes: int, parallel: int, tag_width: int = 1):
         C = net.n_categories
         if isinstance(parallel, bool) or not isinstance(parallel, int) or not 1 <= parallel <= C:
-            raise ValueError(
-                f"FAMNNClassifier parallel must be an integer in [1, {C}] (the categories), not {parallel!r}"
-            )
+            _refuse(self, f"FAMNNClassifier parallel must be an integer in [1, {C}] (the categories), not {parallel!r}")
         if net.spec != spec:
-            raise ValueError("FAMNNClassifier net was made for another FixedSpec")
+            _refuse(self, "FAMNNClassifier net was made for another FixedSpec")
         self.spec, self.net, self.n_classes, self.parallel, self.tag_width = spec, net, n_classes, parallel, tag_width
         self.blocks = math.ceil(C / parallel)
         in_layout = data.StructLayout(
@@ -494,7 +498,7 @@ class FamnnNav(wiring.Component):
         elif isinstance(parallel, int) and not isinstance(parallel, bool) and parallel >= 1:
             p1, p2 = min(parallel, C1), min(parallel, C2)
         else:
-            raise ValueError(f"FamnnNav parallel must be a positive integer or 'all', not {parallel!r}")
+            _refuse(self, f"FamnnNav parallel must be a positive integer or 'all', not {parallel!r}")
         self.fixed, self.spec, self.parallel, self.seed = fixed, spec, parallel, L.check_seed(seed)
         self.c1 = FAMNNClassifier(spec=spec, net=fixed.famnn1, n_classes=S.N_TARGET_CLASSES, parallel=p1)
         self.c2 = FAMNNClassifier(spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=2)

@@ -121,7 +121,6 @@ def test_latency_and_throughput_follow_the_formulas(fixed, parallel):
     assert np.all(np.diff(accepted[:10]) == B) and np.all(np.diff(delivered[:10]) == B)
 
 
-@pytest.mark.filterwarnings("ignore::amaranth.hdl.UnusedElaboratable")
 def test_parameter_errors(fixed):
     with pytest.raises(ValueError) as e:
         FAMNNClassifier(spec=fixed.spec, net=fixed.famnn1, n_classes=6, parallel=7)

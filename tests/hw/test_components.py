@@ -74,7 +74,6 @@ def test_choice_compare_against_the_model():
     run_comb(dut, check)
 
 
-@pytest.mark.filterwarnings("ignore::amaranth.hdl.UnusedElaboratable")
 def test_vigilance_threshold_boundary():
     theta = SPEC.vigilance_threshold(0.4)
     dut = VigilanceTest(spec=SPEC, theta=theta)
