@@ -68,8 +68,9 @@ def describe(top: FamnnNav) -> dict:
         "parallel": {"requested": top.parallel, "famnn1": top.c1.parallel, "famnn2": top.c2.parallel},
         "latency_cycles": top.latency,
         "interval_cycles": top.interval,
-        "timing": "latency = max(ceil(C1/P1), ceil(C2/P2)) + 2 cycles from the accepting cycle to the first valid "
-        "cycle; one decision every max(ceil(C1/P1), ceil(C2/P2)) cycles",
+        "timing": "latency = max(B1, B2) + D + 5 cycles from the accepting cycle to the first valid cycle, "
+        "with B = ceil(C/P) blocks and D = 3 + 2 ceil(log2 max(P1, P2)) pipeline stages; "
+        "one decision every max(B1, B2) cycles",
         "categories": {"famnn1": top.fixed.famnn1.n_categories, "famnn2": top.fixed.famnn2.n_categories},
         "lfsr_seed": top.seed,
         "ports": {
@@ -213,6 +214,7 @@ def synth(directory: Path, *, family: str = "xc7") -> dict:
             "lut_levels": sum(v for k, v in path.items() if k.startswith(("LUT", "MUXF"))),
             "carry4": path.get("CARRY4", 0),
             "dsp48e1": path.get("DSP48E1", 0),
+            "cells": depth["path"],
         },
         "cells": cells,
         "family": family,

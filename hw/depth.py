@@ -5,7 +5,9 @@ as registers, so it counts paths through them. It also reports false loops insid
 chains. This pass reads the netlist that ``write_json`` gives and follows single bits:
 
 * sources: flip-flop outputs, top-level inputs, constants;
-* sinks: flip-flop inputs, top-level outputs, the registered input ports of a DSP48E1;
+* sinks: flip-flop inputs, top-level outputs, the inputs of a DSP48E1 that reach one of its
+  registers (a registered input port, or any data input when MREG or PREG is used; the DSP
+  then counts one level);
 * a LUT, MUXF7/8, CARRY4 or DSP48E1 on the path counts one level. A CARRY4 output
   depends only on the carry-chain bits below it. A DSP48E1 output depends on its
   unregistered data ports. INV and buffers count zero.
@@ -28,10 +30,19 @@ def _is_ff(cell_type: str) -> bool:
     return cell_type.startswith("FD")
 
 
+def _param_set(cell: dict, name: str) -> bool:
+    return str(cell["parameters"].get(name, "0")).strip("0") != ""
+
+
 def _registered(cell: dict, port: str) -> bool:
     """Whether a DSP48E1 data port goes through its input register (AREG/BREG/CREG/DREG != 0)."""
     reg = DSP_REG.get(port)
-    return bool(reg) and str(cell["parameters"].get(reg, "0")).strip("0") != ""
+    return bool(reg) and _param_set(cell, reg)
+
+
+def _dsp_output_registered(cell: dict) -> bool:
+    """A DSP48E1 with its multiplier (MREG) or output (PREG) register starts a new path at P."""
+    return _param_set(cell, "MREG") or _param_set(cell, "PREG")
 
 
 def logic_depth(netlist: dict, top: str) -> dict:
@@ -75,6 +86,9 @@ def logic_depth(netlist: dict, top: str) -> dict:
         if _is_ff(t):
             memo[bit] = (0, None)
             return memo[bit]
+        if t == "DSP48E1" and _dsp_output_registered(mod["cells"][name]):
+            memo[bit] = (1, None)  # the post-register stage of the DSP itself
+            return memo[bit]
         best, via = 0, None
         for b in deps(name, port, k):
             d, _ = depth(b)
@@ -84,7 +98,7 @@ def logic_depth(netlist: dict, top: str) -> dict:
         memo[bit] = (best + w, via)
         return memo[bit]
 
-    sinks = []
+    sinks, dsp_sinks = [], []
     for c in mod["cells"].values():
         t = c["type"]
         if _is_ff(t):
@@ -92,16 +106,21 @@ def logic_depth(netlist: dict, top: str) -> dict:
                 b for q, d in c["port_directions"].items() if d == "input" and q != "C" for b in c["connections"][q]
             ]
         elif t == "DSP48E1":
-            sinks += [b for q in DSP_REG if _registered(c, q) for b in c["connections"].get(q, [])]
+            regd = _dsp_output_registered(c)
+            for q, d in c["port_directions"].items():
+                if d == "input" and q in ("A", "B", "C", "D") and (regd or _registered(c, q)):
+                    dsp_sinks.extend(c["connections"].get(q, []))
     for p in mod["ports"].values():
         if p["direction"] == "output":
             sinks += p["bits"]
     worst, end = 0, None
-    for b in sinks:
-        d, _ = depth(b)
+    # A DSP input that reaches a register inside the DSP counts the DSP as one more level.
+    for b, extra in [(b, 0) for b in sinks] + [(b, 1) for b in dsp_sinks]:
+        d = depth(b)[0] + extra
         if d > worst:
             worst, end = d, b
     kinds = Counter()
+    path = []
     b = end
     while isinstance(b, int) and b in driver:
         name, _, _ = driver[b]
@@ -110,5 +129,6 @@ def logic_depth(netlist: dict, top: str) -> dict:
             break
         if t in LEVEL:
             kinds[t] += 1
+            path.append(f"{t} {name}")
         b = memo.get(b, (0, None))[1]
-    return {"levels": worst, "path_cells": dict(kinds)}
+    return {"levels": worst, "path_cells": dict(kinds), "path": path[::-1]}

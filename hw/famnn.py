@@ -182,28 +182,44 @@ class FAMNNClassifier(wiring.Component):
         ``P``, the categories compared per clock.
     tag_width : int
         Bits carried unchanged from the input to its result (side-band).
+    depth : int, optional
+        Pipeline registers between the issue of a block and the output register;
+        at least :meth:`min_depth` (the default). A top pads the shallower of two
+        classifiers so that both finish together.
 
     Ports
     -----
     i : In(stream.Signature(StructLayout{x: M x n, tag}))
     o : Out(stream.Signature(StructLayout{label, category, unfamiliar, tag}))
 
-    Timing
-    ------
-    With ``B = ceil(C / P)`` blocks of categories:
+    Pipeline
+    --------
+    Each accepted input is split into ``B = ceil(C / P)`` blocks of ``P`` categories,
+    issued one per clock. A block passes through registered stages: the selected
+    weights, the 2M minima, the min-sums, then for each of the ``L = ceil(log2 P)``
+    levels of the comparator tree a stage of cross products and a stage of
+    compare-and-select (ties to the lower index), then padding. The last stage folds
+    the block's winner into the running best of its input, and after the last block
+    writes the result to the output register.
 
-    * latency: ``B + 1`` cycles from the cycle an input is accepted to the cycle
-      its result is first valid (:attr:`latency`): the input register, then one
-      cycle per block;
-    * throughput: one input every ``B`` cycles; with ``P = C`` one per clock.
+    * latency: ``B + depth + 1`` cycles from the cycle an input is accepted to the
+      first cycle its result is valid (:attr:`latency`);
+    * throughput: one input every ``B`` cycles (:attr:`interval`); with ``P = C``,
+      one per clock.
 
-    Each clock compares the ``P`` categories of one block (min-sums, then a tree
-    of :func:`beats` comparators with ties to the lower index) and the block's
-    winner against the running best. A result waits in the output register until
-    taken; while it waits, a finished computation stalls.
+    The pipeline stalls only when a finished result meets a full output register.
     """
 
-    def __init__(self, *, spec: FixedSpec, net: IntSFAM, n_classes: int, parallel: int, tag_width: int = 1):
+    def __init__(
+        self,
+        *,
+        spec: FixedSpec,
+        net: IntSFAM,
+        n_classes: int,
+        parallel: int,
+        tag_width: int = 1,
+        depth: int | None = None,
+    ):
         C = net.n_categories
         if isinstance(parallel, bool) or not isinstance(parallel, int) or not 1 <= parallel <= C:
             _refuse(self, f"FAMNNClassifier parallel must be an integer in [1, {C}] (the categories), not {parallel!r}")
@@ -211,6 +227,13 @@ class FAMNNClassifier(wiring.Component):
             _refuse(self, "FAMNNClassifier net was made for another FixedSpec")
         self.spec, self.net, self.n_classes, self.parallel, self.tag_width = spec, net, n_classes, parallel, tag_width
         self.blocks = math.ceil(C / parallel)
+        self.tree_levels = (parallel - 1).bit_length()
+        lo = self.min_depth(parallel)
+        if depth is None:
+            depth = lo
+        if isinstance(depth, bool) or not isinstance(depth, int) or depth < lo:
+            _refuse(self, f"FAMNNClassifier depth must be an integer >= {lo} for parallel={parallel}, not {depth!r}")
+        self.depth = depth
         in_layout = data.StructLayout(
             {
                 "x": data.ArrayLayout(unsigned(spec.n), spec.m),
@@ -224,9 +247,14 @@ class FAMNNClassifier(wiring.Component):
             }
         )
 
+    @staticmethod
+    def min_depth(parallel: int) -> int:
+        """Stages from issue to fold: weights, minima, sums, and two per comparator-tree level."""
+        return 3 + 2 * (parallel - 1).bit_length()
+
     @property
     def latency(self) -> int:
-        return self.blocks + 1
+        return self.blocks + self.depth + 1
 
     @property
     def interval(self) -> int:
@@ -236,85 +264,147 @@ class FAMNNClassifier(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         spec, net, P, B = self.spec, self.net, self.parallel, self.blocks
-        C = net.n_categories
-        M2 = 2 * spec.m
-        sw = spec.sum_width
+        C, M2, n, sw = net.n_categories, 2 * spec.m, spec.n, spec.sum_width
         iw = _index_width(C)
+        tw = max(1, self.tag_width)
+        pw = spec.product_width
+        stages = []  # one stage: dict of signals, written from the previous one when not stalled
 
+        # -- issue: input register and block counter ------------------------------------
         m.submodules.coder = coder = ComplementCoder(spec=spec)
-        x_reg = Signal(data.ArrayLayout(unsigned(spec.n), spec.m))
-        tag_reg = Signal(max(1, self.tag_width))
-        m.d.comb += coder.x.eq(x_reg)
-
+        x_reg = Signal(data.ArrayLayout(unsigned(n), spec.m))
+        tag_reg = Signal(tw)
         busy = Signal()
         blk = Signal(range(max(B, 2)))
-        best_s = Signal(sw)
-        best_w = Signal(sw)
-        best_j = Signal(iw)
+        m.d.comb += coder.x.eq(x_reg)
+        last_issue = busy & (blk == B - 1)
+        stall = Signal()
+        m.d.comb += self.i.ready.eq(~stall & (~busy | last_issue))
 
-        finishing = busy & (blk == B - 1)
-        out_free = ~self.o.valid | self.o.ready
-        advance = busy & (~finishing | out_free)
-        m.d.comb += self.i.ready.eq(~busy | (finishing & out_free))
+        with m.If(~stall & busy):
+            m.d.sync += blk.eq(Mux(last_issue, 0, blk + 1))
+            with m.If(last_issue):
+                m.d.sync += busy.eq(0)
+        with m.If(self.i.valid & self.i.ready):
+            m.d.sync += [x_reg.eq(self.i.payload.x), tag_reg.eq(self.i.payload.tag), busy.eq(1), blk.eq(0)]
 
-        # Lanes: the weights of category blk * P + lane, as a mux over blocks of constants.
-        lane_s, lane_w, lane_j, lane_ok = [], [], [], []
-        word = lambda row: sum(int(v) << (spec.n * k) for k, v in enumerate(row))  # noqa: E731
+        def stage(name, signals):
+            """Register ``signals`` (name -> (shape, value)) into a new stage; return the registers."""
+            regs = {}
+            for k, (shape, value) in signals.items():
+                r = Signal(shape, name=f"{name}_{k}")
+                with m.If(~stall):
+                    m.d.sync += r.eq(value)
+                regs[k] = r
+            stages.append(regs)
+            return regs
+
+        word = lambda row: sum(int(v) << (n * k) for k, v in enumerate(row))  # noqa: E731
+        issue = {
+            "valid": (1, busy),
+            "first": (1, blk == 0),
+            "last": (1, blk == B - 1),
+            "tag": (tw, tag_reg),
+            "i": (M2 * n, coder.i.as_value()),
+        }
         for lane in range(P):
             cats = [b * P + lane for b in range(B)]
-            rows = Array([Const(word(net.weights_[j]) if j < C else 0, M2 * spec.n) for j in cats])
+            rows = Array([Const(word(net.weights_[j]) if j < C else 0, M2 * n) for j in cats])
             wsum = Array([Const(int(net.weights_[j].sum()) if j < C else 0, sw) for j in cats])
             okay = Array([Const(int(j < C), 1) for j in cats])
-            ms = MinSum(spec=spec)
-            m.submodules[f"minsum{lane}"] = ms
-            m.d.comb += [ms.i.eq(coder.i), ms.w.as_value().eq(rows[blk])]
-            lane_s.append(ms.s)
-            lane_w.append(wsum[blk])
-            lane_j.append(blk * P + lane)
-            lane_ok.append(okay[blk])
+            issue[f"w{lane}"] = (M2 * n, rows[blk])
+            issue[f"W{lane}"] = (sw, wsum[blk])
+            issue[f"j{lane}"] = (iw, blk * P + lane)
+            issue[f"ok{lane}"] = (1, okay[blk])
+        s1 = stage("sel", issue)
 
-        # Reduction tree over lanes: the later (higher-index) side wins only if valid and strictly better.
-        nodes = list(zip(lane_s, lane_w, lane_j, lane_ok))
-        while len(nodes) > 1:
-            nxt = []
-            for k in range(0, len(nodes), 2):
-                if k + 1 == len(nodes):
-                    nxt.append(nodes[k])
-                    continue
-                (sa, wa, ja, oa), (sb, wb, jb, ob) = nodes[k], nodes[k + 1]
-                take_b = Signal(name=f"take_{len(nodes)}_{k}")
-                m.d.comb += take_b.eq(ob & beats(sb, wb, sa, wa))
-                nxt.append((Mux(take_b, sb, sa), Mux(take_b, wb, wa), Mux(take_b, jb, ja), oa | ob))
-            nodes = nxt
-        blk_s, blk_w, blk_j, _ = nodes[0]
+        carry = ("valid", "first", "last", "tag")
+        pass_on = lambda st: {k: (len(st[k]), st[k]) for k in carry}  # noqa: E731
 
-        # Against the running best (the block's categories all have higher indices).
-        take_blk = Signal()
-        m.d.comb += take_blk.eq((blk == 0) | beats(blk_s, blk_w, best_s, best_w))
+        # -- minima, then sums --------------------------------------------------------------
+        mins = pass_on(s1)
+        for lane in range(P):
+            for k in range(M2):
+                a, b = s1["i"][k * n : (k + 1) * n], s1[f"w{lane}"][k * n : (k + 1) * n]
+                mins[f"m{lane}_{k}"] = (n, Mux(a < b, a, b))
+            for key in ("W", "j", "ok"):
+                mins[f"{key}{lane}"] = (len(s1[f"{key}{lane}"]), s1[f"{key}{lane}"])
+        s2 = stage("min", mins)
+        sums = pass_on(s2)
+        for lane in range(P):
+            terms = [s2[f"m{lane}_{k}"] for k in range(M2)]
+            while len(terms) > 1:
+                terms = [terms[j] + terms[j + 1] if j + 1 < len(terms) else terms[j] for j in range(0, len(terms), 2)]
+            sums[f"S{lane}"] = (sw, terms[0])
+            for key in ("W", "j", "ok"):
+                sums[f"{key}{lane}"] = (len(s2[f"{key}{lane}"]), s2[f"{key}{lane}"])
+        cur = stage("sum", sums)
+        lanes = [(f"S{k}", f"W{k}", f"j{k}", f"ok{k}") for k in range(P)]
+
+        # -- comparator tree: products, then compare and select, per level ---------------
+        for level in range(self.tree_levels):
+            prod = pass_on(cur)
+            pairs = [(lanes[k], lanes[k + 1] if k + 1 < len(lanes) else None) for k in range(0, len(lanes), 2)]
+            for p_i, (a, b) in enumerate(pairs):
+                for key, src in zip(("Sa", "Wa", "ja", "oka"), a):
+                    prod[f"{key}{p_i}"] = (len(cur[src]), cur[src])
+                if b is not None:
+                    for key, src in zip(("Sb", "Wb", "jb", "okb"), b):
+                        prod[f"{key}{p_i}"] = (len(cur[src]), cur[src])
+                    prod[f"xa{p_i}"] = (pw, cur[a[0]] * cur[b[1]])  # S_a W_b
+                    prod[f"xb{p_i}"] = (pw, cur[b[0]] * cur[a[1]])  # S_b W_a
+            cur_p = stage(f"prod{level}", prod)
+            sel = pass_on(cur_p)
+            new_lanes = []
+            for p_i, (_, b) in enumerate(pairs):
+                names = (f"S{p_i}", f"W{p_i}", f"j{p_i}", f"ok{p_i}")
+                if b is None:
+                    for dst, key in zip(names, ("Sa", "Wa", "ja", "oka")):
+                        sel[dst] = (len(cur_p[f"{key}{p_i}"]), cur_p[f"{key}{p_i}"])
+                else:
+                    xa, xb = cur_p[f"xa{p_i}"], cur_p[f"xb{p_i}"]
+                    Sa, Sb = cur_p[f"Sa{p_i}"], cur_p[f"Sb{p_i}"]
+                    take_b = cur_p[f"okb{p_i}"] & ((xb > xa) | ((xb == xa) & (Sb > Sa)))
+                    for dst, ka, kb in zip(names, ("Sa", "Wa", "ja", "oka"), ("Sb", "Wb", "jb", "okb")):
+                        va, vb = cur_p[f"{ka}{p_i}"], cur_p[f"{kb}{p_i}"]
+                        sel[dst] = (len(va), Mux(take_b, vb, va) if dst[0] != "o" else va | vb)
+                new_lanes.append(names)
+            cur = stage(f"sel{level}", sel)
+            lanes = new_lanes
+
+        # -- padding, so that two classifiers of one top finish together ---------------------
+        for k in range(self.depth - self.min_depth(P)):
+            cur = stage(f"pad{k}", {key: (len(v), v) for key, v in cur.items()})
+
+        # -- fold the block winner into the running best, and emit --------------------------
+        blk_s, blk_w, blk_j = cur["S0"], cur["W0"], cur["j0"]
+        best_s, best_w, best_j = Signal(sw), Signal(sw), Signal(iw)
+        take = Signal()
+        if B == 1:  # every block is its input's first: nothing to fold
+            m.d.comb += take.eq(1)
+        else:
+            m.d.comb += take.eq(cur["first"] | beats(blk_s, blk_w, best_s, best_w))
         new_s, new_w, new_j = Signal(sw), Signal(sw), Signal(iw)
         m.d.comb += [
-            new_s.eq(Mux(take_blk, blk_s, best_s)),
-            new_w.eq(Mux(take_blk, blk_w, best_w)),
-            new_j.eq(Mux(take_blk, blk_j, best_j)),
+            new_s.eq(Mux(take, blk_s, best_s)),
+            new_w.eq(Mux(take, blk_w, best_w)),
+            new_j.eq(Mux(take, blk_j, best_j)),
         ]
         labels = Array([Const(int(c), max(1, self.n_classes.bit_length())) for c in net.labels_])
-
+        finishing = cur["valid"] & cur["last"]
+        m.d.comb += stall.eq(finishing & self.o.valid & ~self.o.ready)
         with m.If(self.o.valid & self.o.ready):
             m.d.sync += self.o.valid.eq(0)
-        with m.If(advance):
-            m.d.sync += [best_s.eq(new_s), best_w.eq(new_w), best_j.eq(new_j), blk.eq(blk + 1)]
-            with m.If(finishing):
+        with m.If(cur["valid"] & ~stall):
+            m.d.sync += [best_s.eq(new_s), best_w.eq(new_w), best_j.eq(new_j)]
+            with m.If(cur["last"]):
                 m.d.sync += [
                     self.o.valid.eq(1),
                     self.o.payload.label.eq(labels[new_j]),
                     self.o.payload.category.eq(new_j),
                     self.o.payload.unfamiliar.eq(new_s < net.theta),
-                    self.o.payload.tag.eq(tag_reg),
-                    busy.eq(0),
-                    blk.eq(0),
+                    self.o.payload.tag.eq(cur["tag"]),
                 ]
-        with m.If(self.i.valid & self.i.ready):
-            m.d.sync += [x_reg.eq(self.i.payload.x), tag_reg.eq(self.i.payload.tag), busy.eq(1), blk.eq(0)]
         return m
 
 
@@ -374,43 +464,70 @@ class NoiseLFSR(wiring.Component):
 class NN3(wiring.Component):
     """NN3 in integers: column select, add, ReLU, multiply by the noise, argmax, stop.
 
+    Parameters
+    ----------
+    spec : FixedSpec
+    U, V : integer tables (5 x 6, 5 x 30) in the ``weight_frac`` format
+    pipelined : bool
+        False: all combinational (latency 0). True: registers after the sums and after
+        the products, both loaded when ``en`` is high (latency 2 enabled cycles); the
+        argmax stays combinational after the product registers.
+
     Ports
     -----
     t_class : In(3) - 1..6
     o_class : In(5) - 0 no obstacle, 1..30, 31 all blocked
     noise : In(ArrayLayout(unsigned(k), 5)) - LFSR values ``v``; ``N_int = v + 1``
+    en : In(1) - advance the pipeline (only with ``pipelined``)
     a : Out(ArrayLayout(unsigned(activation_width), 5)) - ``A_int``, 0 when stopped
     action : Out(3) - 1..5, 0 when stopped
     stop : Out(1)
 
-    Latency 0 (combinational): two table look-ups, five adders and five
-    ``relu_width`` x ``noise_width`` multipliers, and a 5-way argmax.
+    Logic: two table look-ups, five adders, five ``relu_width`` x ``noise_width``
+    multipliers, and a 5-way argmax as a tree (ties to the lowest index).
     """
 
-    latency = 0
-
-    def __init__(self, *, spec: FixedSpec, U, V):
+    def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False):
         self.spec = spec
         self.U = [[int(v) for v in row] for row in U]
         self.V = [[int(v) for v in row] for row in V]
+        self.pipelined = bool(pipelined)
         A = spec.n_actions
         super().__init__(
             {
                 "t_class": In(3),
                 "o_class": In(5),
                 "noise": In(data.ArrayLayout(unsigned(spec.noise_bits), A)),
+                "en": In(1),
                 "a": Out(data.ArrayLayout(unsigned(spec.activation_width), A)),
                 "action": Out(3),
                 "stop": Out(1),
             }
         )
 
+    @property
+    def latency(self) -> int:
+        return 2 if self.pipelined else 0
+
     def elaborate(self, platform):
         m = Module()
         spec, A = self.spec, self.spec.n_actions
         ww, pw = spec.weight_width, spec.pre_width
-        stop = self.o_class == S.ALL_BLOCKED
+
+        def hold(sig, name):
+            """``sig`` registered on ``en`` when pipelined, else ``sig`` itself."""
+            if not self.pipelined:
+                return sig
+            r = Signal.like(sig, name=name)
+            with m.If(self.en):
+                m.d.sync += r.eq(sig)
+            return r
+
+        stop0 = Signal()
+        m.d.comb += stop0.eq(self.o_class == S.ALL_BLOCKED)
         has_o = (self.o_class >= 1) & (self.o_class <= S.N_OBSTACLE_CLASSES)
+        stop1 = hold(stop0, "stop_s1")
+        stop2 = hold(stop1, "stop_s2")
         acts = []
         for i in range(A):
             u = Array([Const(0, signed(ww))] + [Const(v, signed(ww)) for v in self.U[i]])[self.t_class]
@@ -419,19 +536,29 @@ class NN3(wiring.Component):
             ]
             pre = Signal(signed(pw), name=f"pre{i}")
             m.d.comb += pre.eq(u + Mux(has_o, v, 0))
+            n_int = Signal(spec.noise_width, name=f"n_int{i}")
+            m.d.comb += n_int.eq(self.noise[i] + 1)
+            pre1, n1 = hold(pre, f"pre{i}_s1"), hold(n_int, f"n_int{i}_s1")
             relu = Signal(spec.relu_width, name=f"relu{i}")
-            m.d.comb += relu.eq(Mux(pre > 0, pre[: spec.relu_width], 0))
-            act = Signal(spec.activation_width, name=f"act{i}")
-            m.d.comb += act.eq(Mux(stop, 0, relu * (self.noise[i] + 1)))
+            m.d.comb += relu.eq(Mux(pre1 > 0, pre1[: spec.relu_width], 0))
+            prod = Signal(spec.activation_width, name=f"prod{i}")
+            m.d.comb += prod.eq(Mux(stop1, 0, relu * n1))
+            act = hold(prod, f"act{i}_s2")
             m.d.comb += self.a[i].eq(act)
-            acts.append(act)
-        # Argmax, ties to the lowest index: a later action wins only when strictly larger.
-        best_v, best_i = acts[0], Const(1, 3)
-        for i in range(1, A):
-            take = Signal(name=f"take_action{i + 1}")
-            m.d.comb += take.eq(acts[i] > best_v)
-            best_v, best_i = Mux(take, acts[i], best_v), Mux(take, i + 1, best_i)
-        m.d.comb += [self.stop.eq(stop), self.action.eq(Mux(stop, 0, best_i))]
+            acts.append((act, Const(i + 1, 3)))
+        # Argmax as a tree: the later side wins only when strictly larger, so ties go low.
+        while len(acts) > 1:
+            nxt = []
+            for k in range(0, len(acts), 2):
+                if k + 1 == len(acts):
+                    nxt.append(acts[k])
+                    continue
+                (va, ia), (vb, ib) = acts[k], acts[k + 1]
+                take = Signal(name=f"take_{len(acts)}_{k}")
+                m.d.comb += take.eq(vb > va)
+                nxt.append((Mux(take, vb, va), Mux(take, ib, ia)))
+            acts = nxt
+        m.d.comb += [self.stop.eq(stop2), self.action.eq(Mux(stop2, 0, acts[0][1]))]
         return m
 
 
@@ -477,17 +604,20 @@ class FamnnNav(wiring.Component):
     o : Out(stream.Signature({action, t_class, o_class, stop, unfamiliar_t, unfamiliar_o,
         a: 5 x activation_width, noise: 5 x noise_width}))
 
-    ``noise`` is ``N_int = v + 1``. The LFSR advances once per decision, when
-    the decision enters the output register.
+    ``noise`` is ``N_int = v + 1``. The LFSR advances once per decision, when both
+    classifiers' results are joined.
 
     Timing
     ------
-    ``B1 = ceil(C1 / P1)``, ``B2 = ceil(C2 / P2)`` blocks; both classifiers start
-    together on each accepted input. Latency ``max(B1, B2) + 2`` cycles from the
-    accepting cycle to the first cycle the decision is valid (:attr:`latency`:
-    the classifiers' input register, their blocks, the output register);
-    throughput one decision per ``max(B1, B2)`` cycles (:attr:`interval`), so one
-    per clock when ``P`` covers every category.
+    ``B1 = ceil(C1 / P1)``, ``B2 = ceil(C2 / P2)``. Both classifiers start together on
+    each accepted input and have the same pipeline depth ``D`` (the deeper one's), so
+    they finish ``B2 - B1`` cycles apart. After the join come a register of the classes
+    and noise, NN3's two registers, and the output register.
+
+    * latency: ``max(B1, B2) + D + 5`` cycles from the accepting cycle to the first
+      cycle the decision is valid (:attr:`latency`);
+    * throughput: one decision every ``max(B1, B2)`` cycles (:attr:`interval`), so one
+      per clock when ``P`` covers every category.
     """
 
     def __init__(self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1):
@@ -500,8 +630,12 @@ class FamnnNav(wiring.Component):
         else:
             _refuse(self, f"FamnnNav parallel must be a positive integer or 'all', not {parallel!r}")
         self.fixed, self.spec, self.parallel, self.seed = fixed, spec, parallel, L.check_seed(seed)
-        self.c1 = FAMNNClassifier(spec=spec, net=fixed.famnn1, n_classes=S.N_TARGET_CLASSES, parallel=p1)
-        self.c2 = FAMNNClassifier(spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=2)
+        depth = max(FAMNNClassifier.min_depth(p1), FAMNNClassifier.min_depth(p2))
+        self.c1 = FAMNNClassifier(spec=spec, net=fixed.famnn1, n_classes=S.N_TARGET_CLASSES, parallel=p1, depth=depth)
+        self.c2 = FAMNNClassifier(
+            spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=2, depth=depth
+        )
+        self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
         super().__init__(
             {
                 "i": In(stream.Signature(nav_input_layout(spec))),
@@ -515,7 +649,8 @@ class FamnnNav(wiring.Component):
 
     @property
     def latency(self) -> int:
-        return max(self.c1.latency, self.c2.latency) + 1
+        # The slower classifier, then the join register, NN3's registers, the output register.
+        return max(self.c1.latency, self.c2.latency) + 1 + self.nn3.latency + 1
 
     def elaborate(self, platform):
         m = Module()
@@ -523,7 +658,7 @@ class FamnnNav(wiring.Component):
         m.submodules.famnn1 = c1 = self.c1
         m.submodules.famnn2 = c2 = self.c2
         m.submodules.noise = rng = NoiseLFSR(spec=spec, seed=self.seed)
-        m.submodules.nn3 = nn3 = NN3(spec=spec, U=self.fixed.nn3.U, V=self.fixed.nn3.V)
+        m.submodules.nn3 = nn3 = self.nn3
 
         # Fork: both classifiers take the input in the same cycle.
         q = spec.q_max
@@ -541,33 +676,55 @@ class FamnnNav(wiring.Component):
             c2.i.payload.tag.eq(Cat(no_obstacle, all_blocked)),
         ]
 
-        # Join: NN3 on both results, into the output register.
-        gated_none, gated_all = c2.o.payload.tag[0], c2.o.payload.tag[1]
-        o_class = Signal(5)
-        m.d.comb += o_class.eq(Mux(gated_none, S.NO_OBSTACLE, Mux(gated_all, S.ALL_BLOCKED, c2.o.payload.label)))
-        m.d.comb += [nn3.t_class.eq(c1.o.payload.label), nn3.o_class.eq(o_class), nn3.noise.eq(rng.noise)]
-        out_free = ~self.o.valid | self.o.ready
+        # Pipeline after the join: J (classes, flags, noise) -> NN3 s1 -> NN3 s2 -> output register.
+        valid = [Signal(name=f"v_j{k}") for k in range(3)]
+        stall = Signal()
+        m.d.comb += stall.eq(valid[2] & self.o.valid & ~self.o.ready)
         fire = Signal()
         m.d.comb += [
-            fire.eq(c1.o.valid & c2.o.valid & out_free),
+            fire.eq(c1.o.valid & c2.o.valid & ~stall),
             c1.o.ready.eq(fire),
             c2.o.ready.eq(fire),
             rng.advance.eq(fire),
+            nn3.en.eq(~stall),
         ]
+        gated_none, gated_all = c2.o.payload.tag[0], c2.o.payload.tag[1]
+        o_class = Signal(5)
+        m.d.comb += o_class.eq(Mux(gated_none, S.NO_OBSTACLE, Mux(gated_all, S.ALL_BLOCKED, c2.o.payload.label)))
+        side = {
+            "t_class": (3, c1.o.payload.label),
+            "o_class": (5, o_class),
+            "unfamiliar_t": (1, c1.o.payload.unfamiliar),
+            # FAMNN2's flag only means something when FAMNN2 decided (not gated).
+            "unfamiliar_o": (1, c2.o.payload.unfamiliar & ~gated_none & ~gated_all),
+        }
+        for a in range(spec.n_actions):
+            side[f"noise{a}"] = (spec.noise_bits, rng.noise[a])
+        stages = [{k: Signal(w, name=f"j0_{k}") for k, (w, _) in side.items()}]
+        with m.If(~stall):
+            m.d.sync += valid[0].eq(fire)
+            m.d.sync += [stages[0][k].eq(v) for k, (_, v) in side.items()]
+            for k in (1, 2):
+                stages.append({key: Signal.like(s, name=f"j{k}_{key}") for key, s in stages[0].items()})
+                m.d.sync += valid[k].eq(valid[k - 1])
+                m.d.sync += [stages[k][key].eq(stages[k - 1][key]) for key in stages[0]]
+        j0, j2 = stages[0], stages[2]
+        m.d.comb += [nn3.t_class.eq(j0["t_class"]), nn3.o_class.eq(j0["o_class"])]
+        m.d.comb += [nn3.noise[a].eq(j0[f"noise{a}"]) for a in range(spec.n_actions)]
+
         p = self.o.payload
         with m.If(self.o.valid & self.o.ready):
             m.d.sync += self.o.valid.eq(0)
-        with m.If(fire):
+        with m.If(valid[2] & ~stall):
             m.d.sync += [
                 self.o.valid.eq(1),
                 p.action.eq(nn3.action),
-                p.t_class.eq(c1.o.payload.label),
-                p.o_class.eq(o_class),
+                p.t_class.eq(j2["t_class"]),
+                p.o_class.eq(j2["o_class"]),
                 p.stop.eq(nn3.stop),
-                p.unfamiliar_t.eq(c1.o.payload.unfamiliar),
-                # FAMNN2's flag only means something when FAMNN2 decided (not gated).
-                p.unfamiliar_o.eq(c2.o.payload.unfamiliar & ~gated_none & ~gated_all),
+                p.unfamiliar_t.eq(j2["unfamiliar_t"]),
+                p.unfamiliar_o.eq(j2["unfamiliar_o"]),
             ]
             for a in range(spec.n_actions):
-                m.d.sync += [p.a[a].eq(nn3.a[a]), p.noise[a].eq(rng.noise[a] + 1)]
+                m.d.sync += [p.a[a].eq(nn3.a[a]), p.noise[a].eq(j2[f"noise{a}"] + 1)]
         return m

@@ -95,12 +95,13 @@ def test_the_largest_category_count(parallel):
     np.testing.assert_array_equal(got, expect(net, X))
 
 
-@pytest.mark.parametrize("parallel", [1, 2, 6])
-def test_latency_and_throughput_follow_the_formulas(fixed, parallel):
+@pytest.mark.parametrize(("parallel", "pad"), [(1, 0), (2, 0), (3, 0), (6, 0), (2, 3)])
+def test_latency_and_throughput_follow_the_formulas(fixed, parallel, pad):
     net = fixed.famnn1
-    dut = FAMNNClassifier(spec=fixed.spec, net=net, n_classes=6, parallel=parallel)
+    depth = FAMNNClassifier.min_depth(parallel) + pad
+    dut = FAMNNClassifier(spec=fixed.spec, net=net, n_classes=6, parallel=parallel, depth=depth)
     B = -(-net.n_categories // parallel)
-    assert dut.latency == B + 1 and dut.interval == B
+    assert dut.latency == B + depth + 1 and dut.interval == B
     sim = Simulator(dut)
     sim.add_clock(1e-8)
     accepted, delivered = [], []
@@ -117,7 +118,7 @@ def test_latency_and_throughput_follow_the_formulas(fixed, parallel):
 
     sim.add_testbench(tb)
     sim.run()
-    assert delivered[0] - accepted[0] == B + 1  # latency in cycles
+    assert delivered[0] - accepted[0] == dut.latency  # latency in cycles
     assert np.all(np.diff(accepted[:10]) == B) and np.all(np.diff(delivered[:10]) == B)
 
 
@@ -125,6 +126,9 @@ def test_parameter_errors(fixed):
     with pytest.raises(ValueError) as e:
         FAMNNClassifier(spec=fixed.spec, net=fixed.famnn1, n_classes=6, parallel=7)
     assert str(e.value) == "FAMNNClassifier parallel must be an integer in [1, 6] (the categories), not 7"
+    with pytest.raises(ValueError) as e:
+        FAMNNClassifier(spec=fixed.spec, net=fixed.famnn1, n_classes=6, parallel=4, depth=6)
+    assert str(e.value) == "FAMNNClassifier depth must be an integer >= 7 for parallel=4, not 6"
     with pytest.raises(ValueError) as e:
         FamnnNav(fixed=fixed, parallel=0)
     assert str(e.value) == "FamnnNav parallel must be a positive integer or 'all', not 0"
@@ -214,7 +218,8 @@ def test_top_latency_and_one_decision_per_clock_at_full_parallelism(fixed, paral
     assert delivered[0] - accepted[0] == dut.latency
     assert np.all(np.diff(delivered[:6]) == dut.interval)
     if parallel == "all":
-        assert dut.interval == 1 and dut.latency == 3
+        # Both classifiers have 31 and 6 lanes: 5 tree levels, depth 3 + 2 * 5 = 13.
+        assert dut.interval == 1 and dut.latency == 1 + 13 + 1 + 1 + 2 + 1
 
 
 @pytest.mark.parametrize("parallel", [2, "all"])

@@ -30,7 +30,8 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     d = generate(fixed, tmp_path, parallel=4)
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())
     assert on_disk == json.loads(json.dumps(d))
-    assert d["latency_cycles"] == -(-31 // 4) + 2 and d["interval_cycles"] == 8
+    # B2 = ceil(31 / 4) = 8 blocks, pipeline depth 3 + 2 * 2 = 7, then 1 + 4 after the classifier.
+    assert d["latency_cycles"] == 8 + 7 + 1 + 4 and d["interval_cycles"] == 8
     fields = {f["name"]: f for f in d["ports"]["o__payload"]["fields"]}
     assert fields["action"] == {"name": "action", "lsb": 0, "width": 3}
     assert sum(f["width"] for f in fields.values()) == d["ports"]["o__payload"]["width"]
@@ -44,7 +45,7 @@ def test_synthesis_report(fixed, tmp_path):
     for key in ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "logic_levels"):
         assert isinstance(rep[key], int), key
     assert rep["LUT"] > 100 and rep["FF"] > 100 and rep["logic_levels"] > 5
-    assert json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"] == 33
+    assert json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"] == 31 + 3 + 1 + 4
     assert "LUT" in (tmp_path / "synth_report.txt").read_text()
 
 
@@ -120,6 +121,27 @@ def test_logic_depth_follows_bits_through_carry_chains():
     }
     net = {"modules": {"top": {"cells": cells, "ports": {"i": {"direction": "input", "bits": [2]}}}}}
     d = logic_depth(net, "top")
-    assert d == {"levels": 4, "path_cells": {"CARRY4": 1, "LUT1": 3}}
+    assert d == {
+        "levels": 4,
+        "path_cells": {"CARRY4": 1, "LUT1": 3},
+        "path": ["LUT1 l2", "LUT1 l3", "LUT1 l4", "CARRY4 c4"],
+    }
     del cells["ff_c"]
     assert logic_depth(net, "top")["levels"] == 2
+
+
+def test_logic_depth_stops_at_dsp_registers():
+    from hw.depth import logic_depth
+
+    dsp = {
+        "type": "DSP48E1",
+        "port_directions": {"A": "input", "B": "input", "P": "output", "CLK": "input"},
+        "parameters": {"AREG": "0", "BREG": "0", "MREG": "1", "PREG": "0"},
+        "connections": {"A": [4], "B": [3], "CLK": [1], "P": [5]},
+    }
+    cells = {"ff_a": _ff(2, 3), "l1": _lut(3, 4), "dsp": dsp, "l2": _lut(5, 6), "ff_b": _ff(6, 7)}
+    net = {"modules": {"top": {"cells": cells, "ports": {}}}}
+    # FF -> LUT -> DSP (its multiplier up to MREG) is 2 levels; MREG -> P -> LUT -> FF is 2.
+    assert logic_depth(net, "top")["levels"] == 2
+    dsp["parameters"]["MREG"] = "0"  # fully combinational: FF -> LUT -> DSP -> LUT -> FF
+    assert logic_depth(net, "top")["levels"] == 3
