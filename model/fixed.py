@@ -25,6 +25,7 @@ import numpy as np
 from model import situations as S
 from model.controller import Decision, gate_obstacles, turn_for
 from model.fixedpoint import FixedSpec, Quantiser
+from model.nn3 import column_sums
 
 
 def quantise_weights(w_float, spec: FixedSpec) -> np.ndarray:
@@ -206,12 +207,7 @@ class IntNN3:
         return cls(spec=spec, U=q(nn3.U), V=q(nn3.V))
 
     def preactivation(self, t_class, o_class) -> np.ndarray:
-        t_class = np.atleast_1d(np.asarray(t_class, dtype=np.int64))
-        o_class = np.atleast_1d(np.asarray(o_class, dtype=np.int64))
-        x = self.U[:, t_class - 1].T.copy()
-        has_o = (o_class >= 1) & (o_class <= S.N_OBSTACLE_CLASSES)
-        x[has_o] += self.V[:, o_class[has_o] - 1].T
-        return x
+        return column_sums(self.U, self.V, t_class, o_class)
 
     def activations(self, t_class, o_class, noise_int) -> np.ndarray:
         return np.maximum(self.preactivation(t_class, o_class), 0) * np.asarray(noise_int, dtype=np.int64)

@@ -65,6 +65,19 @@ def association_weight(*, activation, t, tau, alpha, P):
     return -alpha * np.exp(-(np.asarray(activation) / tau) * t) + (alpha - np.asarray(P))
 
 
+def column_sums(U, V, t_class, o_class) -> np.ndarray:
+    """``U[:, T] + V[:, O]`` for one-hot T (1..6) and O (0 = none, 1..30): (n, 5).
+
+    Shared by the float and the integer NN3, so both select columns the same way.
+    """
+    t_class = np.atleast_1d(np.asarray(t_class, dtype=np.int64))
+    o_class = np.atleast_1d(np.asarray(o_class, dtype=np.int64))
+    x = U[:, t_class - 1].T.copy()
+    has_o = (o_class >= 1) & (o_class <= S.N_OBSTACLE_CLASSES)
+    x[has_o] += V[:, o_class[has_o] - 1].T
+    return x
+
+
 class NN3:
     """Decision network: U (5 x 6) for target classes, V (5 x 30) for obstacle classes.
 
@@ -126,12 +139,7 @@ class NN3:
         ``t_class`` is 1..6; ``o_class`` is 0 (no obstacle: O = 0) or 1..30.
         Returns (n, 5).
         """
-        t_class = np.atleast_1d(np.asarray(t_class, dtype=np.int64))
-        o_class = np.atleast_1d(np.asarray(o_class, dtype=np.int64))
-        x = self.U[:, t_class - 1].T.copy()
-        has_o = (o_class >= 1) & (o_class <= S.N_OBSTACLE_CLASSES)
-        x[has_o] += self.V[:, o_class[has_o] - 1].T
-        return x
+        return column_sums(self.U, self.V, t_class, o_class)
 
     def activations(self, t_class, o_class, noise) -> np.ndarray:
         """Eq. (1): ``g(pre) * N`` with ``noise`` (n, 5) on (0, beta]."""

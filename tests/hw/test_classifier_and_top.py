@@ -44,6 +44,29 @@ def run_classifier(dut, X, *, idle=0.0, backpressure=0.0):
     return np.array(got).reshape(-1, 3)
 
 
+def measure_timing(dut, cycles, setup=None):
+    """Cycles at which inputs were accepted and at which a result was valid, at full rate."""
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+    accepted, delivered = [], []
+
+    async def tb(ctx):
+        ctx.set(dut.o.ready, 1)
+        ctx.set(dut.i.valid, 1)
+        if setup:
+            setup(ctx)
+        for cycle in range(cycles):
+            _, _, iv, ir, ov = await ctx.tick().sample(dut.i.valid, dut.i.ready, dut.o.valid)
+            if iv and ir:
+                accepted.append(cycle)
+            if ov:
+                delivered.append(cycle)
+
+    sim.add_testbench(tb)
+    sim.run()
+    return accepted, delivered
+
+
 def expect(net, X):
     e = net.explain(np.asarray(X))
     return np.stack([e.labels, e.category, e.unfamiliar.astype(int)], axis=1)
@@ -102,22 +125,7 @@ def test_latency_and_throughput_follow_the_formulas(fixed, parallel, pad):
     dut = FAMNNClassifier(spec=fixed.spec, net=net, n_classes=6, parallel=parallel, depth=depth)
     B = -(-net.n_categories // parallel)
     assert dut.latency == B + depth + 1 and dut.interval == B
-    sim = Simulator(dut)
-    sim.add_clock(1e-8)
-    accepted, delivered = [], []
-
-    async def tb(ctx):
-        ctx.set(dut.o.ready, 1)
-        ctx.set(dut.i.valid, 1)
-        for cycle in range(12 * B + 4):
-            _, _, iv, ir, ov = await ctx.tick().sample(dut.i.valid, dut.i.ready, dut.o.valid)
-            if iv and ir:
-                accepted.append(cycle)
-            if ov:
-                delivered.append(cycle)
-
-    sim.add_testbench(tb)
-    sim.run()
+    accepted, delivered = measure_timing(dut, 12 * B + depth + 4)
     assert delivered[0] - accepted[0] == dut.latency  # latency in cycles
     assert np.all(np.diff(accepted[:10]) == B) and np.all(np.diff(delivered[:10]) == B)
 
@@ -197,24 +205,12 @@ def test_top_is_bit_exact_with_the_fixed_model(fixed, nav_codes, parallel, idle,
 @pytest.mark.parametrize("parallel", [1, 4, "all"])
 def test_top_latency_and_one_decision_per_clock_at_full_parallelism(fixed, parallel):
     dut = FamnnNav(fixed=fixed, parallel=parallel)
-    sim = Simulator(dut)
-    sim.add_clock(1e-8)
-    accepted, delivered = [], []
 
-    async def tb(ctx):
-        ctx.set(dut.o.ready, 1)
-        ctx.set(dut.i.valid, 1)
+    def setup(ctx):
         for k in range(5):
             ctx.set(dut.i.payload.xo[k], 3)
-        for cycle in range(8 * dut.interval + dut.latency + 2):
-            _, _, iv, ir, ov = await ctx.tick().sample(dut.i.valid, dut.i.ready, dut.o.valid)
-            if iv and ir:
-                accepted.append(cycle)
-            if ov:
-                delivered.append(cycle)
 
-    sim.add_testbench(tb)
-    sim.run()
+    accepted, delivered = measure_timing(dut, 8 * dut.interval + dut.latency + 2, setup)
     assert delivered[0] - accepted[0] == dut.latency
     assert np.all(np.diff(delivered[:6]) == dut.interval)
     if parallel == "all":
