@@ -359,6 +359,64 @@ def synth_cmd(directory: Path, family: str):
     del rep
 
 
+@main.command("faults")
+@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--worlds", default=20, show_default=True, type=click.IntRange(min=1), help="Random worlds per fault.")
+@click.option(
+    "--scenario-seeds",
+    default=2,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Noise seeds per scenario and fault.",
+)
+@click.option(
+    "--vectors",
+    default=20_000,
+    show_default=True,
+    type=click.IntRange(min=100),
+    help="Navigation vectors for the recognition figures.",
+)
+@click.option(
+    "--flip-draws",
+    default=3,
+    show_default=True,
+    type=click.IntRange(min=1),
+    help="Random draws per number of bit flips.",
+)
+@click.option(
+    "--kind",
+    "kinds",
+    multiple=True,
+    type=click.Choice(["SensorStuck", "Dropout", "ReadingNoise", "CategoryLost", "BitFlips"]),
+    help="Run only these kinds of fault (repeatable); the fault-free reference always runs.",
+)
+def faults_cmd(
+    model_dir: Path, out: Path, worlds: int, scenario_seeds: int, vectors: int, flip_draws: int, kinds: tuple
+):
+    """Fault-injection campaign on the fixed-point controller: sensors, categories, weight bits."""
+    from sim.faults import campaign, default_faults
+    from sim.plots import plot_faults
+    from sim.run import fixed_model_for
+
+    model = _load_model(model_dir)
+    fl = default_faults(
+        fixed_model_for(model), detected_reading_max=_model_world(model).detected_reading_max, flip_draws=flip_draws
+    )
+    if kinds:
+        fl = [f for f in fl if type(f).__name__ in kinds or f.name == "none"]
+    report = campaign(model, faults=fl, n_vectors=vectors, n_worlds=worlds, scenario_seeds=scenario_seeds)
+    _write_json(out / "faults_report.json", report)
+    plot_faults(report, out / "faults.png")
+    click.echo(f"{'kind':<14} {'faults':>6} {'reached min':>12} {'median':>8} {'collision max':>14} {'O acc min':>10}")
+    for kind, v in report["summary"].items():
+        click.echo(
+            f"{kind:<14} {v['count']:>6} {100 * v['reached_min']:>11.1f}% {100 * v['reached_median']:>7.1f}% "
+            f"{100 * v['collision_max']:>13.1f}% {100 * v['o_accuracy_min']:>9.2f}%"
+        )
+    click.echo(f"report: {out / 'faults_report.json'}")
+
+
 @main.command("scenario-study")
 @click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))

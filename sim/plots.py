@@ -185,3 +185,27 @@ def plot_sweep(report, path):
     a2.set_ylabel("weight memory (KiB)")
     a2.legend(fontsize=7)
     _save(fig, path)
+
+
+def plot_faults(report, path):
+    """Reached rate (random worlds) and O-class accuracy under each fault, fault-free first."""
+    rows = report["faults"]
+    names = [r["name"] for r in rows]
+    reached = [100 * r["navigation"]["random_worlds"]["reached"] for r in rows]
+    coll = [100 * r["navigation"]["random_worlds"]["collision"] for r in rows]
+    oacc = [100 * r["recognition"]["o_accuracy"] for r in rows]
+    tacc = [100 * r["recognition"]["t_accuracy"] for r in rows]
+    y = np.arange(len(rows))[::-1]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 0.22 * len(rows) + 1.6), sharey=True)
+    a1.barh(y, reached, color="tab:green", label="reached")
+    a1.barh(y, coll, left=reached, color="tab:red", label="collision")
+    a1.set_xlabel(f"% of {report['n_worlds']} random worlds")
+    a1.set_xlim(0, 100)
+    a1.legend(loc="lower left", fontsize=7)
+    a2.plot(oacc, y, "o", color="tab:blue", ms=3, label="O class accuracy")
+    a2.plot(tacc, y, "s", color="tab:orange", ms=3, label="T class accuracy")
+    a2.set_xlabel(f"% of {report['n_vectors']} navigation vectors")
+    a2.legend(loc="lower left", fontsize=7)
+    a1.set_yticks(y, names, fontsize=6)
+    fig.suptitle("fixed-point controller under faults", fontsize=10)
+    _save(fig, path)

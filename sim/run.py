@@ -100,6 +100,7 @@ class RunResult:
     paths: list  # per vehicle, (k, 2) positions including the start
     rows: list = field(default_factory=list)
     osc_paths: np.ndarray | None = None
+    saturated: list = field(default_factory=list)  # per vehicle: readings the quantiser saturated (fixed only)
 
     def summary(self, **extra) -> dict:
         return {
@@ -110,6 +111,11 @@ class RunResult:
                     "outcome": o,
                     "steps": int(self.steps[i]),
                     "path_length_m": round(float(self.path_length[i]), 6),
+                    **(
+                        {"saturated_readings": self.saturated[i]}
+                        if self.saturated and self.saturated[i] is not None
+                        else {}
+                    ),
                 }
                 for i, o in enumerate(self.outcomes)
             ],
@@ -147,6 +153,7 @@ def run_world(world: World, *, record: bool = True) -> RunResult:
         paths=[np.array(p) for p in paths],
         rows=rows,
         osc_paths=np.array(osc),
+        saturated=[getattr(getattr(c, "quantiser", None), "saturated", None) for c in world.controllers],
     )
 
 

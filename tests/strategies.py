@@ -22,3 +22,50 @@ def labelled_sets(draw):
     """Consistent labelled float data sets on a 1/20 grid in [0, 1]: (X, y, rho)."""
     X, y, rho = draw(labelled_codes(q_max=20))
     return X / 20.0, y, rho
+
+
+# -- scenario documents: mostly well-formed, with random damage -------------------------------
+
+_point = st.lists(st.floats(-5, 25, allow_nan=False), min_size=2, max_size=2)
+_junk = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-3, 3),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=4),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
+_value = st.one_of(_point, st.floats(-1, 5, allow_nan=False), _junk)
+
+
+@st.composite
+def scenario_documents(draw):
+    """Dicts shaped like scenario files, with keys dropped, added or given wrong values."""
+    doc = {"arena": draw(st.one_of(st.just([0.0, 0.0, 20.0, 20.0]), _value))}
+    tables = {
+        "circle": ("center", "radius"),
+        "rect": ("min", "max"),
+        "wall": ("from", "to"),
+        "oscillator": ("from", "to", "radius", "speed", "phase"),
+        "vehicle": ("start", "target", "heading_deg"),
+    }
+    for name, keys in tables.items():
+        rows = []
+        for _ in range(draw(st.integers(0, 3))):
+            row = {k: draw(_value) for k in keys if draw(st.booleans()) or k in ("start", "target")}
+            if draw(st.integers(0, 9)) == 0:
+                row[draw(st.text(min_size=1, max_size=5))] = draw(_junk)
+            rows.append(row)
+        if rows or draw(st.booleans()):
+            doc[name] = rows if draw(st.integers(0, 9)) else draw(_junk)
+    if draw(st.booleans()):
+        doc["params"] = draw(
+            st.one_of(
+                st.dictionaries(st.sampled_from(["step_m", "max_steps", "warp", "gate_at_target"]), _value, max_size=3),
+                _junk,
+            )
+        )
+    if draw(st.integers(0, 9)) == 0:
+        doc[draw(st.text(min_size=1, max_size=6))] = draw(_junk)
+    return doc

@@ -90,3 +90,69 @@ def test_version_1_files_are_still_read(model, tmp_path):
     )
     back = TrainedModel.load(tmp_path)
     assert back.fixed == {} and back.famnn2.n_categories == model.famnn2.n_categories
+
+
+def _rewrite(path, mutate):
+    import hashlib
+
+    doc = json.loads(path.read_text())
+    mutate(doc["payload"])
+    doc["sha256"] = hashlib.sha256(
+        json.dumps(doc["payload"], sort_keys=True, separators=(",", ":")).encode()
+    ).hexdigest()
+    path.write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize(
+    ("mutate", "msg"),
+    [
+        (lambda p: p["famnn1"].update(weights=[[0.5] * 9]), "bad model contents: SFAM weights must be (n, 2M)"),
+        (lambda p: p["nn3"].update(U=[[1.0] * 6] * 4), "bad model contents: NN3 U must be 5x6 and V 5x30"),
+        (lambda p: p.pop("famnn2"), "bad model contents: 'famnn2'"),
+        (
+            lambda p: p["fixed"]["quantised"]["famnn2"]["weights"][0].__setitem__(0, 2000),
+            "bad model contents: IntSFAM weights must lie in [0, 1023] for n=10",
+        ),
+        (
+            lambda p: p["fixed"]["quantised"]["spec"].update(n=40),
+            "bad model contents: FixedSpec n must lie in [2, 16], not 40",
+        ),
+    ],
+)
+def test_wrong_shapes_and_values_in_a_model_file(model, tmp_path, mutate, msg):
+    path = model.save(tmp_path)
+    _rewrite(path, mutate)
+    with pytest.raises(ModelFileError) as e:
+        TrainedModel.load(path)
+    assert str(e.value).startswith(f"{path}: ") and msg in str(e.value)
+
+
+def test_an_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
+    import os
+
+    from model.bundle import atomic_write_text
+
+    target = tmp_path / "report.json"
+    atomic_write_text(target, "old\n")
+
+    def boom(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write_text(target, "new\n")
+    assert target.read_text() == "old\n"  # the old file is intact, not half-written
+    assert [p.name for p in tmp_path.iterdir()] == ["report.json"]  # and no temporary is left
+
+
+def test_fixed_backend_counts_saturated_readings(model):
+    from model.fixed import FixedController
+    from model.noise import LFSRNoise
+
+    c = FixedController(model.fixed["quantised"], noise=LFSRNoise(seed=1, bits=8))
+    x_o = np.array([[np.nan, -0.2, 1.5, np.inf, 0.3]])
+    d = c.decide(_obs(S.temperature(90.0), x_o))
+    assert c.quantiser.saturated == 4
+    assert d.raw["xo_q"].tolist() == [[0, 0, 1023, 1023, 307]]
+    with pytest.raises(ValueError, match="SFAM input must be finite"):
+        FloatController(model, noise=UniformNoise(seed=1)).decide(_obs(S.temperature(90.0), x_o))

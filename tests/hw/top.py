@@ -1,0 +1,55 @@
+"""Helpers for testbenches of the famnn_nav top: inputs, expected outputs, a full-traffic run."""
+
+import numpy as np
+from amaranth.sim import Simulator
+
+from model.noise import LFSRNoise
+from tests.hw.streams import collect, drive
+
+OUT_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o")
+
+
+def top_fields(dut):
+    p = dut.o.payload
+    return [getattr(p, f) for f in OUT_FIELDS] + [p.a[k] for k in range(5)] + [p.noise[k] for k in range(5)]
+
+
+def expected_top(fixed, XT, XO, seed):
+    n_int = LFSRNoise(seed=seed, bits=fixed.spec.noise_bits).draw_ints(len(XT))
+    r = fixed.decide_codes(XT, XO, n_int)
+    return np.column_stack([r[f] for f in OUT_FIELDS] + [r["A"], n_int]).astype(np.int64)
+
+
+def top_inputs(fixed, nav_codes, k=120):
+    XT, XO = nav_codes[0][:k].copy(), nav_codes[1][:k].copy()
+    Q = fixed.spec.q_max
+    XO[0], XO[1], XT[2] = Q, 0, 0  # gated "no obstacle", gated "all blocked", all-zero temperatures
+    XT[3], XO[3] = Q, Q  # all-one inputs
+    return XT, XO
+
+
+def put_top(dut):
+    def put(ctx, item):
+        xt, xo = item
+        for k in range(5):
+            ctx.set(dut.i.payload.xt[k], int(xt[k]))
+            ctx.set(dut.i.payload.xo[k], int(xo[k]))
+
+    return put
+
+
+def run_top(dut, XT, XO, *, idle=0.0, backpressure=0.0):
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+    got = []
+
+    async def src(ctx):
+        await drive(ctx, dut.i, list(zip(XT, XO)), put_top(dut), idle=idle, seed=11)
+
+    async def sink(ctx):
+        await collect(ctx, dut.o, len(XT), top_fields(dut), got, backpressure=backpressure, seed=12)
+
+    sim.add_testbench(src)
+    sim.add_testbench(sink)
+    sim.run()
+    return np.array(got)
