@@ -208,4 +208,5 @@ def plot_faults(report, path):
     a2.legend(loc="lower left", fontsize=7)
     a1.set_yticks(y, names, fontsize=6)
     fig.suptitle("fixed-point controller under faults", fontsize=10)
+    fig.tight_layout()
     _save(fig, path)
