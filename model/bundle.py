@@ -61,6 +61,12 @@ class TrainedModel:
     meta: dict = field(default_factory=dict)
     fixed: dict = field(default_factory=dict)  # source name -> model.fixed.FixedModel
 
+    def world_params(self):
+        """The world parameters the model was trained with (the sensor model is part of the model)."""
+        from sim.world import WorldParams
+
+        return WorldParams(**self.meta["world"]) if self.meta.get("world") else WorldParams()
+
     def to_payload(self) -> dict:
         return {
             "famnn1": self.famnn1.to_dict(),

@@ -54,12 +54,6 @@ def _world_overrides(pairs) -> dict:
     return out
 
 
-def _model_world(model):
-    from sim.world import WorldParams
-
-    return WorldParams(**model.meta["world"]) if model.meta.get("world") else WorldParams()
-
-
 def _spec(bits):
     from model.fixedpoint import FixedSpec
 
@@ -146,7 +140,7 @@ def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, nois
 
     model = _load_model(model_dir)
     try:
-        sc = SC.load(scenario, base=_model_world(model))
+        sc = SC.load(scenario, base=model.world_params())
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
     try:
@@ -211,7 +205,7 @@ def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits: int | No
 
     model = _load_model(model_dir)
     try:
-        sc = SC.load(scenario, base=_model_world(model))
+        sc = SC.load(scenario, base=model.world_params())
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
     spec = _spec(bits) or FixedSpec()
@@ -351,12 +345,11 @@ def synth_cmd(directory: Path, family: str):
     from hw.build import synth
 
     try:
-        rep = synth(directory, family=family)
+        synth(directory, family=family)
     except (FileNotFoundError, RuntimeError) as e:
         raise click.ClickException(str(e)) from None
     click.echo((directory / "synth_report.txt").read_text().strip())
     click.echo(f"report: {directory / 'synth_report.json'}")
-    del rep
 
 
 @main.command("faults")
@@ -401,7 +394,7 @@ def faults_cmd(
 
     model = _load_model(model_dir)
     fl = default_faults(
-        fixed_model_for(model), detected_reading_max=_model_world(model).detected_reading_max, flip_draws=flip_draws
+        fixed_model_for(model), detected_reading_max=model.world_params().detected_reading_max, flip_draws=flip_draws
     )
     if kinds:
         fl = [f for f in fl if type(f).__name__ in kinds or f.name == "none"]
@@ -440,7 +433,7 @@ def scenario_study(model_dir: Path, out: Path, seeds: int, backend: str, noise: 
     report = {"seeds": seeds, "backend": backend, "noise": noise, "scenarios": {}}
     for name in scenarios or SC.BUILTIN:
         try:
-            sc = SC.load(name, base=_model_world(model))
+            sc = SC.load(name, base=model.world_params())
         except ScenarioError as e:
             raise click.ClickException(str(e)) from None
         outcomes, all_ok, steps = Counter(), 0, []

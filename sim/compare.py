@@ -140,14 +140,14 @@ def sweep_bits(
     """
     from model.training import training_data
     from sim import scenario as SC
-    from sim.evaluate import _params, navigation_observations
+    from sim.evaluate import navigation_observations
 
     obs = navigation_observations(
-        model, n_steps=n_vectors, seed=seed, params=_params(model), progress=progress, desc="navigation vectors"
+        model, n_steps=n_vectors, seed=seed, params=model.world_params(), progress=progress, desc="navigation vectors"
     )
     X_T, X_O = obs["X_T"][:n_vectors], obs["X_O"][:n_vectors]
     data = training_data(model) if "trained" in sources else None
-    world = _params(model)
+    world = model.world_params()
     scenarios = [SC.load(name, base=world) for name in SC.BUILTIN]
     rows = []
     base = FixedSpec()

@@ -79,7 +79,9 @@ def navigation_samples(model, *, n_t: int, n_o: int, seed: int = 0, params=None,
 
 def classifier_report(model, data, *, n_test: int = 10_000, seed: int = 0, progress: bool = False) -> dict:
     """The figures of train_report.json for FAMNN1 and FAMNN2."""
-    samples = navigation_samples(model, n_t=n_test, n_o=n_test, seed=seed, params=_params(model), progress=progress)
+    samples = navigation_samples(
+        model, n_t=n_test, n_o=n_test, seed=seed, params=model.world_params(), progress=progress
+    )
     rng = np.random.default_rng(TEST_SEED_BASE + seed)
     X1u, y1u, _ = famnn1_training_set(rng, n=n_test, arena_m=model.meta.get("training", {}).get("arena_m", 20.0))
     cfg = model.meta.get("training", {})
@@ -88,7 +90,7 @@ def classifier_report(model, data, *, n_test: int = 10_000, seed: int = 0, progr
     X2u, y2u = famnn2_training_set(
         rng,
         n=min(n_test, 2000),
-        world_params=_params(model),
+        world_params=model.world_params(),
         radius_range=tuple(cfg.get("obstacle_radius_m", (0.1, 0.5))),
         balanced=False,
     )
@@ -113,13 +115,6 @@ def classifier_report(model, data, *, n_test: int = 10_000, seed: int = 0, progr
     return out
 
 
-def _params(model):
-    from sim.world import WorldParams
-
-    w = model.meta.get("world")
-    return WorldParams(**w) if w else WorldParams()
-
-
 OUTCOME_NAMES = ("reached", "collision", "stopped", "timeout")
 
 
@@ -128,7 +123,7 @@ def bench_worlds(
 ):
     """Run FAMNN (float) and the potential-field baseline on the same ``n`` random worlds."""
     spec = spec or RandomWorldSpec()
-    params = params or _params(model)
+    params = params or model.world_params()
     per = {"famnn": [], "potential_field": []}
     for k in tqdm(range(n), desc="random worlds", disable=not progress):
         sc, L = random_world(seed * 100_000 + k, spec=spec, params=params)

@@ -26,7 +26,7 @@ from model.fixed import FixedController
 from model.fixedpoint import Quantiser
 from model.lfsr import LFSR, seed_from
 from model.noise import LFSRNoise
-from sim.evaluate import OUTCOME_NAMES, _params, navigation_observations
+from sim.evaluate import OUTCOME_NAMES, navigation_observations
 from sim.randomworld import random_world
 from sim.run import fixed_model_for, run_world, vehicle_seeds
 
@@ -79,7 +79,7 @@ def recognition(fixed, fault: Fault, X_T, X_O, y_T, y_O, noise_int, ref_action, 
     }
 
 
-def navigation(model, fixed, fault: Fault, *, n_worlds: int, scenarios, scenario_seeds: int, params) -> dict:
+def navigation(fixed, fault: Fault, *, n_worlds: int, scenarios, scenario_seeds: int, params) -> dict:
     faulty = fault.model(fixed)
 
     def controllers(n, seed):
@@ -119,7 +119,7 @@ def campaign(
     """Run every fault; return the JSON report."""
     from sim import scenario as SC
 
-    params = _params(model)
+    params = model.world_params()
     fixed = fixed_model_for(model, source=source)
     faults = faults if faults is not None else default_faults(fixed, detected_reading_max=params.detected_reading_max)
     obs = navigation_observations(
@@ -137,7 +137,7 @@ def campaign(
         row = {"name": f.name, "kind": _kind(f), "params": {k: v for k, v in asdict(f).items() if k != "name"}}
         row["recognition"] = recognition(fixed, f, X_T, X_O, y_T, y_O, noise_int, ref_action, seed=i)
         row["navigation"] = navigation(
-            model, fixed, f, n_worlds=n_worlds, scenarios=scenarios, scenario_seeds=scenario_seeds, params=params
+            fixed, f, n_worlds=n_worlds, scenarios=scenarios, scenario_seeds=scenario_seeds, params=params
         )
         rows.append(row)
     base = rows[0] if rows and rows[0]["kind"] == "Fault" else None

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from model.fixedpoint import Quantiser
-from sim.evaluate import _params, navigation_observations
+from sim.evaluate import navigation_observations
 
 
 @pytest.fixture(scope="session")
@@ -13,7 +13,7 @@ def fixed(model):
 @pytest.fixture(scope="session")
 def nav_codes(model, fixed):
     """A recorded navigation trace, quantised: (X_T codes, X_O codes)."""
-    obs = navigation_observations(model, n_steps=400, seed=7, params=_params(model))
+    obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
     return q(obs["X_T"][:400]), q(obs["X_O"][:400])
 
