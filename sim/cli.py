@@ -64,6 +64,14 @@ def _write_json(path: Path, obj):
     atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
 
 
+MODEL = click.option(
+    "--model", "model_dir", required=True, type=click.Path(path_type=Path), help="Folder (or file) of a trained model."
+)
+OUT = click.option(
+    "--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder."
+)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 def main():
     """famnn: Fuzzy ARTMAP navigation, from the float model to the FPGA."""
@@ -120,10 +128,8 @@ def train(out: Path, seed: int, n_test: int, figures: bool, world: tuple):
 
 @main.command()
 @click.argument("scenario")
-@click.option(
-    "--model", "model_dir", required=True, type=click.Path(path_type=Path), help="Folder (or file) of a trained model."
-)
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@MODEL
+@OUT
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the NN3 noise.")
 @click.option("--backend", default="float", show_default=True, type=click.Choice(["float", "fixed"]))
 @click.option(
@@ -155,8 +161,8 @@ def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, nois
 
 
 @main.command("bench-worlds")
-@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@MODEL
+@OUT
 @click.option("--n", "n", default=200, show_default=True, type=click.IntRange(min=1), help="Number of random worlds.")
 @click.option("--seed", default=0, show_default=True, type=int)
 def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
@@ -182,8 +188,8 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
 
 @main.command()
 @click.argument("scenario")
-@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@MODEL
+@OUT
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option(
     "--bits", type=click.IntRange(2, 16), default=None, help="Input width n (default: the FixedSpec default)."
@@ -231,8 +237,8 @@ def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits: int | No
 
 
 @main.command("sweep-bits")
-@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@MODEL
+@OUT
 @click.option("--min-bits", default=4, show_default=True, type=click.IntRange(2, 16))
 @click.option("--max-bits", default=12, show_default=True, type=click.IntRange(2, 16))
 @click.option("--vectors", default=100_000, show_default=True, type=click.IntRange(min=1000))
@@ -294,8 +300,8 @@ def _parallel(text: str):
 
 
 @main.command("verilog")
-@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@MODEL
+@OUT
 @click.option(
     "--parallel",
     "parallel",
@@ -353,8 +359,8 @@ def synth_cmd(directory: Path, family: str):
 
 
 @main.command("faults")
-@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@MODEL
+@OUT
 @click.option("--worlds", default=20, show_default=True, type=click.IntRange(min=1), help="Random worlds per fault.")
 @click.option(
     "--scenario-seeds",
@@ -411,8 +417,8 @@ def faults_cmd(
 
 
 @main.command("scenario-study")
-@click.option("--model", "model_dir", required=True, type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@MODEL
+@OUT
 @click.option("--seeds", default=20, show_default=True, type=click.IntRange(min=1))
 @click.option("--backend", default="float", show_default=True, type=click.Choice(["float", "fixed"]))
 @click.option(
@@ -458,7 +464,7 @@ def scenario_study(model_dir: Path, out: Path, seeds: int, backend: str, noise: 
 
 @main.command("train-study")
 @click.option("--seeds", default=20, show_default=True, type=click.IntRange(min=1))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@OUT
 @click.option("--n-test", default=10_000, show_default=True, type=click.IntRange(min=100))
 @click.option("--world", "world", multiple=True, metavar="KEY=VALUE", help="Override a world parameter (repeatable).")
 def train_study(seeds: int, out: Path, n_test: int, world: tuple):
