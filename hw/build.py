@@ -69,7 +69,8 @@ def describe(top: FamnnNav) -> dict:
         "latency_cycles": top.latency,
         "interval_cycles": top.interval,
         "timing": "latency = max(B1, B2) + D + 5 cycles from the accepting cycle to the first valid cycle, "
-        "with B = ceil(C/P) blocks and D = 3 + 2 ceil(log2 max(P1, P2)) pipeline stages; "
+        "with B = ceil(C/P) blocks and D the classifiers' common pipeline depth "
+        "(3 + 2 ceil(log2 P), plus 3 for the fold when B > 1, the larger of the two); "
         "one decision every max(B1, B2) cycles",
         "categories": {"famnn1": top.fixed.famnn1.n_categories, "famnn2": top.fixed.famnn2.n_categories},
         "lfsr_seed": top.seed,

@@ -198,9 +198,10 @@ class FAMNNClassifier(wiring.Component):
     issued one per clock. A block passes through registered stages: the selected
     weights, the 2M minima, the min-sums, then for each of the ``L = ceil(log2 P)``
     levels of the comparator tree a stage of cross products and a stage of
-    compare-and-select (ties to the lower index), then padding. The last stage folds
-    the block's winner into the running best of its input, and after the last block
-    writes the result to the output register.
+    compare-and-select (ties to the lower index), then padding. With ``B > 1`` the
+    block winners are folded into two accumulators, even and odd blocks, each with a
+    two-cycle loop (products, compare); after the last block the two are combined
+    (products, compare; ties to the lower category) into the output register.
 
     * latency: ``B + depth + 1`` cycles from the cycle an input is accepted to the
       first cycle its result is valid (:attr:`latency`);
@@ -228,7 +229,7 @@ class FAMNNClassifier(wiring.Component):
         self.spec, self.net, self.n_classes, self.parallel, self.tag_width = spec, net, n_classes, parallel, tag_width
         self.blocks = math.ceil(C / parallel)
         self.tree_levels = (parallel - 1).bit_length()
-        lo = self.min_depth(parallel)
+        lo = self.min_depth(parallel, self.blocks)
         if depth is None:
             depth = lo
         if isinstance(depth, bool) or not isinstance(depth, int) or depth < lo:
@@ -248,9 +249,10 @@ class FAMNNClassifier(wiring.Component):
         )
 
     @staticmethod
-    def min_depth(parallel: int) -> int:
-        """Stages from issue to fold: weights, minima, sums, and two per comparator-tree level."""
-        return 3 + 2 * (parallel - 1).bit_length()
+    def min_depth(parallel: int, blocks: int = 1) -> int:
+        """Registers from issue to the output register: weights, minima, sums, two per
+        comparator-tree level, and, when there are several blocks, three for the fold."""
+        return 3 + 2 * (parallel - 1).bit_length() + (3 if blocks > 1 else 0)
 
     @property
     def latency(self) -> int:
@@ -305,6 +307,8 @@ class FAMNNClassifier(wiring.Component):
             "first": (1, blk == 0),
             "last": (1, blk == B - 1),
             "tag": (tw, tag_reg),
+            "par": (1, blk[0]),
+            "firstp": (1, blk < 2),
             "i": (M2 * n, coder.i.as_value()),
         }
         for lane in range(P):
@@ -318,7 +322,7 @@ class FAMNNClassifier(wiring.Component):
             issue[f"ok{lane}"] = (1, okay[blk])
         s1 = stage("sel", issue)
 
-        carry = ("valid", "first", "last", "tag")
+        carry = ("valid", "first", "last", "tag", "par", "firstp")
         pass_on = lambda st: {k: (len(st[k]), st[k]) for k in carry}  # noqa: E731
 
         # -- minima, then sums --------------------------------------------------------------
@@ -373,38 +377,67 @@ class FAMNNClassifier(wiring.Component):
             lanes = new_lanes
 
         # -- padding, so that two classifiers of one top finish together ---------------------
-        for k in range(self.depth - self.min_depth(P)):
+        for k in range(self.depth - self.min_depth(P, B)):
             cur = stage(f"pad{k}", {key: (len(v), v) for key, v in cur.items()})
 
-        # -- fold the block winner into the running best, and emit --------------------------
-        blk_s, blk_w, blk_j = cur["S0"], cur["W0"], cur["j0"]
-        best_s, best_w, best_j = Signal(sw), Signal(sw), Signal(iw)
-        take = Signal()
-        if B == 1:  # every block is its input's first: nothing to fold
-            m.d.comb += take.eq(1)
-        else:
-            m.d.comb += take.eq(cur["first"] | beats(blk_s, blk_w, best_s, best_w))
-        new_s, new_w, new_j = Signal(sw), Signal(sw), Signal(iw)
-        m.d.comb += [
-            new_s.eq(Mux(take, blk_s, best_s)),
-            new_w.eq(Mux(take, blk_w, best_w)),
-            new_j.eq(Mux(take, blk_j, best_j)),
-        ]
         labels = Array([Const(int(c), max(1, self.n_classes.bit_length())) for c in net.labels_])
-        finishing = cur["valid"] & cur["last"]
-        m.d.comb += stall.eq(finishing & self.o.valid & ~self.o.ready)
         with m.If(self.o.valid & self.o.ready):
             m.d.sync += self.o.valid.eq(0)
-        with m.If(cur["valid"] & ~stall):
-            m.d.sync += [best_s.eq(new_s), best_w.eq(new_w), best_j.eq(new_j)]
-            with m.If(cur["last"]):
+
+        def emit(valid, s_, j_, tag):
+            """Write a result into the output register (stalls when it is full)."""
+            m.d.comb += stall.eq(valid & self.o.valid & ~self.o.ready)
+            with m.If(valid & ~stall):
                 m.d.sync += [
                     self.o.valid.eq(1),
-                    self.o.payload.label.eq(labels[new_j]),
-                    self.o.payload.category.eq(new_j),
-                    self.o.payload.unfamiliar.eq(new_s < net.theta),
-                    self.o.payload.tag.eq(cur["tag"]),
+                    self.o.payload.label.eq(labels[j_]),
+                    self.o.payload.category.eq(j_),
+                    self.o.payload.unfamiliar.eq(s_ < net.theta),
+                    self.o.payload.tag.eq(tag),
                 ]
+
+        if B == 1:  # every block is a whole input: its winner is the result
+            emit(cur["valid"], cur["S0"], cur["j0"], cur["tag"])
+            return m
+
+        # -- fold, B > 1: even and odd blocks go to two accumulators, each with a two-cycle
+        # loop (products, then compare), and the two are combined after the last block.
+        acc = [{k: Signal(w, name=f"acc{p}_{k}") for k, w in (("S", sw), ("W", sw), ("j", iw))} for p in (0, 1)]
+        par = cur["par"]
+        sel = {k: Mux(par, acc[1][k], acc[0][k]) for k in ("S", "W", "j")}
+        fp = stage(
+            "fprod",
+            {
+                **pass_on(cur),
+                "S": (sw, cur["S0"]),
+                "W": (sw, cur["W0"]),
+                "j": (iw, cur["j0"]),
+                "xa": (pw, cur["S0"] * sel["W"]),
+                "xb": (pw, sel["S"] * cur["W0"]),
+            },
+        )
+        acc_s = Mux(fp["par"], acc[1]["S"], acc[0]["S"])
+        take = fp["firstp"] | (fp["xa"] > fp["xb"]) | ((fp["xa"] == fp["xb"]) & (fp["S"] > acc_s))
+        for p_ in (0, 1):
+            with m.If(fp["valid"] & ~stall & (fp["par"] == p_) & take):
+                m.d.sync += [acc[p_]["S"].eq(fp["S"]), acc[p_]["W"].eq(fp["W"]), acc[p_]["j"].eq(fp["j"])]
+        cmb = stage("combine", {"valid": (1, fp["valid"] & fp["last"]), "tag": (tw, fp["tag"])})
+        cp = stage(
+            "cprod",
+            {
+                "valid": (1, cmb["valid"]),
+                "tag": (tw, cmb["tag"]),
+                **{f"{k}{p_}": (len(acc[p_][k]), acc[p_][k]) for p_ in (0, 1) for k in ("S", "W", "j")},
+                "x1": (pw, acc[1]["S"] * acc[0]["W"]),
+                "x0": (pw, acc[0]["S"] * acc[1]["W"]),
+            },
+        )
+        tie = (cp["x1"] == cp["x0"]) & (cp["S1"] == cp["S0"])
+        odd = Signal()
+        m.d.comb += odd.eq(
+            (cp["x1"] > cp["x0"]) | ((cp["x1"] == cp["x0"]) & (cp["S1"] > cp["S0"])) | (tie & (cp["j1"] < cp["j0"]))
+        )
+        emit(cp["valid"], Mux(odd, cp["S1"], cp["S0"]), Mux(odd, cp["j1"], cp["j0"]), cp["tag"])
         return m
 
 
@@ -630,7 +663,9 @@ class FamnnNav(wiring.Component):
         else:
             _refuse(self, f"FamnnNav parallel must be a positive integer or 'all', not {parallel!r}")
         self.fixed, self.spec, self.parallel, self.seed = fixed, spec, parallel, L.check_seed(seed)
-        depth = max(FAMNNClassifier.min_depth(p1), FAMNNClassifier.min_depth(p2))
+        depth = max(
+            FAMNNClassifier.min_depth(p1, math.ceil(C1 / p1)), FAMNNClassifier.min_depth(p2, math.ceil(C2 / p2))
+        )
         self.c1 = FAMNNClassifier(spec=spec, net=fixed.famnn1, n_classes=S.N_TARGET_CLASSES, parallel=p1, depth=depth)
         self.c2 = FAMNNClassifier(
             spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=2, depth=depth

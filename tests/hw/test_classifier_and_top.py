@@ -121,7 +121,8 @@ def test_the_largest_category_count(parallel):
 @pytest.mark.parametrize(("parallel", "pad"), [(1, 0), (2, 0), (3, 0), (6, 0), (2, 3)])
 def test_latency_and_throughput_follow_the_formulas(fixed, parallel, pad):
     net = fixed.famnn1
-    depth = FAMNNClassifier.min_depth(parallel) + pad
+    B = -(-net.n_categories // parallel)
+    depth = FAMNNClassifier.min_depth(parallel, B) + pad
     dut = FAMNNClassifier(spec=fixed.spec, net=net, n_classes=6, parallel=parallel, depth=depth)
     B = -(-net.n_categories // parallel)
     assert dut.latency == B + depth + 1 and dut.interval == B
@@ -136,7 +137,7 @@ def test_parameter_errors(fixed):
     assert str(e.value) == "FAMNNClassifier parallel must be an integer in [1, 6] (the categories), not 7"
     with pytest.raises(ValueError) as e:
         FAMNNClassifier(spec=fixed.spec, net=fixed.famnn1, n_classes=6, parallel=4, depth=6)
-    assert str(e.value) == "FAMNNClassifier depth must be an integer >= 7 for parallel=4, not 6"
+    assert str(e.value) == "FAMNNClassifier depth must be an integer >= 10 for parallel=4, not 6"
     with pytest.raises(ValueError) as e:
         FamnnNav(fixed=fixed, parallel=0)
     assert str(e.value) == "FamnnNav parallel must be a positive integer or 'all', not 0"
@@ -154,7 +155,7 @@ def test_top_is_bit_exact_with_the_fixed_model(fixed, nav_codes, parallel, idle,
     np.testing.assert_array_equal(got, expected_top(fixed, XT, XO, 0x1234))
 
 
-@pytest.mark.parametrize("parallel", [1, 4, "all"])
+@pytest.mark.parametrize("parallel", [1, 4, 6, 16, "all"])
 def test_top_latency_and_one_decision_per_clock_at_full_parallelism(fixed, parallel):
     dut = FamnnNav(fixed=fixed, parallel=parallel)
 
