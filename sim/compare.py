@@ -8,7 +8,7 @@ from tqdm import tqdm
 from model.fixed import FixedModel
 from model.fixedpoint import FixedSpec, Quantiser
 from model.lfsr import LFSR
-from sim.run import TRACE_COLUMNS, make_controllers, run_world
+from sim.run import TRACE_COLUMNS, fixed_controllers, make_controllers, run_world
 
 ACTION = TRACE_COLUMNS.index("action")
 T_CLASS = TRACE_COLUMNS.index("t_class")
@@ -167,16 +167,7 @@ def sweep_bits(
             for sc in scenarios:
                 ok = 0
                 for s in range(scenario_seeds):
-                    from model.fixed import FixedController
-                    from model.lfsr import seed_from
-                    from model.noise import LFSRNoise
-                    from sim.run import vehicle_seeds
-
-                    ctrls = [
-                        FixedController(fixed, noise=LFSRNoise(seed=seed_from(v), bits=spec.noise_bits))
-                        for v in vehicle_seeds(s, sc.n_vehicles)
-                    ]
-                    res = run_world(sc.world(ctrls), record=False)
+                    res = run_world(sc.world(fixed_controllers(fixed, n=sc.n_vehicles, seed=s)), record=False)
                     ok += all(o == "reached" for o in res.outcomes)
                 scen[sc.name] = ok
             rows.append(

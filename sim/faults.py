@@ -22,13 +22,11 @@ from tqdm import tqdm
 
 from model import situations as S
 from model.faults import BitFlips, CategoryLost, Dropout, Fault, ReadingNoise, SensorStuck
-from model.fixed import FixedController
 from model.fixedpoint import Quantiser
-from model.lfsr import LFSR, seed_from
-from model.noise import LFSRNoise
+from model.lfsr import LFSR
 from sim.evaluate import OUTCOME_NAMES, navigation_observations
 from sim.randomworld import random_world
-from sim.run import fixed_model_for, run_world, vehicle_seeds
+from sim.run import fixed_controllers, fixed_model_for, run_world, vehicle_seeds
 
 
 class FaultyController:
@@ -83,12 +81,8 @@ def navigation(fixed, fault: Fault, *, n_worlds: int, scenarios, scenario_seeds:
     faulty = fault.model(fixed)
 
     def controllers(n, seed):
-        return [
-            FaultyController(
-                FixedController(faulty, noise=LFSRNoise(seed=seed_from(s), bits=faulty.spec.noise_bits)), fault, seed=s
-            )
-            for s in vehicle_seeds(seed, n)
-        ]
+        inner = fixed_controllers(faulty, n=n, seed=seed)
+        return [FaultyController(c, fault, seed=s) for c, s in zip(inner, vehicle_seeds(seed, n))]
 
     counts = Counter()
     for k in range(n_worlds):

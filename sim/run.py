@@ -53,6 +53,21 @@ def fixed_model_for(model, *, spec=None, source: str = "quantised"):
     raise ValueError(f"fixed source must be one of {FixedModel.SOURCES}, not {source!r}")
 
 
+def lfsr_sources(n: int, seed: int, *, bits: int, beta: float = 1.0):
+    """One LFSR noise source per vehicle; vehicle k of any backend gets the same one for a seed."""
+    from model.lfsr import seed_from
+    from model.noise import LFSRNoise
+
+    return [LFSRNoise(seed=seed_from(s), bits=bits, beta=beta) for s in vehicle_seeds(seed, n)]
+
+
+def fixed_controllers(fixed, *, n: int, seed: int):
+    """Fixed-point controllers for ``n`` vehicles of one run, each with its LFSR."""
+    from model.fixed import FixedController
+
+    return [FixedController(fixed, noise=src) for src in lfsr_sources(n, seed, bits=fixed.spec.noise_bits)]
+
+
 def make_controllers(
     model,
     *,
@@ -70,10 +85,6 @@ def make_controllers(
     "uniform" for float and "lfsr" for fixed. With "lfsr", vehicle ``k`` of
     two runs with the same seed gets the same LFSR seed in either backend.
     """
-    from model.fixed import FixedController
-    from model.lfsr import seed_from
-    from model.noise import LFSRNoise
-
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
     noise = noise or ("uniform" if backend == "float" else "lfsr")
@@ -81,15 +92,13 @@ def make_controllers(
         raise ValueError(f"noise must be one of {', '.join(NOISES)}, not {noise!r}")
     if backend == "fixed" and noise != "lfsr":
         raise ValueError("the fixed backend draws its noise from the LFSR: use noise='lfsr'")
-    seeds = vehicle_seeds(seed, n)
     if noise == "uniform":
-        return [FloatController(model, noise=UniformNoise(seed=s, beta=model.nn3.beta)) for s in seeds]
+        return [FloatController(model, noise=UniformNoise(seed=s, beta=model.nn3.beta)) for s in vehicle_seeds(seed, n)]
     fixed = fixed_model_for(model, spec=spec, source=fixed_source)
-    bits = fixed.spec.noise_bits
-    sources = [LFSRNoise(seed=seed_from(s), bits=bits, beta=model.nn3.beta) for s in seeds]
     if backend == "float":
+        sources = lfsr_sources(n, seed, bits=fixed.spec.noise_bits, beta=model.nn3.beta)
         return [FloatController(model, noise=src) for src in sources]
-    return [FixedController(fixed, noise=src) for src in sources]
+    return fixed_controllers(fixed, n=n, seed=seed)
 
 
 @dataclass
