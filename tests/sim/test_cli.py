@@ -54,3 +54,72 @@ def test_world_overrides_are_checked(tmp_path):
     assert r.exit_code == 2 and "world detected_reading_max must lie in (0, 1], not 2.0" in r.output
     r = runner.invoke(main, ["train", "--out", str(tmp_path), "--world", "max_steps=x"])
     assert r.exit_code == 2 and "'max_steps=x': 'x' is not a valid int" in r.output
+
+
+def test_study_and_hardware_commands(model, tmp_path):
+    m = tmp_path / "m"
+    model.save(m)
+    runner = CliRunner()
+    r = runner.invoke(
+        main,
+        [
+            "sweep-bits",
+            "--model",
+            str(m),
+            "--out",
+            str(tmp_path / "sw"),
+            "--min-bits",
+            "6",
+            "--max-bits",
+            "7",
+            "--vectors",
+            "1000",
+            "--scenario-seeds",
+            "1",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    rep = json.loads((tmp_path / "sw" / "sweep_bits.json").read_text())
+    assert [(row["n"], row["source"]) for row in rep["rows"]] == [
+        (6, "quantised"),
+        (6, "trained"),
+        (7, "quantised"),
+        (7, "trained"),
+    ]
+    assert (tmp_path / "sw" / "sweep_bits.png").exists() and "smallest n" in r.output
+    r = runner.invoke(
+        main, ["sweep-bits", "--model", str(m), "--out", str(tmp_path / "x"), "--min-bits", "9", "--max-bits", "8"]
+    )
+    assert r.exit_code == 2 and "--min-bits 9 is above --max-bits 8" in r.output
+
+    r = runner.invoke(
+        main,
+        [
+            "scenario-study",
+            "--model",
+            str(m),
+            "--out",
+            str(tmp_path / "ss"),
+            "--seeds",
+            "1",
+            "--backend",
+            "fixed",
+            "static",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    ss = json.loads((tmp_path / "ss" / "scenario_study.json").read_text())
+    assert ss["backend"] == "fixed" and set(ss["scenarios"]) == {"static"}
+
+    r = runner.invoke(main, ["train-study", "--seeds", "1", "--n-test", "100", "--out", str(tmp_path / "ts")])
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "ts" / "train_study.json").read_text())["rows"][0]["seed"] == 0
+    assert (tmp_path / "ts" / "train_study.md").read_text().startswith("| seed |")
+
+    r = runner.invoke(main, ["verilog", "--model", str(m), "--out", str(tmp_path / "v"), "--parallel", "31"])
+    assert r.exit_code == 0, r.output
+    assert "Verilator lint clean" in r.output and (tmp_path / "v" / "famnn_nav.v").exists()
+    r = runner.invoke(main, ["verilog", "--model", str(m), "--out", str(tmp_path / "v"), "--parallel", "0"])
+    assert r.exit_code == 2 and "'0': give a positive integer or 'all'" in r.output
+    r = runner.invoke(main, ["synth", str(tmp_path / "nothing")])
+    assert r.exit_code == 1 and "no Verilog here" in r.output
