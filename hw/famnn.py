@@ -93,18 +93,36 @@ class MinSum(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
-        terms = [Mux(self.i[k] < self.w[k], self.i[k], self.w[k]) for k in range(2 * self.spec.m)]
-        while len(terms) > 1:  # balanced adder tree
-            terms = [terms[j] + terms[j + 1] if j + 1 < len(terms) else terms[j] for j in range(0, len(terms), 2)]
-        m.d.comb += self.s.eq(terms[0])
+        mins = [minimum(self.i[k], self.w[k]) for k in range(2 * self.spec.m)]
+        m.d.comb += self.s.eq(adder_tree(mins))
         return m
+
+
+def minimum(a, b):
+    """Expression: the fuzzy AND of two codes."""
+    return Mux(a < b, a, b)
+
+
+def adder_tree(terms):
+    """Expression: the sum of ``terms`` as a balanced tree of adders."""
+    terms = list(terms)
+    while len(terms) > 1:
+        terms = [terms[j] + terms[j + 1] if j + 1 < len(terms) else terms[j] for j in range(0, len(terms), 2)]
+    return terms[0]
+
+
+def wins(x_a, x_b, s_a, s_b):
+    """Expression: a's choice beats b's, given the cross products ``x_a = S_a W_b`` and ``x_b = S_b W_a``.
+
+    The larger cross product wins; on equal ones, the larger ``S`` (alpha > 0). A full tie is
+    not a win, so the caller's earlier candidate stays.
+    """
+    return (x_a > x_b) | ((x_a == x_b) & (s_a > s_b))
 
 
 def beats(Sa, Wa, Sb, Wb):
     """Expression: category a's choice beats b's (``S_a W_b > S_b W_a``, then ``S_a > S_b``)."""
-    lhs = Sa * Wb
-    rhs = Sb * Wa
-    return (lhs > rhs) | ((lhs == rhs) & (Sa > Sb))
+    return wins(Sa * Wb, Sb * Wa, Sa, Sb)
 
 
 class ChoiceCompare(wiring.Component):
@@ -330,16 +348,13 @@ class FAMNNClassifier(wiring.Component):
         for lane in range(P):
             for k in range(M2):
                 a, b = s1["i"][k * n : (k + 1) * n], s1[f"w{lane}"][k * n : (k + 1) * n]
-                mins[f"m{lane}_{k}"] = (n, Mux(a < b, a, b))
+                mins[f"m{lane}_{k}"] = (n, minimum(a, b))
             for key in ("W", "j", "ok"):
                 mins[f"{key}{lane}"] = (len(s1[f"{key}{lane}"]), s1[f"{key}{lane}"])
         s2 = stage("min", mins)
         sums = pass_on(s2)
         for lane in range(P):
-            terms = [s2[f"m{lane}_{k}"] for k in range(M2)]
-            while len(terms) > 1:
-                terms = [terms[j] + terms[j + 1] if j + 1 < len(terms) else terms[j] for j in range(0, len(terms), 2)]
-            sums[f"S{lane}"] = (sw, terms[0])
+            sums[f"S{lane}"] = (sw, adder_tree(s2[f"m{lane}_{k}"] for k in range(M2)))
             for key in ("W", "j", "ok"):
                 sums[f"{key}{lane}"] = (len(s2[f"{key}{lane}"]), s2[f"{key}{lane}"])
         cur = stage("sum", sums)
@@ -368,7 +383,7 @@ class FAMNNClassifier(wiring.Component):
                 else:
                     xa, xb = cur_p[f"xa{p_i}"], cur_p[f"xb{p_i}"]
                     Sa, Sb = cur_p[f"Sa{p_i}"], cur_p[f"Sb{p_i}"]
-                    take_b = cur_p[f"okb{p_i}"] & ((xb > xa) | ((xb == xa) & (Sb > Sa)))
+                    take_b = cur_p[f"okb{p_i}"] & wins(xb, xa, Sb, Sa)
                     for dst, ka, kb in zip(names, ("Sa", "Wa", "ja", "oka"), ("Sb", "Wb", "jb", "okb")):
                         va, vb = cur_p[f"{ka}{p_i}"], cur_p[f"{kb}{p_i}"]
                         sel[dst] = (len(va), Mux(take_b, vb, va) if dst[0] != "o" else va | vb)
@@ -417,7 +432,7 @@ class FAMNNClassifier(wiring.Component):
             },
         )
         acc_s = Mux(fp["par"], acc[1]["S"], acc[0]["S"])
-        take = fp["firstp"] | (fp["xa"] > fp["xb"]) | ((fp["xa"] == fp["xb"]) & (fp["S"] > acc_s))
+        take = fp["firstp"] | wins(fp["xa"], fp["xb"], fp["S"], acc_s)
         for p_ in (0, 1):
             with m.If(fp["valid"] & ~stall & (fp["par"] == p_) & take):
                 m.d.sync += [acc[p_]["S"].eq(fp["S"]), acc[p_]["W"].eq(fp["W"]), acc[p_]["j"].eq(fp["j"])]
@@ -434,9 +449,7 @@ class FAMNNClassifier(wiring.Component):
         )
         tie = (cp["x1"] == cp["x0"]) & (cp["S1"] == cp["S0"])
         odd = Signal()
-        m.d.comb += odd.eq(
-            (cp["x1"] > cp["x0"]) | ((cp["x1"] == cp["x0"]) & (cp["S1"] > cp["S0"])) | (tie & (cp["j1"] < cp["j0"]))
-        )
+        m.d.comb += odd.eq(wins(cp["x1"], cp["x0"], cp["S1"], cp["S0"]) | (tie & (cp["j1"] < cp["j0"])))
         emit(cp["valid"], Mux(odd, cp["S1"], cp["S0"]), Mux(odd, cp["j1"], cp["j0"]), cp["tag"])
         return m
 
