@@ -124,10 +124,20 @@ def generate(fixed, out: Path, *, parallel="all", seed: int = 0xACE1) -> dict:
     top = FamnnNav(fixed=fixed, parallel=parallel, seed=seed)
     text = verilog.convert(top, name=TOP, emit_src=False)
     d = describe(top)
-    atomic_write_text(out / f"{TOP}.v", text)
-    atomic_write_text(out / f"{TOP}.json", json.dumps(d, indent=2) + "\n")
-    atomic_write_text(out / f"{TOP}.md", describe_markdown(d))
+    for name, content in (
+        (f"{TOP}.v", text),
+        (f"{TOP}.json", json.dumps(d, indent=2) + "\n"),
+        (f"{TOP}.md", describe_markdown(d)),
+    ):
+        write_if_changed(out / name, content)
     return d
+
+
+def write_if_changed(path: Path, text: str):
+    """Write atomically, but leave an identical file untouched (simulator builds go by timestamps)."""
+    path = Path(path)
+    if not (path.exists() and path.read_text() == text):
+        atomic_write_text(path, text)
 
 
 def verilator_env() -> dict:

@@ -492,11 +492,14 @@ class NoiseLFSR(wiring.Component):
                 "advance": In(1),
             }
         )
+        # The only state a decision leaves behind; testbenches that play several vehicles on one
+        # instance save and restore it (hw/hil.py).
+        self.state = Signal(L.WIDTH, init=self.seed, name="state")
 
     def elaborate(self, platform):
         m = Module()
         k, A = self.spec.noise_bits, self.spec.n_actions
-        state = Signal(L.WIDTH, init=self.seed)
+        state = self.state
         outs, nxt = lfsr_leap(A * k)
         par = lambda mask: (state & mask).xor()  # noqa: E731
         for a in range(A):
@@ -684,6 +687,7 @@ class FamnnNav(wiring.Component):
             spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=2, depth=depth
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
+        self.lfsr = NoiseLFSR(spec=spec, seed=self.seed)
         super().__init__(
             {
                 "i": In(stream.Signature(nav_input_layout(spec))),
@@ -705,7 +709,7 @@ class FamnnNav(wiring.Component):
         spec = self.spec
         m.submodules.famnn1 = c1 = self.c1
         m.submodules.famnn2 = c2 = self.c2
-        m.submodules.noise = rng = NoiseLFSR(spec=spec, seed=self.seed)
+        m.submodules.lfsr = rng = self.lfsr
         m.submodules.nn3 = nn3 = self.nn3
 
         # Fork: both classifiers take the input in the same cycle.

@@ -72,6 +72,68 @@ OUT = click.option(
 )
 
 
+def hdl_options(f):
+    """Options of the hdl backend (hardware in the loop), shared by run and compare."""
+    opts = [
+        click.option(
+            "--hdl-sim",
+            type=click.Choice(["amaranth", "verilator", "icarus"]),
+            default="amaranth",
+            show_default=True,
+            help="Simulator of the hdl backend: Amaranth's, or the generated Verilog under cocotb.",
+        ),
+        click.option(
+            "--parallel",
+            "parallel",
+            default="1",
+            show_default=True,
+            help="hdl backend: categories compared per clock (a positive integer or 'all').",
+        ),
+        click.option("--vcd", type=click.Path(dir_okay=False, path_type=Path), default=None, help="hdl: write a VCD."),
+        click.option(
+            "--fst", type=click.Path(dir_okay=False, path_type=Path), default=None, help="hdl: write an FST (cocotb)."
+        ),
+        click.option(
+            "--hdl-build",
+            type=click.Path(file_okay=False, path_type=Path),
+            default=Path("build/hil"),
+            show_default=True,
+            help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
+        ),
+    ]
+    for o in reversed(opts):
+        f = o(f)
+    return f
+
+
+def _open_hdl(model, *, bits, source, hdl_sim, parallel, vcd, fst, hdl_build):
+    """Open the hardware session of the hdl backend, or fail with a usage error."""
+    from hw.hil import open_session
+    from sim.run import fixed_model_for
+
+    fixed = fixed_model_for(model, spec=_spec(bits), source=source)
+    try:
+        return open_session(fixed, simulator=hdl_sim, parallel=_parallel(parallel), vcd=vcd, fst=fst, root=hdl_build)
+    except ValueError as e:
+        raise click.UsageError(str(e)) from None
+    except RuntimeError as e:
+        raise click.ClickException(str(e)) from None
+
+
+def _no_hdl_options(backend, vcd, fst):
+    if backend != "hdl" and (vcd or fst):
+        raise click.UsageError("--vcd and --fst record the simulated hardware: use them with --backend hdl")
+
+
+def _echo_hdl(stats: dict, waves):
+    click.echo(
+        f"hdl ({stats['simulator']}, P={stats['parallel']}): {stats['decisions']} decisions, "
+        f"{stats['cycles_per_decision']:.1f} cycles each, {stats['decisions_per_s']:.0f} decisions/s"
+    )
+    if waves:
+        click.echo(f"waveform: {waves} (markers: world_step, vehicle)")
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 def main():
     """famnn: Fuzzy ARTMAP navigation, from the float model to the FPGA."""
@@ -131,30 +193,69 @@ def train(out: Path, seed: int, n_test: int, figures: bool, world: tuple):
 @MODEL
 @OUT
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the NN3 noise.")
-@click.option("--backend", default="float", show_default=True, type=click.Choice(["float", "fixed"]))
+@click.option("--backend", default="float", show_default=True, type=click.Choice(["float", "fixed", "hdl"]))
 @click.option(
     "--noise",
     type=click.Choice(["uniform", "lfsr"]),
     default=None,
-    help="Noise source (default: uniform for float, lfsr for fixed).",
+    help="Noise source (default: uniform for float, lfsr for fixed and hdl).",
 )
-@click.option("--bits", type=click.IntRange(2, 16), default=None, help="Input width n of the fixed backend.")
-def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, noise: str | None, bits: int | None):
+@click.option("--bits", type=click.IntRange(2, 16), default=None, help="Input width n of the fixed and hdl backends.")
+@click.option("--source", type=click.Choice(["quantised", "trained"]), default="quantised", show_default=True)
+@hdl_options
+def run(
+    scenario: str,
+    model_dir: Path,
+    out: Path,
+    seed: int,
+    backend: str,
+    noise: str | None,
+    bits: int | None,
+    source: str,
+    hdl_sim: str,
+    parallel: str,
+    vcd,
+    fst,
+    hdl_build,
+):
     """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png."""
+    from contextlib import nullcontext
+
     from sim import scenario as SC
     from sim.run import make_controllers, run_world, write_outputs
 
+    _no_hdl_options(backend, vcd, fst)
     model = _load_model(model_dir)
     try:
         sc = SC.load(scenario, base=model.world_params())
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
-    try:
-        ctrls = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, noise=noise, spec=_spec(bits))
-    except ValueError as e:
-        raise click.UsageError(str(e)) from None
-    result = run_world(sc.world(ctrls))
-    summary = write_outputs(out, result, sc, seed=seed, backend=backend)
+    session = (
+        _open_hdl(
+            model, bits=bits, source=source, hdl_sim=hdl_sim, parallel=parallel, vcd=vcd, fst=fst, hdl_build=hdl_build
+        )
+        if backend == "hdl"
+        else nullcontext()
+    )
+    with session:
+        try:
+            ctrls = make_controllers(
+                model,
+                n=sc.n_vehicles,
+                seed=seed,
+                backend=backend,
+                noise=noise,
+                spec=_spec(bits),
+                fixed_source=source,
+                hdl=session if backend == "hdl" else None,
+            )
+        except ValueError as e:
+            raise click.UsageError(str(e)) from None
+        result = run_world(sc.world(ctrls))
+    extra = {"hdl": session.stats()} if backend == "hdl" else {}
+    summary = write_outputs(out, result, sc, seed=seed, backend=backend, extra=extra)
+    if backend == "hdl":
+        _echo_hdl(extra["hdl"], vcd or fst)
     for v in summary["vehicles"]:
         click.echo(f"Veh{v['vehicle'] + 1}: {v['outcome']} after {v['steps']} steps, path {v['path_length_m']:.2f} m")
     click.echo(f"outputs: {out}")
@@ -201,26 +302,70 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
     show_default=True,
     help="Which integer model: the float one quantised, or SFAM trained on quantised inputs.",
 )
-def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits: int | None, source: str):
-    """Run SCENARIO with float and fixed from the same start and the same LFSR noise, and compare."""
+@click.option(
+    "--backend",
+    default="fixed",
+    show_default=True,
+    type=click.Choice(["fixed", "hdl"]),
+    help="What to compare against float: the fixed-point model, or the simulated hardware.",
+)
+@hdl_options
+def compare(
+    scenario: str,
+    model_dir: Path,
+    out: Path,
+    seed: int,
+    bits: int | None,
+    source: str,
+    backend: str,
+    hdl_sim: str,
+    parallel: str,
+    vcd,
+    fst,
+    hdl_build,
+):
+    """Run SCENARIO with float and fixed (or hdl) from the same start and the same LFSR noise, and compare."""
+    from contextlib import nullcontext
+
     from model.fixedpoint import FixedSpec
     from sim import scenario as SC
     from sim.compare import compare_scenario
     from sim.plots import plot_compare
     from sim.run import trace_csv
 
+    _no_hdl_options(backend, vcd, fst)
     model = _load_model(model_dir)
     try:
         sc = SC.load(scenario, base=model.world_params())
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
     spec = _spec(bits) or FixedSpec()
-    ref, fix, report = compare_scenario(model, sc, seed=seed, spec=spec, source=source)
+    session = (
+        _open_hdl(
+            model, bits=bits, source=source, hdl_sim=hdl_sim, parallel=parallel, vcd=vcd, fst=fst, hdl_build=hdl_build
+        )
+        if backend == "hdl"
+        else nullcontext()
+    )
+    with session:
+        ref, fix, report = compare_scenario(
+            model, sc, seed=seed, spec=spec, source=source, backend=backend, hdl=session if backend == "hdl" else None
+        )
+    if backend == "hdl":
+        report["hdl"] = session.stats()
     report = {"scenario": sc.name, "seed": seed, **report}
     atomic_write_text(out / "trace_float.csv", trace_csv(ref.rows))
-    atomic_write_text(out / "trace_fixed.csv", trace_csv(fix.rows))
+    atomic_write_text(out / f"trace_{backend}.csv", trace_csv(fix.rows))
     _write_json(out / "compare_report.json", report)
-    plot_compare(sc, ref, fix, report, out / "compare.png", title=f"{sc.name}: float vs fixed n={spec.n} (seed {seed})")
+    plot_compare(
+        sc,
+        ref,
+        fix,
+        report,
+        out / "compare.png",
+        label=backend,
+        title=f"{sc.name}: float vs {backend} n={spec.n} (seed {seed})",
+    )
     click.echo(
         f"first divergence step: {report['first_divergence_step']}; identical decisions: "
         f"{100 * report['identical_decision_share']:.2f} % of {report['compared_steps']} steps; "
@@ -231,8 +376,10 @@ def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits: int | No
         f"on the float trace's own inputs: decisions {100 * sia['action']:.2f} %, "
         f"T {100 * sia['t_class']:.2f} %, O {100 * sia['o_class']:.2f} %"
     )
+    if backend == "hdl":
+        _echo_hdl(report["hdl"], vcd or fst)
     for o in report["outcomes"]:
-        click.echo(f"Veh{o['vehicle'] + 1}: float {o['float']}, fixed {o['fixed']}")
+        click.echo(f"Veh{o['vehicle'] + 1}: float {o['float']}, {backend} {o[backend]}")
     click.echo(f"outputs: {out}")
 
 

@@ -18,8 +18,8 @@ XO = slice(TRACE_COLUMNS.index("xo1"), TRACE_COLUMNS.index("xo5") + 1)
 NOISE = slice(TRACE_COLUMNS.index("n1"), TRACE_COLUMNS.index("n5") + 1)
 
 
-def compare_traces(ref, other, ref_rows, other_rows) -> dict:
-    """Step-by-step comparison of two runs of one scenario (``ref`` is the float run)."""
+def compare_traces(ref, other, ref_rows, other_rows, *, label: str = "fixed") -> dict:
+    """Step-by-step comparison of two runs of one scenario (``ref`` is the float run, ``other`` ``label``'s)."""
     a = {(r[0], r[1]): r for r in ref_rows}
     b = {(r[0], r[1]): r for r in other_rows}
     common = sorted(set(a) & set(b))
@@ -39,7 +39,7 @@ def compare_traces(ref, other, ref_rows, other_rows) -> dict:
         "first_divergence_step_per_vehicle": first_per_vehicle,
         "identical_decision_share": float(np.mean(same)) if same else 1.0,
         "compared_steps": len(common),
-        "outcomes": [{"vehicle": v, "float": ref.outcomes[v], "fixed": other.outcomes[v]} for v in range(n_veh)],
+        "outcomes": [{"vehicle": v, "float": ref.outcomes[v], label: other.outcomes[v]} for v in range(n_veh)],
         "max_position_gap": max(gaps) if gaps else 0.0,
         "max_position_gap_per_vehicle": gaps,
     }
@@ -67,18 +67,26 @@ def same_input_agreement(fixed: FixedModel, rows) -> dict:
     }
 
 
-def compare_scenario(model, scenario, *, seed: int, spec: FixedSpec, source: str = "quantised"):
-    """Run float (LFSR noise) and fixed from the same start with the same noise."""
+def compare_scenario(
+    model, scenario, *, seed: int, spec: FixedSpec, source: str = "quantised", backend: str = "fixed", hdl=None
+):
+    """Run float (LFSR noise) and ``backend`` (fixed, or hdl on the open session ``hdl``) from the same
+    start with the same noise. The report's figures mean the same for either backend."""
     from sim.run import fixed_model_for
 
-    fixed = fixed_model_for(model, spec=spec, source=source)
-    kw = dict(n=scenario.n_vehicles, seed=seed, noise="lfsr", spec=spec, fixed_source=source)
+    if backend not in ("fixed", "hdl"):
+        raise ValueError(f"compare float against 'fixed' or 'hdl', not {backend!r}")
+    fixed = hdl.fixed if backend == "hdl" else fixed_model_for(model, spec=spec, source=source)
+    kw = dict(n=scenario.n_vehicles, seed=seed, noise="lfsr", spec=fixed.spec, fixed_source=source)
     ref = run_world(scenario.world(make_controllers(model, backend="float", **kw)))
-    fix = run_world(scenario.world(make_controllers(model, backend="fixed", **kw)))
-    report = compare_traces(ref, fix, ref.rows, fix.rows)
+    fix = run_world(scenario.world(make_controllers(model, backend=backend, hdl=hdl, **kw)))
+    report = compare_traces(ref, fix, ref.rows, fix.rows, label=backend)
+    report["backend"] = backend
     report["same_input_agreement"] = same_input_agreement(fixed, ref.rows)
-    report["spec"] = spec.describe()
+    report["spec"] = fixed.spec.describe()
     report["fixed_source"] = source
+    if hdl is not None:
+        report["hdl"] = hdl.stats()
     return ref, fix, report
 
 

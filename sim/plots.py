@@ -134,14 +134,14 @@ def plot_bench(report, path):
     _save(fig, path)
 
 
-def plot_compare(scenario, ref, other, report, path, *, title=""):
-    """Float and fixed trajectories overlaid, the first divergence of each vehicle marked."""
+def plot_compare(scenario, ref, other, report, path, *, title="", label="fixed"):
+    """Float and fixed (or hdl) trajectories overlaid, the first divergence of each vehicle marked."""
     fig, ax = plt.subplots(figsize=(6.5, 6.8))
     draw_obstacles(ax, scenario.obstacles, scenario.arena)
     for i, (p, q) in enumerate(zip(ref.paths, other.paths)):
         c = COLOURS[i % len(COLOURS)]
         ax.plot(p[:, 0], p[:, 1], "-", color=c, lw=1.6, label=f"Veh{i + 1} float: {ref.outcomes[i]}")
-        ax.plot(q[:, 0], q[:, 1], "--", color="k", lw=1.0, alpha=0.8, label=f"Veh{i + 1} fixed: {other.outcomes[i]}")
+        ax.plot(q[:, 0], q[:, 1], "--", color="k", lw=1.0, alpha=0.8, label=f"Veh{i + 1} {label}: {other.outcomes[i]}")
         k = report["first_divergence_step_per_vehicle"][i]
         if k is not None and k < len(p):
             ax.plot(*p[k], "D", color=c, mec="k", ms=8, label=f"Veh{i + 1} first divergence (step {k})")

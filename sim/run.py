@@ -31,7 +31,7 @@ def vehicle_seeds(seed: int, n: int) -> list[int]:
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
-BACKENDS = ("float", "fixed")
+BACKENDS = ("float", "fixed", "hdl")
 NOISES = ("uniform", "lfsr")
 
 
@@ -77,8 +77,12 @@ def make_controllers(
     noise: str | None = None,
     spec=None,
     fixed_source: str = "quantised",
+    hdl=None,
 ):
     """One controller per vehicle, each with its own noise stream.
+
+    The "hdl" backend needs ``hdl``, an open :class:`hw.hil.HilSession`; its
+    vehicles start from the same LFSR states as the fixed backend's.
 
     ``noise`` is "uniform" (numpy, float backend only) or "lfsr" (the hardware
     generator, scaled to (0, 1] for the float backend). The default is
@@ -90,8 +94,18 @@ def make_controllers(
     noise = noise or ("uniform" if backend == "float" else "lfsr")
     if noise not in NOISES:
         raise ValueError(f"noise must be one of {', '.join(NOISES)}, not {noise!r}")
-    if backend == "fixed" and noise != "lfsr":
-        raise ValueError("the fixed backend draws its noise from the LFSR: use noise='lfsr'")
+    if backend in ("fixed", "hdl") and noise != "lfsr":
+        raise ValueError(f"the {backend} backend draws its noise from the LFSR: use noise='lfsr'")
+    if backend == "hdl":
+        if hdl is None:
+            raise ValueError("the hdl backend needs an open hardware session (hw.hil.open_session)")
+        from hw.hil import HdlController
+
+        bits = hdl.fixed.spec.noise_bits
+        return [
+            HdlController(hdl, lfsr_seed=src.lfsr.state, vehicle=k)
+            for k, src in enumerate(lfsr_sources(n, seed, bits=bits))
+        ]
     if noise == "uniform":
         return [FloatController(model, noise=UniformNoise(seed=s, beta=model.nn3.beta)) for s in vehicle_seeds(seed, n)]
     fixed = fixed_model_for(model, spec=spec, source=fixed_source)
@@ -175,12 +189,14 @@ def trace_csv(rows) -> str:
     return buf.getvalue()
 
 
-def write_outputs(out: Path, result: RunResult, scenario, *, seed: int, backend: str, figure: bool = True):
-    """Write trace.csv, summary.json and trajectory.png into ``out``."""
+def write_outputs(
+    out: Path, result: RunResult, scenario, *, seed: int, backend: str, figure: bool = True, extra: dict | None = None
+):
+    """Write trace.csv, summary.json and trajectory.png into ``out``; ``extra`` joins the summary."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "trace.csv", trace_csv(result.rows))
-    summary = result.summary(scenario=scenario.name, seed=seed, backend=backend)
+    summary = result.summary(scenario=scenario.name, seed=seed, backend=backend, **(extra or {}))
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     if figure:
         from sim.plots import plot_trajectories

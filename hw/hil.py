@@ -1,0 +1,341 @@
+"""Hardware in the loop: the world's decisions computed by the simulated famnn_nav.
+
+A *session* owns one simulated instance of the hardware and answers
+``decide(xt_codes, xo_codes, lfsr_state)`` by streaming the codes through it
+and reading the decisions back. Two sessions exist:
+
+* :class:`AmaranthHil` - the Amaranth simulator, in this process;
+* :class:`CocotbHil` - the generated Verilog under cocotb (Verilator, or
+  Icarus when installed), in a simulator process that serves requests over a
+  Unix socket (:mod:`hw.cocotb_tests.hil_server`).
+
+:class:`HdlController` is the world's controller on top of a session, one per
+vehicle. Every vehicle runs the same controller, so a run with several
+vehicles shares one simulated instance: before each decision the testbench
+loads the vehicle's LFSR state into the instance's one state register
+(``lfsr.state``) and after it reads the advanced state back. Between two
+decisions the pipeline is empty and the LFSR is the only state the design
+keeps, so this is exactly equivalent to one instance per vehicle, at the cost
+of one instance.
+
+Waveforms: ``world_step`` and ``vehicle`` are set before each decision (in the
+Amaranth VCD as extra traces; in Verilog through the ``famnn_hil`` wrapper's
+two marker inputs), so a viewer can jump from step to step.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import threading
+import time
+from contextlib import ExitStack
+from multiprocessing.connection import Client
+from pathlib import Path
+
+import numpy as np
+
+from hw.reference import OUT_FIELDS
+from model.controller import Decision, turn_for
+from model.fixedpoint import Quantiser
+
+SIMULATORS = ("amaranth", "verilator", "icarus")
+AUTHKEY = b"famnn-hil"
+
+
+class HilSession:
+    """The common part: statistics and the context-manager protocol."""
+
+    simulator = "?"
+
+    def __init__(self, fixed, parallel):
+        self.fixed, self.parallel = fixed, parallel
+        self.decisions = 0
+        self.cycles = 0
+        self.seconds = 0.0
+
+    def decide(self, xt_q, xo_q, state: int, *, step: int = 0, vehicle: int = 0):
+        """Decide rows (n, 5) of codes from LFSR ``state``: (rows (n, 16), new state, cycles)."""
+        xt_q, xo_q = np.asarray(xt_q, dtype=np.int64), np.asarray(xo_q, dtype=np.int64)
+        t = time.perf_counter()
+        rows, state, cycles = self._decide(xt_q, xo_q, int(state), int(step), int(vehicle))
+        self.seconds += time.perf_counter() - t
+        self.decisions += len(xt_q)
+        self.cycles += cycles
+        return rows, state, cycles
+
+    def stats(self) -> dict:
+        s = self.seconds or float("nan")
+        return {
+            "simulator": self.simulator,
+            "parallel": self.parallel,
+            "decisions": self.decisions,
+            "cycles": self.cycles,
+            "cycles_per_decision": self.cycles / self.decisions if self.decisions else None,
+            "decisions_per_s": self.decisions / s if self.decisions else None,
+            "cycles_per_s": self.cycles / s if self.decisions else None,
+        }
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class AmaranthHil(HilSession):
+    """famnn_nav in the Amaranth simulator, stepped one request at a time.
+
+    ``vcd``: write a VCD (and a GTKWave save file beside it) of the whole run.
+    """
+
+    simulator = "amaranth"
+
+    def __init__(self, fixed, *, parallel="all", vcd=None):
+        from amaranth import Signal
+        from amaranth.sim import Simulator
+
+        from hw.famnn import FamnnNav
+
+        super().__init__(fixed, parallel)
+        self.dut = dut = FamnnNav(fixed=fixed, parallel=parallel)
+        self.world_step = Signal(32, name="world_step")
+        self.vehicle = Signal(16, name="vehicle")
+        self._fields = self._out_fields(dut)
+        self._request = None
+        self._answer = None
+        self._sim = Simulator(dut)
+        self._sim.add_clock(1e-8)
+        self._sim.add_testbench(self._testbench, background=True)
+        self._stack = ExitStack()
+        if vcd is not None:
+            vcd = Path(vcd)
+            vcd.parent.mkdir(parents=True, exist_ok=True)
+            traces = [
+                self.world_step,
+                self.vehicle,
+                dut.i.valid,
+                dut.i.ready,
+                dut.i.payload,
+                dut.o.valid,
+                dut.o.ready,
+                dut.o.payload,
+                dut.lfsr.state,
+            ]
+            self._stack.enter_context(self._sim.write_vcd(str(vcd), str(vcd.with_suffix(".gtkw")), traces=traces))
+
+    @staticmethod
+    def _out_fields(dut):
+        p = dut.o.payload
+        return [getattr(p, f) for f in OUT_FIELDS] + [p.a[k] for k in range(5)] + [p.noise[k] for k in range(5)]
+
+    async def _testbench(self, ctx):
+        dut = self.dut
+        while True:
+            if self._request is None:
+                await ctx.tick()
+                continue
+            XT, XO, state, step, vehicle = self._request
+            self._request = None
+            ctx.set(self.world_step, step)
+            ctx.set(self.vehicle, vehicle)
+            ctx.set(dut.lfsr.state, state)
+            ctx.set(dut.o.ready, 1)
+            rows, sent, cycles, first = [], 0, 0, None
+            while len(rows) < len(XT):
+                if sent < len(XT):
+                    for k in range(5):
+                        ctx.set(dut.i.payload.xt[k], int(XT[sent, k]))
+                        ctx.set(dut.i.payload.xo[k], int(XO[sent, k]))
+                ctx.set(dut.i.valid, int(sent < len(XT)))
+                accepted = sent < len(XT) and ctx.get(dut.i.ready)
+                if accepted and first is None:
+                    first = cycles
+                if ctx.get(dut.o.valid):
+                    rows.append([ctx.get(f) for f in self._fields])
+                    last = cycles
+                await ctx.tick()
+                cycles += 1
+                sent += bool(accepted)
+            ctx.set(dut.i.valid, 0)
+            ctx.set(dut.o.ready, 0)
+            # Cycles from the one that accepts the first input to the one that delivers the last output.
+            self._answer = (np.array(rows, dtype=np.int64), int(ctx.get(dut.lfsr.state)), last - first + 1)
+
+    def _decide(self, XT, XO, state, step, vehicle):
+        self._request = (XT, XO, state, step, vehicle)
+        while self._answer is None:
+            self._sim.advance()
+        answer, self._answer = self._answer, None
+        return answer
+
+    def close(self):
+        self._stack.close()
+
+
+class CocotbHil(HilSession):
+    """famnn_nav's Verilog under cocotb, in a simulator process that serves decisions.
+
+    ``waves``: "vcd" or "fst" (Verilator), "fst" (Icarus); ``wave_path``: where to copy the dump when
+    the session closes. ``root``: the folder of build folders (one per parametrisation).
+    """
+
+    def __init__(
+        self,
+        fixed,
+        *,
+        parallel=1,
+        simulator="verilator",
+        root="build/hil",
+        waves=None,
+        wave_path=None,
+        startup_timeout_s: float = 900.0,
+    ):
+        from hw import cosim
+
+        super().__init__(fixed, parallel)
+        if simulator not in cosim.SIMULATORS:
+            raise ValueError(f"cocotb simulator must be one of {', '.join(cosim.SIMULATORS)}, not {simulator!r}")
+        if waves == "vcd" and simulator == "icarus":
+            raise ValueError("cocotb's Icarus flow writes FST waveforms: use --fst")
+        self.simulator = simulator
+        self.waves, self.wave_path = waves, Path(wave_path) if wave_path else None
+        d = cosim.build_dir_for(
+            Path(root), sim=simulator, top=cosim.HIL_TOP, parallel=parallel, n=fixed.spec.n, waves=waves
+        )
+        cosim.prepare(fixed, d, parallel=parallel, hil=True)
+        self.build_dir = (d / "sim_build").resolve()
+        t = time.perf_counter()
+        self._runner = cosim.build(
+            simulator, cosim.sources(d, hil=True), self.build_dir, top=cosim.HIL_TOP, waves=waves
+        )
+        self.build_seconds = time.perf_counter() - t
+        self._tmp = tempfile.TemporaryDirectory(prefix="famnn-hil-")
+        self.address = str(Path(self._tmp.name) / "socket")
+        env = {**cosim.model_env(d), "FAMNN_HIL_ADDRESS": self.address}
+        self._result = {}
+        self._thread = threading.Thread(target=self._serve, args=(cosim, env), daemon=True)
+        self._thread.start()
+        self._conn = self._connect(startup_timeout_s)
+
+    def _serve(self, cosim, env):
+        args = []
+        if self.waves and self.simulator == "verilator":
+            args = ["--trace-file", str(self.build_dir / f"hil.{self.waves}")]
+        try:
+            self._result["tests"] = cosim.run(
+                self._runner,
+                top=cosim.HIL_TOP,
+                module="hil_server",
+                build_dir=self.build_dir,
+                extra_env=env,
+                waves=bool(self.waves),
+                test_args=args,
+            )
+        except BaseException as e:  # reported by close() / the next decide()
+            self._result["error"] = e
+
+    def _connect(self, timeout_s):
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                return Client(self.address, family="AF_UNIX", authkey=AUTHKEY)
+            except (FileNotFoundError, ConnectionRefusedError):
+                if not self._thread.is_alive():
+                    raise RuntimeError(self._failure("the simulator exited before it served")) from None
+                if time.monotonic() > deadline:
+                    raise RuntimeError(
+                        f"the {self.simulator} simulator did not start within {timeout_s:.0f} s"
+                    ) from None
+                time.sleep(0.05)
+
+    def _failure(self, what: str) -> str:
+        log = self.build_dir / "hil_server.log"
+        tail = log.read_text()[-3000:] if log.exists() else "(no log)"
+        return f"{what}: {self._result.get('error', '')}\n{log}:\n{tail}"
+
+    def _decide(self, XT, XO, state, step, vehicle):
+        try:
+            self._conn.send(("decide", XT.tolist(), XO.tolist(), state, step, vehicle))
+            kind, rows, state, cycles = self._conn.recv()
+        except (EOFError, OSError):
+            raise RuntimeError(self._failure("the simulator process stopped")) from None
+        if kind != "ok":
+            raise RuntimeError(f"the HIL server answered {kind}: {rows}")
+        return np.array(rows, dtype=np.int64).reshape(len(XT), 16), state, cycles
+
+    def close(self):
+        if getattr(self, "_conn", None) is not None:
+            try:
+                self._conn.send(("close",))
+                self._conn.recv()
+            except (EOFError, OSError):
+                pass
+            self._conn.close()
+            self._conn = None
+        if getattr(self, "_thread", None) is not None:
+            self._thread.join()
+            self._thread = None
+            tests = self._result.get("tests")
+            if tests is None or tests[1]:
+                raise RuntimeError(self._failure("the HIL server test failed"))
+            if self.waves and self.wave_path:
+                from hw.cosim import HIL_TOP
+
+                # Verilator writes where --trace-file says; cocotb's Icarus flow writes <top>.fst.
+                src = self.build_dir / (f"hil.{self.waves}" if self.simulator == "verilator" else f"{HIL_TOP}.fst")
+                self.wave_path.parent.mkdir(parents=True, exist_ok=True)
+                src.replace(self.wave_path)
+        if getattr(self, "_tmp", None) is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+
+def open_session(fixed, *, simulator="amaranth", parallel="all", vcd=None, fst=None, root="build/hil") -> HilSession:
+    """A session on ``simulator`` with optional waveforms (``vcd`` / ``fst``: output paths)."""
+    if simulator not in SIMULATORS:
+        raise ValueError(f"HDL simulator must be one of {', '.join(SIMULATORS)}, not {simulator!r}")
+    if vcd and fst:
+        raise ValueError("ask for one waveform format: --vcd or --fst")
+    if simulator == "amaranth":
+        if fst:
+            raise ValueError("the Amaranth simulator writes VCD only: use --vcd, or --hdl-sim verilator for FST")
+        return AmaranthHil(fixed, parallel=parallel, vcd=vcd)
+    waves = "vcd" if vcd else "fst" if fst else None
+    return CocotbHil(fixed, parallel=parallel, simulator=simulator, root=root, waves=waves, wave_path=vcd or fst)
+
+
+class HdlController:
+    """The hdl backend: quantise like the fixed backend, then let the simulated hardware decide.
+
+    ``lfsr_seed`` is the vehicle's LFSR state before its first decision (the fixed backend's seed for the
+    same vehicle). The Decision matches FixedController's field for field; ``raw`` adds ``cycles``.
+    """
+
+    def __init__(self, session: HilSession, *, lfsr_seed: int, vehicle: int = 0):
+        spec = session.fixed.spec
+        self.session, self.vehicle, self.state = session, vehicle, int(lfsr_seed)
+        self.quantiser = Quantiser(spec)
+        self.calls = 0
+
+    def decide(self, obs) -> Decision:
+        spec = self.session.fixed.spec
+        xt_q, xo_q = self.quantiser(obs.x_t), self.quantiser(obs.x_o)
+        rows, self.state, cycles = self.session.decide(xt_q, xo_q, self.state, step=self.calls, vehicle=self.vehicle)
+        self.calls += 1
+        col = {f: rows[:, k] for k, f in enumerate(OUT_FIELDS)}
+        A, n_int = rows[:, 6:11], rows[:, 11:16]
+        return Decision(
+            t_class=col["t_class"],
+            o_class=col["o_class"],
+            activations=A / float(spec.activation_scale),
+            noise=n_int / float(spec.noise_max),
+            action=col["action"],
+            stop=col["stop"].astype(bool),
+            unfamiliar_t=col["unfamiliar_t"].astype(bool),
+            unfamiliar_o=col["unfamiliar_o"].astype(bool),
+            turn_deg=turn_for(col["action"]),
+            raw={"xt_q": xt_q, "xo_q": xo_q, "noise_int": n_int, "A_int": A, "cycles": cycles},
+        )

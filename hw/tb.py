@@ -1,0 +1,204 @@
+"""A cocotb testbench for the generated ``famnn_nav`` Verilog.
+
+The pieces follow the usual shape of a cocotb verification environment:
+
+* :class:`PayloadCodec` packs and unpacks the stream payloads from the bit
+  fields that ``famnn verilog`` writes into ``famnn_nav.json``;
+* :class:`StreamDriver` drives a valid/ready input stream, with an *idle*
+  generator deciding when ``valid`` drops between items;
+* :class:`StreamMonitor` drives ``ready`` of an output stream from a
+  *back-pressure* generator and records every transfer;
+* :class:`FamnnNavTB` owns clock, reset, driver and monitor, and runs a batch
+  of vectors through the design.
+
+Timing discipline: inputs change on the falling edge of ``clk`` and handshakes
+are sampled in the read-only phase after it, so a transfer is counted for the
+rising edge that follows. This holds on every simulator (Verilator and Icarus
+order their callbacks differently around the rising edge).
+
+This module imports cocotb and runs inside the simulator process only.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import cocotb
+import numpy as np
+from cocotb.clock import Clock
+from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
+
+from hw.reference import OUT_FIELDS
+
+CLOCK_NS = 10
+
+
+def bernoulli(p: float, seed: int):
+    """An endless generator of booleans, True with probability ``p`` (0 gives never)."""
+    if not 0.0 <= p < 1.0:
+        raise ValueError(f"a stall probability must lie in [0, 1), not {p}")
+    if p == 0.0:
+        return itertools.repeat(False)
+    rng = np.random.default_rng(seed)
+    return (bool(rng.random() < p) for _ in itertools.count())
+
+
+class PayloadCodec:
+    """Pack named fields into a payload integer and back, from ``famnn_nav.json``'s field list."""
+
+    def __init__(self, fields: list[dict]):
+        self.fields = {f["name"]: (f["lsb"], f["width"]) for f in fields}
+
+    def pack(self, values: dict) -> int:
+        word = 0
+        for name, v in values.items():
+            lsb, width = self.fields[name]
+            v = int(v)
+            if not 0 <= v < (1 << width):
+                raise ValueError(f"field {name} is {width} bits wide; {v} does not fit")
+            word |= v << lsb
+        return word
+
+    def unpack(self, word: int) -> dict:
+        return {name: (word >> lsb) & ((1 << width) - 1) for name, (lsb, width) in self.fields.items()}
+
+
+def sim_cycle() -> int:
+    """The clock cycle of the current simulation time (cycle k spans [k, k+1) periods)."""
+    return int(cocotb.utils.get_sim_time("ns") // CLOCK_NS)
+
+
+class StreamDriver:
+    """Drives ``valid`` and ``payload`` of a valid/ready stream into the design.
+
+    ``accepted_at`` lists, per item, the cycle whose closing rising edge took it.
+    """
+
+    def __init__(self, clk, valid, ready, payload, codec: PayloadCodec):
+        self.clk, self.valid, self.ready, self.payload, self.codec = clk, valid, ready, payload, codec
+        self.valid.value = 0
+        self.sent = 0
+        self.accepted_at = []
+
+    async def send(self, items, idle=None):
+        """Send each item (a field dict); ``idle`` yields True for each cycle ``valid`` stays low first."""
+        idle = idle if idle is not None else itertools.repeat(False)
+        for item in items:
+            while next(idle):
+                await FallingEdge(self.clk)
+                self.valid.value = 0
+            await FallingEdge(self.clk)
+            self.payload.value = self.codec.pack(item)
+            self.valid.value = 1
+            while True:
+                await ReadOnly()
+                if int(self.ready.value):
+                    break
+                await FallingEdge(self.clk)
+            self.sent += 1
+            self.accepted_at.append(sim_cycle())
+        await FallingEdge(self.clk)
+        self.valid.value = 0
+
+
+class StreamMonitor:
+    """Drives ``ready`` of an output stream and records each transfer's unpacked payload.
+
+    ``received_at`` lists, per transfer, the cycle whose closing rising edge completed it.
+    """
+
+    def __init__(self, clk, valid, ready, payload, codec: PayloadCodec):
+        self.clk, self.valid, self.ready, self.payload, self.codec = clk, valid, ready, payload, codec
+        self.ready.value = 0
+        self.received_at = []
+
+    async def receive(self, count: int, backpressure=None) -> list[dict]:
+        """Record ``count`` transfers; ``backpressure`` yields True for each cycle ``ready`` is held low."""
+        backpressure = backpressure if backpressure is not None else itertools.repeat(False)
+        out = []
+        while len(out) < count:
+            await FallingEdge(self.clk)
+            take = not next(backpressure)
+            self.ready.value = int(take)
+            await ReadOnly()
+            if take and int(self.valid.value):
+                out.append(self.codec.unpack(int(self.payload.value)))
+                self.received_at.append(sim_cycle())
+        await FallingEdge(self.clk)
+        self.ready.value = 0
+        return out
+
+
+class FamnnNavTB:
+    """Clock, reset, a driver on ``i`` and a monitor on ``o`` of a famnn_nav instance.
+
+    ``dut`` is the simulator's top-level handle (``famnn_nav`` itself, or the
+    ``famnn_hil`` wrapper whose ``nav`` instance is the design); ``desc`` is
+    the parsed ``famnn_nav.json``.
+    """
+
+    def __init__(self, dut, desc: dict):
+        self.dut, self.desc = dut, desc
+        self.nav = dut.nav if hasattr(dut, "world_step") else dut
+        ports = desc["ports"]
+        self.icodec = PayloadCodec(ports["i__payload"]["fields"])
+        self.ocodec = PayloadCodec(ports["o__payload"]["fields"])
+        self.driver = StreamDriver(dut.clk, dut.i__valid, dut.i__ready, dut.i__payload, self.icodec)
+        self.monitor = StreamMonitor(dut.clk, dut.o__valid, dut.o__ready, dut.o__payload, self.ocodec)
+        self.clock = None
+
+    async def start(self):
+        """Start the clock and reset the design."""
+        if self.clock is None:
+            self.clock = Clock(self.dut.clk, CLOCK_NS, unit="ns")
+            self.clock.start(start_high=False)
+        await self.reset()
+
+    async def reset(self, cycles: int = 2):
+        """Hold ``rst`` for ``cycles`` rising edges (synchronous reset; it reloads the LFSR seed)."""
+        await FallingEdge(self.dut.clk)
+        self.dut.rst.value = 1
+        for _ in range(cycles):
+            await RisingEdge(self.dut.clk)
+        await FallingEdge(self.dut.clk)
+        self.dut.rst.value = 0
+
+    @property
+    def cycle(self) -> int:
+        return sim_cycle()
+
+    @property
+    def lfsr_state(self) -> int:
+        return int(self.nav.lfsr.state.value)
+
+    @lfsr_state.setter
+    def lfsr_state(self, value: int):
+        self.nav.lfsr.state.value = int(value)
+
+    def items(self, XT, XO) -> list[dict]:
+        out = []
+        for xt, xo in zip(XT, XO):
+            d = {f"xt[{k}]": xt[k] for k in range(len(xt))}
+            d.update({f"xo[{k}]": xo[k] for k in range(len(xo))})
+            out.append(d)
+        return out
+
+    async def run(self, XT, XO, *, idle=None, backpressure=None) -> np.ndarray:
+        """Send every (xt, xo) row and collect as many decisions.
+
+        Returns an (n, 16) integer array: the six OUT_FIELDS, then ``a[0..4]`` and ``noise[0..4]``
+        (:data:`hw.reference.ROW_COLUMNS`). ``last_cycles`` is set to the cycles from the first
+        accepted input to the last delivered output, both included.
+        """
+        items = self.items(XT, XO)
+        self.driver.accepted_at, self.monitor.received_at = [], []
+        sender = cocotb.start_soon(self.driver.send(items, idle))
+        got = await self.monitor.receive(len(items), backpressure)
+        await sender
+        # Cycles from the one that accepts the first input to the one that delivers the last output.
+        self.last_cycles = self.monitor.received_at[-1] - self.driver.accepted_at[0] + 1 if items else 0
+        return np.array([self.row(g) for g in got], dtype=np.int64).reshape(len(got), 16)
+
+    @staticmethod
+    def row(g: dict) -> list[int]:
+        return [g[f] for f in OUT_FIELDS] + [g[f"a[{k}]"] for k in range(5)] + [g[f"noise[{k}]"] for k in range(5)]
