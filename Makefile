@@ -27,6 +27,11 @@ demo: $(STAMP)
 	$(BIN)/famnn compare complex --model $(DEMO)/model --out $(DEMO)/compare-complex
 	$(BIN)/famnn verilog --model $(DEMO)/model --out $(DEMO)/verilog --parallel all
 	$(BIN)/famnn synth $(DEMO)/verilog
+	$(BIN)/famnn run complex --model $(DEMO)/model --out $(DEMO)/complex-hdl --backend hdl \
+	  --hdl-sim verilator --hdl-build $(DEMO)/hil --vcd $(DEMO)/complex-hdl/famnn_hil.vcd
+	$(BIN)/famnn compare complex --model $(DEMO)/model --out $(DEMO)/compare-complex-hdl --backend hdl \
+	  --hdl-sim verilator --hdl-build $(DEMO)/hil
+	cmp $(DEMO)/complex-hdl/trace.csv $(DEMO)/complex-fixed/trace.csv && echo "hdl trace == fixed trace"
 	@echo "demo outputs: $(abspath $(DEMO))"
 
 # The full bit-width sweep of docs/fixed-point.md (about 10 minutes on 2 cores).
