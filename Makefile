@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 DEMO   ?= build/demo
 JOBS   ?= 2
 
-.PHONY: demo test test-slow lint clean venv sweep
+.PHONY: demo test test-slow lint clean venv sweep bench
 
 venv: $(STAMP)
 
@@ -38,6 +38,11 @@ demo: $(STAMP)
 sweep: $(STAMP)
 	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
 	$(BIN)/famnn sweep-bits --model $(DEMO)/model --out $(DEMO)/sweep --train-seeds 6
+
+# Benchmarks (docs/benchmarks.md): medians of 3 runs; a few minutes on 2 cores.
+bench: $(STAMP)
+	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
+	$(BIN)/famnn bench --model $(DEMO)/model --out $(DEMO)/bench-speed --repeats 3
 
 test: $(STAMP)
 	$(BIN)/ruff check .

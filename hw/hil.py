@@ -143,9 +143,10 @@ class AmaranthHil(HilSession):
             ctx.set(self.vehicle, vehicle)
             ctx.set(dut.lfsr.state, state)
             ctx.set(dut.o.ready, 1)
-            rows, sent, cycles, first = [], 0, 0, None
+            rows, sent, cycles, first, loaded = [], 0, 0, None, -1
             while len(rows) < len(XT):
-                if sent < len(XT):
+                if sent < len(XT) and loaded != sent:  # set a payload once, not on every cycle it waits
+                    loaded = sent
                     for k in range(5):
                         ctx.set(dut.i.payload.xt[k], int(XT[sent, k]))
                         ctx.set(dut.i.payload.xo[k], int(XO[sent, k]))

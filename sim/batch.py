@@ -122,6 +122,13 @@ def _point_segment_batched(p, a, b):
     return np.linalg.norm(p[..., None, :] - closest, axis=-1)
 
 
+def _min_into(t, v, tp):
+    """t[v[i]] = min(t[v[i]], tp[i]) for pairs sorted by vehicle ``v``."""
+    starts = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
+    rows = v[starts]
+    t[rows] = np.minimum(t[rows], np.minimum.reduceat(tp, starts, axis=0))
+
+
 class BatchWorld:
     """W single-vehicle scenarios (the same WorldParams) stepped together with one controller."""
 
@@ -171,10 +178,10 @@ class BatchWorld:
         """Readings of the vehicles of worlds ``idx``.
 
         Broad phase: an obstacle whose surface is farther than the sensor range
-        cannot shorten a reading (readings are capped at the range), so each
-        vehicle casts its rays only against the K obstacles nearest its centre,
-        with K the largest number within range over the batch. The narrow phase
-        is the single world's geometry (sim.geometry), so readings are equal.
+        cannot shorten a reading (readings are capped at the range), so rays are
+        cast only for the (vehicle, obstacle) pairs within range, and each
+        vehicle takes the minimum over its pairs. The narrow phase is the single
+        world's arithmetic, so the readings are equal to the last bit.
         """
         p = self.params
         o = self.pos[idx]
@@ -183,25 +190,23 @@ class BatchWorld:
         origin = np.broadcast_to(o[:, None, None, :], d.shape)
         rs = p.sense_radius_m
         reach = p.sensor_range_m + rs
-        rows = np.arange(len(idx))[:, None]
         c = self.circles[idx]
         op = self.oscillator_positions(idx, self.step_index)
         discs = np.concatenate([c[..., :2], op], axis=1)  # (n, C + K, 2)
         radii = np.concatenate([c[..., 2], self.osc_r[idx]], axis=1) + rs
         surface = np.linalg.norm(discs - o[:, None, :], axis=-1) - radii
         t = np.full(d.shape[:-1], np.inf)
-        k = int((surface <= reach).sum(axis=1).max())
-        if k:
-            near = np.argsort(surface, axis=1)[:, :k]
-            cen, rad = discs[rows, near][:, None, None], radii[rows, near][:, None, None]
-            t = G.ray_discs(origin, d, cen, rad).min(axis=-1)
+        v, k = np.nonzero(surface <= reach)  # the (vehicle, disc) pairs worth casting, by vehicle
+        if len(v):
+            tp = G.ray_discs(origin[v], d[v], discs[v, k][:, None, None, None], radii[v, k][:, None, None, None])
+            _min_into(t, v, tp[..., 0])
         seg = self.segments[idx]
         ds = _point_segment_batched(o, seg[..., :2], seg[..., 2:]) - rs
-        k = int((ds <= reach).sum(axis=1).max())
-        if k:
-            near = np.argsort(ds, axis=1)[:, :k]
-            s2 = seg[rows, near]
-            t = np.minimum(t, ray_capsules_batched(origin, d, s2[..., :2], s2[..., 2:], rs).min(axis=-1))
+        v, k = np.nonzero(ds <= reach)
+        if len(v):
+            s2 = seg[v, k][:, None]  # (P, 1, 4)
+            tp = ray_capsules_batched(origin[v], d[v], s2[..., :2], s2[..., 2:], rs)
+            _min_into(t, v, tp[..., 0])
         rays = np.minimum(t, p.sensor_range_m)
         near = rays.min(axis=-1)
         delta = self.target[idx] - o

@@ -663,3 +663,66 @@ def train_study(seeds: int, out: Path, n_test: int, world: tuple):
 
 if __name__ == "__main__":  # pragma: no cover
     main()
+
+
+@main.command("bench")
+@MODEL
+@OUT
+@click.option("--repeats", default=3, show_default=True, type=click.IntRange(min=1), help="Runs per figure.")
+@click.option("--quick", is_flag=True, help="Small sizes, for a smoke run (the figures are not the reported ones).")
+def bench_cmd(model_dir: Path, out: Path, repeats: int, quick: bool):
+    """Measure SFAM throughput, navigation speed (single and batched), the 1,000-world benchmark and HIL speed."""
+    from model.training import training_data
+    from sim.bench import bench
+
+    model = _load_model(model_dir)
+    report = bench(model, training_data(model), repeats=repeats, quick=quick)
+    _write_json(out / "bench_report.json", report)
+    click.echo(bench_table(report))
+    atomic_write_text(out / "bench_report.txt", bench_table(report) + "\n")
+    click.echo(f"report: {out / 'bench_report.json'}")
+
+
+def bench_table(r: dict) -> str:
+    def f(x):
+        return f"{x['per_s']:>12,.0f}/s  [{x['min_per_s']:,.0f} .. {x['max_per_s']:,.0f}]"
+
+    lines = [f"medians of {r['repeats']} runs [min .. max]", "", "SFAM"]
+    for key, v in r["sfam"].items():
+        lines.append(f"  {key} ({v['categories']} categories, paper set {v['training_set']}, {v['vectors']:,} vectors)")
+        for k in (
+            "train_float_samples",
+            "train_fixed_samples",
+            "predict_float_paper_set",
+            "predict_fixed_paper_set",
+            "predict_float_vectors",
+            "predict_fixed_vectors",
+        ):
+            lines.append(f"    {k:<26}{f(v[k])}")
+    n = r["vehicle_steps_per_s"]
+    lines += [
+        "",
+        "navigation (vehicle-steps)",
+        f"  single, {n['single']['worlds']} worlds one by one  {f(n['single'])}",
+        f"  batched, {n['batched']['worlds']} worlds x {n['batched']['steps']} steps  {f(n['batched'])}",
+        f"  batched to the end, {n['batched_to_the_end']['worlds']} worlds  {f(n['batched_to_the_end'])}",
+        f"  batched / single: {n['batched']['per_s'] / n['single']['per_s']:.1f}x",
+    ]
+    b = r["random_world_benchmark"]
+    s = b["seconds"]
+    lines += [
+        "",
+        f"random-world benchmark, {b['worlds']} worlds: {s['total']:.1f} s "
+        f"(generate {s['generate_worlds']:.1f} s, FAMNN {s['famnn']:.1f} s, potential field "
+        f"{s['potential_field']:.1f} s)",
+        f"  outcomes: {b['outcomes']}",
+    ]
+    lines += ["", "hardware in the loop"]
+    for h in r["hardware_simulation"]["runs"]:
+        lines.append(
+            f"  {h['simulator']:<10} P={h['parallel']:<4} {h['cycles_per_decision_in_the_loop']:.0f} cycles/decision: "
+            f"one at a time {h['hil_decisions']['per_s']:,.0f}/s, streamed {h['streamed_decisions']['per_s']:,.0f}/s "
+            f"(interval {h['interval_cycles']}, {h['streamed_decisions']['cycles_per_s']:,.0f} cycles/s); "
+            f"setup {h['setup_s']:.1f} s"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,227 @@
+"""Benchmarks (famnn bench): SFAM throughput, navigation speed, hardware-simulation speed.
+
+Every figure is the median of ``repeats`` runs measured side by side in one
+process, with the spread (min, max). These are measurements, not tests: the
+machines are shared and noisy, so compare ratios within one report.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+from tqdm import tqdm
+
+from model.fixedpoint import Quantiser
+
+
+def timed(fn, repeats: int) -> dict:
+    """Run ``fn() -> work units`` ``repeats`` times: median, min and max of units per second."""
+    rates, secs = [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        units = fn()
+        dt = time.perf_counter() - t
+        rates.append(units / dt)
+        secs.append(dt)
+    return {
+        "per_s": float(np.median(rates)),
+        "min_per_s": float(np.min(rates)),
+        "max_per_s": float(np.max(rates)),
+        "median_s": float(np.median(secs)),
+        "units": units,
+        "repeats": repeats,
+    }
+
+
+def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0) -> dict:
+    """Training (the paper's sets) and prediction (those sets, and n_vectors navigation vectors)."""
+    from model.fixed import IntSFAM
+    from sim.evaluate import navigation_observations
+
+    fixed = model.fixed["quantised"]
+    q = Quantiser(fixed.spec)
+    obs = navigation_observations(model, n_steps=n_vectors, seed=seed, params=model.world_params())
+    big = {"famnn1": obs["X_T"][:n_vectors], "famnn2": obs["X_O"][:n_vectors]}
+    out = {}
+    for key in ("famnn1", "famnn2"):
+        net, X, y = getattr(model, key), *data[key]
+        inet = getattr(fixed, key)
+
+        def train_float(net=net, X=X, y=y):
+            type(net)(rho=net.rho, alpha=net.alpha, beta=net.beta, epsilon=net.epsilon).fit(X, y)
+            return len(X)
+
+        def train_fixed(net=net, X=X, y=y):
+            IntSFAM(spec=fixed.spec, rho=net.rho, epsilon=net.epsilon).fit(q(X), y)
+            return len(X)
+
+        Xb, Xbq = big[key], q(big[key])
+        out[key] = {
+            "training_set": len(X),
+            "categories": net.n_categories,
+            "train_float_samples": timed(train_float, repeats),
+            "train_fixed_samples": timed(train_fixed, repeats),
+            "predict_float_paper_set": timed(lambda net=net, X=X: len(net.predict(X)), repeats),
+            "predict_fixed_paper_set": timed(lambda inet=inet, X=X: len(inet.predict(q(X))), repeats),
+            "predict_float_vectors": timed(lambda net=net, Xb=Xb: len(net.predict(Xb)), repeats),
+            "predict_fixed_vectors": timed(lambda inet=inet, Xbq=Xbq: len(inet.predict(Xbq)), repeats),
+            "vectors": len(Xb),
+        }
+    return out
+
+
+def _world(args):
+    from sim.randomworld import random_world
+
+    k, params = args
+    return random_world(k, params=params)
+
+
+def random_worlds(params, seeds, *, workers: int = 2):
+    """The random worlds of ``seeds`` with their shortest paths, generated on ``workers`` processes."""
+    jobs = [(k, params) for k in seeds]
+    if workers <= 1:
+        return [_world(j) for j in jobs]
+    with ProcessPoolExecutor(workers) as pool:
+        return list(pool.map(_world, jobs, chunksize=16))
+
+
+def navigation_speed(model, *, single_worlds: int, batch_worlds: int, batch_steps: int, repeats: int) -> dict:
+    """Vehicle-steps per second: one world at a time in a Python loop, and many worlds advanced together."""
+    from sim.batch import famnn_batch
+    from sim.run import make_controllers, run_world
+
+    params = model.world_params()
+    worlds = random_worlds(params, range(max(single_worlds, batch_worlds)))
+    scs = [w[0] for w in worlds]
+
+    def single():
+        steps = 0
+        for k, sc in enumerate(scs[:single_worlds]):
+            r = run_world(sc.world(make_controllers(model, n=1, seed=k, noise="lfsr")), record=False)
+            steps += int(r.steps.sum())
+        return steps
+
+    def batched():
+        b = famnn_batch(model, scs[:batch_worlds], range(batch_worlds))
+        return sum(len(b.step()) for _ in range(batch_steps))
+
+    def batched_to_the_end():
+        return famnn_batch(model, scs[:batch_worlds], range(batch_worlds)).run()
+
+    return {
+        "single": {**timed(single, repeats), "worlds": single_worlds},
+        "batched": {**timed(batched, repeats), "worlds": batch_worlds, "steps": batch_steps},
+        "batched_to_the_end": {**timed(batched_to_the_end, repeats), "worlds": batch_worlds},
+    }
+
+
+def random_world_benchmark(model, *, n: int, workers: int = 2) -> dict:
+    """The random-world benchmark (FAMNN and the potential field) over ``n`` worlds, batched; timed parts."""
+    from collections import Counter
+
+    from sim.baseline import PotentialFieldController
+    from sim.batch import BatchWorld, famnn_batch
+
+    params = model.world_params()
+    t0 = time.perf_counter()
+    worlds = random_worlds(params, range(n), workers=workers)
+    t1 = time.perf_counter()
+    scs = [w[0] for w in worlds]
+    fam = famnn_batch(model, scs, range(n))
+    fam_steps = fam.run()
+    t2 = time.perf_counter()
+    apf = BatchWorld(scs, PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor))
+    apf_steps = apf.run()
+    t3 = time.perf_counter()
+    return {
+        "worlds": n,
+        "seconds": {"generate_worlds": t1 - t0, "famnn": t2 - t1, "potential_field": t3 - t2, "total": t3 - t0},
+        "vehicle_steps": {"famnn": fam_steps, "potential_field": apf_steps},
+        "outcomes": {"famnn": dict(Counter(fam.outcomes())), "potential_field": dict(Counter(apf.outcomes()))},
+        "noise": "lfsr (batched worlds give each world the LFSR stream a single run with noise='lfsr' gives it)",
+    }
+
+
+def hardware_simulation(model, *, decisions: int, repeats: int, parallel=(1, 4), verilator: bool = True) -> dict:
+    """Decisions and clock cycles per second of hardware in the loop, per simulator and P."""
+    from hw import cosim
+    from hw.hil import AmaranthHil, CocotbHil
+
+    fixed = model.fixed["quantised"]
+    q = Quantiser(fixed.spec)
+    from sim.evaluate import navigation_observations
+
+    obs = navigation_observations(model, n_steps=decisions, seed=3, params=model.world_params())
+    XT, XO = q(obs["X_T"][:decisions]), q(obs["X_O"][:decisions])
+    out = []
+    sims = ["amaranth"] + (["verilator"] if verilator and not cosim.unavailable("verilator") else [])
+    for sim in sims:
+        for P in parallel:
+            t = time.perf_counter()
+            s = AmaranthHil(fixed, parallel=P) if sim == "amaranth" else CocotbHil(fixed, parallel=P, simulator=sim)
+            setup = time.perf_counter() - t
+            with s:
+                state = 0xACE1
+
+                def one_at_a_time(s=s):
+                    nonlocal state
+                    for k in range(len(XT)):
+                        _, state, _ = s.decide(XT[k : k + 1], XO[k : k + 1], state)
+                    return len(XT)
+
+                def streamed(s=s):
+                    s.decide(XT, XO, 0xACE1)
+                    return len(XT)
+
+                hil = timed(one_at_a_time, repeats)
+                cyc = s.stats()["cycles_per_decision"]
+                stream = timed(streamed, repeats)
+                _, _, stream_cycles = s.decide(XT, XO, 0xACE1)
+                # Clock cycles simulated per second while streaming: the cycles of one streamed batch,
+                # from the first accept to the last output, at the measured median rate.
+                stream["cycles"] = stream_cycles
+                stream["cycles_per_s"] = stream_cycles * stream["per_s"] / len(XT)
+            out.append(
+                {
+                    "simulator": sim,
+                    "parallel": P,
+                    "setup_s": setup,
+                    "cycles_per_decision_in_the_loop": cyc,
+                    "hil_decisions": hil,
+                    "streamed_decisions": stream,
+                    "interval_cycles": _interval(fixed, P),
+                }
+            )
+    return {"runs": out, "decisions": decisions}
+
+
+def _interval(fixed, P):
+    """One decision every max(B1, B2) cycles (hw.famnn.FamnnNav.interval), without elaborating a design."""
+    import math
+
+    C = (fixed.famnn1.n_categories, fixed.famnn2.n_categories)
+    return max(math.ceil(c / (c if P == "all" else min(P, c))) for c in C)
+
+
+def bench(model, data, *, repeats: int = 3, quick: bool = False, progress: bool = True) -> dict:
+    parts = {
+        "sfam": lambda: sfam_throughput(model, data, n_vectors=10_000 if quick else 100_000, repeats=repeats),
+        "vehicle_steps_per_s": lambda: navigation_speed(
+            model,
+            single_worlds=3 if quick else 20,
+            batch_worlds=100 if quick else 1000,
+            batch_steps=20 if quick else 60,
+            repeats=repeats,
+        ),
+        "random_world_benchmark": lambda: random_world_benchmark(model, n=50 if quick else 1000),
+        "hardware_simulation": lambda: hardware_simulation(
+            model, decisions=30 if quick else 300, repeats=repeats, verilator=not quick
+        ),
+    }
+    report = {"repeats": repeats, "quick": quick}
+    for name, fn in tqdm(parts.items(), desc="bench", disable=not progress):
+        report[name] = fn()
+    return report
