@@ -455,20 +455,8 @@ class FAMNNClassifier(wiring.Component):
 
 
 def lfsr_leap(steps: int):
-    """GF(2) masks of the LFSR after ``steps`` shifts: (output-bit masks, next-state masks).
-
-    Bit ``k`` of a mask selects bit ``k`` of the current state; the bit is the XOR
-    of the selected state bits. Derived by running :func:`model.lfsr.step` on
-    symbolic states, so the hardware advances exactly as the model does.
-    """
-    state = [1 << k for k in range(L.WIDTH)]  # state[k] = mask of state bit k
-    outs = []
-    for _ in range(steps):
-        out = state[15]
-        fb = state[15] ^ state[13] ^ state[12] ^ state[10]
-        outs.append(out)
-        state = [fb] + state[:15]
-    return outs, state
+    """GF(2) masks of the LFSR after ``steps`` shifts (:func:`model.lfsr.leap_masks`)."""
+    return L.leap_masks(steps)
 
 
 class NoiseLFSR(wiring.Component):

@@ -63,6 +63,23 @@ class LFSR:
         return np.array(v, dtype=np.int64).reshape(n, 5)
 
 
+def leap_masks(steps: int) -> tuple[list[int], list[int]]:
+    """GF(2) masks of the LFSR after ``steps`` shifts: (output-bit masks, next-state masks).
+
+    Bit ``k`` of a mask selects bit ``k`` of the current state; the bit is the XOR
+    of the selected state bits. Derived by running :func:`step` on symbolic
+    states, so the hardware (hw.famnn.NoiseLFSR) and the batched worlds
+    (sim.batch.LFSRBank) advance exactly as the model does.
+    """
+    state = [1 << k for k in range(WIDTH)]  # state[k] = mask of state bit k
+    outs = []
+    for _ in range(steps):
+        outs.append(state[15])
+        fb = state[15] ^ state[13] ^ state[12] ^ state[10]
+        state = [fb] + state[:15]
+    return outs, state
+
+
 def seed_from(seed: int) -> int:
     """A valid nonzero 16-bit LFSR state derived from any integer seed."""
     s = int(np.random.SeedSequence(seed).generate_state(1)[0]) & MASK

@@ -26,17 +26,6 @@ from sim.world import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT
 FAR = 1.0e6  # where the padding obstacles sit: far beyond any sensor range
 
 
-def _leap_masks(steps: int):
-    """GF(2) masks after ``steps`` shifts (the same derivation as hw.famnn.lfsr_leap)."""
-    state = [1 << k for k in range(L.WIDTH)]
-    outs = []
-    for _ in range(steps):
-        outs.append(state[15])
-        fb = state[15] ^ state[13] ^ state[12] ^ state[10]
-        state = [fb] + state[:15]
-    return outs, state
-
-
 def _parity(x: np.ndarray) -> np.ndarray:
     x = x ^ (x >> 8)
     x = x ^ (x >> 4)
@@ -54,7 +43,7 @@ class LFSRBank:
     def __init__(self, seeds, *, bits: int, beta: float = 1.0):
         self.state = np.array([L.check_seed(int(s)) for s in seeds], dtype=np.int64)
         self.bits, self.beta = bits, float(beta)
-        outs, nxt = _leap_masks(5 * bits)
+        outs, nxt = L.leap_masks(5 * bits)
         self._outs = np.array(outs, dtype=np.int64)  # (5 bits,)
         self._next = np.array(nxt, dtype=np.int64)  # (16,)
         self._weights = (1 << np.arange(bits - 1, -1, -1)).astype(np.int64)
