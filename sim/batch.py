@@ -21,7 +21,7 @@ from model import lfsr as L
 from model import situations as S
 from model.controller import Observation
 from sim import geometry as G
-from sim.world import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT
+from sim.world import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT, readings
 
 FAR = 1.0e6  # where the padding obstacles sit: far beyond any sensor range
 
@@ -196,23 +196,7 @@ class BatchWorld:
             s2 = seg[v, k][:, None]  # (P, 1, 4)
             tp = ray_capsules_batched(origin[v], d[v], s2[..., :2], s2[..., 2:], rs)
             _min_into(t, v, tp[..., 0])
-        rays = np.minimum(t, p.sensor_range_m)
-        near = rays.min(axis=-1)
-        delta = self.target[idx] - o
-        dist = np.linalg.norm(delta, axis=1)
-        gate = np.full(len(idx), p.sensor_range_m)
-        if p.gate_at_target:
-            gate = np.clip(dist, 2 * p.step_m + p.reach_radius_m, p.sensor_range_m)
-        x_o = np.where(near < gate[:, None], p.detected_reading_max * near / p.sensor_range_m, 1.0)
-        bearing = S.wrap_deg(np.degrees(np.arctan2(delta[:, 1], delta[:, 0]) - self.heading[idx]) + 90.0)
-        return Observation(
-            x_t=S.temperature(bearing),
-            x_o=x_o,
-            rays=rays,
-            target_bearing_deg=bearing,
-            target_distance_m=dist,
-            range_m=p.sensor_range_m,
-        )
+        return readings(p, t, o, self.target[idx], self.heading[idx])
 
     def clearance(self, idx, step) -> np.ndarray:
         p = self.params

@@ -130,6 +130,31 @@ class Obstacles:
         return self.osc_a + frac[:, None] * (self.osc_b - self.osc_a)
 
 
+def readings(p: WorldParams, t, pos, target, heading) -> Observation:
+    """The Observation of vehicles at ``pos`` from their rays' free distances ``t`` (n, 5, R).
+
+    Caps the rays at the sensor range, turns the nearest echo of each cone into
+    X_O (1.0 when free or gated beyond the target), and the target bearing into X_T.
+    """
+    rays = np.minimum(t, p.sensor_range_m)
+    near = rays.min(axis=-1)
+    delta = target - pos
+    dist = np.linalg.norm(delta, axis=1)
+    gate = np.full(len(pos), p.sensor_range_m)
+    if p.gate_at_target:
+        gate = np.clip(dist, 2 * p.step_m + p.reach_radius_m, p.sensor_range_m)
+    x_o = np.where(near < gate[:, None], p.detected_reading_max * near / p.sensor_range_m, 1.0)
+    bearing = S.wrap_deg(np.degrees(np.arctan2(delta[:, 1], delta[:, 0]) - heading) + 90.0)
+    return Observation(
+        x_t=S.temperature(bearing),
+        x_o=x_o,
+        rays=rays,
+        target_bearing_deg=bearing,
+        target_distance_m=dist,
+        range_m=p.sensor_range_m,
+    )
+
+
 def rect_segments(x0, y0, x1, y1) -> np.ndarray:
     """The four sides (4, 4) of an axis-aligned rectangle."""
     return np.array([[x0, y0, x1, y0], [x1, y0, x1, y1], [x1, y1, x0, y1], [x0, y1, x0, y0]], dtype=float)
@@ -203,23 +228,7 @@ class World:
             mask = others[None, :] & (np.arange(self.n_vehicles)[None, :] != idx[:, None])  # (n, V)
             tv = np.where(mask[:, None, None, :], tv, np.inf)
             t = np.minimum(t, tv.min(axis=-1))
-        rays = np.minimum(t, p.sensor_range_m)
-        near = rays.min(axis=-1)
-        delta = self.target[idx] - o
-        dist = np.linalg.norm(delta, axis=1)
-        gate = np.full(len(idx), p.sensor_range_m)
-        if p.gate_at_target:
-            gate = np.clip(dist, 2 * p.step_m + p.reach_radius_m, p.sensor_range_m)
-        x_o = np.where(near < gate[:, None], p.detected_reading_max * near / p.sensor_range_m, 1.0)
-        bearing = S.wrap_deg(np.degrees(np.arctan2(delta[:, 1], delta[:, 0]) - self.heading[idx]) + 90.0)
-        return Observation(
-            x_t=S.temperature(bearing),
-            x_o=x_o,
-            rays=rays,
-            target_bearing_deg=bearing,
-            target_distance_m=dist,
-            range_m=p.sensor_range_m,
-        )
+        return readings(p, t, o, self.target[idx], self.heading[idx])
 
     # -- collisions ----------------------------------------------------------
     def clearance(self, pos=None, *, step=None) -> np.ndarray:
