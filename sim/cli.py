@@ -106,8 +106,12 @@ def hdl_options(f):
     return f
 
 
-def _open_hdl(model, *, bits, source, hdl_sim, parallel, vcd, fst, hdl_build):
-    """Open the hardware session of the hdl backend, or fail with a usage error."""
+def _open_hdl(backend, model, *, bits, source, hdl_sim, parallel, vcd, fst, hdl_build):
+    """The hardware session of the hdl backend (a null context for other backends), or a usage error."""
+    if backend != "hdl":
+        from contextlib import nullcontext
+
+        return nullcontext()
     from hw.hil import open_session
     from sim.run import fixed_model_for
 
@@ -219,8 +223,6 @@ def run(
     hdl_build,
 ):
     """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png."""
-    from contextlib import nullcontext
-
     from sim import scenario as SC
     from sim.run import make_controllers, run_world, write_outputs
 
@@ -230,12 +232,16 @@ def run(
         sc = SC.load(scenario, base=model.world_params())
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
-    session = (
-        _open_hdl(
-            model, bits=bits, source=source, hdl_sim=hdl_sim, parallel=parallel, vcd=vcd, fst=fst, hdl_build=hdl_build
-        )
-        if backend == "hdl"
-        else nullcontext()
+    session = _open_hdl(
+        backend,
+        model,
+        bits=bits,
+        source=source,
+        hdl_sim=hdl_sim,
+        parallel=parallel,
+        vcd=vcd,
+        fst=fst,
+        hdl_build=hdl_build,
     )
     with session:
         try:
@@ -325,8 +331,6 @@ def compare(
     hdl_build,
 ):
     """Run SCENARIO with float and fixed (or hdl) from the same start and the same LFSR noise, and compare."""
-    from contextlib import nullcontext
-
     from model.fixedpoint import FixedSpec
     from sim import scenario as SC
     from sim.compare import compare_scenario
@@ -340,19 +344,21 @@ def compare(
     except ScenarioError as e:
         raise click.ClickException(str(e)) from None
     spec = _spec(bits) or FixedSpec()
-    session = (
-        _open_hdl(
-            model, bits=bits, source=source, hdl_sim=hdl_sim, parallel=parallel, vcd=vcd, fst=fst, hdl_build=hdl_build
-        )
-        if backend == "hdl"
-        else nullcontext()
+    session = _open_hdl(
+        backend,
+        model,
+        bits=bits,
+        source=source,
+        hdl_sim=hdl_sim,
+        parallel=parallel,
+        vcd=vcd,
+        fst=fst,
+        hdl_build=hdl_build,
     )
     with session:
         ref, fix, report = compare_scenario(
             model, sc, seed=seed, spec=spec, source=source, backend=backend, hdl=session if backend == "hdl" else None
         )
-    if backend == "hdl":
-        report["hdl"] = session.stats()
     report = {"scenario": sc.name, "seed": seed, **report}
     atomic_write_text(out / "trace_float.csv", trace_csv(ref.rows))
     atomic_write_text(out / f"trace_{backend}.csv", trace_csv(fix.rows))

@@ -60,7 +60,10 @@ def test_bench_quick_writes_a_report(model, tmp_path):
     assert r.exit_code == 0, r.output
     rep = json.loads((tmp_path / "b" / "bench_report.json").read_text())
     v = rep["vehicle_steps_per_s"]
-    assert v["single"]["per_s"] > 0 and v["batched"]["per_s"] > v["single"]["per_s"]
+    # Figures are measurements, never asserted against each other (a shared machine is noisy).
+    assert v["single"]["units"] > 0 and v["single"]["per_s"] > 0
+    assert v["batched"]["worlds"] == 100 and v["batched"]["steps"] == 20
+    assert 0 < v["batched"]["units"] <= 100 * 20  # vehicle-steps of the worlds still active
     assert rep["random_world_benchmark"]["worlds"] == 50
     assert {h["simulator"] for h in rep["hardware_simulation"]["runs"]} == {"amaranth"}
     assert "batched / single" in (tmp_path / "b" / "bench_report.txt").read_text()
