@@ -8,6 +8,8 @@ chains. This pass reads the netlist that ``write_json`` gives and follows single
 * sinks: flip-flop inputs, top-level outputs, the inputs of a DSP48E1 that reach one of its
   registers (a registered input port, or any data input when MREG or PREG is used; the DSP
   then counts one level);
+* a block RAM (RAMB18E1/RAMB36E1) is synchronous: its inputs are sinks, its outputs
+  sources, and its clock-to-out counts one level (as a DSP48E1's output register);
 * a LUT, MUXF7/8, CARRY4 or DSP48E1 on the path counts one level. A CARRY4 output
   depends only on the carry-chain bits below it. A DSP48E1 output depends on its
   unregistered data ports. INV and buffers count zero.
@@ -28,6 +30,10 @@ DSP_REG = {"A": "AREG", "B": "BREG", "C": "CREG", "D": "DREG"}
 
 def _is_ff(cell_type: str) -> bool:
     return cell_type.startswith("FD")
+
+
+def _is_bram(cell_type: str) -> bool:
+    return cell_type.startswith("RAMB")
 
 
 def _param_set(cell: dict, name: str) -> bool:
@@ -86,8 +92,8 @@ def logic_depth(netlist: dict, top: str) -> dict:
         if _is_ff(t):
             memo[bit] = (0, None)
             return memo[bit]
-        if t == "DSP48E1" and _dsp_output_registered(mod["cells"][name]):
-            memo[bit] = (1, None)  # the post-register stage of the DSP itself
+        if _is_bram(t) or (t == "DSP48E1" and _dsp_output_registered(mod["cells"][name])):
+            memo[bit] = (1, None)  # the clock-to-out of a block RAM, or the DSP post-register stage
             return memo[bit]
         best, via = 0, None
         for b in deps(name, port, k):
@@ -101,9 +107,12 @@ def logic_depth(netlist: dict, top: str) -> dict:
     sinks, dsp_sinks = [], []
     for c in mod["cells"].values():
         t = c["type"]
-        if _is_ff(t):
+        if _is_ff(t) or _is_bram(t):
             sinks += [
-                b for q, d in c["port_directions"].items() if d == "input" and q != "C" for b in c["connections"][q]
+                b
+                for q, d in c["port_directions"].items()
+                if d == "input" and q not in ("C", "CLKARDCLK", "CLKBWRCLK")
+                for b in c["connections"][q]
             ]
         elif t == "DSP48E1":
             regd = _dsp_output_registered(c)
@@ -127,7 +136,7 @@ def logic_depth(netlist: dict, top: str) -> dict:
         t = mod["cells"][name]["type"]
         if _is_ff(t):
             break
-        if t in LEVEL:
+        if t in LEVEL or _is_bram(t):
             kinds[t] += 1
             path.append(f"{t} {name}")
         b = memo.get(b, (0, None))[1]

@@ -145,3 +145,19 @@ def test_logic_depth_stops_at_dsp_registers():
     assert logic_depth(net, "top")["levels"] == 2
     dsp["parameters"]["MREG"] = "0"  # fully combinational: FF -> LUT -> DSP -> LUT -> FF
     assert logic_depth(net, "top")["levels"] == 3
+
+
+def test_logic_depth_cuts_paths_at_block_ram():
+    from hw.depth import logic_depth
+
+    bram = {
+        "type": "RAMB18E1",
+        "port_directions": {"ADDRARDADDR": "input", "CLKARDCLK": "input", "DOADO": "output"},
+        "connections": {"ADDRARDADDR": [4], "CLKARDCLK": [1], "DOADO": [5]},
+    }
+    cells = {"ff_a": _ff(2, 3), "l1": _lut(3, 4), "ram": bram, "l2": _lut(5, 6), "l3": _lut(6, 8), "ff_b": _ff(8, 7)}
+    net = {"modules": {"top": {"cells": cells, "ports": {}}}}
+    # FF -> LUT -> address is 1 level; the RAM's clock-to-out -> 2 LUTs -> FF is 3, not 4 through the RAM.
+    d = logic_depth(net, "top")
+    assert d["levels"] == 3
+    assert d["path"] == ["RAMB18E1 ram", "LUT1 l2", "LUT1 l3"]
