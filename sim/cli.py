@@ -511,6 +511,89 @@ def synth_cmd(directory: Path, family: str):
     click.echo(f"report: {directory / 'synth_report.json'}")
 
 
+def _parallel_list(text: str):
+    return tuple(_parallel(t.strip()) for t in text.split(",") if t.strip())
+
+
+def _int_list(text: str, name: str, lo: int, hi: int):
+    try:
+        vals = tuple(int(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise click.BadParameter(f"{text!r}: give comma-separated integers", param_hint=name) from None
+    bad = [v for v in vals if not lo <= v <= hi]
+    if not vals or bad:
+        raise click.BadParameter(f"{text!r}: every value must lie in [{lo}, {hi}]", param_hint=name)
+    return vals
+
+
+@main.command("sweep-hw")
+@MODEL
+@OUT
+@click.option("--parallel", "parallel", default="1,2,4,8,16,all", show_default=True, help="P values, comma-separated.")
+@click.option("--bits", "bits", default="8,10,12", show_default=True, help="Input widths n, comma-separated.")
+@click.option("--source", type=click.Choice(["quantised", "trained"]), default="quantised", show_default=True)
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1), help="Points built at once.")
+def sweep_hw_cmd(model_dir: Path, out: Path, parallel: str, bits: str, source: str, workers: int):
+    """Synthesise and simulate famnn_nav over P x n: LUT/FF/DSP/BRAM, logic levels, cycles, Pareto figure."""
+    from hw.sweep import sweep_hw, sweep_table, write_sweep
+
+    _load_model(model_dir)  # a clear error before any worker starts
+    report = sweep_hw(
+        model_dir,
+        out,
+        parallel=_parallel_list(parallel),
+        widths=_int_list(bits, "--bits", 2, 16),
+        source=source,
+        workers=workers,
+    )
+    write_sweep(report, out)
+    click.echo(sweep_table(report))
+    click.echo(f"report: {out / 'sweep_hw.json'}, figure: {out / 'sweep_hw.png'}")
+
+
+@main.command("fpga-claim")
+@MODEL
+@OUT
+@click.option(
+    "--bits", type=click.IntRange(2, 16), default=None, help="Width n of inputs and weights (default: the model's)."
+)
+@click.option("--parallel", "parallel", default="1,all", show_default=True, help="P values, comma-separated.")
+@click.option(
+    "--vectors",
+    default=20_000,
+    show_default=True,
+    type=click.IntRange(min=100),
+    help="Navigation vectors for recognition.",
+)
+@click.option(
+    "--seed",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Baselines' initial weights and the vectors.",
+)
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1), help="Designs built at once.")
+def fpga_claim_cmd(model_dir: Path, out: Path, bits: int | None, parallel: str, vectors: int, seed: int, workers: int):
+    """Test the paper's claim: FAMNN1/FAMNN2 against back-propagation NN1 (5-5-6) and NN2 (5-15-30) on an FPGA."""
+    from hw.claim import claim_table, fpga_claim, write_claim
+    from model.training import training_data
+
+    model = _load_model(model_dir)
+    report = fpga_claim(
+        model,
+        training_data(model),
+        out,
+        spec=_spec(bits),
+        parallel=_parallel_list(parallel),
+        n_vectors=vectors,
+        seed=seed,
+        workers=workers,
+    )
+    write_claim(report, out)
+    click.echo(claim_table(report))
+    click.echo(f"report: {out / 'fpga_claim.json'}, figure: {out / 'fpga_claim.png'}")
+
+
 @main.command("faults")
 @MODEL
 @OUT
@@ -667,10 +750,6 @@ def train_study(seeds: int, out: Path, n_test: int, world: tuple):
     click.echo(table)
 
 
-if __name__ == "__main__":  # pragma: no cover
-    main()
-
-
 @main.command("bench")
 @MODEL
 @OUT
@@ -699,12 +778,16 @@ def bench_table(r: dict) -> str:
         for k in (
             "train_float_samples",
             "train_fixed_samples",
+            "train_float_vectors",
+            "train_fixed_vectors",
             "predict_float_paper_set",
             "predict_fixed_paper_set",
             "predict_float_vectors",
             "predict_fixed_vectors",
         ):
             lines.append(f"    {k:<26}{f(v[k])}")
+        grown = v["categories_after_vectors"]
+        lines.append(f"    categories after training on the vectors: float {grown['float']}, fixed {grown['fixed']}")
     n = r["vehicle_steps_per_s"]
     lines += [
         "",
@@ -732,3 +815,7 @@ def bench_table(r: dict) -> str:
             f"setup {h['setup_s']:.1f} s"
         )
     return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

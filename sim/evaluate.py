@@ -155,3 +155,14 @@ def bench_worlds(
             "worlds": rows,
         }
     return report
+
+
+def labelled_vectors(model, *, n: int, seed: int) -> dict:
+    """Navigation vectors with their true classes: T from the target bearing, O from the readings."""
+    obs = navigation_observations(model, n_steps=n, n_detected=n, seed=seed, params=model.world_params())
+    mask = S.blocked_mask(obs["X_O"] < 1.0)
+    det = (mask > 0) & (mask < S.ALL_BLOCKED)  # FAMNN2 and NN2 see only these: the others are gated
+    return {
+        "famnn1": (obs["X_T"][:n], S.target_class(obs["bearing"][:n])),
+        "famnn2": (obs["X_O"][det][:n], mask[det][:n]),
+    }

@@ -210,3 +210,107 @@ def plot_faults(report, path):
     fig.suptitle("fixed-point controller under faults", fontsize=10)
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_pareto(report, path):
+    """famnn_nav's area against its cycles per decision, one curve per width, Pareto points filled."""
+    rows = report["rows"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    colours = dict(zip(report["widths"], ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")))
+    panels = (
+        (axes[0], "cycles_streamed", "LUT", "pareto", "cycles per decision, streamed (interval)"),
+        (axes[1], "cycles_one_at_a_time", "LUT", "pareto_one_at_a_time", "cycles per decision, one at a time"),
+        (axes[2], "cycles_streamed", "FF", None, "cycles per decision, streamed (interval)"),
+    )
+    middle = report["widths"][len(report["widths"]) // 2]
+    for ax, x, y, flag, xlabel in panels:
+        for n in report["widths"]:
+            rs = [r for r in rows if r["n"] == n]
+            c = colours[n]
+            ax.plot([r[x] for r in rs], [r[y] for r in rs], ":", color=c, lw=0.8)
+            if flag:
+                front = sorted((r for r in rs if r[flag]), key=lambda r: r[x])
+                ax.plot([r[x] for r in front], [r[y] for r in front], "-", color=c, lw=1.5, label=f"n = {n}, Pareto")
+            for r in rs:
+                filled = r[flag] if flag else True
+                ax.plot(r[x], r[y], "o", color=c, mfc=c if filled else "white", ms=6)
+                if n == middle:
+                    ax.annotate(
+                        f"P={r['parallel']}", (r[x], r[y]), textcoords="offset points", xytext=(5, 4), fontsize=7
+                    )
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(y)
+        ax.grid(True, which="both", lw=0.3)
+    axes[0].legend(fontsize=8)
+    dsp = {}
+    for r in rows:
+        dsp.setdefault(r["parallel"], set()).add(r["DSP48E1"])
+    order = {P: k for k, P in enumerate(report["parallel"])}
+    axes[2].set_title(
+        "FF; DSP48E1 by P: "
+        + ", ".join(f"{p}: {'/'.join(map(str, sorted(d)))}" for p, d in sorted(dsp.items(), key=lambda t: order[t[0]])),
+        fontsize=8,
+    )
+    axes[0].set_title("LUT against throughput (open marker: dominated)", fontsize=9)
+    axes[1].set_title("LUT against the world loop's wait (latency + 1)", fontsize=9)
+    bram = sorted({r["BRAM"] for r in rows})
+    fig.suptitle(
+        f"famnn_nav on Xilinx 7-series (Yosys), {report['source']} model; "
+        f"BRAM: {'/'.join(map(str, bram))} at every point"
+    )
+    _save(fig, path)
+
+
+def plot_claim(report, path):
+    """FAMNN1/2 against NN1/2 on the FPGA: the ratios baseline / FAMNN per resource, and absolute counts."""
+    from hw.claim import COMPARED
+
+    comp = report["comparison"]
+    groups = [f"{c['pair'].replace(' vs ', '/')}, P={c['parallel']}" for c in comp]
+    fig = plt.figure(figsize=(14, 8.5))
+    top = fig.add_subplot(2, 1, 1)
+    ratios = [r for r in COMPARED if r != "BRAM"]
+    width = 0.8 / len(ratios)
+    x = np.arange(len(comp))
+    for k, r in enumerate(ratios):
+        vals = [c["resources"][r]["ratio_baseline_to_famnn"] for c in comp]
+        xs = x - 0.4 + (k + 0.5) * width
+        top.bar(xs, vals, width, label=r.replace("_fabric_only", " (all in LUTs: -nodsp -nobram)"))
+        for xx, v in zip(xs, vals):
+            top.annotate(f"{v:.2f}", (xx, v), ha="center", va="bottom" if v >= 1 else "top", fontsize=6)
+    top.axhline(1.0, color="k", lw=0.8)
+    top.set_yscale("log")
+    top.set_xticks(
+        x,
+        [
+            g
+            + "\nBRAM "
+            + " / ".join(str(v) for v in list(c["resources"]["BRAM"].values())[:2][::-1])
+            + " (baseline / FAMNN)"
+            for g, c in zip(groups, comp)
+        ],
+        fontsize=8,
+    )
+    top.set_ylabel("baseline / FAMNN (above 1: FAMNN smaller)")
+    top.legend(fontsize=7, ncol=3)
+    top.grid(True, axis="y", which="both", lw=0.3)
+    for j, r in enumerate(("LUT", "DSP48E1", "LUT_fabric_only")):
+        ax = fig.add_subplot(2, 3, 4 + j)
+        fam = [list(c["resources"][r].values())[0] for c in comp]
+        base = [list(c["resources"][r].values())[1] for c in comp]
+        ax.bar(x - 0.2, fam, 0.4, color="tab:blue", label="FAMNN (SFAM)")
+        ax.bar(x + 0.2, base, 0.4, color="tab:red", label="baseline (back-propagation)")
+        for k, (a, b) in enumerate(zip(fam, base)):
+            ax.annotate(str(a), (k - 0.2, a), ha="center", va="bottom", fontsize=6)
+            ax.annotate(str(b), (k + 0.2, b), ha="center", va="bottom", fontsize=6)
+        ax.set_xticks(x, [g.replace(", ", "\n") for g in groups], fontsize=7)
+        ax.set_yscale("log")
+        ax.set_title(r.replace("_fabric_only", " (all in LUTs: -nodsp -nobram)"), fontsize=9)
+        ax.grid(True, axis="y", lw=0.3)
+        if j == 0:
+            ax.legend(fontsize=7)
+    fig.suptitle(f"The paper's FPGA claim at n = {report['n']} bits (Yosys, Xilinx 7-series), each design alone")
+    fig.tight_layout()
+    _save(fig, path)

@@ -11,6 +11,14 @@ def fixed(model):
 
 
 @pytest.fixture(scope="session")
+def model_dir(model, tmp_path_factory):
+    """The default model, saved: for commands and workers that load it from disk."""
+    d = tmp_path_factory.mktemp("m")
+    model.save(d)
+    return d
+
+
+@pytest.fixture(scope="session")
 def nav_codes(model, fixed):
     """A recorded navigation trace, quantised: (X_T codes, X_O codes)."""
     obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())

@@ -113,13 +113,6 @@ def test_vcd_marks_every_decision(model, fixed, tmp_path):
     assert (tmp_path / "w" / "hil.gtkw").exists()
 
 
-@pytest.fixture(scope="module")
-def model_dir(model, tmp_path_factory):
-    d = tmp_path_factory.mktemp("m")
-    model.save(d)
-    return d
-
-
 def test_cli_run_and_compare_on_the_hdl_backend(model_dir, tmp_path):
     cli = CliRunner()
     r = cli.invoke(main, ["run", "static", "--model", str(model_dir), "--out", str(tmp_path / "h"), "--backend", "hdl"])
