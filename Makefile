@@ -39,10 +39,13 @@ sweep: $(STAMP)
 	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
 	$(BIN)/famnn sweep-bits --model $(DEMO)/model --out $(DEMO)/sweep --train-seeds 6
 
-# Benchmarks (docs/benchmarks.md): medians of 3 runs; a few minutes on 2 cores.
+# Benchmarks (docs/benchmarks.md), about 20 minutes on 2 cores: speed (medians of 3 runs),
+# the area/latency sweep over P x n with its Pareto figure, and the paper's FPGA claim.
 bench: $(STAMP)
 	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
 	$(BIN)/famnn bench --model $(DEMO)/model --out $(DEMO)/bench-speed --repeats 3
+	$(BIN)/famnn sweep-hw --model $(DEMO)/model --out $(DEMO)/sweep-hw
+	$(BIN)/famnn fpga-claim --model $(DEMO)/model --out $(DEMO)/fpga-claim
 
 test: $(STAMP)
 	$(BIN)/ruff check .

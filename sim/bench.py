@@ -36,14 +36,18 @@ def timed(fn, repeats: int) -> dict:
 
 
 def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0) -> dict:
-    """Training (the paper's sets) and prediction (those sets, and n_vectors navigation vectors)."""
+    """Training and prediction, on the paper's sets and on ``n_vectors`` labelled navigation vectors.
+
+    The navigation vectors carry the classes of the training rules (T from the target bearing,
+    O from the readings); FAMNN2's are the vectors with some but not all cones blocked, the only
+    ones it sees in the controller.
+    """
     from model.fixed import IntSFAM
-    from sim.evaluate import navigation_observations
+    from sim.evaluate import labelled_vectors
 
     fixed = model.fixed["quantised"]
     q = Quantiser(fixed.spec)
-    obs = navigation_observations(model, n_steps=n_vectors, seed=seed, params=model.world_params())
-    big = {"famnn1": obs["X_T"][:n_vectors], "famnn2": obs["X_O"][:n_vectors]}
+    big = labelled_vectors(model, n=n_vectors, seed=seed)
     out = {}
     for key in ("famnn1", "famnn2"):
         net, X, y = getattr(model, key), *data[key]
@@ -57,12 +61,26 @@ def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0)
             IntSFAM(spec=fixed.spec, rho=net.rho, epsilon=net.epsilon).fit(q(X), y)
             return len(X)
 
-        Xb, Xbq = big[key], q(big[key])
+        Xb, yb = big[key]
+        Xbq = q(Xb)
+        grown = {}
+
+        def train_float_big(net=net, Xb=Xb, yb=yb, grown=grown):
+            grown["float"] = type(net)(rho=net.rho, alpha=net.alpha, beta=net.beta, epsilon=net.epsilon).fit(Xb, yb)
+            return len(Xb)
+
+        def train_fixed_big(net=net, Xbq=Xbq, yb=yb, grown=grown):
+            grown["fixed"] = IntSFAM(spec=fixed.spec, rho=net.rho, epsilon=net.epsilon).fit(Xbq, yb)
+            return len(Xbq)
+
         out[key] = {
             "training_set": len(X),
             "categories": net.n_categories,
             "train_float_samples": timed(train_float, repeats),
             "train_fixed_samples": timed(train_fixed, repeats),
+            "train_float_vectors": timed(train_float_big, repeats),
+            "train_fixed_vectors": timed(train_fixed_big, repeats),
+            "categories_after_vectors": {k: v.n_categories for k, v in grown.items()},
             "predict_float_paper_set": timed(lambda net=net, X=X: len(net.predict(X)), repeats),
             "predict_fixed_paper_set": timed(lambda inet=inet, X=X: len(inet.predict(q(X))), repeats),
             "predict_float_vectors": timed(lambda net=net, Xb=Xb: len(net.predict(Xb)), repeats),
