@@ -23,12 +23,11 @@ from __future__ import annotations
 
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
+from hw.sweep import run_jobs
 from model import situations as S
 from model.bundle import atomic_write_text
 from model.fixedpoint import Quantiser
@@ -244,18 +243,8 @@ def fpga_claim(
                 }
             )
     t = time.perf_counter()
-    designs = []
-    bar = tqdm(total=len(jobs), desc="fpga-claim", disable=not progress)
-    if workers <= 1:
-        for j in jobs:
-            designs.append(build_design(j))
-            bar.update()
-    else:
-        with ProcessPoolExecutor(workers) as pool:
-            for f in as_completed([pool.submit(build_design, j) for j in jobs[::-1]]):
-                designs.append(f.result())
-                bar.update()
-    bar.close()
+    # The largest designs (P = all, NN2) first, so that the workers finish together.
+    designs = run_jobs(build_design, jobs[::-1], workers=workers, desc="fpga-claim", progress=progress)
     order = {j["name"]: k for k, j in enumerate(jobs)}
     designs.sort(key=lambda d: order[d["name"]])
     n = fixed.spec.n

@@ -186,6 +186,44 @@ def classifier_result_layout(spec: FixedSpec, net: IntSFAM, n_classes: int, tag_
     )
 
 
+def issue_blocks(m, port, *, x_shape, tag_width: int, blocks: int, stall):
+    """The issue stage of a classifier that works in blocks: input register and block counter.
+
+    An accepted input is held in ``x_reg`` while ``blk`` counts its ``blocks`` blocks, one per
+    clock when not stalled; the next input is accepted in the cycle of the last block.
+    Returns ``(x_reg, tag_reg, busy, blk)``.
+    """
+    x_reg = Signal(x_shape, name="x_reg")
+    tag_reg = Signal(tag_width, name="tag_reg")
+    busy = Signal(name="busy")
+    blk = Signal(range(max(blocks, 2)), name="blk")
+    last_issue = busy & (blk == blocks - 1)
+    m.d.comb += port.ready.eq(~stall & (~busy | last_issue))
+    with m.If(~stall & busy):
+        m.d.sync += blk.eq(Mux(last_issue, 0, blk + 1))
+        with m.If(last_issue):
+            m.d.sync += busy.eq(0)
+    with m.If(port.valid & port.ready):
+        m.d.sync += [x_reg.eq(port.payload.x), tag_reg.eq(port.payload.tag), busy.eq(1), blk.eq(0)]
+    return x_reg, tag_reg, busy, blk
+
+
+def stage_maker(m, stall):
+    """``stage(name, signals)``: register ``signals`` (name -> (shape, value)) into a new pipeline
+    stage, loaded in every cycle that ``stall`` is low; returns the registers by name."""
+
+    def stage(name, signals):
+        regs = {}
+        for k, (shape, value) in signals.items():
+            r = Signal(shape, name=f"{name}_{k}")
+            with m.If(~stall):
+                m.d.sync += r.eq(value)
+            regs[k] = r
+        return regs
+
+    return stage
+
+
 class FAMNNClassifier(wiring.Component):
     """A trained SFAM classifier in hardware: stream of inputs in, stream of classes out.
 
@@ -288,36 +326,15 @@ class FAMNNClassifier(wiring.Component):
         iw = _index_width(C)
         tw = max(1, self.tag_width)
         pw = spec.product_width
-        stages = []  # one stage: dict of signals, written from the previous one when not stalled
+        stall = Signal()
 
         # -- issue: input register and block counter ------------------------------------
         m.submodules.coder = coder = ComplementCoder(spec=spec)
-        x_reg = Signal(data.ArrayLayout(unsigned(n), spec.m))
-        tag_reg = Signal(tw)
-        busy = Signal()
-        blk = Signal(range(max(B, 2)))
+        x_reg, tag_reg, busy, blk = issue_blocks(
+            m, self.i, x_shape=data.ArrayLayout(unsigned(n), spec.m), tag_width=tw, blocks=B, stall=stall
+        )
         m.d.comb += coder.x.eq(x_reg)
-        last_issue = busy & (blk == B - 1)
-        stall = Signal()
-        m.d.comb += self.i.ready.eq(~stall & (~busy | last_issue))
-
-        with m.If(~stall & busy):
-            m.d.sync += blk.eq(Mux(last_issue, 0, blk + 1))
-            with m.If(last_issue):
-                m.d.sync += busy.eq(0)
-        with m.If(self.i.valid & self.i.ready):
-            m.d.sync += [x_reg.eq(self.i.payload.x), tag_reg.eq(self.i.payload.tag), busy.eq(1), blk.eq(0)]
-
-        def stage(name, signals):
-            """Register ``signals`` (name -> (shape, value)) into a new stage; return the registers."""
-            regs = {}
-            for k, (shape, value) in signals.items():
-                r = Signal(shape, name=f"{name}_{k}")
-                with m.If(~stall):
-                    m.d.sync += r.eq(value)
-                regs[k] = r
-            stages.append(regs)
-            return regs
+        stage = stage_maker(m, stall)
 
         word = lambda row: sum(int(v) << (n * k) for k, v in enumerate(row))  # noqa: E731
         issue = {

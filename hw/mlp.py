@@ -27,7 +27,7 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from hw.famnn import _index_width, _refuse, adder_tree
+from hw.famnn import _index_width, _refuse, adder_tree, issue_blocks, stage_maker
 from model.mlp import IntMLP
 
 
@@ -130,27 +130,10 @@ class MLPLayer(wiring.Component):
         stall = Signal()
 
         # -- issue: input register and block counter (as FAMNNClassifier) -------------------
-        x_reg = Signal(data.ArrayLayout(unsigned(self.in_width), M))
-        tag_reg = Signal(tw)
-        busy = Signal()
-        blk = Signal(range(max(Bk, 2)))
-        last_issue = busy & (blk == Bk - 1)
-        m.d.comb += self.i.ready.eq(~stall & (~busy | last_issue))
-        with m.If(~stall & busy):
-            m.d.sync += blk.eq(Mux(last_issue, 0, blk + 1))
-            with m.If(last_issue):
-                m.d.sync += busy.eq(0)
-        with m.If(self.i.valid & self.i.ready):
-            m.d.sync += [x_reg.eq(self.i.payload.x), tag_reg.eq(self.i.payload.tag), busy.eq(1), blk.eq(0)]
-
-        def stage(name, signals):
-            regs = {}
-            for k, (shape, value) in signals.items():
-                r = Signal(shape, name=f"{name}_{k}")
-                with m.If(~stall):
-                    m.d.sync += r.eq(value)
-                regs[k] = r
-            return regs
+        x_reg, tag_reg, busy, blk = issue_blocks(
+            m, self.i, x_shape=data.ArrayLayout(unsigned(self.in_width), M), tag_width=tw, blocks=Bk, stall=stall
+        )
+        stage = stage_maker(m, stall)
 
         issue = {
             "valid": (1, busy),

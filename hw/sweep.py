@@ -99,6 +99,25 @@ def sweep_point(job) -> dict:
     }
 
 
+def run_jobs(fn, jobs, *, workers: int, desc: str, progress: bool = True) -> list:
+    """``fn(job)`` for every job, on ``workers`` processes (in this one when 1), with a progress bar.
+
+    Results come in the order they finish; a worker's exception is raised here.
+    """
+    out = []
+    with tqdm(total=len(jobs), desc=desc, disable=not progress) as bar:
+        if workers <= 1:
+            for j in jobs:
+                out.append(fn(j))
+                bar.update()
+        else:
+            with ProcessPoolExecutor(workers) as pool:
+                for f in as_completed([pool.submit(fn, j) for j in jobs]):
+                    out.append(f.result())
+                    bar.update()
+    return out
+
+
 def pareto(rows, x="cycles_streamed", y="LUT", key="pareto") -> None:
     """Mark ``key`` on each row: no row of the same width is at least as good on both, better on one."""
     for r in rows:
@@ -121,21 +140,10 @@ def sweep_hw(
     """Build, synthesise and simulate every (P, n) point; return the report (rows sorted by n, then P)."""
     out = Path(out)
     jobs = [(str(model_dir), str(out), P, n, source) for n in widths for P in parallel]
-    rows = []
     t = time.perf_counter()
-    bar = tqdm(total=len(jobs), desc="sweep-hw", disable=not progress)
-    if workers <= 1:
-        for j in jobs:
-            rows.append(sweep_point(j))
-            bar.update()
-    else:
-        # The largest points first, so that the two workers finish together.
-        order = sorted(jobs, key=lambda j: (j[2] == "all", j[2] if j[2] != "all" else 0, j[3]), reverse=True)
-        with ProcessPoolExecutor(workers) as pool:
-            for f in as_completed([pool.submit(sweep_point, j) for j in order]):
-                rows.append(f.result())
-                bar.update()
-    bar.close()
+    # The largest points first, so that the workers finish together.
+    order = sorted(jobs, key=lambda j: (j[2] == "all", j[2] if j[2] != "all" else 0, j[3]), reverse=True)
+    rows = run_jobs(sweep_point, order if workers > 1 else jobs, workers=workers, desc="sweep-hw", progress=progress)
     key = {P: k for k, P in enumerate(parallel)}
     rows.sort(key=lambda r: (r["n"], key[r["parallel"]]))
     pareto(rows)

@@ -22,7 +22,8 @@ TRAFFIC = [
 ]
 
 
-def run_classifier(dut, X, *, idle=0.0, backpressure=0.0):
+def run_classifier(dut, X, *, idle=0.0, backpressure=0.0, fields=lambda p: (p.label, p.category, p.unfamiliar)):
+    """Stream ``X`` through a classifier; one row of ``fields(o.payload)`` per result."""
     sim = Simulator(dut)
     sim.add_clock(1e-8)
     got = []
@@ -35,13 +36,12 @@ def run_classifier(dut, X, *, idle=0.0, backpressure=0.0):
         await drive(ctx, dut.i, X, put, idle=idle, seed=5)
 
     async def sink(ctx):
-        p = dut.o.payload
-        await collect(ctx, dut.o, len(X), (p.label, p.category, p.unfamiliar), got, backpressure=backpressure, seed=6)
+        await collect(ctx, dut.o, len(X), fields(dut.o.payload), got, backpressure=backpressure, seed=6)
 
     sim.add_testbench(src)
     sim.add_testbench(sink)
     sim.run()
-    return np.array(got).reshape(-1, 3)
+    return np.array(got).reshape(len(X), -1)
 
 
 def measure_timing(dut, cycles, setup=None):

@@ -8,7 +8,7 @@ from model.fixedpoint import FixedSpec, Quantiser
 from model.mlp import MLP, IntMLP, MLPConfig
 from tests.hw.conftest import corner_inputs
 from tests.hw.streams import collect, drive
-from tests.hw.test_classifier_and_top import TRAFFIC, measure_timing
+from tests.hw.test_classifier_and_top import TRAFFIC, measure_timing, run_classifier
 
 
 @pytest.fixture(scope="module")
@@ -21,28 +21,8 @@ def baselines(trained):
     }
 
 
-def run_mlp(dut, X, *, idle=0.0, backpressure=0.0):
-    from amaranth.sim import Simulator
-
-    sim = Simulator(dut)
-    sim.add_clock(1e-8)
-    got = []
-
-    def put(ctx, x):
-        for k in range(len(x)):
-            ctx.set(dut.i.payload.x[k], int(x[k]))
-
-    async def src(ctx):
-        await drive(ctx, dut.i, X, put, idle=idle, seed=5)
-
-    async def sink(ctx):
-        p = dut.o.payload
-        await collect(ctx, dut.o, len(X), (p.label, p.index), got, backpressure=backpressure, seed=6)
-
-    sim.add_testbench(src)
-    sim.add_testbench(sink)
-    sim.run()
-    return np.array(got).reshape(-1, 2)
+def run_mlp(dut, X, **traffic):
+    return run_classifier(dut, X, fields=lambda p: (p.label, p.index), **traffic)
 
 
 def inputs(spec, nav_codes, n_random=40):
