@@ -39,7 +39,7 @@ sweep: $(STAMP)
 	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
 	$(BIN)/famnn sweep-bits --model $(DEMO)/model --out $(DEMO)/sweep --train-seeds 6
 
-# Benchmarks (docs/benchmarks.md), about 20 minutes on 2 cores: speed (medians of 3 runs),
+# Benchmarks (docs/benchmarks.md), about 13 minutes on 2 cores: speed (medians of 3 runs),
 # the area/latency sweep over P x n with its Pareto figure, and the paper's FPGA claim.
 bench: $(STAMP)
 	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
