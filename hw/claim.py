@@ -27,14 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hw.sweep import run_jobs
+from hw.sweep import RESOURCES, run_jobs, stream_cycles, synth_figures
 from model import situations as S
 from model.bundle import atomic_write_text
 from model.fixedpoint import Quantiser
 from model.mlp import MLP, IntMLP, MLPConfig
 from sim.evaluate import labelled_vectors
 
-RESOURCES = ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "MUXF")
 COMPARED = ("LUT", "FF", "DSP48E1", "BRAM", "LUT_fabric_only", "FF_fabric_only")
 PAIRS = (("famnn1", "nn1", 5, S.N_TARGET_CLASSES), ("famnn2", "nn2", 15, S.N_OBSTACLE_CLASSES))
 
@@ -67,48 +66,6 @@ def recognition(model, fixed, mlps, ints, data, vectors) -> dict:
             }
         out[key] = row
     return out
-
-
-def stream_cycles(dut, X, *, stream: int = 8) -> dict:
-    """Cycles of a classifier (``i.payload.x``, ``o``) in the Amaranth simulator: one input alone, and streamed."""
-    from amaranth.sim import Simulator
-
-    X = np.asarray(X, dtype=np.int64)[:stream]
-    result = {}
-
-    async def tb(ctx):
-        ctx.set(dut.o.ready, 1)
-        for label, rows in (("one", X[:1]), ("many", X)):
-            sent = got = cycles = 0
-            first = last = None
-            while got < len(rows):
-                if sent < len(rows):
-                    for k in range(rows.shape[1]):
-                        ctx.set(dut.i.payload.x[k], int(rows[sent, k]))
-                ctx.set(dut.i.valid, int(sent < len(rows)))
-                _, _, iv, ir, ov = await ctx.tick().sample(dut.i.valid, dut.i.ready, dut.o.valid)
-                if iv and ir:
-                    first = cycles if first is None else first
-                    sent += 1
-                if ov:
-                    got += 1
-                    last = cycles
-                cycles += 1
-            ctx.set(dut.i.valid, 0)
-            result[label] = last - first + 1
-
-    sim = Simulator(dut)
-    sim.add_clock(1e-8)
-    sim.add_testbench(tb)
-    sim.run()
-    return {
-        "cycles_one_at_a_time": result["one"],
-        "cycles_streamed": (result["many"] - result["one"]) / (len(X) - 1),
-        "design_latency": dut.latency,
-        "design_interval": dut.interval,
-        "matches_design": result["one"] == dut.latency + 1
-        and (result["many"] - result["one"]) == (len(X) - 1) * dut.interval,
-    }
 
 
 def _component(job):
@@ -146,9 +103,7 @@ def build_design(job) -> dict:
         "network": job["network"],
         "parallel": job["parallel"],
         **extra,
-        **{k: rep[k] for k in RESOURCES},
-        "logic_levels": rep["logic_levels"],
-        "worst_path": {k: v for k, v in rep["worst_path"].items() if k != "cells"},
+        **synth_figures(rep),
         "LUT_fabric_only": fab["LUT"],
         "FF_fabric_only": fab["FF"],
         "fabric_only": {k: fab[k] for k in RESOURCES + ("logic_levels",)},
@@ -216,7 +171,7 @@ def fpga_claim(
     q = Quantiser(fixed.spec)
     jobs = []
     for key, name, _, n_classes in PAIRS:
-        X = q(vectors[key][0][:8])
+        X = q(vectors[key][0][:8])  # eight rows: one alone, then a stream of eight
         for P in parallel:
             jobs.append(
                 {

@@ -28,7 +28,7 @@ from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from hw.famnn import _index_width, _refuse, adder_tree, issue_blocks, stage_maker
-from model.mlp import IntMLP
+from model.mlp import IntMLP, sum_bounds
 
 
 def _signed_bits(lo: int, hi: int) -> int:
@@ -100,9 +100,7 @@ class MLPLayer(wiring.Component):
         self.tree_levels = (parallel - 1).bit_length() if mode == "argmax" else 0
         self.weight_width = max(2, max(abs(v) for row in self.W for v in row).bit_length() + 1)
         self.bias_width = _signed_bits(min(self.B + [0]), max(self.B + [0]))
-        lo = min(sum(min(v, 0) for v in row) * in_max + b for row, b in zip(self.W, self.B))
-        hi = max(sum(max(v, 0) for v in row) * in_max + b for row, b in zip(self.W, self.B))
-        self.sum_width = _signed_bits(min(lo, 0), max(hi, 0))
+        self.sum_width = _signed_bits(*sum_bounds(self.W, self.B, in_max))
         in_layout = data.StructLayout({"x": data.ArrayLayout(unsigned(in_width), M), "tag": unsigned(self.tag_width)})
         if mode == "sigmoid":
             out = {"h": data.ArrayLayout(unsigned(out_width), K), "tag": unsigned(self.tag_width)}

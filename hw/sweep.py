@@ -38,26 +38,84 @@ def point_dir(root: Path, parallel, n: int) -> Path:
     return Path(root) / f"P{parallel}-n{n}"
 
 
+def stream_cycles(dut, rows, *, put=None) -> dict:
+    """Cycles of a stream-in, stream-out design in the Amaranth simulator: the first row alone, then all rows.
+
+    ``put(ctx, row)`` sets the input payload (default: ``i.payload.x[k] = row[k]``). Cycles are
+    counted from the cycle that accepts the first input to the cycle that delivers the last
+    result, both included; the streamed figure is the slope, ``(all - one) / (rows - 1)``.
+    The design's ``latency`` and ``interval`` are checked against both.
+    """
+    from amaranth.sim import Simulator
+
+    rows = np.asarray(rows, dtype=np.int64)
+    if put is None:
+
+        def put(ctx, row):
+            for k, v in enumerate(row):
+                ctx.set(dut.i.payload.x[k], int(v))
+
+    result = {}
+
+    async def tb(ctx):
+        ctx.set(dut.o.ready, 1)
+        for label, batch in (("one", rows[:1]), ("all", rows)):
+            sent = got = cycles = 0
+            first = last = None
+            while got < len(batch):
+                if sent < len(batch):
+                    put(ctx, batch[sent])
+                ctx.set(dut.i.valid, int(sent < len(batch)))
+                _, _, iv, ir, ov = await ctx.tick().sample(dut.i.valid, dut.i.ready, dut.o.valid)
+                if iv and ir:
+                    first = cycles if first is None else first
+                    sent += 1
+                if ov:
+                    got += 1
+                    last = cycles
+                cycles += 1
+            ctx.set(dut.i.valid, 0)
+            result[label] = last - first + 1
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+    sim.add_testbench(tb)
+    sim.run()
+    streamed = (result["all"] - result["one"]) / (len(rows) - 1)
+    return {
+        "cycles_one_at_a_time": int(result["one"]),
+        "cycles_streamed": float(streamed),
+        "stream": len(rows),
+        "design_latency": dut.latency,
+        "design_interval": dut.interval,
+        "matches_design": result["one"] == dut.latency + 1 and streamed == dut.interval,
+    }
+
+
 def measure_cycles(fixed, parallel, *, stream: int = 8, seed: int = 0) -> dict:
     """Cycles per decision of famnn_nav in the Amaranth simulator: one alone, and streamed."""
-    from hw.hil import AmaranthHil
+    from hw.famnn import FamnnNav
 
     rng = np.random.default_rng(seed)
     q = fixed.spec.q_max
     XT = rng.integers(0, q + 1, size=(stream, 5))
     XO = rng.integers(0, q, size=(stream, 5))  # below Q: some cone is blocked, so FAMNN2 decides
-    with AmaranthHil(fixed, parallel=parallel) as s:
-        _, _, one = s.decide(XT[:1], XO[:1], 0xACE1)
-        _, _, many = s.decide(XT, XO, 0xACE1)
-        latency, interval = s.dut.latency, s.dut.interval
-    streamed = (many - one) / (stream - 1)
+    dut = FamnnNav(fixed=fixed, parallel=parallel)
+
+    def put(ctx, row):
+        for k in range(5):
+            ctx.set(dut.i.payload.xt[k], int(row[k]))
+            ctx.set(dut.i.payload.xo[k], int(row[5 + k]))
+
+    return stream_cycles(dut, np.concatenate([XT, XO], axis=1), put=put)
+
+
+def synth_figures(rep: dict) -> dict:
+    """The figures of a synthesis report that the sweep and the claim tabulate."""
     return {
-        "cycles_one_at_a_time": int(one),
-        "cycles_streamed": float(streamed),
-        "stream": stream,
-        "design_latency": latency,
-        "design_interval": interval,
-        "matches_design": one == latency + 1 and streamed == interval,
+        **{k: rep[k] for k in RESOURCES},
+        "logic_levels": rep["logic_levels"],
+        "worst_path": {k: v for k, v in rep["worst_path"].items() if k != "cells"},
     }
 
 
@@ -89,9 +147,7 @@ def sweep_point(job) -> dict:
         "parallel": parallel,
         "n": n,
         "lanes": desc["parallel"],
-        **{k: rep[k] for k in RESOURCES},
-        "logic_levels": rep["logic_levels"],
-        "worst_path": {k: v for k, v in rep["worst_path"].items() if k != "cells"},
+        **synth_figures(rep),
         **cyc,
         "memory_bits": fixed.memory_bits()["total"],
         "directory": str(d),

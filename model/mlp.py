@@ -147,6 +147,14 @@ class MLP:
         return net
 
 
+def sum_bounds(W, B, top: int) -> tuple[int, int]:
+    """Exact (lo, hi) of ``x @ W.T + B`` over all inputs ``0 <= x <= top``, widened to include 0."""
+    W, B = np.asarray(W, dtype=np.int64), np.asarray(B, dtype=np.int64)
+    lo = (np.minimum(W, 0).sum(axis=1) * top + B).min()
+    hi = (np.maximum(W, 0).sum(axis=1) * top + B).max()
+    return int(min(lo, 0)), int(max(hi, 0))
+
+
 def _frac_bits(w: np.ndarray, n: int) -> int:
     """Largest f with round(max|w| 2^f) <= 2^(n-1) - 1 (n-bit signed), from -32 up to 32."""
     top = (1 << (n - 1)) - 1
@@ -224,12 +232,7 @@ class IntMLP:
     def sum_bounds(self):
         """Exact bounds (lo, hi) of every layer's sums over all inputs: the hardware's widths."""
         Q = self.spec.q_max
-        out = []
-        for W, B, top in ((self.W1, self.B1, Q), (self.W2, self.B2, int(self.rom.max()))):
-            lo = (np.minimum(W, 0).sum(axis=1) * top + B).min()
-            hi = (np.maximum(W, 0).sum(axis=1) * top + B).max()
-            out.append((int(min(lo, 0)), int(max(hi, 0))))
-        return out
+        return [sum_bounds(self.W1, self.B1, Q), sum_bounds(self.W2, self.B2, int(self.rom.max()))]
 
     def describe(self) -> dict:
         return {

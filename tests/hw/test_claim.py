@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hw.claim import build_design, compare, recognition, stream_cycles, train_baselines
+from hw.claim import build_design, compare, recognition, train_baselines
 from hw.famnn import FAMNNClassifier
 from hw.mlp import MLPClassifier
+from hw.sweep import stream_cycles
 from model.fixedpoint import Quantiser
 from model.mlp import IntMLP
 from sim.cli import main

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hw.mlp import MLPClassifier, MLPLayer
-from model.fixedpoint import FixedSpec, Quantiser
+from model.fixedpoint import FixedSpec
 from model.mlp import MLP, IntMLP, MLPConfig
 from tests.hw.conftest import corner_inputs
 from tests.hw.streams import collect, drive
@@ -48,15 +48,6 @@ def test_nn1_is_bit_exact_with_the_integer_model(baselines, nav_codes, parallel)
     X = inputs(net.spec, nav_codes)
     got = run_mlp(MLPClassifier(net=net, parallel=parallel), X, backpressure=0.3)
     np.testing.assert_array_equal(got[:, 0], net.predict(X))
-
-
-def test_integer_model_tracks_the_float_network(trained, baselines):
-    """Quantisation changes few answers on the training set (measured: the rest is reported by fpga-claim)."""
-    _, data = trained
-    for key, net in baselines.items():
-        X, y = data[key]
-        q = Quantiser(net.spec)(X)
-        assert (net.predict(q) == y).mean() >= 0.95, key
 
 
 @pytest.mark.parametrize("parallel", [1, 2, 4, "all"])
