@@ -1,7 +1,7 @@
-"""Amaranth components that mirror the integer model of :mod:`model.fixed` bit for bit.
+"""Amaranth components that mirror the integer model of :mod:`famnn.model.fixed` bit for bit.
 
-Every width comes from a :class:`model.fixedpoint.FixedSpec`; weights, labels
-and thresholds come from a :class:`model.fixed.FixedModel`. Nothing here
+Every width comes from a :class:`famnn.model.core.fixedpoint.FixedSpec`; weights, labels
+and thresholds come from a :class:`famnn.model.fixed.FixedModel`. Nothing here
 chooses a number.
 
 Components, one per hardware idea:
@@ -26,10 +26,10 @@ from amaranth import Array, Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-from model import lfsr as L
-from model import situations as S
-from model.fixed import FixedModel, IntSFAM
-from model.fixedpoint import FixedSpec
+from famnn.model.core import lfsr as L
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.fixed import FixedModel, IntSFAM
 
 
 def _refuse(component, message: str):
@@ -472,12 +472,12 @@ class FAMNNClassifier(wiring.Component):
 
 
 def lfsr_leap(steps: int):
-    """GF(2) masks of the LFSR after ``steps`` shifts (:func:`model.lfsr.leap_masks`)."""
+    """GF(2) masks of the LFSR after ``steps`` shifts (:func:`famnn.model.core.lfsr.leap_masks`)."""
     return L.leap_masks(steps)
 
 
 class NoiseLFSR(wiring.Component):
-    """The 16-bit LFSR of :mod:`model.lfsr`, leaping ``5 k`` shifts per decision.
+    """The 16-bit LFSR of :mod:`famnn.model.core.lfsr`, leaping ``5 k`` shifts per decision.
 
     Ports
     -----

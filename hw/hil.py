@@ -7,7 +7,7 @@ and reading the decisions back. Two sessions exist:
 * :class:`AmaranthHil` - the Amaranth simulator, in this process;
 * :class:`CocotbHil` - the generated Verilog under cocotb (Verilator, or
   Icarus when installed), in a simulator process that serves requests over a
-  Unix socket (:mod:`hw.cocotb_tests.hil_server`).
+  Unix socket (:mod:`famnn.hw.cocotb_tests.hil_server`).
 
 :class:`HdlController` is the world's controller on top of a session, one per
 vehicle. Every vehicle runs the same controller, so a run with several
@@ -33,10 +33,14 @@ from multiprocessing.connection import Client
 from pathlib import Path
 
 import numpy as np
+from amaranth import Signal
+from amaranth.sim import Simulator
 
-from hw.reference import OUT_FIELDS
-from model.controller import Decision, turn_for
-from model.fixedpoint import Quantiser
+from famnn.hw import cosim
+from famnn.hw.famnn import FamnnNav
+from famnn.hw.reference import OUT_FIELDS
+from famnn.model.controller import Decision, turn_for
+from famnn.model.core.fixedpoint import Quantiser
 
 SIMULATORS = ("amaranth", "verilator", "icarus")
 AUTHKEY = b"famnn-hil"
@@ -62,6 +66,14 @@ class HilSession:
         self.decisions += len(xt_q)
         self.cycles += cycles
         return rows, state, cycles
+
+    def controllers(self, *, lfsr_seeds) -> list[HdlController]:
+        """One :class:`HdlController` per vehicle on this session, vehicle ``k`` starting from ``lfsr_seeds[k]``.
+
+        The world's runner (:func:`famnn.sim.run.make_controllers`) asks the session for its
+        controllers, so that the world layer never imports the hardware.
+        """
+        return [HdlController(self, lfsr_seed=s, vehicle=k) for k, s in enumerate(lfsr_seeds)]
 
     def stats(self) -> dict:
         s = self.seconds or float("nan")
@@ -94,11 +106,6 @@ class AmaranthHil(HilSession):
     simulator = "amaranth"
 
     def __init__(self, fixed, *, parallel="all", vcd=None):
-        from amaranth import Signal
-        from amaranth.sim import Simulator
-
-        from hw.famnn import FamnnNav
-
         super().__init__(fixed, parallel)
         self.dut = dut = FamnnNav(fixed=fixed, parallel=parallel)
         self.world_step = Signal(32, name="world_step")
@@ -194,8 +201,6 @@ class CocotbHil(HilSession):
         wave_path=None,
         startup_timeout_s: float = 900.0,
     ):
-        from hw import cosim
-
         super().__init__(fixed, parallel)
         if simulator not in cosim.SIMULATORS:
             raise ValueError(f"cocotb simulator must be one of {', '.join(cosim.SIMULATORS)}, not {simulator!r}")
@@ -217,11 +222,11 @@ class CocotbHil(HilSession):
         self.address = str(Path(self._tmp.name) / "socket")
         env = {**cosim.model_env(d), "FAMNN_HIL_ADDRESS": self.address}
         self._result = {}
-        self._thread = threading.Thread(target=self._serve, args=(cosim, env), daemon=True)
+        self._thread = threading.Thread(target=self._serve, args=(env,), daemon=True)
         self._thread.start()
         self._conn = self._connect(startup_timeout_s)
 
-    def _serve(self, cosim, env):
+    def _serve(self, env):
         args = []
         if self.waves and self.simulator == "verilator":
             args = ["--trace-file", str(self.build_dir / f"hil.{self.waves}")]
@@ -283,10 +288,10 @@ class CocotbHil(HilSession):
             if tests is None or tests[1]:
                 raise RuntimeError(self._failure("the HIL server test failed"))
             if self.waves and self.wave_path:
-                from hw.cosim import HIL_TOP
-
                 # Verilator writes where --trace-file says; cocotb's Icarus flow writes <top>.fst.
-                src = self.build_dir / (f"hil.{self.waves}" if self.simulator == "verilator" else f"{HIL_TOP}.fst")
+                src = self.build_dir / (
+                    f"hil.{self.waves}" if self.simulator == "verilator" else f"{cosim.HIL_TOP}.fst"
+                )
                 self.wave_path.parent.mkdir(parents=True, exist_ok=True)
                 src.replace(self.wave_path)
         if getattr(self, "_tmp", None) is not None:

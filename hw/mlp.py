@@ -1,7 +1,7 @@
 """The back-propagation baselines NN1 and NN2 in hardware, built the way FAMNNClassifier is built.
 
-:class:`MLPClassifier` computes exactly what :class:`model.mlp.IntMLP` computes,
-on the same input stream as :class:`hw.famnn.FAMNNClassifier`, so that the two
+:class:`MLPClassifier` computes exactly what :class:`famnn.model.mlp.IntMLP` computes,
+on the same input stream as :class:`famnn.hw.famnn.FAMNNClassifier`, so that the two
 can be synthesised side by side (``famnn fpga-claim``, docs/benchmarks.md):
 
 * constant weights, selected per block of ``P`` neurons by a multiplexer on the
@@ -27,8 +27,8 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from hw.famnn import _index_width, _refuse, adder_tree, issue_blocks, stage_maker
-from model.mlp import IntMLP, sum_bounds
+from famnn.hw.famnn import _index_width, _refuse, adder_tree, issue_blocks, stage_maker
+from famnn.model.mlp import IntMLP, sum_bounds
 
 
 def _signed_bits(lo: int, hi: int) -> int:
@@ -46,7 +46,7 @@ class MLPLayer(wiring.Component):
         Bits of each (unsigned) input element; ``in_max`` the largest it can be.
     parallel : int in [1, K]
     mode : "sigmoid" or "argmax"
-    rom, shift, rom_bits : the sigmoid ROM of :class:`model.mlp.IntMLP` (mode "sigmoid")
+    rom, shift, rom_bits : the sigmoid ROM of :class:`famnn.model.mlp.IntMLP` (mode "sigmoid")
     out_width : int
         Bits of a sigmoid code.
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.noise import LFSRNoise
+from famnn.model.noise import LFSRNoise
 
 OUT_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o")
 ROW_COLUMNS = OUT_FIELDS + tuple(f"a[{k}]" for k in range(5)) + tuple(f"noise[{k}]" for k in range(5))

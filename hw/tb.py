@@ -28,7 +28,7 @@ import numpy as np
 from cocotb.clock import Clock
 from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
 
-from hw.reference import OUT_FIELDS
+from famnn.hw.reference import OUT_FIELDS
 
 CLOCK_NS = 10
 
@@ -187,7 +187,7 @@ class FamnnNavTB:
         """Send every (xt, xo) row and collect as many decisions.
 
         Returns an (n, 16) integer array: the six OUT_FIELDS, then ``a[0..4]`` and ``noise[0..4]``
-        (:data:`hw.reference.ROW_COLUMNS`). ``last_cycles`` is set to the cycles from the first
+        (:data:`famnn.hw.reference.ROW_COLUMNS`). ``last_cycles`` is set to the cycles from the first
         accepted input to the last delivered output, both included.
         """
         items = self.items(XT, XO)

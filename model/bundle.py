@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from model.nn3 import NN3
-from model.sfam import SFAM
+from famnn.model.core.io import atomic_write_text
+from famnn.model.core.params import WorldParams
+from famnn.model.fixed import FixedModel
+from famnn.model.nn3 import NN3
+from famnn.model.sfam import SFAM
 
 FORMAT = "famnn-model"
 VERSION = 2
@@ -39,32 +40,16 @@ def _canonical(obj) -> bytes:
     return json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()
 
 
-def atomic_write_text(path: Path, text: str):
-    """Write ``text`` to ``path`` through a temporary file and a rename: never half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 @dataclass
 class TrainedModel:
     famnn1: SFAM
     famnn2: SFAM
     nn3: NN3
     meta: dict = field(default_factory=dict)
-    fixed: dict = field(default_factory=dict)  # source name -> model.fixed.FixedModel
+    fixed: dict = field(default_factory=dict)  # source name -> famnn.model.fixed.FixedModel
 
     def world_params(self):
         """The world parameters the model was trained with (the sensor model is part of the model)."""
-        from sim.world import WorldParams
-
         return WorldParams(**self.meta["world"]) if self.meta.get("world") else WorldParams()
 
     def to_payload(self) -> dict:
@@ -109,8 +94,6 @@ class TrainedModel:
         payload = doc.get("payload")
         if hashlib.sha256(_canonical(payload)).hexdigest() != doc.get("sha256"):
             raise ModelFileError(f"{path}: checksum mismatch: the file was modified or corrupted")
-        from model.fixed import FixedModel
-
         try:
             return cls(
                 famnn1=SFAM.from_dict(payload["famnn1"]),

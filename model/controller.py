@@ -1,9 +1,9 @@
 """The controller contract shared by every implementation (float, fixed, HDL).
 
-The world hands a controller an :class:`Observation` and gets a
-:class:`Decision` back; it never looks inside. Every backend computes the
-same fields, so traces from different backends can be compared column by
-column.
+The world hands a controller an :class:`~famnn.model.core.sensors.Observation`
+(what the sensor model produces) and gets a :class:`Decision` back; it never
+looks inside. Every backend computes the same fields, so traces from different
+backends can be compared column by column.
 """
 
 from __future__ import annotations
@@ -13,29 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
-from model import situations as S
-
-
-@dataclass
-class Observation:
-    """What the sensors give one or more vehicles (n rows).
-
-    Attributes
-    ----------
-    x_t : (n, 5) temperature vector X_T in [0, 1].
-    x_o : (n, 5) normalised distance vector X_O in [0, 1]; 1.0 means free.
-    rays : (n, 5, R) free distance along each ray of each cone, in metres.
-    target_bearing_deg : (n,) target bearing in the vehicle frame (90 = ahead).
-    target_distance_m : (n,) distance to the target.
-    range_m : the sensor range.
-    """
-
-    x_t: np.ndarray
-    x_o: np.ndarray
-    rays: np.ndarray
-    target_bearing_deg: np.ndarray
-    target_distance_m: np.ndarray
-    range_m: float
+from famnn.model.core import situations as S
+from famnn.model.core.sensors import Observation
 
 
 @dataclass
@@ -87,8 +66,8 @@ class FloatController:
 
     Parameters
     ----------
-    model : model.bundle.TrainedModel
-    noise : a noise source (see :mod:`model.noise`), owned by this controller.
+    model : famnn.model.bundle.TrainedModel
+    noise : a noise source (see :mod:`famnn.model.noise`), owned by this controller.
     """
 
     def __init__(self, model, *, noise):

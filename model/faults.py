@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from model.fixed import FixedModel
+from famnn.model.fixed import FixedModel
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """The bit-accurate integer model: what the hardware computes, in integers only.
 
 No float enters the decision path: inputs arrive as ``n``-bit codes (see
-:class:`model.fixedpoint.Quantiser`), and everything after is integer
+:class:`famnn.model.core.fixedpoint.Quantiser`), and everything after is integer
 arithmetic on Python ints or int64 numpy arrays, with the widths of
-:class:`model.fixedpoint.FixedSpec`.
+:class:`famnn.model.core.fixedpoint.FixedSpec`.
 
 SFAM in integers
     ``I = [x, Q - x]``; ``S_j = |I ^ w_j|``; ``W_j = |w_j|``. The choice
@@ -22,10 +22,10 @@ from fractions import Fraction
 
 import numpy as np
 
-from model import situations as S
-from model.controller import Decision, gate_obstacles, turn_for
-from model.fixedpoint import FixedSpec, Quantiser
-from model.nn3 import column_sums
+from famnn.model.controller import Decision, gate_obstacles, turn_for
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.nn3 import column_sums
 
 
 def quantise_weights(w_float, spec: FixedSpec) -> np.ndarray:
@@ -303,7 +303,7 @@ class FixedModel:
 class FixedController:
     """The fixed-point backend: quantise the readings, then decide in integers.
 
-    ``noise`` must give integers (:class:`model.noise.LFSRNoise`). The Decision
+    ``noise`` must give integers (:class:`famnn.model.noise.LFSRNoise`). The Decision
     reports activations and noise in real units (``A_int / 2^(f+k)``,
     ``N_int / 2^k``, exact binary fractions); ``raw`` holds the integers.
     """

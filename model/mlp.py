@@ -11,7 +11,7 @@ result") or ``max_epochs``. docs/benchmarks.md gives the reasons for each
 choice.
 
 :class:`IntMLP` is the same network in integers, at the width of the SFAM
-hardware, and computes exactly what :class:`hw.mlp.MLPClassifier` computes:
+hardware, and computes exactly what :class:`famnn.hw.mlp.MLPClassifier` computes:
 
 * inputs are the SFAM input codes ``x_q`` in ``[0, Q]``, ``Q = 2^n - 1``;
 * each layer's weights are n-bit signed integers ``W_q = round(w 2^f)``, ``f``
@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from model.fixedpoint import FixedSpec
+from famnn.model.core.fixedpoint import FixedSpec
 
 
 def sigmoid(z):
@@ -172,7 +172,7 @@ def _q(w, scale):
 
 
 class IntMLP:
-    """An :class:`MLP` in integers at ``spec.n`` bits: what hw.mlp.MLPClassifier computes.
+    """An :class:`MLP` in integers at ``spec.n`` bits: what famnn.hw.mlp.MLPClassifier computes.
 
     Parameters
     ----------

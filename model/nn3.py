@@ -39,7 +39,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from model import situations as S
+from famnn.model.core import situations as S
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.situations import N_ACTIONS
+from famnn.model.core.lfsr import LFSR
+from famnn.model.core.situations import N_ACTIONS
 
 
 class UniformNoise:
@@ -26,7 +27,7 @@ class UniformNoise:
 
 
 class LFSRNoise:
-    """Noise from the hardware LFSR (:mod:`model.lfsr`): ``N = beta * (v + 1) / 2^bits``.
+    """Noise from the hardware LFSR (:mod:`famnn.model.core.lfsr`): ``N = beta * (v + 1) / 2^bits``.
 
     ``draw`` gives floats for the float backend; ``draw_ints`` the integers
     ``N_int = v + 1`` that the fixed-point and HDL backends use. Two sources
@@ -34,8 +35,6 @@ class LFSRNoise:
     """
 
     def __init__(self, *, seed: int, bits: int, beta: float = 1.0):
-        from model.lfsr import LFSR
-
         self.lfsr = LFSR(seed=seed, bits=bits)
         self.bits = bits
         self.beta = float(beta)

@@ -19,9 +19,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from model import situations as S
-from model.nn3 import NN3, TrialSchedule
-from model.sfam import SFAM
+from famnn.model.bundle import TrainedModel
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.core.params import WorldParams
+from famnn.model.fixed import FixedModel
+from famnn.model.nn3 import NN3, TrialSchedule
+from famnn.model.sfam import SFAM
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,7 @@ def famnn1_training_set(rng, *, n, arena_m):
 
 def famnn2_configuration(rng, mask, *, world_params, radius_range):
     """One random configuration with the obstacle class ``mask``: (x_o, detected mask)."""
-    from sim.world import Obstacles, World  # sim depends on model, not the reverse at import
+    from famnn.sim.world import Obstacles, World  # sim depends on model, not the reverse at import
 
     blocked = S.mask_to_blocked(mask)
     R = world_params.sensor_range_m
@@ -105,11 +109,6 @@ def train(*, seed: int, config: TrainingConfig | None = None, world_params=None,
     :class:`FixedSpec`): ``fixed["quantised"]``, the float model quantised, and
     ``fixed["trained"]``, SFAM trained again on the quantised training sets.
     """
-    from model.bundle import TrainedModel
-    from model.fixed import FixedModel
-    from model.fixedpoint import FixedSpec
-    from sim.world import WorldParams
-
     config = config or TrainingConfig()
     world_params = world_params or WorldParams()
     rng = np.random.default_rng(seed)
@@ -140,8 +139,6 @@ def train(*, seed: int, config: TrainingConfig | None = None, world_params=None,
 
 def training_data(model):
     """The training sets of ``model``, drawn again from its seed and configuration (deterministic)."""
-    from sim.world import WorldParams
-
     cfg = dict(model.meta["training"])
     cfg["nn3_schedule"] = TrialSchedule(**cfg["nn3_schedule"])
     cfg["obstacle_radius_m"] = tuple(cfg["obstacle_radius_m"])
@@ -149,3 +146,20 @@ def training_data(model):
         seed=model.meta["seed"], config=TrainingConfig(**cfg), world_params=WorldParams(**model.meta["world"])
     )
     return data
+
+
+def fixed_model_for(model, *, spec=None, source: str = "quantised"):
+    """The integer model of ``model`` at ``spec`` (the stored one when it matches).
+
+    ``source`` is "quantised" (the float model's weights quantised) or "trained" (SFAM trained
+    again on the quantised training sets, drawn again from the model's seed).
+    """
+    stored = model.fixed.get(source)
+    if stored is not None and (spec is None or stored.spec == spec):
+        return stored
+    spec = spec or FixedSpec()
+    if source == "quantised":
+        return FixedModel.quantised(model, spec)
+    if source == "trained":
+        return FixedModel.trained(model, training_data(model), spec)
+    raise ValueError(f"fixed source must be one of {FixedModel.SOURCES}, not {source!r}")

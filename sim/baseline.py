@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from model import situations as S
-from model.controller import Decision, Observation
+from famnn.model.controller import Decision
+from famnn.model.core import situations as S
+from famnn.model.core.sensors import Observation
 
 
 class PotentialFieldController:

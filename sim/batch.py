@@ -4,7 +4,7 @@
 (padded to common counts with far-away dummies that no ray or disc reaches).
 One step senses every active vehicle at once, asks one controller for all of
 their decisions in one call, and moves them. The rules are those of
-:class:`sim.world.World` for a single vehicle, and world ``k`` of a batch
+:class:`famnn.sim.world.World` for a single vehicle, and world ``k`` of a batch
 follows the same trajectory as the same world run alone with the same noise
 (tested in ``tests/sim/test_batch.py``).
 
@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from model import lfsr as L
-from model import situations as S
-from model.controller import Observation
-from sim import geometry as G
-from sim.world import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT, readings
+from famnn.model.controller import FloatController
+from famnn.model.core import geometry as G
+from famnn.model.core import lfsr as L
+from famnn.model.core import situations as S
+from famnn.model.core.sensors import Observation, readings
+from famnn.sim.run import lfsr_sources
+from famnn.sim.world import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT
 
 FAR = 1.0e6  # where the padding obstacles sit: far beyond any sensor range
 
@@ -74,7 +76,7 @@ def _pad(arrays, width, fill):
 
 
 def ray_capsules_batched(o, d, a, b, r):
-    """:func:`sim.geometry.ray_capsules` with per-world segments: o, d (W, 5, R, 2); a, b (W, S, 2)."""
+    """:func:`famnn.model.core.geometry.ray_capsules` with per-world segments: o, d (W, 5, R, 2); a, b (W, S, 2)."""
     A, B = a[:, None, None], b[:, None, None]  # (W, 1, 1, S, 2)
     rr = np.full(A.shape[:-1], r)
     t_ends = np.minimum(G.ray_discs(o, d, A, rr), G.ray_discs(o, d, B, rr))
@@ -257,9 +259,6 @@ class BatchWorld:
 
 def famnn_batch(model, scenarios, seeds):
     """A BatchWorld of the float FAMNN controller with each world's LFSR noise (as make_controllers 'lfsr')."""
-    from model.controller import FloatController
-    from sim.run import lfsr_sources
-
     bits = model.fixed["quantised"].spec.noise_bits if "quantised" in model.fixed else 8
     states = [lfsr_sources(1, s, bits=bits)[0].lfsr.state for s in seeds]
     bank = LFSRBank(states, bits=bits, beta=model.nn3.beta)

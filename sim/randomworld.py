@@ -28,9 +28,10 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from sim import geometry as G
-from sim.scenario import Scenario
-from sim.world import Obstacles, WorldParams, rect_segments
+from famnn.model.core import geometry as G
+from famnn.model.core.params import WorldParams
+from famnn.sim.scenario import Scenario
+from famnn.sim.world import Obstacles, rect_segments
 
 
 @dataclass(frozen=True)

@@ -10,10 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from model.bundle import atomic_write_text
-from model.controller import FloatController
-from model.noise import UniformNoise
-from sim.world import World
+from famnn.model.controller import FloatController
+from famnn.model.core.io import atomic_write_text
+from famnn.model.core.lfsr import seed_from
+from famnn.model.fixed import FixedController
+from famnn.model.noise import LFSRNoise, UniformNoise
+from famnn.model.training import fixed_model_for
+from famnn.sim.world import World
 
 TRACE_COLUMNS = (
     ["step", "vehicle", "x", "y", "heading_deg"]
@@ -35,36 +38,13 @@ BACKENDS = ("float", "fixed", "hdl")
 NOISES = ("uniform", "lfsr")
 
 
-def fixed_model_for(model, *, spec=None, source: str = "quantised"):
-    """The integer model of ``model`` at ``spec`` (the stored one when it matches)."""
-    from model.fixed import FixedModel
-    from model.fixedpoint import FixedSpec
-
-    stored = model.fixed.get(source)
-    if stored is not None and (spec is None or stored.spec == spec):
-        return stored
-    spec = spec or FixedSpec()
-    if source == "quantised":
-        return FixedModel.quantised(model, spec)
-    if source == "trained":
-        from model.training import training_data
-
-        return FixedModel.trained(model, training_data(model), spec)
-    raise ValueError(f"fixed source must be one of {FixedModel.SOURCES}, not {source!r}")
-
-
 def lfsr_sources(n: int, seed: int, *, bits: int, beta: float = 1.0):
     """One LFSR noise source per vehicle; vehicle k of any backend gets the same one for a seed."""
-    from model.lfsr import seed_from
-    from model.noise import LFSRNoise
-
     return [LFSRNoise(seed=seed_from(s), bits=bits, beta=beta) for s in vehicle_seeds(seed, n)]
 
 
 def fixed_controllers(fixed, *, n: int, seed: int):
     """Fixed-point controllers for ``n`` vehicles of one run, each with its LFSR."""
-    from model.fixed import FixedController
-
     return [FixedController(fixed, noise=src) for src in lfsr_sources(n, seed, bits=fixed.spec.noise_bits)]
 
 
@@ -81,8 +61,10 @@ def make_controllers(
 ):
     """One controller per vehicle, each with its own noise stream.
 
-    The "hdl" backend needs ``hdl``, an open :class:`hw.hil.HilSession`; its
-    vehicles start from the same LFSR states as the fixed backend's.
+    The "hdl" backend needs ``hdl``, an open hardware session (:class:`famnn.hw.hil.HilSession`):
+    its ``controllers(lfsr_seeds=...)`` makes one controller per vehicle, each starting from the
+    LFSR state the fixed backend gives that vehicle. The world layer asks the session for them
+    rather than importing the hardware layer.
 
     ``noise`` is "uniform" (numpy, float backend only) or "lfsr" (the hardware
     generator, scaled to (0, 1] for the float backend). The default is
@@ -98,14 +80,10 @@ def make_controllers(
         raise ValueError(f"the {backend} backend draws its noise from the LFSR: use noise='lfsr'")
     if backend == "hdl":
         if hdl is None:
-            raise ValueError("the hdl backend needs an open hardware session (hw.hil.open_session)")
-        from hw.hil import HdlController
-
-        bits = hdl.fixed.spec.noise_bits
-        return [
-            HdlController(hdl, lfsr_seed=src.lfsr.state, vehicle=k)
-            for k, src in enumerate(lfsr_sources(n, seed, bits=bits))
-        ]
+            raise ValueError("the hdl backend needs an open hardware session (famnn.hw.hil.open_session)")
+        return hdl.controllers(
+            lfsr_seeds=[src.lfsr.state for src in lfsr_sources(n, seed, bits=hdl.fixed.spec.noise_bits)]
+        )
     if noise == "uniform":
         return [FloatController(model, noise=UniformNoise(seed=s, beta=model.nn3.beta)) for s in vehicle_seeds(seed, n)]
     fixed = fixed_model_for(model, spec=spec, source=fixed_source)
@@ -189,17 +167,14 @@ def trace_csv(rows) -> str:
     return buf.getvalue()
 
 
-def write_outputs(
-    out: Path, result: RunResult, scenario, *, seed: int, backend: str, figure: bool = True, extra: dict | None = None
-):
-    """Write trace.csv, summary.json and trajectory.png into ``out``; ``extra`` joins the summary."""
+def write_outputs(out: Path, result: RunResult, scenario, *, seed: int, backend: str, extra: dict | None = None):
+    """Write trace.csv and summary.json into ``out``; ``extra`` joins the summary. Returns the summary.
+
+    The trajectory figure is a study's (:func:`famnn.sim.studies.plots.plot_trajectories`).
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "trace.csv", trace_csv(result.rows))
     summary = result.summary(scenario=scenario.name, seed=seed, backend=backend, **(extra or {}))
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    if figure:
-        from sim.plots import plot_trajectories
-
-        plot_trajectories(scenario, result, out / "trajectory.png", title=f"{scenario.name} (seed {seed}, {backend})")
     return summary

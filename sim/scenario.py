@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.world import Obstacles, World, WorldParams, rect_segments
+from famnn.model.core import geometry as G
+from famnn.model.core.params import WorldParams
+from famnn.sim.world import Obstacles, World, rect_segments
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 BUILTIN = ("static", "vehicles", "oscillating", "complex")
@@ -214,8 +216,6 @@ def _check_placement(sc: Scenario):
 
 def static_gap(ob: Obstacles, pts, *, radius: float, step: int = 0) -> np.ndarray:
     """Clearance of discs of ``radius`` at ``pts`` (n, 2) from the obstacles (vehicles ignored)."""
-    from sim import geometry as G
-
     pts = np.asarray(pts, dtype=float).reshape(-1, 2)
     gap = np.full(len(pts), np.inf)
     if len(ob.circles):

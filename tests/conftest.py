@@ -1,6 +1,6 @@
 import pytest
 
-from model.training import train
+from famnn.model.training import train
 
 
 @pytest.fixture(scope="session")
@@ -12,3 +12,11 @@ def trained():
 @pytest.fixture(scope="session")
 def model(trained):
     return trained[0]
+
+
+@pytest.fixture(scope="session")
+def model_dir(model, tmp_path_factory):
+    """The default model, saved: for commands and workers that load it from disk."""
+    d = tmp_path_factory.mktemp("m")
+    model.save(d)
+    return d

@@ -1,1 +1,1 @@
-"""cocotb test modules; they run inside the simulator, started by :mod:`hw.cosim`."""
+"""cocotb test modules; they run inside the simulator, started by :mod:`famnn.hw.cosim`."""

@@ -6,7 +6,7 @@ import json
 import os
 from pathlib import Path
 
-from model.fixed import FixedModel
+from famnn.model.fixed import FixedModel
 
 ENV_DESC = "FAMNN_DESC"
 ENV_FIXED = "FAMNN_FIXED"
@@ -15,7 +15,7 @@ ENV_FIXED = "FAMNN_FIXED"
 def _path(var: str) -> Path:
     value = os.environ.get(var)
     if not value:
-        raise RuntimeError(f"{var} is not set: start this cocotb module through hw.cosim")
+        raise RuntimeError(f"{var} is not set: start this cocotb module through famnn.hw.cosim")
     return Path(value)
 
 

@@ -1,4 +1,4 @@
-"""The simulator side of hardware in the loop: serve decisions to hw.hil.CocotbHil over a Unix socket.
+"""The simulator side of hardware in the loop: serve decisions to famnn.hw.hil.CocotbHil over a Unix socket.
 
 Protocol (pickled tuples over ``multiprocessing.connection``):
 ``("decide", xt_rows, xo_rows, lfsr_state, step, vehicle)`` -> ``("ok", rows, lfsr_state, cycles)``;
@@ -15,8 +15,8 @@ from multiprocessing.connection import Listener
 import cocotb
 import numpy as np
 
-from hw.cocotb_tests.common import load_desc
-from hw.tb import FamnnNavTB
+from famnn.hw.cocotb_tests.common import load_desc
+from famnn.hw.tb import FamnnNavTB
 
 AUTHKEY = b"famnn-hil"
 

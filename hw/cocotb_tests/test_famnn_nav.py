@@ -1,6 +1,6 @@
 """Named scenarios for famnn_nav: every output bit-exact with the fixed-point model.
 
-Vectors come from ``FAMNN_VECTORS`` (an .npz that :func:`hw.cosim` callers write):
+Vectors come from ``FAMNN_VECTORS`` (an .npz that :func:`famnn.hw.cosim` callers write):
 ``corners_*``, ``random_*`` (at least 10,000) and ``nav_*`` (codes the world produced).
 """
 
@@ -12,9 +12,9 @@ import cocotb
 import numpy as np
 from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly
 
-from hw.cocotb_tests.common import load_desc, load_fixed
-from hw.reference import expected_rows, first_mismatch
-from hw.tb import FamnnNavTB, bernoulli
+from famnn.hw.cocotb_tests.common import load_desc, load_fixed
+from famnn.hw.reference import expected_rows, first_mismatch
+from famnn.hw.tb import FamnnNavTB, bernoulli
 
 
 def vectors(name: str):

@@ -1,21 +1,13 @@
 import numpy as np
 import pytest
 
-from model.fixedpoint import Quantiser
-from sim.evaluate import navigation_observations
+from famnn.model.core.fixedpoint import Quantiser
+from famnn.sim.studies.evaluate import navigation_observations
 
 
 @pytest.fixture(scope="session")
 def fixed(model):
     return model.fixed["quantised"]
-
-
-@pytest.fixture(scope="session")
-def model_dir(model, tmp_path_factory):
-    """The default model, saved: for commands and workers that load it from disk."""
-    d = tmp_path_factory.mktemp("m")
-    model.save(d)
-    return d
 
 
 @pytest.fixture(scope="session")

@@ -7,9 +7,9 @@ from amaranth import Signal
 from amaranth.hdl import ResetInserter
 from amaranth.sim import Simulator
 
-from hw.famnn import FAMNNClassifier, FamnnNav
-from model.fixed import FixedModel, IntNN3, IntSFAM
-from model.fixedpoint import FixedSpec
+from famnn.hw.famnn import FAMNNClassifier, FamnnNav
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.fixed import FixedModel, IntNN3, IntSFAM
 from tests.hw.conftest import corner_inputs
 from tests.hw.streams import collect, drive
 from tests.hw.top import expected_top, put_top, run_top, top_fields, top_inputs
@@ -215,8 +215,6 @@ def test_reset_in_the_middle_of_a_stream(fixed, nav_codes, parallel):
 
 
 def test_top_with_other_widths_and_the_trained_model(model, trained):
-    from model.fixedpoint import Quantiser
-
     _, data = trained
     for n in (6, 12):
         spec = FixedSpec(n=n)

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hw import cosim
-from model.fixedpoint import FixedSpec
-from sim.run import fixed_model_for
+from famnn.hw import cosim
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.training import fixed_model_for
+from famnn.sim.studies.evaluate import navigation_observations
 from tests.hw.conftest import corner_inputs
 
 ROOT = Path(__file__).resolve().parents[2] / "build" / "cocotb"
@@ -53,9 +54,6 @@ def test_cocotb_famnn_nav(model, sim, parallel, n):
     reason = cosim.unavailable(sim)
     if reason:
         pytest.skip(f"{sim} testbench skipped: {reason}")
-    from model.fixedpoint import Quantiser
-    from sim.evaluate import navigation_observations
-
     fixed = fixed_model_for(model, spec=FixedSpec(n=n))
     d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_nav", parallel=parallel, n=n)
     cosim.prepare(fixed, d, parallel=parallel)

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from amaranth.sim import Simulator
 
-from hw.famnn import NN3, ChoiceCompare, ComplementCoder, MinSum, NoiseLFSR, VigilanceTest, lfsr_leap
-from model import lfsr
-from model.fixed import choice_beats
-from model.fixedpoint import FixedSpec
-from model.noise import LFSRNoise
-from model.situations import ALL_BLOCKED
+from famnn.hw.famnn import NN3, ChoiceCompare, ComplementCoder, MinSum, NoiseLFSR, VigilanceTest, lfsr_leap
+from famnn.model.core import lfsr
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.core.situations import ALL_BLOCKED
+from famnn.model.fixed import choice_beats
+from famnn.model.noise import LFSRNoise
 
 SPEC = FixedSpec(n=6)
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hw.famnn import FamnnNav
-from model.faults import BitFlips, CategoryLost, flip_bits
+from famnn.hw.famnn import FamnnNav
+from famnn.model.faults import BitFlips, CategoryLost, flip_bits
 from tests.hw.top import expected_top, run_top, top_inputs
 
 

@@ -2,18 +2,19 @@
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hw import cosim
-from hw.hil import AmaranthHil, CocotbHil, open_session
-from model.faults import flip_bits
-from sim import scenario as SC
-from sim.cli import main
-from sim.compare import compare_scenario
-from sim.run import make_controllers, run_world
+from famnn.hw import cosim
+from famnn.hw.hil import AmaranthHil, CocotbHil, open_session
+from famnn.model.faults import flip_bits
+from famnn.sim import scenario as SC
+from famnn.sim.cli import main
+from famnn.sim.run import make_controllers, run_world
+from famnn.sim.studies.compare import compare_scenario
 
 SCENARIOS = ("static", "vehicles", "oscillating", "complex")
 
@@ -69,8 +70,6 @@ def test_icarus_hil(model, fixed, fixed_runs):
 
 
 def cosim_root():
-    from pathlib import Path
-
     return Path(__file__).resolve().parents[2] / "build" / "hil"
 
 

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
+from amaranth.sim import Simulator
 
-from hw.mlp import MLPClassifier, MLPLayer
-from model.fixedpoint import FixedSpec
-from model.mlp import MLP, IntMLP, MLPConfig
+from famnn.hw.mlp import MLPClassifier, MLPLayer
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.mlp import MLP, IntMLP, MLPConfig
 from tests.hw.conftest import corner_inputs
 from tests.hw.streams import collect, drive
 from tests.hw.test_classifier_and_top import TRAFFIC, measure_timing, run_classifier
@@ -67,8 +68,6 @@ def test_ties_and_argmax_go_to_the_lowest_index():
     X = [[1, 1], [0, 2], [2, 0], [0, 0]]
     for P in (1, 2, 3, 5):
         layer = MLPLayer(W=W, B=B, in_width=2, in_max=3, parallel=P, mode="argmax")
-        from amaranth.sim import Simulator
-
         sim = Simulator(layer)
         sim.add_clock(1e-8)
         got = []

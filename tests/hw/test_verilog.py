@@ -5,7 +5,8 @@ import re
 
 import pytest
 
-from hw.build import LINT_WAIVERS, generate, lint, parse_stat, synth
+from famnn.hw.build import LINT_WAIVERS, generate, lint, parse_stat, synth
+from famnn.hw.depth import logic_depth
 
 
 @pytest.mark.parametrize("parallel", [1, 7, "all"])
@@ -89,8 +90,6 @@ def _ff(d, q):
 
 
 def test_logic_depth_follows_bits_through_carry_chains():
-    from hw.depth import logic_depth
-
     cells = {
         "ff_a": _ff(2, 3),
         "l1": _lut(3, 4),  # one level into S[0]
@@ -131,8 +130,6 @@ def test_logic_depth_follows_bits_through_carry_chains():
 
 
 def test_logic_depth_stops_at_dsp_registers():
-    from hw.depth import logic_depth
-
     dsp = {
         "type": "DSP48E1",
         "port_directions": {"A": "input", "B": "input", "P": "output", "CLK": "input"},
@@ -148,8 +145,6 @@ def test_logic_depth_stops_at_dsp_registers():
 
 
 def test_logic_depth_cuts_paths_at_block_ram():
-    from hw.depth import logic_depth
-
     bram = {
         "type": "RAMB18E1",
         "port_directions": {"ADDRARDADDR": "input", "CLKARDCLK": "input", "DOADO": "output"},

@@ -3,7 +3,7 @@
 import numpy as np
 from amaranth.sim import Simulator
 
-from model.noise import LFSRNoise
+from famnn.model.noise import LFSRNoise
 from tests.hw.streams import collect, drive
 
 OUT_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o")

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from model.faults import (
+from famnn.model.faults import (
     BitFlips,
     CategoryLost,
     Dropout,

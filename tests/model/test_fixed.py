@@ -5,10 +5,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from model.fixed import FixedController, FixedModel, IntSFAM, choice_beats
-from model.fixedpoint import FixedSpec, Quantiser
-from model.noise import LFSRNoise
-from model.situations import temperature
+from famnn.model.bundle import TrainedModel
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.core.situations import temperature
+from famnn.model.fixed import FixedController, FixedModel, IntSFAM, choice_beats
+from famnn.model.noise import LFSRNoise
 from tests.strategies import labelled_codes
 
 TINY = Fraction(1, 10**30)  # alpha for the exact reference: far below any code's resolution
@@ -43,7 +44,7 @@ def test_choice_comparison_corner_cases(a, b, beats):
 
 
 def reference_int_sfam(X, y, *, q_max, rho, epsilon):
-    """A naive SFAM in exact rationals, written independently of model.fixed."""
+    """A naive SFAM in exact rationals, written independently of famnn.model.fixed."""
     M = X.shape[1]
     norm = M * q_max
     W, L = [], []
@@ -146,8 +147,6 @@ def test_fixed_controller_needs_lfsr_noise_of_the_spec_width(model):
 
 
 def test_model_file_keeps_both_integer_models(model, tmp_path):
-    from model.bundle import TrainedModel
-
     model.save(tmp_path)
     back = TrainedModel.load(tmp_path)
     for k in FixedModel.SOURCES:

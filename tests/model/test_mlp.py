@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from model.fixedpoint import FixedSpec, Quantiser
-from model.mlp import MLP, IntMLP, MLPConfig, sigmoid
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.mlp import MLP, IntMLP, MLPConfig, sigmoid
 
 
 @pytest.fixture(scope="module")

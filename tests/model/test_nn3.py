@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from model import situations as S
-from model.nn3 import NN3, TrialSchedule, association_weight
+from famnn.model.core import situations as S
+from famnn.model.nn3 import NN3, TrialSchedule, association_weight
 
 
 def test_equation_3_limits_and_values():

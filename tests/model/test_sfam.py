@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from model.sfam import SFAM, complement_code
+from famnn.model.sfam import SFAM, complement_code
 from tests.strategies import labelled_sets
 
 ALPHA = 1e-7

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from model.controller import Decision, turn_for
+from famnn.model.controller import Decision, turn_for
 
 
 class FixedAction:

@@ -1,14 +1,17 @@
 """Batched worlds follow exactly the trajectories of the same worlds run one by one."""
 
+import json
+
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from model.noise import LFSRNoise
-from sim.batch import BatchWorld, LFSRBank, famnn_batch
-from sim.cli import main
-from sim.randomworld import random_world
-from sim.run import make_controllers, run_world
+from famnn.model.noise import LFSRNoise
+from famnn.sim import scenario as SC
+from famnn.sim.batch import BatchWorld, LFSRBank, famnn_batch
+from famnn.sim.cli import main
+from famnn.sim.randomworld import random_world
+from famnn.sim.run import make_controllers, run_world
 
 
 def test_lfsr_bank_equals_one_lfsr_per_world():
@@ -40,8 +43,6 @@ def test_batch_equals_single_runs(model):
 
 
 def test_batch_refuses_mixed_worlds(model):
-    from sim import scenario as SC
-
     sc = SC.load("vehicles", base=model.world_params())
     with pytest.raises(ValueError, match="one vehicle"):
         BatchWorld([sc], controller=None)
@@ -50,8 +51,6 @@ def test_batch_refuses_mixed_worlds(model):
 
 
 def test_bench_quick_writes_a_report(model, tmp_path):
-    import json
-
     d = tmp_path / "m"
     model.save(d)
     r = CliRunner().invoke(

@@ -1,12 +1,17 @@
+import hashlib
 import json
+import os
 
 import numpy as np
 import pytest
 
-from model import situations as S
-from model.bundle import ModelFileError, TrainedModel
-from model.controller import FloatController, Observation
-from model.noise import UniformNoise
+from famnn.model.bundle import ModelFileError, TrainedModel
+from famnn.model.controller import FloatController
+from famnn.model.core import situations as S
+from famnn.model.core.io import atomic_write_text
+from famnn.model.core.sensors import Observation
+from famnn.model.fixed import FixedController
+from famnn.model.noise import LFSRNoise, UniformNoise
 
 
 def test_model_file_round_trip_is_exact(model, tmp_path):
@@ -80,8 +85,6 @@ def test_noise_source_is_reproducible_and_in_range():
 
 
 def test_version_1_files_are_still_read(model, tmp_path):
-    import hashlib
-
     payload = model.to_payload()
     del payload["fixed"]
     digest = hashlib.sha256(json.dumps(payload, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
@@ -93,8 +96,6 @@ def test_version_1_files_are_still_read(model, tmp_path):
 
 
 def _rewrite(path, mutate):
-    import hashlib
-
     doc = json.loads(path.read_text())
     mutate(doc["payload"])
     doc["sha256"] = hashlib.sha256(
@@ -128,10 +129,6 @@ def test_wrong_shapes_and_values_in_a_model_file(model, tmp_path, mutate, msg):
 
 
 def test_an_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
-    import os
-
-    from model.bundle import atomic_write_text
-
     target = tmp_path / "report.json"
     atomic_write_text(target, "old\n")
 
@@ -146,9 +143,6 @@ def test_an_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
 
 
 def test_fixed_backend_counts_saturated_readings(model):
-    from model.fixed import FixedController
-    from model.noise import LFSRNoise
-
     c = FixedController(model.fixed["quantised"], noise=LFSRNoise(seed=1, bits=8))
     x_o = np.array([[np.nan, -0.2, 1.5, np.inf, 0.3]])
     d = c.decide(_obs(S.temperature(90.0), x_o))

@@ -2,7 +2,7 @@ import json
 
 from click.testing import CliRunner
 
-from sim.cli import main
+from famnn.sim.cli import main
 
 
 def test_train_run_and_bench(tmp_path):

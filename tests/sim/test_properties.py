@@ -4,10 +4,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from model import situations as S
-from model.fixedpoint import FixedSpec, Quantiser
-from model.nn3 import NN3
-from sim import scenario as SC
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.nn3 import NN3
+from famnn.sim import scenario as SC
 from tests.strategies import scenario_documents
 
 

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from sim import geometry as G
-from sim import scenario as SC
-from sim.run import make_controllers, run_world
+from famnn.model.core import geometry as G
+from famnn.sim import scenario as SC
+from famnn.sim.run import make_controllers, run_world
 
 SEEDS = range(20)
 

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from sim.world import Obstacles, World, WorldParams
+from famnn.model.core.params import WorldParams
+from famnn.sim.world import Obstacles, World
 
 P = WorldParams()  # range 2 m, sense radius 0.2 + 0.15, detected readings scaled by 0.5
 

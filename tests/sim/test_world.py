@@ -1,10 +1,11 @@
 import numpy as np
 import pytest
 
-from model.controller import FloatController
-from model.noise import UniformNoise
-from sim.run import run_world
-from sim.world import COLLISION, REACHED, STOPPED, TIMEOUT, Obstacles, World, WorldParams, rect_segments
+from famnn.model.controller import FloatController
+from famnn.model.core.params import WorldParams
+from famnn.model.noise import UniformNoise
+from famnn.sim.run import run_world
+from famnn.sim.world import COLLISION, REACHED, STOPPED, TIMEOUT, Obstacles, World, rect_segments
 
 
 def single(obstacles, controller, *, start=(0.0, 0.0), target=(0.0, 100.0), heading=90.0, **params):

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from model.fixedpoint import FixedSpec
-from sim import scenario as SC
-from sim.cli import main
-from sim.compare import compare_scenario, compare_traces
-from sim.run import make_controllers, run_world
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.sim import scenario as SC
+from famnn.sim.cli import main
+from famnn.sim.run import make_controllers, run_world
+from famnn.sim.studies.compare import compare_scenario, compare_traces
 
 
 @pytest.mark.parametrize("name", SC.BUILTIN)

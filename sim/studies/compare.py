@@ -5,10 +5,15 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-from model.fixed import FixedModel
-from model.fixedpoint import FixedSpec, Quantiser
-from model.lfsr import LFSR
-from sim.run import TRACE_COLUMNS, fixed_controllers, make_controllers, run_world
+from famnn.model.controller import FloatController
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.core.lfsr import LFSR
+from famnn.model.core.sensors import Observation
+from famnn.model.fixed import FixedModel
+from famnn.model.training import TrainingConfig, fixed_model_for, train, training_data
+from famnn.sim import scenario as SC
+from famnn.sim.run import TRACE_COLUMNS, fixed_controllers, make_controllers, run_world
+from famnn.sim.studies.evaluate import navigation_observations
 
 ACTION = TRACE_COLUMNS.index("action")
 T_CLASS = TRACE_COLUMNS.index("t_class")
@@ -72,8 +77,6 @@ def compare_scenario(
 ):
     """Run float (LFSR noise) and ``backend`` (fixed, or hdl on the open session ``hdl``) from the same
     start with the same noise. The report's figures mean the same for either backend."""
-    from sim.run import fixed_model_for
-
     if backend not in ("fixed", "hdl"):
         raise ValueError(f"compare float against 'fixed' or 'hdl', not {backend!r}")
     fixed = hdl.fixed if backend == "hdl" else fixed_model_for(model, spec=spec, source=source)
@@ -92,7 +95,6 @@ def compare_scenario(
 
 def float_decisions(model, X_T, X_O, noise):
     """The float controller's classes and decisions on arrays, with given noise (n, 5) floats."""
-    from model.controller import FloatController, Observation
 
     class _Given:
         def draw(self, n):
@@ -113,8 +115,6 @@ def float_decisions(model, X_T, X_O, noise):
 
 def decision_agreement(model, widths, *, n_vectors: int, seed: int = 0, params=None, progress=False) -> dict:
     """Decision agreement of the quantised model with float, per width, on navigation vectors."""
-    from sim.evaluate import navigation_observations
-
     obs = navigation_observations(model, n_steps=n_vectors, seed=seed, params=params, progress=progress)
     X_T, X_O = obs["X_T"][:n_vectors], obs["X_O"][:n_vectors]
     base = FixedSpec()
@@ -146,10 +146,6 @@ def sweep_bits(
     models trained with seeds 0..K-1 (same configuration), and names the
     smallest ``n`` that reaches 99.9 % for all of them.
     """
-    from model.training import training_data
-    from sim import scenario as SC
-    from sim.evaluate import navigation_observations
-
     obs = navigation_observations(
         model, n_steps=n_vectors, seed=seed, params=model.world_params(), progress=progress, desc="navigation vectors"
     )
@@ -205,8 +201,6 @@ def sweep_bits(
         "smallest_n_at_999": best,
     }
     if train_seeds:
-        from model.training import TrainingConfig, train
-
         cfg = dict(model.meta["training"])
         cfg.pop("nn3_schedule")
         cfg["obstacle_radius_m"] = tuple(cfg["obstacle_radius_m"])

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from model import situations as S
+from famnn.model.core import situations as S
 
 
 def test_temperature_matches_its_formula():

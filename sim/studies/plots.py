@@ -265,13 +265,13 @@ def plot_pareto(report, path):
 
 def plot_claim(report, path):
     """FAMNN1/2 against NN1/2 on the FPGA: the ratios baseline / FAMNN per resource, and absolute counts."""
-    from hw.claim import COMPARED
-
     comp = report["comparison"]
+    # The resources compared, in the claim's order (famnn.sim.studies.claim.COMPARED), as the report lists them.
+    compared = list(comp[0]["resources"]) if comp else []
     groups = [f"{c['pair'].replace(' vs ', '/')}, P={c['parallel']}" for c in comp]
     fig = plt.figure(figsize=(14, 8.5))
     top = fig.add_subplot(2, 1, 1)
-    ratios = [r for r in COMPARED if r != "BRAM"]
+    ratios = [r for r in compared if r != "BRAM"]
     width = 0.8 / len(ratios)
     x = np.arange(len(comp))
     for k, r in enumerate(ratios):

@@ -1,7 +1,7 @@
 """Measuring the classifiers and the navigation (train_report.json, bench-worlds).
 
 Test situations come from navigation itself: the trained controller drives
-seeded random worlds (:mod:`sim.randomworld`, seeds from ``10**6`` up, apart
+seeded random worlds (:mod:`famnn.sim.randomworld`, seeds from ``10**6`` up, apart
 from the benchmark's), and every vehicle-step gives one X_T with the class of
 the true target bearing, and, where some but not all cones detect something,
 one X_O with the class of what the sensors detect. So the test distribution is
@@ -15,11 +15,11 @@ from collections import Counter
 import numpy as np
 from tqdm import tqdm
 
-from model import situations as S
-from model.training import famnn1_training_set, famnn2_training_set
-from sim.baseline import PotentialFieldController
-from sim.randomworld import RandomWorldSpec, random_world
-from sim.run import make_controllers, run_world
+from famnn.model.core import situations as S
+from famnn.model.training import famnn1_training_set, famnn2_training_set
+from famnn.sim.baseline import PotentialFieldController
+from famnn.sim.randomworld import RandomWorldSpec, random_world
+from famnn.sim.run import make_controllers, run_world
 
 TEST_SEED_BASE = 10**6
 
@@ -107,7 +107,7 @@ def classifier_report(model, data, *, n_test: int = 10_000, seed: int = 0, progr
             "train_accuracy": net.score(Xtr, ytr),
             "test_accuracy": float(np.mean(pe.labels == yte)),
             "test_size": int(len(yte)),
-            "test_source": "navigation in random worlds (sim.evaluate.navigation_samples)",
+            "test_source": "navigation in random worlds (famnn.sim.studies.evaluate.navigation_samples)",
             "test_unfamiliar_share": float(np.mean(pe.unfamiliar)),
             f"test_accuracy_{alt}": net.score(Xalt, yalt),
         }

@@ -2,9 +2,9 @@ import json
 
 from click.testing import CliRunner
 
-from model.faults import BitFlips, CategoryLost, Dropout, Fault, SensorStuck
-from sim.cli import main
-from sim.faults import campaign, default_faults
+from famnn.model.faults import BitFlips, CategoryLost, Dropout, Fault, SensorStuck
+from famnn.sim.cli import main
+from famnn.sim.studies.faults import campaign, default_faults
 
 
 def test_campaign_measures_against_the_fault_free_run(model):

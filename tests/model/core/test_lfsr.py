@@ -1,7 +1,7 @@
 import pytest
 
-from model import lfsr
-from model.noise import LFSRNoise
+from famnn.model.core import lfsr
+from famnn.model.noise import LFSRNoise
 
 
 def reference_bits(seed: int, count: int):

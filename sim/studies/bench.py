@@ -7,13 +7,23 @@ machines are shared and noisy, so compare ratios within one report.
 
 from __future__ import annotations
 
+import math
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from tqdm import tqdm
 
-from model.fixedpoint import Quantiser
+from famnn.hw import cosim
+from famnn.hw.hil import AmaranthHil, CocotbHil
+from famnn.model.core.fixedpoint import Quantiser
+from famnn.model.fixed import IntSFAM
+from famnn.sim.baseline import PotentialFieldController
+from famnn.sim.batch import BatchWorld, famnn_batch
+from famnn.sim.randomworld import random_world
+from famnn.sim.run import make_controllers, run_world
+from famnn.sim.studies.evaluate import labelled_vectors, navigation_observations
 
 
 def timed(fn, repeats: int) -> dict:
@@ -42,9 +52,6 @@ def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0)
     O from the readings); FAMNN2's are the vectors with some but not all cones blocked, the only
     ones it sees in the controller.
     """
-    from model.fixed import IntSFAM
-    from sim.evaluate import labelled_vectors
-
     fixed = model.fixed["quantised"]
     q = Quantiser(fixed.spec)
     big = labelled_vectors(model, n=n_vectors, seed=seed)
@@ -91,8 +98,6 @@ def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0)
 
 
 def _world(args):
-    from sim.randomworld import random_world
-
     k, params = args
     return random_world(k, params=params)
 
@@ -108,9 +113,6 @@ def random_worlds(params, seeds, *, workers: int = 2):
 
 def navigation_speed(model, *, single_worlds: int, batch_worlds: int, batch_steps: int, repeats: int) -> dict:
     """Vehicle-steps per second: one world at a time in a Python loop, and many worlds advanced together."""
-    from sim.batch import famnn_batch
-    from sim.run import make_controllers, run_world
-
     params = model.world_params()
     worlds = random_worlds(params, range(max(single_worlds, batch_worlds)))
     scs = [w[0] for w in worlds]
@@ -138,11 +140,6 @@ def navigation_speed(model, *, single_worlds: int, batch_worlds: int, batch_step
 
 def random_world_benchmark(model, *, n: int, workers: int = 2) -> dict:
     """The random-world benchmark (FAMNN and the potential field) over ``n`` worlds, batched; timed parts."""
-    from collections import Counter
-
-    from sim.baseline import PotentialFieldController
-    from sim.batch import BatchWorld, famnn_batch
-
     params = model.world_params()
     t0 = time.perf_counter()
     worlds = random_worlds(params, range(n), workers=workers)
@@ -165,13 +162,8 @@ def random_world_benchmark(model, *, n: int, workers: int = 2) -> dict:
 
 def hardware_simulation(model, *, decisions: int, repeats: int, parallel=(1, 4), verilator: bool = True) -> dict:
     """Decisions and clock cycles per second of hardware in the loop, per simulator and P."""
-    from hw import cosim
-    from hw.hil import AmaranthHil, CocotbHil
-
     fixed = model.fixed["quantised"]
     q = Quantiser(fixed.spec)
-    from sim.evaluate import navigation_observations
-
     obs = navigation_observations(model, n_steps=decisions, seed=3, params=model.world_params())
     XT, XO = q(obs["X_T"][:decisions]), q(obs["X_O"][:decisions])
     out = []
@@ -217,9 +209,7 @@ def hardware_simulation(model, *, decisions: int, repeats: int, parallel=(1, 4),
 
 
 def _interval(fixed, P):
-    """One decision every max(B1, B2) cycles (hw.famnn.FamnnNav.interval), without elaborating a design."""
-    import math
-
+    """One decision every max(B1, B2) cycles (famnn.hw.famnn.FamnnNav.interval), without elaborating a design."""
     C = (fixed.famnn1.n_categories, fixed.famnn2.n_categories)
     return max(math.ceil(c / (c if P == "all" else min(P, c))) for c in C)
 

@@ -3,10 +3,10 @@
 Every fault is run on the fixed-point backend, the model the hardware implements. The
 reference is the same campaign without a fault. For each fault it measures:
 
-* recognition, on navigation vectors recorded without faults (:func:`sim.evaluate.navigation_observations`):
-  the accuracy of FAMNN1 against the true target sector, of the gated FAMNN2 class against
-  what a fault-free sensor detects, and the share of decisions equal to the fault-free ones
-  (same LFSR noise);
+* recognition, on navigation vectors recorded without faults
+  (:func:`famnn.sim.studies.evaluate.navigation_observations`): the accuracy of FAMNN1
+  against the true target sector, of the gated FAMNN2 class against what a fault-free sensor
+  detects, and the share of decisions equal to the fault-free ones (same LFSR noise);
 * navigation: the outcome rates on the first ``n_worlds`` random worlds, and the share of
   runs of the four scenarios (``scenario_seeds`` noise seeds each) in which every vehicle reached
   its target.
@@ -20,13 +20,15 @@ from dataclasses import asdict, replace
 import numpy as np
 from tqdm import tqdm
 
-from model import situations as S
-from model.faults import BitFlips, CategoryLost, Dropout, Fault, ReadingNoise, SensorStuck
-from model.fixedpoint import Quantiser
-from model.lfsr import LFSR
-from sim.evaluate import OUTCOME_NAMES, navigation_observations
-from sim.randomworld import random_world
-from sim.run import fixed_controllers, fixed_model_for, run_world, vehicle_seeds
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import Quantiser
+from famnn.model.core.lfsr import LFSR
+from famnn.model.faults import BitFlips, CategoryLost, Dropout, Fault, ReadingNoise, SensorStuck
+from famnn.model.training import fixed_model_for
+from famnn.sim import scenario as SC
+from famnn.sim.randomworld import random_world
+from famnn.sim.run import fixed_controllers, run_world, vehicle_seeds
+from famnn.sim.studies.evaluate import OUTCOME_NAMES, navigation_observations
 
 
 class FaultyController:
@@ -111,8 +113,6 @@ def campaign(
     progress: bool = True,
 ) -> dict:
     """Run every fault; return the JSON report."""
-    from sim import scenario as SC
-
     params = model.world_params()
     fixed = fixed_model_for(model, source=source)
     faults = faults if faults is not None else default_faults(fixed, detected_reading_max=params.detected_reading_max)

@@ -4,8 +4,8 @@ import json
 
 from click.testing import CliRunner
 
-from hw.sweep import pareto, sweep_hw, sweep_table, write_sweep
-from sim.cli import main
+from famnn.sim.cli import main
+from famnn.sim.studies.sweep import pareto, sweep_hw, sweep_table, write_sweep
 
 
 def test_pareto_marks_dominated_points_per_width():

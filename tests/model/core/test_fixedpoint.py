@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from model.fixedpoint import FixedSpec, Quantiser
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 
 
 def test_widths_at_n_8_by_hand():

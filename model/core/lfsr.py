@@ -8,7 +8,7 @@ bit ``s[15]`` that leaves, and shifts ``fb`` in at bit 0:
 
 A noise value of ``k`` bits is the next ``k`` output bits, most significant
 first: ``v`` in ``0 .. 2^k - 1``; NN3 uses ``N_int = v + 1`` in ``1 .. 2^k``,
-i.e. ``N = N_int / 2^k`` on (0, 1] (see :mod:`model.noise`). One decision
+i.e. ``N = N_int / 2^k`` on (0, 1] (see :mod:`famnn.model.noise`). One decision
 takes five values, A1's first: ``5 k`` shifts.
 """
 
@@ -68,8 +68,8 @@ def leap_masks(steps: int) -> tuple[list[int], list[int]]:
 
     Bit ``k`` of a mask selects bit ``k`` of the current state; the bit is the XOR
     of the selected state bits. Derived by running :func:`step` on symbolic
-    states, so the hardware (hw.famnn.NoiseLFSR) and the batched worlds
-    (sim.batch.LFSRBank) advance exactly as the model does.
+    states, so the hardware (famnn.hw.famnn.NoiseLFSR) and the batched worlds
+    (famnn.sim.batch.LFSRBank) advance exactly as the model does.
     """
     state = [1 << k for k in range(WIDTH)]  # state[k] = mask of state bit k
     outs = []

@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hw.claim import build_design, compare, recognition, train_baselines
-from hw.famnn import FAMNNClassifier
-from hw.mlp import MLPClassifier
-from hw.sweep import stream_cycles
-from model.fixedpoint import Quantiser
-from model.mlp import IntMLP
-from sim.cli import main
-from sim.evaluate import labelled_vectors
+from famnn.hw.famnn import FAMNNClassifier
+from famnn.hw.mlp import MLPClassifier
+from famnn.model.core.fixedpoint import Quantiser
+from famnn.model.mlp import IntMLP
+from famnn.sim.cli import main
+from famnn.sim.studies.claim import build_design, compare, recognition, train_baselines
+from famnn.sim.studies.evaluate import labelled_vectors
+from famnn.sim.studies.sweep import stream_cycles
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,61 @@
+"""famnn installs as one namespace: ``famnn.model``, ``famnn.sim``, ``famnn.hw``, and nothing named ``model``."""
+
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FOLDERS = {"famnn.model": "model", "famnn.sim": "sim", "famnn.hw": "hw"}
+
+
+def run_outside(tmp_path, code: str) -> subprocess.CompletedProcess:
+    """Run ``code`` in this environment's Python from a folder outside the checkout."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True)
+
+
+def test_the_namespace_imports_outside_the_checkout(tmp_path):
+    r = run_outside(
+        tmp_path,
+        "import famnn.model, famnn.sim, famnn.hw, famnn.sim.cli, famnn.hw.cocotb_tests\n"
+        "from importlib.resources import files\n"
+        "print(files('famnn.sim').joinpath('scenarios', 'static.toml').is_file())",
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "True"  # the scenario files ship as package data
+
+
+@pytest.mark.parametrize("name", ["model", "sim", "hw", "famnn.model.situations", "famnn.hw.sweep"])
+def test_no_generic_top_level_names(tmp_path, name):
+    r = run_outside(tmp_path, f"import {name}")
+    assert r.returncode != 0
+    assert "ModuleNotFoundError" in r.stderr
+
+
+def test_famnn_is_a_namespace_package(tmp_path):
+    r = run_outside(tmp_path, "import famnn; print(famnn.__file__)")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "None"  # PEP 420: no famnn/__init__.py
+
+
+def test_the_famnn_command_runs(tmp_path):
+    famnn = Path(sys.executable).with_name("famnn")
+    r = subprocess.run([str(famnn), "--help"], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "famnn: Fuzzy ARTMAP navigation" in r.stdout
+
+
+def test_every_package_folder_is_listed():
+    """A wheel holds only the listed packages: a new folder with an __init__.py must be listed too."""
+    tool = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert tool["package-dir"] == FOLDERS
+    found = set()
+    for name, folder in FOLDERS.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder).parts
+            found.add(".".join((name, *rel)))
+    assert found == set(tool["packages"])
