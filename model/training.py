@@ -23,6 +23,7 @@ from famnn.model.bundle import TrainedModel
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.core.params import WorldParams
+from famnn.model.core.sensors import sense
 from famnn.model.fixed import FixedModel
 from famnn.model.nn3 import NN3, TrialSchedule
 from famnn.model.sfam import SFAM
@@ -57,8 +58,6 @@ def famnn1_training_set(rng, *, n, arena_m):
 
 def famnn2_configuration(rng, mask, *, world_params, radius_range):
     """One random configuration with the obstacle class ``mask``: (x_o, detected mask)."""
-    from famnn.sim.world import Obstacles, World  # sim depends on model, not the reverse at import
-
     blocked = S.mask_to_blocked(mask)
     R = world_params.sensor_range_m
     discs = []
@@ -69,17 +68,16 @@ def famnn2_configuration(rng, mask, *, world_params, radius_range):
         dist = reading + r + world_params.sense_radius_m
         ang = np.radians(S.ACTION_DEG[k] + rng.uniform(-S.SENSOR_HALF_WIDTH_DEG, S.SENSOR_HALF_WIDTH_DEG))
         discs.append([dist * np.cos(ang), dist * np.sin(ang), r])
-    obstacles = Obstacles(circles=np.array(discs, dtype=float).reshape(-1, 3))
-    # Vehicle at the origin facing +y: vehicle-frame bearings equal world angles.
-    world = World(
-        obstacles=obstacles,
-        starts=[[0.0, 0.0]],
-        targets=[[0.0, 1e6]],  # far away: no range gate in training
-        headings_deg=[90.0],
-        controllers=[None],
-        params=world_params,
+    # The vehicle at the origin facing +y (vehicle-frame bearings equal world angles), read by
+    # the navigation sensor model; the target far away: no range gate in training.
+    obs = sense(
+        world_params,
+        np.zeros((1, 2)),
+        np.radians([90.0]),
+        np.array([[0.0, 1e6]]),
+        discs=np.array(discs, dtype=float).reshape(-1, 3),
     )
-    x_o = world.sense().x_o[0]
+    x_o = obs.x_o[0]
     return x_o, int(S.blocked_mask(x_o < 1.0))
 
 

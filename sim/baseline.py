@@ -19,7 +19,7 @@ import numpy as np
 
 from famnn.model.controller import Decision
 from famnn.model.core import situations as S
-from famnn.model.core.sensors import Observation
+from famnn.model.core.sensors import Observation, cone_offsets_deg
 
 
 class PotentialFieldController:
@@ -27,7 +27,7 @@ class PotentialFieldController:
         self, *, step_m: float, rays_per_sensor: int, k_att: float = 1.0, k_rep: float = 0.5, d_min: float = 0.05
     ):
         self.step_m, self.k_att, self.k_rep, self.d_min = step_m, k_att, k_rep, d_min
-        offs = np.linspace(-S.SENSOR_HALF_WIDTH_DEG, S.SENSOR_HALF_WIDTH_DEG, rays_per_sensor)
+        offs = cone_offsets_deg(rays_per_sensor)
         self.ray_deg = (S.ACTION_DEG[:, None] + offs[None, :]).ravel()  # vehicle frame, 90 ahead
 
     def decide(self, obs: Observation) -> Decision:

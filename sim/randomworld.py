@@ -56,13 +56,7 @@ def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float):
     xs = np.arange(x0 + grid_m / 2, x1, grid_m)
     ys = np.arange(y0 + grid_m / 2, y1, grid_m)
     P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    gap = np.full(len(P), np.inf)
-    if len(obstacles.circles):
-        c = obstacles.circles
-        gap = np.minimum(gap, (np.linalg.norm(P[:, None] - c[None, :, :2], axis=-1) - c[None, :, 2]).min(1))
-    if len(obstacles.segments):
-        s = obstacles.segments
-        gap = np.minimum(gap, G.point_segment_distance(P, s[:, :2], s[:, 2:]).min(1))
+    gap = G.surface_distance(P, obstacles.circles, obstacles.segments)
     return (gap < inflate).reshape(len(ys), len(xs)), xs, ys
 
 

@@ -217,17 +217,7 @@ def _check_placement(sc: Scenario):
 def static_gap(ob: Obstacles, pts, *, radius: float, step: int = 0) -> np.ndarray:
     """Clearance of discs of ``radius`` at ``pts`` (n, 2) from the obstacles (vehicles ignored)."""
     pts = np.asarray(pts, dtype=float).reshape(-1, 2)
-    gap = np.full(len(pts), np.inf)
-    if len(ob.circles):
-        gap = np.minimum(
-            gap, (np.linalg.norm(pts[:, None] - ob.circles[None, :, :2], axis=-1) - ob.circles[None, :, 2]).min(1)
-        )
-    if len(ob.segments):
-        gap = np.minimum(gap, G.point_segment_distance(pts, ob.segments[:, :2], ob.segments[:, 2:]).min(1))
-    if len(ob.osc_a):
-        op = ob.oscillator_positions(step)
-        gap = np.minimum(gap, (np.linalg.norm(pts[:, None] - op[None], axis=-1) - ob.osc_radius[None]).min(1))
-    return gap - radius
+    return G.surface_distance(pts, ob.discs(step), ob.segments) - radius
 
 
 def load(name_or_path, *, base: WorldParams | None = None) -> Scenario:

@@ -1,7 +1,10 @@
-"""The sensor model's output: what the five ultrasonic cones and the target sensor give a controller.
+"""The sensor model: five ultrasonic cones and the target sensor, as the controller sees them.
 
-The world frame has angles anticlockwise from +x; the vehicle frame has 90 degrees straight
-ahead (Figure 1).
+One kernel senses for the navigation world, the batched worlds and training: given the
+vehicles' poses and the obstacles as discs and segments, it casts each cone's rays
+(:func:`free_distances`) and turns the free distances into an :class:`Observation`
+(:func:`readings`). The world frame has angles anticlockwise from +x; the vehicle frame has
+90 degrees straight ahead (Figure 1).
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from famnn.model.core import geometry as G
 from famnn.model.core import situations as S
 from famnn.model.core.params import WorldParams
 
@@ -47,6 +51,85 @@ class Observation:
         )
 
 
+def cone_offsets_deg(rays_per_sensor: int) -> np.ndarray:
+    """Angles (R,) of a cone's rays from its axis, spread evenly across the 30-degree cone."""
+    return np.linspace(-S.SENSOR_HALF_WIDTH_DEG, S.SENSOR_HALF_WIDTH_DEG, rays_per_sensor)
+
+
+def ray_angles(rays_per_sensor: int) -> np.ndarray:
+    """Ray angles (5, R) in radians in the vehicle frame, relative to straight ahead."""
+    return np.radians(S.ACTION_DEG[:, None] - 90.0 + cone_offsets_deg(rays_per_sensor)[None, :])
+
+
+def ray_directions(heading, rays_per_sensor: int) -> np.ndarray:
+    """Unit directions (n, 5, R, 2) in the world frame of the rays of vehicles heading ``heading`` (n,) radians."""
+    ang = np.asarray(heading)[:, None, None] + ray_angles(rays_per_sensor)[None]
+    return np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+
+def _min_into(t, v, tp):
+    """t[v[i]] = min(t[v[i]], tp[i]) for pairs sorted by vehicle ``v``."""
+    starts = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
+    rows = v[starts]
+    t[rows] = np.minimum(t[rows], np.minimum.reduceat(tp, starts, axis=0))
+
+
+def free_distances(p: WorldParams, pos, heading, *, discs=None, segments=None, present=None, reach=None):
+    """Free travel (n, 5, R) of the sensing disc of each vehicle along each of its rays.
+
+    Parameters
+    ----------
+    p : the sensor model's parameters (range, sense radius, rays per cone).
+    pos : (n, 2) vehicle positions; ``heading`` (n,) their headings in radians.
+    discs : (K, 3) or (n, K, 3) discs x, y, r: static circles, oscillators, other vehicles;
+        one table for every vehicle, or one per vehicle.
+    segments : (S, 4) or (n, S, 4) segments ax, ay, bx, by (walls, rectangle sides).
+    present : (n, K) which discs each vehicle sees (default: all); a vehicle does not see itself.
+    reach : the broad phase's cut (default ``sensor_range_m + sense_radius_m``); ``inf`` casts
+        every pair.
+
+    Returns
+    -------
+    t : (n, 5, R) the distance each ray's vehicle could travel before its disc, inflated by the
+        clearance, touches an obstacle; ``inf`` when nothing is in the way.
+
+    Notes
+    -----
+    Broad phase: an obstacle whose inflated surface is farther than ``reach`` from the vehicle
+    cannot shorten a reading (readings are capped at the sensor range), so rays are cast only
+    for the (vehicle, obstacle) pairs within reach, and each vehicle takes the minimum over its
+    pairs. The narrow phase is the same arithmetic for every pair, so the readings do not depend
+    on which other pairs were cast, to the last bit.
+    """
+    pos = np.asarray(pos, dtype=float).reshape(-1, 2)
+    n = len(pos)
+    d = ray_directions(heading, p.rays_per_sensor)
+    origin = np.broadcast_to(pos[:, None, None, :], d.shape)
+    rs = p.sense_radius_m
+    reach = p.sensor_range_m + rs if reach is None else reach
+    t = np.full(d.shape[:-1], np.inf)
+    if discs is not None and discs.shape[-2]:
+        discs = np.broadcast_to(discs, (n,) + discs.shape[-2:])
+        radii = discs[..., 2] + rs
+        surface = np.linalg.norm(discs[..., :2] - pos[:, None, :], axis=-1) - radii
+        near = surface <= reach
+        if present is not None:
+            near &= present
+        v, k = np.nonzero(near)  # the (vehicle, disc) pairs worth casting, by vehicle
+        if len(v):
+            tp = G.ray_discs(origin[v], d[v], discs[v, k, None, None, None, :2], radii[v, k, None, None, None])
+            _min_into(t, v, tp[..., 0])
+    if segments is not None and segments.shape[-2]:
+        segments = np.broadcast_to(segments, (n,) + segments.shape[-2:])
+        ds = G.point_segment_distance(pos, segments[..., :2], segments[..., 2:]) - rs
+        v, k = np.nonzero(ds <= reach)
+        if len(v):
+            s = segments[v, k, None, None, None]  # (P, 1, 1, 1, 4)
+            tp = G.ray_capsules(origin[v], d[v], s[..., :2], s[..., 2:], rs)
+            _min_into(t, v, tp[..., 0])
+    return t
+
+
 def readings(p: WorldParams, t, pos, target, heading) -> Observation:
     """The Observation of vehicles at ``pos`` from their rays' free distances ``t`` (n, 5, R).
 
@@ -70,3 +153,12 @@ def readings(p: WorldParams, t, pos, target, heading) -> Observation:
         target_distance_m=dist,
         range_m=p.sensor_range_m,
     )
+
+
+def sense(p: WorldParams, pos, heading, target, *, discs=None, segments=None, present=None) -> Observation:
+    """The Observation of vehicles at ``pos`` heading ``heading`` (radians) towards ``target``.
+
+    ``discs``, ``segments`` and ``present`` are those of :func:`free_distances`.
+    """
+    t = free_distances(p, pos, heading, discs=discs, segments=segments, present=present)
+    return readings(p, t, pos, target, heading)

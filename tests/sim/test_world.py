@@ -4,8 +4,9 @@ import pytest
 from famnn.model.controller import FloatController
 from famnn.model.core.params import WorldParams
 from famnn.model.noise import UniformNoise
+from famnn.sim.motion import COLLISION, REACHED, STOPPED, TIMEOUT
 from famnn.sim.run import run_world
-from famnn.sim.world import COLLISION, REACHED, STOPPED, TIMEOUT, Obstacles, World, rect_segments
+from famnn.sim.world import Obstacles, World, rect_segments
 
 
 def single(obstacles, controller, *, start=(0.0, 0.0), target=(0.0, 100.0), heading=90.0, **params):
