@@ -47,8 +47,10 @@ bench: $(STAMP)
 	$(BIN)/famnn sweep-hw --model $(DEMO)/model --out $(DEMO)/sweep-hw
 	$(BIN)/famnn fpga-claim --model $(DEMO)/model --out $(DEMO)/fpga-claim
 
+# The layers of docs/architecture.md: lint-imports checks the contract in pyproject.toml.
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -n $(JOBS) -m "not slow"
 
 test-slow: $(STAMP)
@@ -57,6 +59,7 @@ test-slow: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 
 clean:
 	rm -rf build/demo .pytest_cache
