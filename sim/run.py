@@ -48,6 +48,21 @@ def fixed_controllers(fixed, *, n: int, seed: int):
     return [FixedController(fixed, noise=src) for src in lfsr_sources(n, seed, bits=fixed.spec.noise_bits)]
 
 
+def noise_for(backend: str, noise: str | None = None) -> str:
+    """The noise source of ``backend``: ``noise``, or the backend's default when it is None.
+
+    Refuses an unknown backend or noise, and a fixed or hdl backend with any noise but the LFSR.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+    noise = noise or ("uniform" if backend == "float" else "lfsr")
+    if noise not in NOISES:
+        raise ValueError(f"noise must be one of {', '.join(NOISES)}, not {noise!r}")
+    if backend in ("fixed", "hdl") and noise != "lfsr":
+        raise ValueError(f"the {backend} backend draws its noise from the LFSR: use noise='lfsr'")
+    return noise
+
+
 def make_controllers(
     model,
     *,
@@ -71,13 +86,7 @@ def make_controllers(
     "uniform" for float and "lfsr" for fixed. With "lfsr", vehicle ``k`` of
     two runs with the same seed gets the same LFSR seed in either backend.
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
-    noise = noise or ("uniform" if backend == "float" else "lfsr")
-    if noise not in NOISES:
-        raise ValueError(f"noise must be one of {', '.join(NOISES)}, not {noise!r}")
-    if backend in ("fixed", "hdl") and noise != "lfsr":
-        raise ValueError(f"the {backend} backend draws its noise from the LFSR: use noise='lfsr'")
+    noise = noise_for(backend, noise)
     if backend == "hdl":
         if hdl is None:
             raise ValueError("the hdl backend needs an open hardware session (famnn.hw.hil.open_session)")

@@ -233,3 +233,54 @@ def bench(model, data, *, repeats: int = 3, quick: bool = False, progress: bool 
     for name, fn in tqdm(parts.items(), desc="bench", disable=not progress):
         report[name] = fn()
     return report
+
+
+def bench_table(r: dict) -> str:
+    """The human table of a :func:`bench` report (bench_report.txt): medians and [min .. max] per figure."""
+
+    def f(x):
+        return f"{x['per_s']:>12,.0f}/s  [{x['min_per_s']:,.0f} .. {x['max_per_s']:,.0f}]"
+
+    lines = [f"medians of {r['repeats']} runs [min .. max]", "", "SFAM"]
+    for key, v in r["sfam"].items():
+        lines.append(f"  {key} ({v['categories']} categories, paper set {v['training_set']}, {v['vectors']:,} vectors)")
+        for k in (
+            "train_float_samples",
+            "train_fixed_samples",
+            "train_float_vectors",
+            "train_fixed_vectors",
+            "predict_float_paper_set",
+            "predict_fixed_paper_set",
+            "predict_float_vectors",
+            "predict_fixed_vectors",
+        ):
+            lines.append(f"    {k:<26}{f(v[k])}")
+        grown = v["categories_after_vectors"]
+        lines.append(f"    categories after training on the vectors: float {grown['float']}, fixed {grown['fixed']}")
+    n = r["vehicle_steps_per_s"]
+    lines += [
+        "",
+        "navigation (vehicle-steps)",
+        f"  single, {n['single']['worlds']} worlds one by one  {f(n['single'])}",
+        f"  batched, {n['batched']['worlds']} worlds x {n['batched']['steps']} steps  {f(n['batched'])}",
+        f"  batched to the end, {n['batched_to_the_end']['worlds']} worlds  {f(n['batched_to_the_end'])}",
+        f"  batched / single: {n['batched']['per_s'] / n['single']['per_s']:.1f}x",
+    ]
+    b = r["random_world_benchmark"]
+    s = b["seconds"]
+    lines += [
+        "",
+        f"random-world benchmark, {b['worlds']} worlds: {s['total']:.1f} s "
+        f"(generate {s['generate_worlds']:.1f} s, FAMNN {s['famnn']:.1f} s, potential field "
+        f"{s['potential_field']:.1f} s)",
+        f"  outcomes: {b['outcomes']}",
+    ]
+    lines += ["", "hardware in the loop"]
+    for h in r["hardware_simulation"]["runs"]:
+        lines.append(
+            f"  {h['simulator']:<10} P={h['parallel']:<4} {h['cycles_per_decision_in_the_loop']:.0f} cycles/decision: "
+            f"one at a time {h['hil_decisions']['per_s']:,.0f}/s, streamed {h['streamed_decisions']['per_s']:,.0f}/s "
+            f"(interval {h['interval_cycles']}, {h['streamed_decisions']['cycles_per_s']:,.0f} cycles/s); "
+            f"setup {h['setup_s']:.1f} s"
+        )
+    return "\n".join(lines)

@@ -83,7 +83,7 @@ def compare_scenario(
     kw = dict(n=scenario.n_vehicles, seed=seed, noise="lfsr", spec=fixed.spec, fixed_source=source)
     ref = run_world(scenario.world(make_controllers(model, backend="float", **kw)))
     fix = run_world(scenario.world(make_controllers(model, backend=backend, hdl=hdl, **kw)))
-    report = compare_traces(ref, fix, ref.rows, fix.rows, label=backend)
+    report = {"scenario": scenario.name, "seed": seed, **compare_traces(ref, fix, ref.rows, fix.rows, label=backend)}
     report["backend"] = backend
     report["same_input_agreement"] = same_input_agreement(fixed, ref.rows)
     report["spec"] = fixed.spec.describe()
@@ -91,6 +91,37 @@ def compare_scenario(
     if hdl is not None:
         report["hdl"] = hdl.stats()
     return ref, fix, report
+
+
+def hdl_lines(stats: dict, *, waveform=None) -> list[str]:
+    """What a run on the hdl backend reports: its simulator, P, cycles and speed, and the waveform file."""
+    lines = [
+        f"hdl ({stats['simulator']}, P={stats['parallel']}): {stats['decisions']} decisions, "
+        f"{stats['cycles_per_decision']:.1f} cycles each, {stats['decisions_per_s']:.0f} decisions/s"
+    ]
+    if waveform:
+        lines.append(f"waveform: {waveform} (markers: world_step, vehicle)")
+    return lines
+
+
+def compare_table(report: dict, *, waveform=None) -> str:
+    """The summary of a :func:`compare_scenario` report: divergence, agreement, hdl speed, outcomes.
+
+    ``waveform``: the waveform file of an hdl run, named after its speed.
+    """
+    label = report["backend"]
+    sia = report["same_input_agreement"]
+    lines = [
+        f"first divergence step: {report['first_divergence_step']}; identical decisions: "
+        f"{100 * report['identical_decision_share']:.2f} % of {report['compared_steps']} steps; "
+        f"max position gap {report['max_position_gap']:.3f} m",
+        f"on the float trace's own inputs: decisions {100 * sia['action']:.2f} %, "
+        f"T {100 * sia['t_class']:.2f} %, O {100 * sia['o_class']:.2f} %",
+    ]
+    if "hdl" in report:
+        lines += hdl_lines(report["hdl"], waveform=waveform)
+    lines += [f"Veh{o['vehicle'] + 1}: float {o['float']}, {label} {o[label]}" for o in report["outcomes"]]
+    return "\n".join(lines)
 
 
 def float_decisions(model, X_T, X_O, noise):
@@ -214,3 +245,20 @@ def sweep_bits(
             "smallest_n_at_999_for_all": min(ok) if ok else None,
         }
     return report
+
+
+def sweep_bits_table(report: dict) -> str:
+    """The table of a :func:`sweep_bits` report: agreement, memory and scenarios per width and source."""
+    lines = [f"{'n':>3} {'source':<10} {'T agree':>9} {'O agree':>9} {'decisions':>10} {'memory bits':>12}  scenarios"]
+    for r in report["rows"]:
+        lines.append(
+            f"{r['n']:>3} {r['source']:<10} {100 * r['t_agreement']:>8.3f}% {100 * r['o_agreement']:>8.3f}% "
+            f"{100 * r['decision_agreement']:>9.3f}% {r['memory_bits']['total']:>12}  {r['scenarios_all_reached']}"
+        )
+    lines.append(f"smallest n with decision agreement >= 99.9 %: {report['smallest_n_at_999']}")
+    if "training_seeds" in report:
+        ts = report["training_seeds"]
+        for seed, row in ts["decision_agreement"].items():
+            lines.append(f"training seed {seed}: " + ", ".join(f"n={n}: {100 * a:.3f}%" for n, a in row.items()))
+        lines.append(f"smallest n at 99.9 % for every training seed: {ts['smallest_n_at_999_for_all']}")
+    return "\n".join(lines)

@@ -1,4 +1,9 @@
-"""Measuring the classifiers and the navigation (train_report.json, bench-worlds).
+"""Measuring the classifiers and the navigation (famnn train, train-study, bench-worlds, scenario-study).
+
+Each study returns its JSON report and renders its table from that report alone:
+:func:`train_report` and :func:`train_table` (``famnn train``), :func:`train_study` and
+:func:`train_study_table`, :func:`bench_worlds` and :func:`bench_worlds_table`,
+:func:`scenario_study` and :func:`scenario_study_table`.
 
 Test situations come from navigation itself: the trained controller drives
 seeded random worlds (:mod:`famnn.sim.randomworld`, seeds from ``10**6`` up, apart
@@ -16,10 +21,12 @@ import numpy as np
 from tqdm import tqdm
 
 from famnn.model.core import situations as S
-from famnn.model.training import famnn1_training_set, famnn2_training_set
+from famnn.model.core.params import WorldParams
+from famnn.model.training import famnn1_training_set, famnn2_training_set, train
+from famnn.sim import scenario as SC
 from famnn.sim.baseline import PotentialFieldController
 from famnn.sim.randomworld import RandomWorldSpec, random_world
-from famnn.sim.run import make_controllers, run_world
+from famnn.sim.run import make_controllers, noise_for, run_world
 
 TEST_SEED_BASE = 10**6
 
@@ -115,6 +122,135 @@ def classifier_report(model, data, *, n_test: int = 10_000, seed: int = 0, progr
     return out
 
 
+CLASSIFIERS = ("famnn1", "famnn2")
+PAPER_CATEGORIES = {"famnn1": 6, "famnn2": 30}  # the category counts of the paper's Section 4.1
+
+
+def train_report(model, data, *, n_test: int = 10_000, seed: int = 0, progress: bool = False) -> dict:
+    """train_report.json: :func:`classifier_report`, the NN3 precedence margins and the training seed."""
+    report = classifier_report(model, data, n_test=n_test, seed=seed, progress=progress)
+    report["nn3"] = {"precedence_margin": model.nn3.precedence_margin()}
+    report["seed"] = seed
+    return report
+
+
+def train_table(report: dict) -> str:
+    """One line per classifier of a :func:`train_report`."""
+    lines = []
+    for k in CLASSIFIERS:
+        r = report[k]
+        lines.append(
+            f"{k}: {r['categories']} categories, {r['weights']} weights, {r['epochs']} epoch(s), train "
+            f"{r['train_accuracy']:.4f}, test {r['test_accuracy']:.4f} on {r['test_size']} navigation situations"
+        )
+    return "\n".join(lines)
+
+
+def _check_seeds(study: str, seeds) -> None:
+    if isinstance(seeds, bool) or not isinstance(seeds, (int, np.integer)):
+        raise TypeError(f"{study} seeds must be an integer, not {seeds!r}")
+    if seeds < 1:
+        raise ValueError(f"{study} seeds must be a positive integer, not {seeds!r}")
+
+
+def train_study(*, seeds: int, n_test: int = 10_000, world: dict | None = None, progress: bool = True) -> dict:
+    """Train with seeds ``0..seeds-1`` and measure each as ``famnn train`` does (train_study.json).
+
+    ``world`` holds the overridden :class:`~famnn.model.core.params.WorldParams` fields (the
+    report records them as given). The report's ``rows`` hold each seed's FAMNN1 and FAMNN2
+    figures of :func:`classifier_report`, its ``summary`` is :func:`train_summary`.
+    """
+    _check_seeds("train_study", seeds)
+    world = dict(world or {})
+    wp = WorldParams(**world)
+    rows = []
+    for s in tqdm(range(seeds), desc="seeds", disable=not progress):
+        model, data = train(seed=s, world_params=wp)
+        rep = classifier_report(model, data, n_test=n_test, seed=s)
+        rows.append({"seed": s, "famnn1": rep["famnn1"], "famnn2": rep["famnn2"]})
+    return {"seeds": seeds, "n_test": n_test, "world": world, "summary": train_summary(rows), "rows": rows}
+
+
+def train_summary(rows) -> dict:
+    """Per classifier over the seeds' ``rows``: the range and median of the category count and of the
+    test accuracy, and the number of seeds that learn the paper's category count."""
+    summary = {}
+    for k in CLASSIFIERS:
+        cats = np.array([r[k]["categories"] for r in rows])
+        acc = np.array([r[k]["test_accuracy"] for r in rows])
+        summary[k] = {
+            "categories_min": int(cats.min()),
+            "categories_median": float(np.median(cats)),
+            "categories_max": int(cats.max()),
+            "seeds_with_paper_count": int(np.sum(cats == PAPER_CATEGORIES[k])),
+            "test_accuracy_min": float(acc.min()),
+            "test_accuracy_median": float(np.median(acc)),
+            "test_accuracy_max": float(acc.max()),
+        }
+    return summary
+
+
+def train_study_table(report: dict) -> str:
+    """The Markdown table of a :func:`train_study` (train_study.md, the table of docs/results.md)."""
+    lines = [
+        "| seed | FAMNN1 cat. | weights | train acc. | test acc. | FAMNN2 cat. | weights | train acc. | test acc. |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in report["rows"]:
+        a, b = r["famnn1"], r["famnn2"]
+        lines.append(
+            f"| {r['seed']} | {a['categories']} | {a['weights']} | {a['train_accuracy']:.3f} "
+            f"| {a['test_accuracy']:.4f} | {b['categories']} | {b['weights']} | {b['train_accuracy']:.3f} "
+            f"| {b['test_accuracy']:.4f} |"
+        )
+    return "\n".join(lines)
+
+
+def scenario_study(
+    model, *, scenarios=SC.BUILTIN, seeds: int, backend: str = "float", noise: str | None = None, progress: bool = True
+) -> dict:
+    """Run each scenario for noise seeds ``0..seeds-1`` and count the outcomes (scenario_study.json).
+
+    ``scenarios`` are names or .toml paths (:func:`famnn.sim.scenario.load`); every one is loaded,
+    and the backend ("float" or "fixed") and noise checked, before the first run. Per scenario: the seeds in which every
+    vehicle reached its target, the count of each vehicle outcome, and the median of the runs'
+    lengths in steps.
+    """
+    _check_seeds("scenario_study", seeds)
+    if backend not in ("float", "fixed"):
+        raise ValueError(f"scenario_study backend must be 'float' or 'fixed', not {backend!r}")
+    noise_for(backend, noise)
+    loaded = [SC.load(name, base=model.world_params()) for name in scenarios]
+    report = {"seeds": seeds, "backend": backend, "noise": noise, "scenarios": {}}
+    bar = tqdm(total=len(loaded) * seeds, desc="scenario runs", disable=not progress, leave=False)
+    for sc in loaded:
+        outcomes, all_ok, steps = Counter(), 0, []
+        for seed in range(seeds):
+            ctrls = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, noise=noise)
+            r = run_world(sc.world(ctrls), record=False)
+            outcomes.update(r.outcomes)
+            all_ok += all(o == "reached" for o in r.outcomes)
+            steps.append(int(r.steps.max()))
+            bar.update()
+        report["scenarios"][sc.name] = {
+            "vehicles": sc.n_vehicles,
+            "seeds_all_reached": all_ok,
+            "vehicle_outcomes": dict(outcomes),
+            "steps_median": float(np.median(steps)),
+        }
+    bar.close()
+    return report
+
+
+def scenario_study_table(report: dict) -> str:
+    """One line per scenario of a :func:`scenario_study`."""
+    return "\n".join(
+        f"{name:<12} all vehicles reached in {r['seeds_all_reached']}/{report['seeds']} seeds; "
+        f"outcomes {r['vehicle_outcomes']}"
+        for name, r in report["scenarios"].items()
+    )
+
+
 OUTCOME_NAMES = ("reached", "collision", "stopped", "timeout")
 
 
@@ -155,6 +291,20 @@ def bench_worlds(
             "worlds": rows,
         }
     return report
+
+
+def bench_worlds_table(report: dict) -> str:
+    """Outcome rates and the median path ratio of each controller of a :func:`bench_worlds`."""
+    lines = [f"{'controller':<16}" + "".join(f"{o:>11}" for o in OUTCOME_NAMES) + f"{'path/opt':>10}"]
+    for name in ("famnn", "potential_field"):
+        r = report[name]
+        med = r["path_ratio_median"]
+        lines.append(
+            f"{name:<16}"
+            + "".join(f"{100 * r['rates'][o]:>10.1f}%" for o in OUTCOME_NAMES)
+            + (f"{med:>10.3f}" if med is not None else f"{'-':>10}")
+        )
+    return "\n".join(lines)
 
 
 def labelled_vectors(model, *, n: int, seed: int) -> dict:

@@ -43,8 +43,20 @@ class FaultyController:
         return self.inner.decide(replace(obs, x_t=x_t, x_o=x_o))
 
 
-def default_faults(fixed, *, detected_reading_max: float, flip_draws: int = 3) -> list[Fault]:
-    """The campaign's faults: every kind of the issue, at a few strengths."""
+KINDS = (SensorStuck, Dropout, ReadingNoise, CategoryLost, BitFlips)
+
+
+def default_faults(fixed, *, detected_reading_max: float, flip_draws: int = 3, kinds=None) -> list[Fault]:
+    """The campaign's faults: every kind of the issue, at a few strengths.
+
+    ``kinds``: names of the kinds of fault to keep (of :data:`KINDS`), or None for all; the
+    fault-free reference is always the first.
+    """
+    names = [k.__name__ for k in KINDS]
+    if kinds is not None:
+        bad = [k for k in kinds if k not in names]
+        if bad:
+            raise ValueError(f"fault kinds must be among {', '.join(names)}, not {', '.join(map(repr, bad))}")
     faults: list[Fault] = [Fault()]
     for k in range(S.N_ACTIONS):
         faults.append(SensorStuck(name=f"US{k + 1} stuck at free", sensor=k, value=1.0))
@@ -59,6 +71,8 @@ def default_faults(fixed, *, detected_reading_max: float, flip_draws: int = 3) -
     for k in (1, 8, 32):
         for d in range(flip_draws):
             faults.append(BitFlips(name=f"{k} bit flip{'s' if k > 1 else ''} #{d}", k=k, seed=1000 * k + d))
+    if kinds is not None:
+        faults = [faults[0]] + [f for f in faults[1:] if _kind(f) in kinds]
     return faults
 
 
@@ -175,3 +189,15 @@ def summarise(rows) -> dict:
             "scenarios_all_reached_min": min(r["navigation"]["scenarios_all_reached"] for r in sel),
         }
     return out
+
+
+def faults_table(report: dict) -> str:
+    """Per kind of fault of a :func:`campaign`: the worst and the median reached rate, the worst collision
+    rate and the worst O accuracy."""
+    lines = [f"{'kind':<14} {'faults':>6} {'reached min':>12} {'median':>8} {'collision max':>14} {'O acc min':>10}"]
+    for kind, v in report["summary"].items():
+        lines.append(
+            f"{kind:<14} {v['count']:>6} {100 * v['reached_min']:>11.1f}% {100 * v['reached_median']:>7.1f}% "
+            f"{100 * v['collision_max']:>13.1f}% {100 * v['o_accuracy_min']:>9.2f}%"
+        )
+    return "\n".join(lines)

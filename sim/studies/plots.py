@@ -13,6 +13,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
+from famnn.model.core import situations as S  # noqa: E402
+
 COLOURS = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown"]
 
 
@@ -110,6 +112,19 @@ def plot_boxes(sfam, path, *, names=None, title=""):
         ax.set_ylabel(f"{names[b] if names else b}")
     fig.suptitle(f"{title}: {len(u)} categories, coloured by class", fontsize=10)
     _save(fig, path)
+
+
+def plot_model(model, out):
+    """The figures of ``famnn train`` in folder ``out``: association.png and each SFAM's category boxes.
+
+    The inputs are named after the directions of the actions: ``t30``..``t150`` (FAMNN1's
+    temperatures X_T), ``d30``..``d150`` (FAMNN2's readings X_O).
+    """
+    out = Path(out)
+    degrees = [int(d) for d in S.ACTION_DEG]
+    plot_association(model.nn3, out / "association.png")
+    plot_boxes(model.famnn1, out / "boxes_famnn1.png", names=[f"t{d}" for d in degrees], title="FAMNN1")
+    plot_boxes(model.famnn2, out / "boxes_famnn2.png", names=[f"d{d}" for d in degrees], title="FAMNN2")
 
 
 def plot_bench(report, path):

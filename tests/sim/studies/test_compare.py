@@ -8,7 +8,7 @@ from famnn.model.core.fixedpoint import FixedSpec
 from famnn.sim import scenario as SC
 from famnn.sim.cli import main
 from famnn.sim.run import make_controllers, run_world
-from famnn.sim.studies.compare import compare_scenario, compare_traces
+from famnn.sim.studies.compare import compare_scenario, compare_table, compare_traces, hdl_lines, sweep_bits_table
 
 
 @pytest.mark.parametrize("name", SC.BUILTIN)
@@ -86,3 +86,67 @@ def test_compare_and_run_commands(model, tmp_path):
         ],
     )
     assert r.exit_code == 2 and "the fixed backend draws its noise from the LFSR" in r.output
+
+
+def _compare_report(backend="fixed", **extra):
+    return {
+        "first_divergence_step": 57,
+        "identical_decision_share": 0.9876,
+        "compared_steps": 131,
+        "max_position_gap": 0.31249,
+        "same_input_agreement": {"action": 1.0, "t_class": 0.99237, "o_class": 0.995},
+        "outcomes": [{"vehicle": 0, "float": "reached", backend: "timeout"}],
+        "backend": backend,
+        **extra,
+    }
+
+
+HDL_STATS = {
+    "simulator": "verilator",
+    "parallel": 4,
+    "decisions": 134,
+    "cycles_per_decision": 24.0,
+    "decisions_per_s": 78.8,
+}
+
+
+def test_compare_table_summarises_the_report():
+    assert compare_table(_compare_report()) == (
+        "first divergence step: 57; identical decisions: 98.76 % of 131 steps; max position gap 0.312 m\n"
+        "on the float trace's own inputs: decisions 100.00 %, T 99.24 %, O 99.50 %\n"
+        "Veh1: float reached, fixed timeout"
+    )
+
+
+def test_compare_table_names_the_hdl_speed_and_the_waveform():
+    table = compare_table(_compare_report("hdl", hdl=HDL_STATS), waveform="w.vcd").splitlines()
+    assert table[2:] == [
+        "hdl (verilator, P=4): 134 decisions, 24.0 cycles each, 79 decisions/s",
+        "waveform: w.vcd (markers: world_step, vehicle)",
+        "Veh1: float reached, hdl timeout",
+    ]
+    assert hdl_lines(HDL_STATS) == table[2:3]
+
+
+def test_sweep_bits_table_gives_a_row_per_width_and_source():
+    row = {
+        "n": 6,
+        "source": "quantised",
+        "t_agreement": 0.996,
+        "o_agreement": 0.999,
+        "decision_agreement": 0.99649,
+        "memory_bits": {"total": 5453},
+        "scenarios_all_reached": {"static": 1},
+    }
+    report = {"rows": [row], "smallest_n_at_999": {"quantised": 7}}
+    header = f"{'n':>3} {'source':<10} {'T agree':>9} {'O agree':>9} {'decisions':>10} {'memory bits':>12}  scenarios"
+    assert sweep_bits_table(report).splitlines() == [
+        header,
+        "  6 quantised    99.600%   99.900%    99.649%         5453  {'static': 1}",
+        "smallest n with decision agreement >= 99.9 %: {'quantised': 7}",
+    ]
+    report["training_seeds"] = {"decision_agreement": {0: {6: 0.9965, 7: 1.0}}, "smallest_n_at_999_for_all": 7}
+    assert sweep_bits_table(report).splitlines()[3:] == [
+        "training seed 0: n=6: 99.650%, n=7: 100.000%",
+        "smallest n at 99.9 % for every training seed: 7",
+    ]

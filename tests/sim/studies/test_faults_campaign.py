@@ -1,10 +1,11 @@
 import json
 
+import pytest
 from click.testing import CliRunner
 
 from famnn.model.faults import BitFlips, CategoryLost, Dropout, Fault, SensorStuck
 from famnn.sim.cli import main
-from famnn.sim.studies.faults import campaign, default_faults
+from famnn.sim.studies.faults import KINDS, campaign, default_faults, faults_table
 
 
 def test_campaign_measures_against_the_fault_free_run(model):
@@ -59,3 +60,45 @@ def test_faults_command(model, tmp_path):
     rep = json.loads((tmp_path / "f" / "faults_report.json").read_text())
     assert [x["kind"] for x in rep["faults"]] == ["Fault"] + ["SensorStuck"] * 10
     assert (tmp_path / "f" / "faults.png").stat().st_size > 0
+
+
+def test_default_faults_keep_the_kinds_asked_for(model):
+    fixed = model.fixed["quantised"]
+    f = default_faults(fixed, detected_reading_max=0.5, kinds=["Dropout", "BitFlips"])
+    assert [type(x).__name__ for x in f] == ["Fault"] + ["Dropout"] * 2 + ["BitFlips"] * 9
+    assert [k.__name__ for k in KINDS] == ["SensorStuck", "Dropout", "ReadingNoise", "CategoryLost", "BitFlips"]
+    assert default_faults(fixed, detected_reading_max=0.5, kinds=[]) == [Fault()]
+    with pytest.raises(ValueError) as e:
+        default_faults(fixed, detected_reading_max=0.5, kinds=["Dropout", "Fire", "Flood"])
+    assert str(e.value) == (
+        "fault kinds must be among SensorStuck, Dropout, ReadingNoise, CategoryLost, BitFlips, not 'Fire', 'Flood'"
+    )
+
+
+def test_the_command_offers_every_kind():
+    (kind,) = [p for p in main.commands["faults"].params if p.name == "kinds"]
+    assert list(kind.type.choices) == [k.__name__ for k in KINDS]
+
+
+def test_faults_table_gives_the_worst_case_per_kind():
+    summary = {
+        "Fault": {
+            "count": 1,
+            "reached_min": 1.0,
+            "reached_median": 1.0,
+            "collision_max": 0.0,
+            "o_accuracy_min": 0.99667,
+        },
+        "BitFlips": {
+            "count": 9,
+            "reached_min": 0.85,
+            "reached_median": 0.95,
+            "collision_max": 0.05,
+            "o_accuracy_min": 0.5,
+        },
+    }
+    assert faults_table({"summary": summary}).splitlines() == [
+        "kind           faults  reached min   median  collision max  O acc min",
+        "Fault               1       100.0%   100.0%           0.0%     99.67%",
+        "BitFlips            9        85.0%    95.0%           5.0%     50.00%",
+    ]
