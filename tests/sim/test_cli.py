@@ -1,8 +1,13 @@
 import json
+from pathlib import Path
 
+import click
+import pytest
 from click.testing import CliRunner
 
-from famnn.sim.cli import main
+from famnn.sim.cli import Command, CommaSeparated, HdlOptions, OptionError, Parallel, Width, main, user_errors
+from famnn.sim.scenario import ScenarioError
+from famnn.sim.studies import evaluate
 
 
 def test_train_run_and_bench(tmp_path):
@@ -120,6 +125,199 @@ def test_study_and_hardware_commands(model, tmp_path):
     assert r.exit_code == 0, r.output
     assert "Verilator lint clean" in r.output and (tmp_path / "v" / "famnn_nav.v").exists()
     r = runner.invoke(main, ["verilog", "--model", str(m), "--out", str(tmp_path / "v"), "--parallel", "0"])
-    assert r.exit_code == 2 and "'0': give a positive integer or 'all'" in r.output
+    assert r.exit_code == 2 and r.output.endswith("\nError: --parallel must be a positive integer or 'all', not '0'\n")
     r = runner.invoke(main, ["synth", str(tmp_path / "nothing")])
     assert r.exit_code == 1 and "no Verilog here" in r.output
+
+
+NOISE_REFUSED = "the fixed backend draws its noise from the LFSR: use noise='lfsr'"
+VCD_REFUSED = "--vcd and --fst record the simulated hardware: use them with --backend hdl"
+
+
+# -- the option types --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text,value", [("1", 1), ("31", 31), ("all", "all"), (" 4", 4), (4, 4)])
+def test_parallel_reads_a_positive_integer_or_all(text, value):
+    assert Parallel().convert(text, None, None) == value
+
+
+@pytest.mark.parametrize("text", ["0", "-1", "x", "", "1.5", "ALL", "1,2"])
+def test_parallel_refuses_anything_else(text):
+    with pytest.raises(OptionError) as e:
+        Parallel().convert(text, None, None)
+    assert e.value.format_message() == f"the value must be a positive integer or 'all', not {text!r}"
+
+
+@pytest.mark.parametrize("text,value", [("2", 2), ("16", 16), (10, 10)])
+def test_width_reads_an_integer_in_2_16(text, value):
+    assert Width().convert(text, None, None) == value
+
+
+@pytest.mark.parametrize("text", ["1", "17", "x", "", "8.0"])
+def test_width_refuses_anything_else(text):
+    with pytest.raises(OptionError, match=r"^the value must be an integer in \[2, 16\], not "):
+        Width().convert(text, None, None)
+
+
+@pytest.mark.parametrize(
+    "item,text,value",
+    [
+        (Parallel(), "1,2,4,8,16,all", (1, 2, 4, 8, 16, "all")),
+        (Parallel(), "all", ("all",)),
+        (Parallel(), (1, "all"), (1, "all")),
+        (Width(), "8, 10,,12", (8, 10, 12)),
+    ],
+)
+def test_comma_separated_reads_a_tuple(item, text, value):
+    assert CommaSeparated(item).convert(text, None, None) == value
+
+
+@pytest.mark.parametrize(
+    "item,text,message",
+    [
+        (Parallel(), "1,0", "the value must be comma-separated positive integers or 'all', not '1,0'"),
+        (Parallel(), ",", "the value must be comma-separated positive integers or 'all', not ','"),
+        (Width(), "8,x", "the value must be comma-separated integers in [2, 16], not '8,x'"),
+    ],
+)
+def test_comma_separated_refuses_a_bad_item_or_none(item, text, message):
+    with pytest.raises(OptionError) as e:
+        CommaSeparated(item).convert(text, None, None)
+    assert e.value.format_message() == message
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["verilog", "--parallel", "x"], "--parallel must be a positive integer or 'all', not 'x'"),
+        (["verilog", "--bits", "17"], "--bits must be an integer in [2, 16], not '17'"),
+        (["run", "static", "--parallel", "0"], "--parallel must be a positive integer or 'all', not '0'"),
+        (["compare", "static", "--bits", "1"], "--bits must be an integer in [2, 16], not '1'"),
+        (["sweep-hw", "--bits", "8,x"], "--bits must be comma-separated integers in [2, 16], not '8,x'"),
+        (["sweep-hw", "--parallel", "1,0"], "--parallel must be comma-separated positive integers or 'all', not '1,0'"),
+        (["fpga-claim", "--parallel", "x"], "--parallel must be comma-separated positive integers or 'all', not 'x'"),
+        (["sweep-bits", "--min-bits", "1"], "--min-bits must be an integer in [2, 16], not '1'"),
+        (["run", "static", "--backend", "fixed", "--noise", "uniform"], NOISE_REFUSED),
+        (["scenario-study", "--backend", "fixed", "--noise", "uniform"], NOISE_REFUSED),
+        (["run", "static", "--vcd", "w.vcd"], VCD_REFUSED),
+        (["compare", "static", "--fst", "w.fst"], VCD_REFUSED),
+    ],
+)
+def test_a_bad_option_prints_the_usage_and_one_line(model_dir, tmp_path, args, message):
+    cmd, *rest = args
+    r = CliRunner().invoke(main, [cmd, "--model", str(model_dir), "--out", str(tmp_path / "o"), *rest])
+    assert r.exit_code == 2, r.output
+    assert r.output.startswith(f"Usage: main {cmd} ") and r.output.endswith(f"\nError: {message}\n")
+    assert not (tmp_path / "o").exists()  # refused before any work
+
+
+def test_a_bad_file_prints_one_line(model_dir, tmp_path):
+    runner = CliRunner()
+    r = runner.invoke(main, ["bench-worlds", "--model", str(tmp_path), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 1
+    assert (
+        r.output == f"Error: {tmp_path / 'model.json'}: no model file here (train one with 'famnn train --out DIR')\n"
+    )
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = 3\n")
+    args = ["--model", str(model_dir), "--out", str(tmp_path / "o")]
+    for cmd in (["run", str(bad)], ["compare", str(bad)], ["scenario-study", "static", str(bad)]):
+        r = runner.invoke(main, [*cmd, *args])
+        assert r.exit_code == 1 and r.output == f"Error: {bad}: name must be a string, not 3\n", r.output
+    assert not (tmp_path / "o").exists()  # scenario-study loads every scenario before the first run
+
+
+@pytest.mark.parametrize("error", [ValueError("a bug"), RuntimeError("a bug"), KeyError("a bug")])
+def test_a_bug_keeps_its_traceback(model_dir, tmp_path, monkeypatch, error):
+    def broken(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(evaluate, "bench_worlds", broken)
+    r = CliRunner().invoke(main, ["bench-worlds", "--model", str(model_dir), "--out", str(tmp_path)])
+    assert r.exception is error and r.exit_code == 1 and "Error:" not in r.output
+
+
+def test_user_errors_names_the_generic_errors_of_a_block():
+    with pytest.raises(click.UsageError, match="^refused$"):
+        with user_errors(usage=ValueError):
+            raise ValueError("refused")
+    with pytest.raises(click.ClickException, match="^no tool$") as e:
+        with user_errors(failure=RuntimeError):
+            raise RuntimeError("no tool")
+    assert not isinstance(e.value, click.UsageError)
+    with pytest.raises(click.ClickException, match="^f.toml: bad$") as e:  # a file error even where usage is named
+        with user_errors(usage=ValueError):
+            raise ScenarioError("f.toml: bad")
+    assert not isinstance(e.value, click.UsageError)
+    with pytest.raises(TypeError, match="^a bug$"):
+        with user_errors(usage=ValueError, failure=RuntimeError):
+            raise TypeError("a bug")
+
+
+# -- every command shares one definition of each option ----------------------------------------
+
+
+def _params(name):
+    return {
+        cmd: p for cmd, c in main.commands.items() for p in c.params if isinstance(p, click.Option) and name in p.opts
+    }
+
+
+def test_every_command_maps_the_errors():
+    assert all(type(c) is Command for c in main.commands.values())
+
+
+@pytest.mark.parametrize(
+    "name,commands",
+    [
+        ("--model", 10),
+        ("--out", 12),
+        ("--source", 4),
+        ("--noise", 2),
+        ("--n-test", 2),
+        ("--world", 2),
+        ("--workers", 2),
+        ("--hdl-sim", 2),
+    ],
+)
+def test_a_shared_option_is_the_same_everywhere(name, commands):
+    found = _params(name)
+    assert len(found) == commands
+    shape = {
+        (p.name, p.default, p.help, p.required, p.multiple, p.type.__class__, repr(p.type)) for p in found.values()
+    }
+    assert len(shape) == 1, shape
+
+
+def test_bits_and_parallel_are_checked_alike_everywhere():
+    bits = _params("--bits")
+    assert sorted(bits) == ["compare", "fpga-claim", "run", "sweep-hw", "verilog"]
+    assert {p.help for cmd, p in bits.items() if cmd != "sweep-hw"} == {bits["run"].help}
+    parallel = _params("--parallel")
+    assert sorted(parallel) == ["compare", "fpga-claim", "run", "sweep-hw", "verilog"]
+    for cmd, p in [*bits.items(), *parallel.items()]:
+        item = p.type.item if isinstance(p.type, CommaSeparated) else p.type
+        assert type(item) is (Width if p.name == "bits" else Parallel), cmd
+    lists = [(p.name, cmd) for cmd, p in [*bits.items(), *parallel.items()] if isinstance(p.type, CommaSeparated)]
+    assert sorted(lists) == [("bits", "sweep-hw"), ("parallel", "fpga-claim"), ("parallel", "sweep-hw")]
+
+
+def test_the_hdl_options_reach_a_command_as_one(model_dir, tmp_path, monkeypatch):
+    got = {}
+
+    def session(self, backend, model, *, bits, source):
+        got.update(hdl=self, backend=backend, bits=bits, source=source)
+        raise click.ClickException("stop here")
+
+    monkeypatch.setattr(HdlOptions, "session", session)
+    args = ["--model", str(model_dir), "--out", str(tmp_path), "--backend", "hdl", "--bits", "8", "--parallel", "all"]
+    r = CliRunner().invoke(main, ["run", "static", *args, "--hdl-sim", "verilator", "--vcd", str(tmp_path / "w.vcd")])
+    assert r.exit_code == 1 and r.output == "Error: stop here\n"
+    assert got == {
+        "hdl": HdlOptions("verilator", "all", tmp_path / "w.vcd", None, Path("build/hil")),
+        "backend": "hdl",
+        "bits": 8,
+        "source": "quantised",
+    }
+    assert got["hdl"].waveform == tmp_path / "w.vcd"
