@@ -235,6 +235,18 @@ def bench(model, data, *, repeats: int = 3, quick: bool = False, progress: bool 
     return report
 
 
+SFAM_FIGURES = (  # the timed figures of sfam_throughput, in the order of the table
+    "train_float_samples",
+    "train_fixed_samples",
+    "train_float_vectors",
+    "train_fixed_vectors",
+    "predict_float_paper_set",
+    "predict_fixed_paper_set",
+    "predict_float_vectors",
+    "predict_fixed_vectors",
+)
+
+
 def bench_table(r: dict) -> str:
     """The human table of a :func:`bench` report (bench_report.txt): medians and [min .. max] per figure."""
 
@@ -244,16 +256,7 @@ def bench_table(r: dict) -> str:
     lines = [f"medians of {r['repeats']} runs [min .. max]", "", "SFAM"]
     for key, v in r["sfam"].items():
         lines.append(f"  {key} ({v['categories']} categories, paper set {v['training_set']}, {v['vectors']:,} vectors)")
-        for k in (
-            "train_float_samples",
-            "train_fixed_samples",
-            "train_float_vectors",
-            "train_fixed_vectors",
-            "predict_float_paper_set",
-            "predict_fixed_paper_set",
-            "predict_float_vectors",
-            "predict_fixed_vectors",
-        ):
+        for k in SFAM_FIGURES:
             lines.append(f"    {k:<26}{f(v[k])}")
         grown = v["categories_after_vectors"]
         lines.append(f"    categories after training on the vectors: float {grown['float']}, fixed {grown['fixed']}")

@@ -1,15 +1,4 @@
-from famnn.sim.studies.bench import bench_table
-
-SFAM_FIGURES = (
-    "train_float_samples",
-    "train_fixed_samples",
-    "train_float_vectors",
-    "train_fixed_vectors",
-    "predict_float_paper_set",
-    "predict_fixed_paper_set",
-    "predict_float_vectors",
-    "predict_fixed_vectors",
-)
+from famnn.sim.studies.bench import SFAM_FIGURES, bench_table
 
 
 def _rate(per_s, lo, hi, **extra):
