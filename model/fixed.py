@@ -26,6 +26,7 @@ from famnn.model.controller import Decision, gate_obstacles, turn_for
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.nn3 import column_sums
+from famnn.model.sfam import check_fit_options, check_labels, check_real, learn_epochs
 
 
 def quantise_weights(w_float, spec: FixedSpec) -> np.ndarray:
@@ -49,24 +50,65 @@ class IntPrediction:
     unfamiliar: np.ndarray
 
 
+class IntArithmetic:
+    """The integer SFAM's arithmetic: exact, with alpha infinitesimal (the module's Notes).
+
+    * order: decreasing choice ``S_j / |w_j|`` as exact rationals, then decreasing ``S_j``, then
+      increasing index: the order of :func:`choice_beats`;
+    * vigilance: ``S_j >= theta``, ``theta = ceil(rho M Q)``;
+    * match tracking: ``theta <- S_J + step``, ``step = ceil(epsilon M Q)``;
+    * learning (fast, beta = 1): ``w <- I ^ w``.
+    """
+
+    dtype = np.int64
+
+    def __init__(self, *, theta: int, step: int):
+        self.baseline, self.step = theta, step
+
+    def order(self, S, norms):
+        return sorted(
+            range(len(S)),
+            key=lambda j: (-(Fraction(int(S[j]), int(norms[j])) if norms[j] else Fraction(0)), -int(S[j]), j),
+        )
+
+    def match(self, S):
+        return S
+
+    def learn(self, I, w):
+        return np.minimum(I, w)
+
+
 class IntSFAM:
-    """Integer SFAM with fast learning (beta = 1).
+    """Integer SFAM with fast learning (beta = 1): :class:`famnn.model.sfam.SFAM` in integers.
 
     Parameters
     ----------
     spec : FixedSpec
-    rho, epsilon : float
-        Baseline vigilance and match-tracking increment; they become the
-        integer thresholds ``spec.vigilance_threshold(rho)`` and
-        ``spec.tracking_step(epsilon)``.
+    rho : float in [0, 1]
+        Baseline vigilance; it becomes the integer threshold ``theta = spec.vigilance_threshold(rho)``.
+    epsilon : float >= 0
+        Match-tracking increment; it becomes ``step = spec.tracking_step(epsilon)``.
+
+    Attributes
+    ----------
+    weights_ : (n_categories, 2M) int64 array of codes in [0, Q]
+    labels_ : (n_categories,) int64 array
+    n_epochs_ : int, the epochs run by the last ``fit`` (and the ``partial_fit`` calls since)
+
+    Notes
+    -----
+    The search is the float SFAM's (:func:`famnn.model.sfam.learn_epochs`) with the arithmetic
+    of :class:`IntArithmetic`.
     """
 
     def __init__(self, *, spec: FixedSpec, rho: float, epsilon: float = 1e-4):
+        if not isinstance(spec, FixedSpec):
+            raise TypeError(f"IntSFAM spec must be a FixedSpec, not {spec!r}")
         self.spec = spec
-        self.rho = float(rho)
-        self.epsilon = float(epsilon)
-        self.theta = spec.vigilance_threshold(rho)
-        self.step = spec.tracking_step(epsilon)
+        self.rho = check_real("IntSFAM", "rho", rho, low=0.0, high=1.0)
+        self.epsilon = check_real("IntSFAM", "epsilon", epsilon, low=0.0, high=None)
+        self.theta = spec.vigilance_threshold(self.rho)
+        self.step = spec.tracking_step(self.epsilon)
         self.weights_ = np.zeros((0, 2 * spec.m), dtype=np.int64)
         self.labels_ = np.zeros(0, dtype=np.int64)
         self.n_epochs_ = 0
@@ -82,62 +124,77 @@ class IntSFAM:
         net.n_epochs_ = sfam.n_epochs_
         return net
 
+    @property
+    def arithmetic(self) -> IntArithmetic:
+        """The search arithmetic of this SFAM."""
+        return IntArithmetic(theta=self.theta, step=self.step)
+
     def _check_codes(self, Xq) -> np.ndarray:
         Xq = np.asarray(Xq)
         if Xq.ndim == 1:
             Xq = Xq[None]
         if not np.issubdtype(Xq.dtype, np.integer):
             raise TypeError(f"IntSFAM inputs must be integer codes, not {Xq.dtype}")
+        if Xq.ndim != 2:
+            raise ValueError(f"IntSFAM input must be a 1-D or 2-D array, not {Xq.ndim}-D")
         if Xq.shape[1] != self.spec.m:
             raise ValueError(f"IntSFAM input width must be {self.spec.m}, not {Xq.shape[1]}")
         if Xq.size and (Xq.min() < 0 or Xq.max() > self.spec.q_max):
-            raise ValueError(f"IntSFAM input codes must lie in [0, {self.spec.q_max}]; got {Xq.min()}..{Xq.max()}")
+            bad = np.argwhere((Xq < 0) | (Xq > self.spec.q_max))[0]
+            raise ValueError(
+                f"IntSFAM input codes must lie in [0, {self.spec.q_max}]; "
+                f"element {tuple(int(i) for i in bad)} is {int(Xq[tuple(bad)])}"
+            )
         return Xq.astype(np.int64)
 
     def complement(self, Xq) -> np.ndarray:
         return np.concatenate([Xq, self.spec.q_max - Xq], axis=1)
 
     # -- learning (second way to get an integer model) --------------------------------
-    def fit(self, Xq, y, *, epochs: int = 1):
-        """Train on integer codes from scratch; weights stay exact integers."""
-        Xq = self._check_codes(Xq)
-        y = np.asarray(y, dtype=np.int64)
-        W, L = [], []
-        self.n_epochs_ = 0
-        for _ in range(epochs):
-            for I, label in zip(self.complement(Xq), y):
-                self._learn_one(W, L, I, int(label))
-            self.n_epochs_ += 1
-        self.weights_ = np.array(W, dtype=np.int64).reshape(len(W), 2 * self.spec.m)
-        self.labels_ = np.array(L, dtype=np.int64)
-        return self
+    def fit(self, Xq, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+        """Learn the codes ``Xq`` (n, M) with labels ``y`` (n,), from scratch; weights stay exact integers.
 
-    def _learn_one(self, W, L, I, label):
-        if W:
-            Wa = np.array(W)
-            Sv = np.minimum(Wa, I).sum(axis=1)
-            Wv = Wa.sum(axis=1)
-            # Search order: decreasing choice (S/W, then S), ties by index.
-            order = sorted(
-                range(len(W)),
-                key=lambda j: (-(Fraction(int(Sv[j]), int(Wv[j])) if Wv[j] else Fraction(0)), -int(Sv[j]), j),
-            )
-            theta = self.theta
-            for J in order:
-                if Sv[J] < theta:
-                    continue
-                if L[J] == label:
-                    W[J] = np.minimum(I, W[J])
-                    return
-                theta = int(Sv[J]) + self.step
-        W.append(I.copy())
-        L.append(label)
+        Parameters
+        ----------
+        epochs : int
+            Passes over the data (the paper uses one).
+        until_stable : bool
+            Stop early, before ``epochs``, once a whole pass neither creates a
+            category nor changes a weight.
+        history : list, optional
+            If given, receives ``(sample_index, category, created)`` per sample.
+        """
+        return self._learn(Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=False)
+
+    def partial_fit(self, Xq, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+        """Like :meth:`fit`, but keep the categories already learnt."""
+        return self._learn(Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=True)
+
+    def _learn(self, Xq, y, *, epochs, until_stable, history, keep: bool):
+        check_fit_options("IntSFAM", epochs=epochs, until_stable=until_stable)
+        Xq = self._check_codes(Xq)
+        y = check_labels("IntSFAM", y, Xq, x_name="Xq")
+        W, L, epochs_before = (
+            (self.weights_, self.labels_, self.n_epochs_) if keep else (self.weights_[:0], self.labels_[:0], 0)
+        )
+        self.weights_, self.labels_, run = learn_epochs(
+            W,
+            L,
+            self.complement(Xq),
+            y,
+            self.arithmetic,
+            epochs=epochs,
+            until_stable=until_stable,
+            history=history,
+        )
+        self.n_epochs_ = epochs_before + run
+        return self
 
     # -- recall -------------------------------------------------------------------------
     def explain(self, Xq) -> IntPrediction:
         """Winner by sequential comparison over categories, as the hardware does with P = 1."""
         if len(self.weights_) == 0:
-            raise RuntimeError("IntSFAM is not fitted")
+            raise RuntimeError("IntSFAM is not fitted: call fit(Xq, y) first")
         I = self.complement(self._check_codes(Xq))
         Sm = np.minimum(I[:, None, :], self.weights_[None]).sum(axis=2)  # (n, C)
         Wm = self.weights_.sum(axis=1)  # (C,)

@@ -13,18 +13,25 @@ Kasuba (1993) that the paper uses for FAMNN1 and FAMNN2 (Section 3.3.2):
 
 ``^`` is the component-wise minimum and ``|.|`` the L1 norm. Ties of the choice
 function go to the lowest category index, everywhere.
+
+The search is written once (:func:`resonance_search`, :func:`learn_sample`,
+:func:`learn_epochs`) and shared with the integer SFAM of :mod:`famnn.model.fixed`;
+only the arithmetic differs (:class:`SearchArithmetic`: :class:`FloatArithmetic`
+here, :class:`famnn.model.fixed.IntArithmetic` there).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 
-def _check_real(name: str, value, *, low: float, high: float | None, low_open: bool = False):
+def check_real(owner: str, name: str, value, *, low: float, high: float | None, low_open: bool = False):
+    """``value`` as a float in its interval, or an error naming ``owner``, the parameter, the rule and the value."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"SFAM {name} must be a real number, not {value!r}")
+        raise TypeError(f"{owner} {name} must be a real number, not {value!r}")
     value = float(value)
     bad = not np.isfinite(value) or value < low or (low_open and value == low)
     if high is not None and value > high:
@@ -32,7 +39,7 @@ def _check_real(name: str, value, *, low: float, high: float | None, low_open: b
     if bad:
         lo = "(" if low_open else "["
         hi = f"{high}]" if high is not None else "inf)"
-        raise ValueError(f"SFAM {name} must lie in {lo}{low}, {hi}, not {value!r}")
+        raise ValueError(f"{owner} {name} must lie in {lo}{low}, {hi}, not {value!r}")
     return value
 
 
@@ -56,10 +63,202 @@ def check_unit_inputs(X, *, what: str = "SFAM input") -> np.ndarray:
     return X
 
 
+def check_fit_options(owner: str, *, epochs, until_stable) -> None:
+    """The options of ``fit`` and ``partial_fit``, shared by :class:`SFAM` and ``IntSFAM``."""
+    if isinstance(epochs, bool) or not isinstance(epochs, (int, np.integer)):
+        raise TypeError(f"{owner} epochs must be a positive integer, not {epochs!r}")
+    if epochs < 1:
+        raise ValueError(f"{owner} epochs must be a positive integer, not {epochs!r}")
+    if not isinstance(until_stable, (bool, np.bool_)):
+        raise TypeError(f"{owner} until_stable must be True or False, not {until_stable!r}")
+
+
+def check_labels(owner: str, y, X: np.ndarray, *, x_name: str = "X") -> np.ndarray:
+    """``y`` as a 1-D integer array with one label per row of ``X``."""
+    y = np.asarray(y)
+    if y.ndim != 1 or len(y) != len(X):
+        raise ValueError(
+            f"{owner} y must be a 1-D array with one label per row of {x_name}; "
+            f"got y of shape {y.shape} for {x_name} of shape {X.shape}"
+        )
+    if not np.issubdtype(y.dtype, np.integer):
+        raise TypeError(f"{owner} labels must be integers, not {y.dtype}")
+    return y
+
+
 def complement_code(X) -> np.ndarray:
     """Complement coding ``I = [x, 1 - x]`` (Carpenter et al., 1992), so ``|I| = M``."""
     X = check_unit_inputs(X)
     return np.concatenate([X, 1.0 - X], axis=1)
+
+
+# -- the search, shared by the float and the integer SFAM ----------------------------------------
+
+
+class SearchArithmetic(Protocol):
+    """The arithmetic of one SFAM: everything in which the float and the integer search differ.
+
+    Attributes
+    ----------
+    baseline : the vigilance threshold a search starts from (``rho``, or ``theta = ceil(rho M Q)``).
+    step : the match-tracking increment (``epsilon``, or ``ceil(epsilon M Q)``).
+    dtype : the weights' dtype (float64 or int64).
+    """
+
+    baseline: float | int
+    step: float | int
+    dtype: type
+
+    def order(self, S: np.ndarray, norms: np.ndarray):
+        """Category indices in decreasing choice, from ``S_j = |I ^ w_j|`` and ``|w_j|``; ties to the lowest index."""
+
+    def match(self, S: np.ndarray) -> np.ndarray:
+        """What the vigilance test compares with the threshold: ``S_j / |I|``, or ``S_j`` itself."""
+
+    def learn(self, I: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The new weights of a category that resonates with ``I`` and carries its label."""
+
+
+class FloatArithmetic:
+    """The float SFAM's arithmetic, in double precision.
+
+    * order: decreasing ``T_j = S_j / (alpha + |w_j|)``, a stable sort, so ties go to the lowest index;
+    * vigilance: ``S_j / M >= rho`` (``|I| = M`` under complement coding);
+    * match tracking: ``rho <- S_J / M + epsilon``;
+    * learning: ``w <- beta (I ^ w) + (1 - beta) w``.
+    """
+
+    dtype = np.float64
+
+    def __init__(self, *, m: int, rho: float, alpha: float, beta: float, epsilon: float):
+        self.norm_I = float(m)
+        self.baseline, self.step = rho, epsilon
+        self.alpha, self.beta = alpha, beta
+
+    def order(self, S, norms):
+        return np.argsort(-(S / (self.alpha + norms)), kind="stable")
+
+    def match(self, S):
+        return S / self.norm_I
+
+    def learn(self, I, w):
+        return self.beta * np.minimum(I, w) + (1.0 - self.beta) * w
+
+
+def resonance_search(order, match, labels, label, *, threshold, step) -> int:
+    """The category that learns a sample: the first of ``order`` that resonates and carries ``label``.
+
+    Parameters
+    ----------
+    order : sequence of int
+        Candidate categories, in decreasing choice.
+    match : (C,) array
+        Each category's match, in the units of ``threshold`` (:meth:`SearchArithmetic.match`).
+    labels : (C,) int array
+        Each category's class.
+    label : int
+        The sample's class.
+    threshold, step : number
+        The baseline vigilance and the match-tracking increment.
+
+    Returns
+    -------
+    int
+        The category's index, or -1 when the search is exhausted (a new category is due).
+
+    Notes
+    -----
+    A candidate ``J`` resonates when ``match[J] >= threshold``. One that does not is skipped, and
+    the search goes on: candidates come in decreasing choice, not in decreasing match. One that
+    resonates with a wrong label raises the threshold to ``match[J] + step`` (match tracking, MT+)
+    before the search goes on.
+    """
+    for J in order:
+        m = match[J]
+        if m < threshold:
+            continue
+        if labels[J] == label:
+            return int(J)
+        threshold = m + step  # match tracking
+    return -1
+
+
+def learn_sample(weights, labels, n: int, I, label: int, arithmetic: SearchArithmetic) -> tuple[int, bool, bool]:
+    """Present one complement-coded input ``I`` with its ``label``, in place.
+
+    Parameters
+    ----------
+    weights : (capacity, 2M) array
+        Rows ``0..n-1`` are the committed categories; the rest is room for new ones.
+    labels : (capacity,) int array
+        The committed categories' classes in ``0..n-1``.
+    n : int
+        The number of committed categories.
+    I, label :
+        The sample, complement coded, and its class.
+    arithmetic : SearchArithmetic
+
+    Returns
+    -------
+    (J, created, moved) : (int, bool, bool)
+        The category that learnt the sample (``J == n`` for a new one); whether it was committed
+        now; whether its weights changed. ``J = -1`` when the search is exhausted and there is no
+        room left (``n == capacity``): the sample is refused, and nothing is written.
+    """
+    J = -1
+    if n:
+        W = weights[:n]
+        S = np.minimum(W, I).sum(axis=1)
+        J = resonance_search(
+            arithmetic.order(S, W.sum(axis=1)),
+            arithmetic.match(S),
+            labels,
+            label,
+            threshold=arithmetic.baseline,
+            step=arithmetic.step,
+        )
+    if J >= 0:
+        new = arithmetic.learn(I, weights[J])
+        moved = not np.array_equal(new, weights[J])
+        weights[J] = new
+        return J, False, moved
+    if n == len(weights):
+        return -1, False, False
+    weights[n] = I
+    labels[n] = label
+    return n, True, True
+
+
+def learn_epochs(
+    weights, labels, I_all, y, arithmetic: SearchArithmetic, *, epochs: int, until_stable: bool, history
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """SFAM learning over ``epochs`` passes of ``(I_all, y)``, starting from the categories ``(weights, labels)``.
+
+    Returns the new ``(weights, labels, epochs_run)``; the arguments are not changed. The category
+    memory grows as needed. ``until_stable`` stops after the first pass that neither commits a
+    category nor changes a weight; ``history``, if a list, receives ``(sample_index, category,
+    created)`` per sample.
+    """
+    n = len(weights)
+    W = np.empty((max(2 * n, 16), I_all.shape[1]), dtype=arithmetic.dtype)
+    L = np.empty(len(W), dtype=np.int64)
+    W[:n], L[:n] = weights, labels
+    run = 0
+    for _ in range(epochs):
+        changed = False
+        for k in range(len(I_all)):
+            if n == len(W):  # no capacity limit: make room before the sample may need it
+                W = np.concatenate([W, np.empty_like(W)])
+                L = np.concatenate([L, np.empty_like(L)])
+            J, created, moved = learn_sample(W, L, n, I_all[k], int(y[k]), arithmetic)
+            n += created
+            changed |= created or moved
+            if history is not None:
+                history.append((k, J, created))
+        run += 1
+        if until_stable and not changed:
+            break
+    return W[:n].copy(), L[:n].copy(), run
 
 
 @dataclass(frozen=True)
@@ -102,7 +301,7 @@ class SFAM:
     ----------
     weights_ : (n_categories, 2M) float array
     labels_ : (n_categories,) int array, the class of each category
-    n_epochs_ : int, the epochs run by the last ``fit``
+    n_epochs_ : int, the epochs run by the last ``fit`` (and the ``partial_fit`` calls since)
 
     Notes
     -----
@@ -113,13 +312,17 @@ class SFAM:
     """
 
     def __init__(self, *, rho: float, alpha: float = 1e-7, beta: float = 1.0, epsilon: float = 1e-4):
-        self.rho = _check_real("rho", rho, low=0.0, high=1.0)
-        self.alpha = _check_real("alpha", alpha, low=0.0, high=None, low_open=True)
-        self.beta = _check_real("beta", beta, low=0.0, high=1.0, low_open=True)
-        self.epsilon = _check_real("epsilon", epsilon, low=0.0, high=None)
+        self.rho = check_real("SFAM", "rho", rho, low=0.0, high=1.0)
+        self.alpha = check_real("SFAM", "alpha", alpha, low=0.0, high=None, low_open=True)
+        self.beta = check_real("SFAM", "beta", beta, low=0.0, high=1.0, low_open=True)
+        self.epsilon = check_real("SFAM", "epsilon", epsilon, low=0.0, high=None)
         self.weights_ = None
         self.labels_ = None
         self.n_epochs_ = 0
+
+    def arithmetic(self, m: int) -> FloatArithmetic:
+        """The search arithmetic of this SFAM for inputs of ``m`` components."""
+        return FloatArithmetic(m=m, rho=self.rho, alpha=self.alpha, beta=self.beta, epsilon=self.epsilon)
 
     # -- learning ---------------------------------------------------------
     def fit(self, X, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
@@ -135,69 +338,35 @@ class SFAM:
         history : list, optional
             If given, receives ``(sample_index, category, created)`` per sample.
         """
-        self.weights_ = None
-        self.labels_ = None
-        self.n_epochs_ = 0
-        return self.partial_fit(X, y, epochs=epochs, until_stable=until_stable, history=history)
+        return self._learn(X, y, epochs=epochs, until_stable=until_stable, history=history, keep=False)
 
-    def partial_fit(self, X, y, *, epochs: int = 1, until_stable: bool = False, history=None):
+    def partial_fit(self, X, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
         """Like :meth:`fit`, but keep the categories already learnt."""
-        if isinstance(epochs, bool) or not isinstance(epochs, (int, np.integer)) or epochs < 1:
-            raise ValueError(f"SFAM epochs must be a positive integer, not {epochs!r}")
-        X = check_unit_inputs(X)
-        y = np.asarray(y)
-        if y.ndim != 1 or len(y) != len(X):
-            raise ValueError(
-                f"SFAM y must be a 1-D array with one label per row of X; "
-                f"got y of shape {y.shape} for X of shape {X.shape}"
-            )
-        if not np.issubdtype(y.dtype, np.integer):
-            raise TypeError(f"SFAM labels must be integers, not {y.dtype}")
-        M = X.shape[1]
-        if self.weights_ is not None and self.weights_.shape[1] != 2 * M:
-            raise ValueError(f"SFAM input width {M} does not match the {self.weights_.shape[1] // 2} already learnt")
-        I_all = np.concatenate([X, 1.0 - X], axis=1)
-        W = [] if self.weights_ is None else [w for w in self.weights_]
-        L = [] if self.labels_ is None else [int(c) for c in self.labels_]
-        for _ in range(epochs):
-            changed = False
-            for n, (I, label) in enumerate(zip(I_all, y)):
-                J, created, moved = self._learn_one(W, L, I, int(label))
-                changed |= created or moved
-                if history is not None:
-                    history.append((n, J, created))
-            self.n_epochs_ += 1
-            if until_stable and not changed:
-                break
-        self.weights_ = np.array(W, dtype=float).reshape(len(W), 2 * M)
-        self.labels_ = np.array(L, dtype=np.int64)
-        return self
+        return self._learn(X, y, epochs=epochs, until_stable=until_stable, history=history, keep=True)
 
-    def _learn_one(self, W, L, I, label):
-        M = len(I) // 2
-        norm_I = float(M)  # |I| = M under complement coding
-        rho = self.rho
-        if W:
-            Wa = np.array(W)
-            mins = np.minimum(Wa, I).sum(axis=1)
-            T = mins / (self.alpha + Wa.sum(axis=1))
-            # Stable sort by descending choice: ties go to the lowest index.
-            order = np.argsort(-T, kind="stable")
-            for J in order:
-                match = mins[J] / norm_I
-                if match < rho:
-                    # Candidates come in decreasing T, not decreasing match:
-                    # a later one may still resonate, so keep searching.
-                    continue
-                if L[J] == label:
-                    new = self.beta * np.minimum(I, W[J]) + (1.0 - self.beta) * W[J]
-                    moved = not np.array_equal(new, W[J])
-                    W[J] = new
-                    return int(J), False, moved
-                rho = match + self.epsilon  # match tracking
-        W.append(I.copy())
-        L.append(label)
-        return len(W) - 1, True, True
+    def _learn(self, X, y, *, epochs, until_stable, history, keep: bool):
+        check_fit_options("SFAM", epochs=epochs, until_stable=until_stable)
+        X = check_unit_inputs(X)
+        y = check_labels("SFAM", y, X)
+        M = X.shape[1]
+        if not keep or self.weights_ is None:
+            W, L, epochs_before = np.zeros((0, 2 * M)), np.zeros(0, dtype=np.int64), 0
+        elif self.weights_.shape[1] != 2 * M:
+            raise ValueError(f"SFAM input width {M} does not match the {self.weights_.shape[1] // 2} already learnt")
+        else:
+            W, L, epochs_before = self.weights_, self.labels_, self.n_epochs_
+        self.weights_, self.labels_, run = learn_epochs(
+            W,
+            L,
+            np.concatenate([X, 1.0 - X], axis=1),
+            y,
+            self.arithmetic(M),
+            epochs=epochs,
+            until_stable=until_stable,
+            history=history,
+        )
+        self.n_epochs_ = epochs_before + run
+        return self
 
     # -- recall -----------------------------------------------------------
     def _check_fitted(self):

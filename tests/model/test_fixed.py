@@ -108,12 +108,126 @@ def test_prediction_ties_and_unfamiliar():
     assert strict.explain(np.array([[15, 15]])).unfamiliar.tolist() == [True]
 
 
-def test_integer_sfam_refuses_floats_and_out_of_range_codes():
-    net = IntSFAM(spec=FixedSpec(n=4, m=2), rho=0.5).fit(np.array([[1, 2]]), [1])
-    with pytest.raises(TypeError, match="IntSFAM inputs must be integer codes, not float64"):
-        net.predict(np.array([[0.5, 0.5]]))
-    with pytest.raises(ValueError, match=r"IntSFAM input codes must lie in \[0, 15\]; got 0..16"):
-        net.predict(np.array([[0, 16]]))
+SPEC_4_2 = FixedSpec(n=4, m=2)  # Q = 15, two inputs per row
+
+
+@pytest.mark.parametrize(
+    ("X", "exc", "msg"),
+    [
+        (np.array([[0.5, 0.5]]), TypeError, "IntSFAM inputs must be integer codes, not float64"),
+        (np.array([[True, False]]), TypeError, "IntSFAM inputs must be integer codes, not bool"),
+        (np.zeros((1, 1, 2), dtype=np.int64), ValueError, "IntSFAM input must be a 1-D or 2-D array, not 3-D"),
+        (np.array([[1, 2, 3]]), ValueError, "IntSFAM input width must be 2, not 3"),
+        (np.array([[0, 16]]), ValueError, "IntSFAM input codes must lie in [0, 15]; element (0, 1) is 16"),
+        (np.array([[3, 4], [-1, 0]]), ValueError, "IntSFAM input codes must lie in [0, 15]; element (1, 0) is -1"),
+    ],
+)
+def test_integer_sfam_refuses_bad_codes_in_fit_and_predict(X, exc, msg):
+    with pytest.raises(exc) as e:
+        IntSFAM(spec=SPEC_4_2, rho=0.5).fit(X, np.ones(len(X), dtype=np.int64))
+    assert str(e.value) == msg
+    net = IntSFAM(spec=SPEC_4_2, rho=0.5).fit(np.array([[1, 2]]), [1])
+    with pytest.raises(exc) as e:
+        net.predict(X)
+    assert str(e.value) == msg
+
+
+@pytest.mark.parametrize(
+    ("call", "exc", "msg"),
+    [
+        (
+            lambda n: n.fit(np.array([[1, 2], [3, 4]]), [1]),
+            ValueError,
+            "IntSFAM y must be a 1-D array with one label per row of Xq; got y of shape (1,) for Xq of shape (2, 2)",
+        ),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [[1]]),
+            ValueError,
+            "IntSFAM y must be a 1-D array with one label per row of Xq; got y of shape (1, 1) for Xq of shape (1, 2)",
+        ),
+        (lambda n: n.fit(np.array([[1, 2]]), [1.0]), TypeError, "IntSFAM labels must be integers, not float64"),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [1], epochs=0),
+            ValueError,
+            "IntSFAM epochs must be a positive integer, not 0",
+        ),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [1], epochs=1.5),
+            TypeError,
+            "IntSFAM epochs must be a positive integer, not 1.5",
+        ),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [1], epochs=True),
+            TypeError,
+            "IntSFAM epochs must be a positive integer, not True",
+        ),
+        (
+            lambda n: n.partial_fit(np.array([[1, 2]]), [1], until_stable=1),
+            TypeError,
+            "IntSFAM until_stable must be True or False, not 1",
+        ),
+        (lambda n: n.predict(np.array([[1, 2]])), RuntimeError, "IntSFAM is not fitted: call fit(Xq, y) first"),
+    ],
+)
+def test_integer_sfam_fit_errors(call, exc, msg):
+    with pytest.raises(exc) as e:
+        call(IntSFAM(spec=SPEC_4_2, rho=0.5))
+    assert str(e.value) == msg
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "msg"),
+    [
+        ({"spec": SPEC_4_2, "rho": 1.5}, ValueError, "IntSFAM rho must lie in [0.0, 1.0], not 1.5"),
+        ({"spec": SPEC_4_2, "rho": "x"}, TypeError, "IntSFAM rho must be a real number, not 'x'"),
+        ({"spec": SPEC_4_2, "rho": 0.5, "epsilon": -1}, ValueError, "IntSFAM epsilon must lie in [0.0, inf), not -1.0"),
+        ({"spec": 10, "rho": 0.5}, TypeError, "IntSFAM spec must be a FixedSpec, not 10"),
+    ],
+)
+def test_integer_sfam_parameter_errors(kwargs, exc, msg):
+    with pytest.raises(exc) as e:
+        IntSFAM(**kwargs)
+    assert str(e.value) == msg
+
+
+def test_integer_sfam_history_partial_fit_and_epochs():
+    X = np.array([[3, 12], [4, 11], [12, 3], [3, 11]])
+    y = np.array([1, 1, 2, 1])
+    hist = []
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75).fit(X, y, history=hist)
+    # [4, 11] resonates with w0 = [3 12 12 3] (S = 3+11+11+3 = 28 >= theta = ceil(.75 * 30) = 23);
+    # [12, 3] matches w0 at S = 3+3+3+3 = 12 < 23, a new category; [3, 11] is inside w0's box.
+    assert hist == [(0, 0, True), (1, 0, False), (2, 1, True), (3, 0, False)]
+    assert net.n_categories == 2 and net.n_epochs_ == 1
+    np.testing.assert_array_equal(net.weights_, [[3, 11, 11, 3], [12, 3, 3, 12]])
+    # Learning in two calls is learning in one.
+    part = IntSFAM(spec=SPEC_4_2, rho=0.75).fit(X[:2], y[:2]).partial_fit(X[2:], y[2:])
+    np.testing.assert_array_equal(part.weights_, net.weights_)
+    np.testing.assert_array_equal(part.labels_, net.labels_)
+    assert part.n_epochs_ == 2
+    # fit starts again from nothing.
+    again = part.fit(X[2:3], y[2:3])
+    assert again.n_categories == 1 and again.n_epochs_ == 1
+
+
+def test_integer_sfam_until_stable_stops_at_the_first_pass_that_changes_nothing():
+    # The float model's counter-example (tests/model/test_sfam.py), in 7-bit codes: one epoch is not perfect.
+    spec = FixedSpec(n=7, m=2)
+    X = np.rint(np.array([[0.09, 0.75], [0.21, 0.8], [0.34, 0.25], [0.49, 0.91], [0.56, 0.66], [0.56, 0.95]]) * 127)
+    X, y = X.astype(np.int64), np.array([0, 1, 1, 1, 0, 0])
+    once = IntSFAM(spec=spec, rho=0.5).fit(X, y)
+    assert np.mean(once.predict(X) == y) < 1.0
+    hist = []
+    stable = IntSFAM(spec=spec, rho=0.5).fit(X, y, epochs=50, until_stable=True, history=hist)
+    assert np.array_equal(stable.predict(X), y)
+    assert 1 < stable.n_epochs_ < 50
+    assert len(hist) == stable.n_epochs_ * len(X)
+    assert not any(created for _, _, created in hist[-len(X) :])  # the last pass commits nothing
+    # ... and changes nothing: one more pass gives the same weights.
+    more = IntSFAM.from_dict(stable.to_dict(), spec).partial_fit(X, y)
+    np.testing.assert_array_equal(more.weights_, stable.weights_)
+    # Without until_stable every epoch runs.
+    assert IntSFAM(spec=spec, rho=0.5).fit(X, y, epochs=7).n_epochs_ == 7
 
 
 def test_the_two_integer_models_of_the_default_model(model):

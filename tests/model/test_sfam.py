@@ -151,6 +151,18 @@ def test_fit_errors():
     assert str(e.value) == (
         "SFAM y must be a 1-D array with one label per row of X; got y of shape (1,) for X of shape (2, 1)"
     )
+    with pytest.raises(TypeError) as e:
+        SFAM(rho=0.5).fit([[0.5]], [1], epochs=2.0)
+    assert str(e.value) == "SFAM epochs must be a positive integer, not 2.0"
+    with pytest.raises(TypeError) as e:
+        SFAM(rho=0.5).fit([[0.5]], [1], until_stable="yes")
+    assert str(e.value) == "SFAM until_stable must be True or False, not 'yes'"
+    with pytest.raises(TypeError) as e:
+        SFAM(rho=0.5).fit([[0.5]], [1.0])
+    assert str(e.value) == "SFAM labels must be integers, not float64"
+    with pytest.raises(ValueError) as e:
+        SFAM(rho=0.5).fit([[0.5, 0.5]], [1]).partial_fit([[0.5]], [1])
+    assert str(e.value) == "SFAM input width 1 does not match the 2 already learnt"
     with pytest.raises(RuntimeError) as e:
         SFAM(rho=0.5).predict([[0.5]])
     assert str(e.value) == "SFAM is not fitted: call fit(X, y) first"
