@@ -18,7 +18,7 @@ def expected_rows(fixed, XT, XO, seed: int, n_int=None) -> np.ndarray:
     if n_int is None:
         n_int = LFSRNoise(seed=seed, bits=fixed.spec.noise_bits).draw_ints(len(XT))
     r = fixed.decide_codes(np.asarray(XT), np.asarray(XO), n_int)
-    return np.column_stack([r[f] for f in OUT_FIELDS] + [r["A"], n_int]).astype(np.int64).reshape(len(XT), 16)
+    return np.column_stack([getattr(r, f) for f in OUT_FIELDS] + [r.A, n_int]).astype(np.int64).reshape(len(XT), 16)
 
 
 def first_mismatch(got: np.ndarray, want: np.ndarray) -> str | None:

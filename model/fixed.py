@@ -22,7 +22,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from famnn.model.controller import Decision, gate_obstacles, turn_for
+from famnn.model.controller import Decision, NavDecision, nav_decision, turn_for
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.nn3 import column_sums
@@ -330,31 +330,42 @@ class FixedModel:
             source=d["source"],
         )
 
-    def decide_codes(self, xt_q, xo_q, noise_int) -> dict:
-        """The whole decision on integer codes: every intermediate, all integers."""
-        spec = self.spec
-        pt = self.famnn1.explain(xt_q)
-        gate = gate_obstacles(np.asarray(xo_q) == spec.q_max)
-        o_class = gate.copy()
-        unfamiliar_o = np.zeros(len(gate), dtype=bool)
-        todo = gate < 0
-        if todo.any():
-            po = self.famnn2.explain(np.asarray(xo_q)[todo])
-            o_class[todo] = po.labels
-            unfamiliar_o[todo] = po.unfamiliar
-        stop = o_class == S.ALL_BLOCKED
-        A = self.nn3.activations(pt.labels, np.where(stop, 0, o_class), noise_int)
-        A[stop] = 0
-        action = np.where(stop, 0, np.argmax(A, axis=1) + 1)
-        return {
-            "t_class": pt.labels,
-            "o_class": o_class,
-            "A": A,
-            "action": action,
-            "stop": stop,
-            "unfamiliar_t": pt.unfamiliar,
-            "unfamiliar_o": unfamiliar_o,
-        }
+    def decide_codes(self, xt_q, xo_q, noise_int) -> NavDecision:
+        """The whole decision on integer codes (:func:`famnn.model.controller.nav_decision`): all integers.
+
+        A reading is free when its code is ``Q``, the code of 1.0.
+        """
+        xo_q = np.asarray(xo_q)
+        return nav_decision(
+            self.famnn1,
+            self.famnn2,
+            self.nn3,
+            x_t=np.asarray(xt_q),
+            x_o=xo_q,
+            free=xo_q == self.spec.q_max,
+            noise=np.asarray(noise_int),
+        )
+
+
+def fixed_decision(d: NavDecision, spec: FixedSpec, *, xt_q, xo_q, **raw) -> Decision:
+    """The controller's :class:`Decision` from an integer :class:`NavDecision` (the fixed and hdl backends).
+
+    Activations and noise are given in real units, ``A_int / 2^(f+k)`` and ``N_int / 2^k`` (exact
+    binary fractions). ``Decision.raw`` holds the integers: the codes ``xt_q`` and ``xo_q``,
+    ``noise_int``, ``A_int``, and any further keyword (the hdl backend adds ``cycles``).
+    """
+    return Decision(
+        t_class=d.t_class,
+        o_class=d.o_class,
+        activations=d.A / float(spec.activation_scale),
+        noise=d.noise / float(spec.noise_max),
+        action=d.action,
+        stop=d.stop,
+        unfamiliar_t=d.unfamiliar_t,
+        unfamiliar_o=d.unfamiliar_o,
+        turn_deg=turn_for(d.action),
+        raw={"xt_q": xt_q, "xo_q": xo_q, "noise_int": d.noise, "A_int": d.A, **raw},
+    )
 
 
 class FixedController:
@@ -376,20 +387,7 @@ class FixedController:
             )
 
     def decide(self, obs) -> Decision:
-        spec = self.fixed.spec
         xt_q = self.quantiser(obs.x_t)
         xo_q = self.quantiser(obs.x_o)
         n_int = self.noise.draw_ints(len(xt_q))
-        r = self.fixed.decide_codes(xt_q, xo_q, n_int)
-        return Decision(
-            t_class=r["t_class"],
-            o_class=r["o_class"],
-            activations=r["A"] / float(spec.activation_scale),
-            noise=n_int / float(spec.noise_max),
-            action=r["action"],
-            stop=r["stop"],
-            unfamiliar_t=r["unfamiliar_t"],
-            unfamiliar_o=r["unfamiliar_o"],
-            turn_deg=turn_for(r["action"]),
-            raw={"xt_q": xt_q, "xo_q": xo_q, "noise_int": n_int, "A_int": r["A"]},
-        )
+        return fixed_decision(self.fixed.decide_codes(xt_q, xo_q, n_int), self.fixed.spec, xt_q=xt_q, xo_q=xo_q)

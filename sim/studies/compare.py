@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-from famnn.model.controller import FloatController
+from famnn.model.controller import float_decision
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.core.lfsr import LFSR
-from famnn.model.core.sensors import Observation
 from famnn.model.fixed import FixedModel
 from famnn.model.training import TrainingConfig, fixed_model_for, train, training_data
 from famnn.sim import scenario as SC
@@ -65,9 +64,9 @@ def same_input_agreement(fixed: FixedModel, rows) -> dict:
     n_int = np.rint(np.array(R[:, NOISE], dtype=float) * fixed.spec.noise_max).astype(np.int64)
     r = fixed.decide_codes(xt, xo, n_int)
     return {
-        "t_class": float(np.mean(r["t_class"] == R[:, T_CLASS].astype(int))),
-        "o_class": float(np.mean(r["o_class"] == R[:, O_CLASS].astype(int))),
-        "action": float(np.mean(r["action"] == R[:, ACTION].astype(int))),
+        "t_class": float(np.mean(r.t_class == R[:, T_CLASS].astype(int))),
+        "o_class": float(np.mean(r.o_class == R[:, O_CLASS].astype(int))),
+        "action": float(np.mean(r.action == R[:, ACTION].astype(int))),
         "steps": len(rows),
     }
 
@@ -94,22 +93,8 @@ def compare_scenario(
 
 
 def float_decisions(model, X_T, X_O, noise):
-    """The float controller's classes and decisions on arrays, with given noise (n, 5) floats."""
-
-    class _Given:
-        def draw(self, n):
-            return noise
-
-    n = len(X_T)
-    obs = Observation(
-        x_t=X_T,
-        x_o=X_O,
-        rays=np.zeros((n, 5, 1)),
-        target_bearing_deg=np.zeros(n),
-        target_distance_m=np.zeros(n),
-        range_m=1.0,
-    )
-    d = FloatController(model, noise=_Given()).decide(obs)
+    """The float model's classes and decisions on arrays, with given noise (n, 5) floats."""
+    d = float_decision(model, X_T, X_O, noise)
     return d.t_class, d.o_class, d.action
 
 
@@ -125,7 +110,7 @@ def decision_agreement(model, widths, *, n_vectors: int, seed: int = 0, params=N
         spec = FixedSpec(n=n, weight_frac=base.weight_frac, noise_bits=base.noise_bits)
         q = Quantiser(spec)
         r = FixedModel.quantised(model, spec).decide_codes(q(X_T), q(X_O), n_int)
-        out[n] = float(np.mean(r["action"] == fa))
+        out[n] = float(np.mean(r.action == fa))
     return out
 
 
@@ -178,9 +163,9 @@ def sweep_bits(
                 {
                     "n": n,
                     "source": source,
-                    "t_agreement": float(np.mean(r["t_class"] == ft)),
-                    "o_agreement": float(np.mean(r["o_class"] == fo)),
-                    "decision_agreement": float(np.mean(r["action"] == fa)),
+                    "t_agreement": float(np.mean(r.t_class == ft)),
+                    "o_agreement": float(np.mean(r.o_class == fo)),
+                    "decision_agreement": float(np.mean(r.action == fa)),
                     "famnn1_categories": fixed.famnn1.n_categories,
                     "famnn2_categories": fixed.famnn2.n_categories,
                     "scenarios_all_reached": scen,

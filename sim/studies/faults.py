@@ -72,9 +72,9 @@ def recognition(fixed, fault: Fault, X_T, X_O, y_T, y_O, noise_int, ref_action, 
     q = Quantiser(fixed.spec)
     r = fault.model(fixed).decide_codes(q(x_t), q(x_o), noise_int)
     return {
-        "t_accuracy": float(np.mean(r["t_class"] == y_T)),
-        "o_accuracy": float(np.mean(r["o_class"] == y_O)),
-        "decision_agreement": float(np.mean(r["action"] == ref_action)),
+        "t_accuracy": float(np.mean(r.t_class == y_T)),
+        "o_accuracy": float(np.mean(r.o_class == y_O)),
+        "decision_agreement": float(np.mean(r.action == ref_action)),
         "saturated": q.saturated,
     }
 
@@ -124,7 +124,7 @@ def campaign(
     y_O = S.blocked_mask(X_O < 1.0)
     noise_int = LFSR(seed=0xACE1, bits=fixed.spec.noise_bits).draw_ints(len(X_T)) + 1
     q = Quantiser(fixed.spec)
-    ref_action = fixed.decide_codes(q(X_T), q(X_O), noise_int)["action"]
+    ref_action = fixed.decide_codes(q(X_T), q(X_O), noise_int).action
     scenarios = [SC.load(name, base=params) for name in SC.BUILTIN]
     rows = []
     for i, f in enumerate(tqdm(faults, desc="faults", disable=not progress)):

@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 
 from famnn.model.core.fixedpoint import Quantiser
-from famnn.sim.studies.evaluate import navigation_observations
 
 
 @pytest.fixture(scope="session")
@@ -11,11 +10,10 @@ def fixed(model):
 
 
 @pytest.fixture(scope="session")
-def nav_codes(model, fixed):
+def nav_codes(fixed, nav_readings):
     """A recorded navigation trace, quantised: (X_T codes, X_O codes)."""
-    obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
-    return q(obs["X_T"][:400]), q(obs["X_O"][:400])
+    return q(nav_readings[0]), q(nav_readings[1])
 
 
 def corner_inputs(spec, m=5):

@@ -17,7 +17,7 @@ def top_fields(dut):
 def expected_top(fixed, XT, XO, seed):
     n_int = LFSRNoise(seed=seed, bits=fixed.spec.noise_bits).draw_ints(len(XT))
     r = fixed.decide_codes(XT, XO, n_int)
-    return np.column_stack([r[f] for f in OUT_FIELDS] + [r["A"], n_int]).astype(np.int64)
+    return np.column_stack([getattr(r, f) for f in OUT_FIELDS] + [r.A, n_int]).astype(np.int64)
 
 
 def top_inputs(fixed, nav_codes, k=120):

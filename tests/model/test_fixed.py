@@ -248,8 +248,8 @@ def test_decision_path_is_integer_only(model, trained):
     X = q(data["famnn2"][0])
     xt = q(temperature(np.linspace(0.0, 360.0, len(X), endpoint=False)))
     r = fixed.decide_codes(xt, X, LFSRNoise(seed=5, bits=8).draw_ints(len(X)))
-    for k in ("t_class", "o_class", "A", "action"):
-        assert np.issubdtype(r[k].dtype, np.integer), k
+    for k in ("t_class", "o_class", "A", "noise", "action"):
+        assert np.issubdtype(getattr(r, k).dtype, np.integer), k
     # The training set of FAMNN2, quantised, is still classified perfectly.
     assert np.array_equal(fixed.famnn2.predict(X), data["famnn2"][1])
 
