@@ -38,9 +38,10 @@ from amaranth.sim import Simulator
 
 from famnn.hw import cosim
 from famnn.hw.famnn import FamnnNav
-from famnn.hw.reference import OUT_FIELDS
-from famnn.model.controller import Decision, turn_for
+from famnn.hw.reference import RowCodec
+from famnn.model.controller import Decision
 from famnn.model.core.fixedpoint import Quantiser
+from famnn.model.fixed import fixed_decision
 
 SIMULATORS = ("amaranth", "verilator", "icarus")
 AUTHKEY = b"famnn-hil"
@@ -53,12 +54,16 @@ class HilSession:
 
     def __init__(self, fixed, parallel):
         self.fixed, self.parallel = fixed, parallel
+        self.codec = RowCodec(fixed.spec)
         self.decisions = 0
         self.cycles = 0
         self.seconds = 0.0
 
     def decide(self, xt_q, xo_q, state: int, *, step: int = 0, vehicle: int = 0):
-        """Decide rows (n, 5) of codes from LFSR ``state``: (rows (n, 16), new state, cycles)."""
+        """Decide rows (n, 5) of codes from LFSR ``state``: (rows, new state, cycles).
+
+        The rows are famnn_nav's outputs, one column per output field (``self.codec.columns``).
+        """
         xt_q, xo_q = np.asarray(xt_q, dtype=np.int64), np.asarray(xo_q, dtype=np.int64)
         t = time.perf_counter()
         rows, state, cycles = self._decide(xt_q, xo_q, int(state), int(step), int(vehicle))
@@ -110,7 +115,7 @@ class AmaranthHil(HilSession):
         self.dut = dut = FamnnNav(fixed=fixed, parallel=parallel)
         self.world_step = Signal(32, name="world_step")
         self.vehicle = Signal(16, name="vehicle")
-        self._fields = self._out_fields(dut)
+        self._fields = self.codec.signals(dut.o.payload)
         self._request = None
         self._answer = None
         self._sim = Simulator(dut)
@@ -132,11 +137,6 @@ class AmaranthHil(HilSession):
                 dut.lfsr.state,
             ]
             self._stack.enter_context(self._sim.write_vcd(str(vcd), str(vcd.with_suffix(".gtkw")), traces=traces))
-
-    @staticmethod
-    def _out_fields(dut):
-        p = dut.o.payload
-        return [getattr(p, f) for f in OUT_FIELDS] + [p.a[k] for k in range(5)] + [p.noise[k] for k in range(5)]
 
     async def _testbench(self, ctx):
         dut = self.dut
@@ -270,7 +270,7 @@ class CocotbHil(HilSession):
             raise RuntimeError(self._failure("the simulator process stopped")) from None
         if kind != "ok":
             raise RuntimeError(f"the HIL server answered {kind}: {rows}")
-        return np.array(rows, dtype=np.int64).reshape(len(XT), 16), state, cycles
+        return np.array(rows, dtype=np.int64).reshape(len(XT), len(self.codec.columns)), state, cycles
 
     def close(self):
         if getattr(self, "_conn", None) is not None:
@@ -331,17 +331,4 @@ class HdlController:
         xt_q, xo_q = self.quantiser(obs.x_t), self.quantiser(obs.x_o)
         rows, self.state, cycles = self.session.decide(xt_q, xo_q, self.state, step=self.calls, vehicle=self.vehicle)
         self.calls += 1
-        col = {f: rows[:, k] for k, f in enumerate(OUT_FIELDS)}
-        A, n_int = rows[:, 6:11], rows[:, 11:16]
-        return Decision(
-            t_class=col["t_class"],
-            o_class=col["o_class"],
-            activations=A / float(spec.activation_scale),
-            noise=n_int / float(spec.noise_max),
-            action=col["action"],
-            stop=col["stop"].astype(bool),
-            unfamiliar_t=col["unfamiliar_t"].astype(bool),
-            unfamiliar_o=col["unfamiliar_o"].astype(bool),
-            turn_deg=turn_for(col["action"]),
-            raw={"xt_q": xt_q, "xo_q": xo_q, "noise_int": n_int, "A_int": A, "cycles": cycles},
-        )
+        return fixed_decision(self.session.codec.decision(rows), spec, xt_q=xt_q, xo_q=xo_q, cycles=cycles)

@@ -28,7 +28,8 @@ import numpy as np
 from cocotb.clock import Clock
 from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
 
-from famnn.hw.reference import OUT_FIELDS
+from famnn.hw.reference import RowCodec
+from famnn.model.core.fixedpoint import FixedSpec
 
 CLOCK_NS = 10
 
@@ -134,7 +135,8 @@ class FamnnNavTB:
 
     ``dut`` is the simulator's top-level handle (``famnn_nav`` itself, or the
     ``famnn_hil`` wrapper whose ``nav`` instance is the design); ``desc`` is
-    the parsed ``famnn_nav.json``.
+    the parsed ``famnn_nav.json``. ``rows`` (a :class:`~famnn.hw.reference.RowCodec`) names the
+    columns of what :meth:`run` returns; they must be the fields ``desc`` gives the output payload.
     """
 
     def __init__(self, dut, desc: dict):
@@ -143,6 +145,12 @@ class FamnnNavTB:
         ports = desc["ports"]
         self.icodec = PayloadCodec(ports["i__payload"]["fields"])
         self.ocodec = PayloadCodec(ports["o__payload"]["fields"])
+        self.rows = RowCodec(FixedSpec(**desc["spec"]["chosen"]))
+        if tuple(self.ocodec.fields) != self.rows.columns:
+            raise RuntimeError(
+                f"famnn_nav.json gives the output payload the fields {list(self.ocodec.fields)}, but this "
+                f"famnn's output layout has {list(self.rows.columns)}: generate the design again"
+            )
         self.driver = StreamDriver(dut.clk, dut.i__valid, dut.i__ready, dut.i__payload, self.icodec)
         self.monitor = StreamMonitor(dut.clk, dut.o__valid, dut.o__ready, dut.o__payload, self.ocodec)
         self.clock = None
@@ -186,9 +194,9 @@ class FamnnNavTB:
     async def run(self, XT, XO, *, idle=None, backpressure=None) -> np.ndarray:
         """Send every (xt, xo) row and collect as many decisions.
 
-        Returns an (n, 16) integer array: the six OUT_FIELDS, then ``a[0..4]`` and ``noise[0..4]``
-        (:data:`famnn.hw.reference.ROW_COLUMNS`). ``last_cycles`` is set to the cycles from the first
-        accepted input to the last delivered output, both included.
+        Returns an integer array with one row per decision and one column per output field
+        (``self.rows.columns``). ``last_cycles`` is set to the cycles from the first accepted input
+        to the last delivered output, both included.
         """
         items = self.items(XT, XO)
         self.driver.accepted_at, self.monitor.received_at = [], []
@@ -197,8 +205,8 @@ class FamnnNavTB:
         await sender
         # Cycles from the one that accepts the first input to the one that delivers the last output.
         self.last_cycles = self.monitor.received_at[-1] - self.driver.accepted_at[0] + 1 if items else 0
-        return np.array([self.row(g) for g in got], dtype=np.int64).reshape(len(got), 16)
+        return np.array([self.row(g) for g in got], dtype=np.int64).reshape(len(got), len(self.rows.columns))
 
-    @staticmethod
-    def row(g: dict) -> list[int]:
-        return [g[f] for f in OUT_FIELDS] + [g[f"a[{k}]"] for k in range(5)] + [g[f"noise[{k}]"] for k in range(5)]
+    def row(self, g: dict) -> list[int]:
+        """One unpacked output payload as a row, by field name."""
+        return [g[c] for c in self.rows.columns]

@@ -13,7 +13,7 @@ import numpy as np
 from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly
 
 from famnn.hw.cocotb_tests.common import load_desc, load_fixed
-from famnn.hw.reference import expected_rows, first_mismatch
+from famnn.hw.reference import expected_rows
 from famnn.hw.tb import FamnnNavTB, bernoulli
 
 
@@ -33,7 +33,7 @@ async def check(dut, name: str, *, idle: float = 0.0, backpressure: float = 0.0,
     got = await tb.run(XT, XO, idle=bernoulli(idle, 1), backpressure=bernoulli(backpressure, 2))
     cycles = tb.cycle - t0
     want = expected_rows(fixed, XT, XO, desc["lfsr_seed"])
-    msg = first_mismatch(got, want)
+    msg = tb.rows.first_mismatch(got, want)
     assert msg is None, f"{name} (idle {idle}, back-pressure {backpressure}): {msg}"
     dut._log.info(
         f"{name}: {len(XT)} decisions bit-exact in {cycles} cycles (idle {idle}, back-pressure {backpressure})"
@@ -86,5 +86,5 @@ async def reset_mid_stream(dut):
     await ReadOnly()
     assert int(dut.o__valid.value) == 0, "o.valid is high right after reset"
     got = await tb.run(XT[40:140], XO[40:140])
-    msg = first_mismatch(got, expected_rows(fixed, XT[40:140], XO[40:140], desc["lfsr_seed"]))
+    msg = tb.rows.first_mismatch(got, expected_rows(fixed, XT[40:140], XO[40:140], desc["lfsr_seed"]))
     assert msg is None, f"after a reset mid-stream: {msg}"

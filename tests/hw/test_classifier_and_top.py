@@ -8,11 +8,12 @@ from amaranth.hdl import ResetInserter
 from amaranth.sim import Simulator
 
 from famnn.hw.famnn import FAMNNClassifier, FamnnNav
+from famnn.hw.reference import expected_rows
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.fixed import FixedModel, IntNN3, IntSFAM
 from tests.hw.conftest import corner_inputs
 from tests.hw.streams import collect, drive
-from tests.hw.top import expected_top, put_top, run_top, top_fields, top_inputs
+from tests.hw.top import put_top, run_top, top_fields, top_inputs
 
 TRAFFIC = [
     pytest.param(0.0, 0.0, id="full-rate"),
@@ -152,7 +153,7 @@ def test_top_is_bit_exact_with_the_fixed_model(fixed, nav_codes, parallel, idle,
     XT, XO = top_inputs(fixed, nav_codes)
     dut = FamnnNav(fixed=fixed, parallel=parallel, seed=0x1234)
     got = run_top(dut, XT, XO, idle=idle, backpressure=backpressure)
-    np.testing.assert_array_equal(got, expected_top(fixed, XT, XO, 0x1234))
+    np.testing.assert_array_equal(got, expected_rows(fixed, XT, XO, 0x1234))
 
 
 @pytest.mark.parametrize("parallel", [1, 4, 6, 16, "all"])
@@ -211,7 +212,7 @@ def test_reset_in_the_middle_of_a_stream(fixed, nav_codes, parallel):
 
     sim.add_testbench(tb)
     sim.run()
-    np.testing.assert_array_equal(np.array(got), expected_top(fixed, XT, XO, 0x0F0F))
+    np.testing.assert_array_equal(np.array(got), expected_rows(fixed, XT, XO, 0x0F0F))
 
 
 def test_top_with_other_widths_and_the_trained_model(model, trained):
@@ -225,4 +226,4 @@ def test_top_with_other_widths_and_the_trained_model(model, trained):
         XT = q(rng.random((40, 5)))
         XO = q(np.where(rng.random((40, 5)) < 0.5, rng.random((40, 5)) * 0.5, 1.0))
         got = run_top(FamnnNav(fixed=fx, parallel=8, seed=77), XT, XO, backpressure=0.2)
-        np.testing.assert_array_equal(got, expected_top(fx, XT, XO, 77))
+        np.testing.assert_array_equal(got, expected_rows(fx, XT, XO, 77))

@@ -3,21 +3,12 @@
 import numpy as np
 from amaranth.sim import Simulator
 
-from famnn.model.noise import LFSRNoise
+from famnn.hw.reference import RowCodec
 from tests.hw.streams import collect, drive
-
-OUT_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o")
 
 
 def top_fields(dut):
-    p = dut.o.payload
-    return [getattr(p, f) for f in OUT_FIELDS] + [p.a[k] for k in range(5)] + [p.noise[k] for k in range(5)]
-
-
-def expected_top(fixed, XT, XO, seed):
-    n_int = LFSRNoise(seed=seed, bits=fixed.spec.noise_bits).draw_ints(len(XT))
-    r = fixed.decide_codes(XT, XO, n_int)
-    return np.column_stack([getattr(r, f) for f in OUT_FIELDS] + [r.A, n_int]).astype(np.int64)
+    return RowCodec(dut.spec).signals(dut.o.payload)
 
 
 def top_inputs(fixed, nav_codes, k=120):
