@@ -124,9 +124,8 @@ class IntSFAM:
         net.n_epochs_ = sfam.n_epochs_
         return net
 
-    @property
     def arithmetic(self) -> IntArithmetic:
-        """The search arithmetic of this SFAM."""
+        """The search arithmetic of this SFAM (the float class's takes the input width, fixed here by the spec)."""
         return IntArithmetic(theta=self.theta, step=self.step)
 
     def _check_codes(self, Xq) -> np.ndarray:
@@ -182,7 +181,7 @@ class IntSFAM:
             L,
             self.complement(Xq),
             y,
-            self.arithmetic,
+            self.arithmetic(),
             epochs=epochs,
             until_stable=until_stable,
             history=history,

@@ -90,7 +90,7 @@ def arithmetic_agrees(fnet, inet, x_f, x_q, rho):
     same baseline vigilance verdicts and the same match-tracking verdicts: the search must then agree."""
     if inet.n_categories == 0:
         return True
-    fa, ia = fnet.arithmetic(len(x_f)), inet.arithmetic
+    fa, ia = fnet.arithmetic(len(x_f)), inet.arithmetic()
     I_f, I_q = np.concatenate([x_f, 1.0 - x_f]), np.concatenate([x_q, inet.spec.q_max - x_q])
     S_f = np.minimum(fnet.weights_, I_f).sum(axis=1)
     S_q = np.minimum(inet.weights_, I_q).sum(axis=1)
