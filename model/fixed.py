@@ -88,12 +88,20 @@ class IntSFAM:
         Baseline vigilance; it becomes the integer threshold ``theta = spec.vigilance_threshold(rho)``.
     epsilon : float >= 0
         Match-tracking increment; it becomes ``step = spec.tracking_step(epsilon)``.
+    capacity : positive int, optional
+        The most categories it may hold, as a hardware classifier generated with that capacity
+        (``famnn verilog --capacity``). When it is full and no category accepts a sample, the
+        sample is refused and nothing is overwritten. None (the default): no limit.
+    n_classes : positive int, optional
+        The classes ``1 .. n_classes`` a label may name (what the hardware's label memory holds);
+        a sample with any other label is refused the same way. None: every integer label learns.
 
     Attributes
     ----------
     weights_ : (n_categories, 2M) int64 array of codes in [0, Q]
     labels_ : (n_categories,) int64 array
     n_epochs_ : int, the epochs run by the last ``fit`` (and the ``partial_fit`` calls since)
+    n_refused_ : int, the samples refused by the last ``fit`` (and the ``partial_fit`` calls since)
 
     Notes
     -----
@@ -101,17 +109,35 @@ class IntSFAM:
     of :class:`IntArithmetic`.
     """
 
-    def __init__(self, *, spec: FixedSpec, rho: float, epsilon: float = 1e-4):
+    def __init__(
+        self,
+        *,
+        spec: FixedSpec,
+        rho: float,
+        epsilon: float = 1e-4,
+        capacity: int | None = None,
+        n_classes: int | None = None,
+    ):
         if not isinstance(spec, FixedSpec):
             raise TypeError(f"IntSFAM spec must be a FixedSpec, not {spec!r}")
+        for name, v in (("capacity", capacity), ("n_classes", n_classes)):
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise TypeError(f"IntSFAM {name} must be a positive integer or None, not {v!r}")
+            if v < 1:
+                raise ValueError(f"IntSFAM {name} must be a positive integer or None, not {v!r}")
         self.spec = spec
         self.rho = check_real("IntSFAM", "rho", rho, low=0.0, high=1.0)
         self.epsilon = check_real("IntSFAM", "epsilon", epsilon, low=0.0, high=None)
+        self.capacity = None if capacity is None else int(capacity)
+        self.n_classes = None if n_classes is None else int(n_classes)
         self.theta = spec.vigilance_threshold(self.rho)
         self.step = spec.tracking_step(self.epsilon)
         self.weights_ = np.zeros((0, 2 * spec.m), dtype=np.int64)
         self.labels_ = np.zeros(0, dtype=np.int64)
         self.n_epochs_ = 0
+        self.n_refused_ = 0
 
     @classmethod
     def from_float(cls, sfam, spec: FixedSpec) -> IntSFAM:
@@ -173,10 +199,12 @@ class IntSFAM:
         check_fit_options("IntSFAM", epochs=epochs, until_stable=until_stable)
         Xq = self._check_codes(Xq)
         y = check_labels("IntSFAM", y, Xq, x_name="Xq")
-        W, L, epochs_before = (
-            (self.weights_, self.labels_, self.n_epochs_) if keep else (self.weights_[:0], self.labels_[:0], 0)
+        W, L, epochs_before, refused_before = (
+            (self.weights_, self.labels_, self.n_epochs_, self.n_refused_)
+            if keep
+            else (self.weights_[:0], self.labels_[:0], 0, 0)
         )
-        self.weights_, self.labels_, run = learn_epochs(
+        self.weights_, self.labels_, run, refused = learn_epochs(
             W,
             L,
             self.complement(Xq),
@@ -185,8 +213,11 @@ class IntSFAM:
             epochs=epochs,
             until_stable=until_stable,
             history=history,
+            capacity=self.capacity,
+            n_classes=self.n_classes,
         )
         self.n_epochs_ = epochs_before + run
+        self.n_refused_ = refused_before + refused
         return self
 
     # -- recall -------------------------------------------------------------------------
@@ -215,20 +246,27 @@ class IntSFAM:
         return len(self.weights_)
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "rho": self.rho,
             "epsilon": self.epsilon,
             "epochs": self.n_epochs_,
             "weights": self.weights_.tolist(),
             "labels": self.labels_.tolist(),
         }
+        # Written only when set, so that a model without them reads and writes as before.
+        d.update({k: v for k, v in (("capacity", self.capacity), ("n_classes", self.n_classes)) if v is not None})
+        return d
 
     @classmethod
     def from_dict(cls, d: dict, spec: FixedSpec) -> IntSFAM:
-        net = cls(spec=spec, rho=d["rho"], epsilon=d["epsilon"])
+        net = cls(
+            spec=spec, rho=d["rho"], epsilon=d["epsilon"], capacity=d.get("capacity"), n_classes=d.get("n_classes")
+        )
         W = np.asarray(d["weights"], dtype=np.int64)
         if W.ndim != 2 or W.shape[1] != 2 * spec.m or len(d["labels"]) != len(W):
             raise ValueError(f"IntSFAM weights must be (n, {2 * spec.m}) with one label each; got {W.shape}")
+        if net.capacity is not None and len(W) > net.capacity:
+            raise ValueError(f"IntSFAM holds {len(W)} categories, more than its capacity {net.capacity}")
         if W.size and (W.min() < 0 or W.max() > spec.q_max):
             raise ValueError(f"IntSFAM weights must lie in [0, {spec.q_max}] for n={spec.n}")
         net.weights_, net.labels_ = W, np.asarray(d["labels"], dtype=np.int64)

@@ -230,35 +230,59 @@ def learn_sample(weights, labels, n: int, I, label: int, arithmetic: SearchArith
 
 
 def learn_epochs(
-    weights, labels, I_all, y, arithmetic: SearchArithmetic, *, epochs: int, until_stable: bool, history
-) -> tuple[np.ndarray, np.ndarray, int]:
+    weights,
+    labels,
+    I_all,
+    y,
+    arithmetic: SearchArithmetic,
+    *,
+    epochs: int,
+    until_stable: bool,
+    history,
+    capacity: int | None = None,
+    n_classes: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, int, int]:
     """SFAM learning over ``epochs`` passes of ``(I_all, y)``, starting from the categories ``(weights, labels)``.
 
-    Returns the new ``(weights, labels, epochs_run)``; the arguments are not changed. The category
-    memory grows as needed. ``until_stable`` stops after the first pass that neither commits a
-    category nor changes a weight; ``history``, if a list, receives ``(sample_index, category,
-    created)`` per sample.
+    Returns the new ``(weights, labels, epochs_run, refused)``; the arguments are not changed.
+    ``until_stable`` stops after the first pass that neither commits a category nor changes a
+    weight; ``history``, if a list, receives ``(sample_index, category, created)`` per sample,
+    with ``category = -1`` for a refused sample.
+
+    Without ``capacity`` the category memory grows as needed. With it, the memory holds
+    ``capacity`` categories, as the hardware's does: a sample that no category accepts when the
+    memory is full is refused, and nothing is written. With ``n_classes``, a sample whose label
+    is not a class ``1 .. n_classes`` (what the hardware's label memory can hold) is refused the
+    same way, before any search. ``refused`` counts the refused samples.
     """
     n = len(weights)
-    W = np.empty((max(2 * n, 16), I_all.shape[1]), dtype=arithmetic.dtype)
-    L = np.empty(len(W), dtype=np.int64)
+    if capacity is not None and n > capacity:
+        raise ValueError(f"SFAM capacity {capacity} is below the {n} categories already learnt")
+    size = capacity if capacity is not None else max(2 * n, 16)
+    W = np.empty((size, I_all.shape[1]), dtype=arithmetic.dtype)
+    L = np.empty(size, dtype=np.int64)
     W[:n], L[:n] = weights, labels
-    run = 0
+    run = refused = 0
     for _ in range(epochs):
         changed = False
         for k in range(len(I_all)):
-            if n == len(W):  # no capacity limit: make room before the sample may need it
-                W = np.concatenate([W, np.empty_like(W)])
-                L = np.concatenate([L, np.empty_like(L)])
-            J, created, moved = learn_sample(W, L, n, I_all[k], int(y[k]), arithmetic)
+            label = int(y[k])
+            if n_classes is not None and not 1 <= label <= n_classes:
+                J, created, moved = -1, False, False
+            else:
+                if capacity is None and n == len(W):  # no capacity limit: make room before the sample may need it
+                    W = np.concatenate([W, np.empty_like(W)])
+                    L = np.concatenate([L, np.empty_like(L)])
+                J, created, moved = learn_sample(W, L, n, I_all[k], label, arithmetic)
             n += created
+            refused += J < 0
             changed |= created or moved
             if history is not None:
                 history.append((k, J, created))
         run += 1
         if until_stable and not changed:
             break
-    return W[:n].copy(), L[:n].copy(), run
+    return W[:n].copy(), L[:n].copy(), run, refused
 
 
 @dataclass(frozen=True)
@@ -355,7 +379,7 @@ class SFAM:
             raise ValueError(f"SFAM input width {M} does not match the {self.weights_.shape[1] // 2} already learnt")
         else:
             W, L, epochs_before = self.weights_, self.labels_, self.n_epochs_
-        self.weights_, self.labels_, run = learn_epochs(
+        self.weights_, self.labels_, run, _ = learn_epochs(
             W,
             L,
             np.concatenate([X, 1.0 - X], axis=1),

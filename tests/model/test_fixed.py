@@ -182,6 +182,21 @@ def test_integer_sfam_fit_errors(call, exc, msg):
         ({"spec": SPEC_4_2, "rho": "x"}, TypeError, "IntSFAM rho must be a real number, not 'x'"),
         ({"spec": SPEC_4_2, "rho": 0.5, "epsilon": -1}, ValueError, "IntSFAM epsilon must lie in [0.0, inf), not -1.0"),
         ({"spec": 10, "rho": 0.5}, TypeError, "IntSFAM spec must be a FixedSpec, not 10"),
+        (
+            {"spec": SPEC_4_2, "rho": 0.5, "capacity": 0},
+            ValueError,
+            "IntSFAM capacity must be a positive integer or None, not 0",
+        ),
+        (
+            {"spec": SPEC_4_2, "rho": 0.5, "capacity": 2.0},
+            TypeError,
+            "IntSFAM capacity must be a positive integer or None, not 2.0",
+        ),
+        (
+            {"spec": SPEC_4_2, "rho": 0.5, "n_classes": True},
+            TypeError,
+            "IntSFAM n_classes must be a positive integer or None, not True",
+        ),
     ],
 )
 def test_integer_sfam_parameter_errors(kwargs, exc, msg):
@@ -267,3 +282,50 @@ def test_model_file_keeps_both_integer_models(model, tmp_path):
         np.testing.assert_array_equal(back.fixed[k].famnn1.weights_, model.fixed[k].famnn1.weights_)
         np.testing.assert_array_equal(back.fixed[k].nn3.V, model.fixed[k].nn3.V)
         assert back.fixed[k].spec == model.fixed[k].spec
+
+
+def test_a_full_capacity_refuses_what_no_category_accepts_and_overwrites_nothing():
+    X = np.array([[3, 12], [12, 3], [4, 11], [8, 8], [12, 4], [0, 0]])
+    y = np.array([1, 2, 1, 3, 2, 1])
+    hist = []
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75, capacity=2).fit(X, y, history=hist)
+    # Two categories fill the memory; [4, 11] and [12, 4] resonate with them and learn; [8, 8]
+    # (class 3) and [0, 0] need a new category and are refused.
+    assert hist == [(0, 0, True), (1, 1, True), (2, 0, False), (3, -1, False), (4, 1, False), (5, -1, False)]
+    assert net.n_categories == 2 and net.n_refused_ == 2
+    np.testing.assert_array_equal(net.weights_, [[3, 11, 11, 3], [12, 3, 3, 11]])
+    np.testing.assert_array_equal(net.labels_, [1, 2])
+    # Without the limit the same samples commit two more categories, and the first two are the same.
+    free = IntSFAM(spec=SPEC_4_2, rho=0.75).fit(X, y)
+    assert free.n_categories == 4 and free.n_refused_ == 0
+    np.testing.assert_array_equal(free.weights_[:2], net.weights_)
+    # The count of refusals goes on over partial_fit, and fit starts it again.
+    net.partial_fit(X[3:4], y[3:4])
+    assert net.n_refused_ == 3
+    assert net.fit(X[:1], y[:1]).n_refused_ == 0
+
+
+def test_a_label_outside_the_classes_is_refused_before_any_search():
+    X = np.array([[3, 12], [3, 12], [12, 3], [12, 3]])
+    y = np.array([1, 0, 3, 2])
+    hist = []
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75, n_classes=2).fit(X, y, history=hist)
+    assert hist == [(0, 0, True), (1, -1, False), (2, -1, False), (3, 1, True)]
+    assert net.n_refused_ == 2
+    np.testing.assert_array_equal(net.labels_, [1, 2])
+
+
+def test_capacity_and_classes_survive_the_model_file_and_are_checked_there():
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75, capacity=3, n_classes=2).fit(np.array([[3, 12]]), np.array([1]))
+    back = IntSFAM.from_dict(net.to_dict(), SPEC_4_2)
+    assert (back.capacity, back.n_classes) == (3, 2)
+    # A model without them writes no such keys (model files stay as they were).
+    assert "capacity" not in IntSFAM(spec=SPEC_4_2, rho=0.75).fit(np.array([[3, 12]]), np.array([1])).to_dict()
+    d = net.to_dict() | {"capacity": 0}
+    with pytest.raises(ValueError) as e:
+        IntSFAM.from_dict(d, SPEC_4_2)
+    assert str(e.value) == "IntSFAM capacity must be a positive integer or None, not 0"
+    d = net.to_dict() | {"weights": [[3, 12, 12, 3]] * 4, "labels": [1] * 4}
+    with pytest.raises(ValueError) as e:
+        IntSFAM.from_dict(d, SPEC_4_2)
+    assert str(e.value) == "IntSFAM holds 4 categories, more than its capacity 3"

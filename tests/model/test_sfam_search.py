@@ -57,10 +57,10 @@ def test_learning_grows_the_memory_and_leaves_its_arguments_alone():
     I_all = np.concatenate([codes, 15 - codes], axis=1)
     W0, L0 = np.array([[0, 0, 15, 15]], dtype=np.int64), np.array([7])
     hist = []
-    W, L, run = learn_epochs(
+    W, L, run, refused = learn_epochs(
         W0, L0, I_all, np.arange(36), IntArithmetic(theta=60, step=1), epochs=1, until_stable=False, history=hist
     )
-    assert run == 1 and len(W) == 37 and hist[-1] == (35, 36, True)
+    assert run == 1 and refused == 0 and len(W) == 37 and hist[-1] == (35, 36, True)
     np.testing.assert_array_equal(W[1:], I_all)
     np.testing.assert_array_equal(L, [7, *range(36)])
     np.testing.assert_array_equal(W0, [[0, 0, 15, 15]])
