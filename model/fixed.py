@@ -102,6 +102,11 @@ class IntSFAM:
     labels_ : (n_categories,) int64 array
     n_epochs_ : int, the epochs run by the last ``fit`` (and the ``partial_fit`` calls since)
     n_refused_ : int, the samples refused by the last ``fit`` (and the ``partial_fit`` calls since)
+    norms_ : None, or (n_categories,) int64 array
+        The norms ``|w_j|`` the choice uses, when they are not the sums of the weights: the
+        hardware stores each norm beside its weights (:mod:`famnn.model.memory`), so an upset
+        can make them differ. None (always, but after such an upset): the sums. Learning
+        recomputes them from the weights and sets this back to None.
 
     Notes
     -----
@@ -136,6 +141,7 @@ class IntSFAM:
         self.step = spec.tracking_step(self.epsilon)
         self.weights_ = np.zeros((0, 2 * spec.m), dtype=np.int64)
         self.labels_ = np.zeros(0, dtype=np.int64)
+        self.norms_ = None  # stored norms |w_j| that differ from the weights' sums (an upset: famnn.model.memory)
         self.n_epochs_ = 0
         self.n_refused_ = 0
 
@@ -218,6 +224,7 @@ class IntSFAM:
         )
         self.n_epochs_ = epochs_before + run
         self.n_refused_ = refused_before + refused
+        self.norms_ = None
         return self
 
     # -- recall -------------------------------------------------------------------------
@@ -227,7 +234,7 @@ class IntSFAM:
             raise RuntimeError("IntSFAM is not fitted: call fit(Xq, y) first")
         I = self.complement(self._check_codes(Xq))
         Sm = np.minimum(I[:, None, :], self.weights_[None]).sum(axis=2)  # (n, C)
-        Wm = self.weights_.sum(axis=1)  # (C,)
+        Wm = self.weights_.sum(axis=1) if self.norms_ is None else self.norms_  # (C,)
         n = len(I)
         best = np.zeros(n, dtype=np.int64)
         bS, bW = Sm[:, 0].copy(), np.full(n, Wm[0])

@@ -68,11 +68,15 @@ def association_weight(*, activation, t, tau, alpha, P):
 def column_sums(U, V, t_class, o_class) -> np.ndarray:
     """``U[:, T] + V[:, O]`` for one-hot T (1..6) and O (0 = none, 1..30): (n, 5).
 
-    Shared by the float and the integer NN3, so both select columns the same way.
+    Shared by the float and the integer NN3, so both select columns the same way. A class
+    without a column (O = 0 or 31, or a T or O outside its range, which only an upset label
+    can give) contributes nothing, as in the hardware, whose tables have no such address.
     """
     t_class = np.atleast_1d(np.asarray(t_class, dtype=np.int64))
     o_class = np.atleast_1d(np.asarray(o_class, dtype=np.int64))
-    x = U[:, t_class - 1].T.copy()
+    x = np.zeros((len(t_class), U.shape[0]), dtype=np.result_type(U, V))
+    has_t = (t_class >= 1) & (t_class <= U.shape[1])
+    x[has_t] = U[:, t_class[has_t] - 1].T
     has_o = (o_class >= 1) & (o_class <= S.N_OBSTACLE_CLASSES)
     x[has_o] += V[:, o_class[has_o] - 1].T
     return x
