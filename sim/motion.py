@@ -10,7 +10,9 @@ how they sense and measure clearance.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
+from famnn.model.core.kernels import JIT
 from famnn.model.core.params import WorldParams
 
 # Vehicle statuses (and final outcomes).
@@ -53,20 +55,23 @@ class Vehicles:
 
         A vehicle that does not stop turns by ``turn_deg`` and moves ``step_m`` along its new
         heading. One that stops stays where it is and counts a blocked step; under the
-        "rotate" policy it also turns on the spot by ``rotate_deg``.
+        "rotate" policy it also turns on the spot by ``rotate_deg``. Headings are kept in
+        [0, 2 pi).
         """
         p = self.params
-        stop = np.asarray(stop, dtype=bool)
-        mv, st = act[~stop], act[stop]
-        self.heading[mv] += np.radians(np.asarray(turn_deg, dtype=float)[~stop])
-        self.pos[mv] += p.step_m * np.stack([np.cos(self.heading[mv]), np.sin(self.heading[mv])], axis=1)
-        self.path_length[mv] += p.step_m
-        self.blocked_run[mv] = 0
-        self.blocked_run[st] += 1
-        if p.blocked_policy == "rotate":
-            self.heading[st] += np.radians(p.rotate_deg)
-        self.heading = np.mod(self.heading, 2 * np.pi)
-        self.steps_taken[act] += 1
+        _move(
+            self.pos,
+            self.heading,
+            self.path_length,
+            self.blocked_run,
+            self.steps_taken,
+            np.asarray(act, dtype=np.int64),
+            np.asarray(stop, dtype=np.bool_),
+            np.asarray(turn_deg, dtype=float),
+            p.step_m,
+            p.blocked_policy == "rotate",
+            float(np.radians(p.rotate_deg)),
+        )
         self.step_index += 1
 
     def settle(self, act, gap):
@@ -77,17 +82,60 @@ class Vehicles:
         taken ``max_steps`` steps has timed out.
         """
         p = self.params
-        self.status[act[np.asarray(gap) < 0.0]] = COLLISION
-        still = act[self.status[act] == ACTIVE]
-        reached = still[np.linalg.norm(self.pos[still] - self.target[still], axis=1) <= p.reach_radius_m]
-        self.status[reached] = REACHED
-        still = act[self.status[act] == ACTIVE]
-        self.status[still[self.blocked_run[still] >= p.stop_patience]] = STOPPED
-        still = act[self.status[act] == ACTIVE]
-        self.status[still[self.steps_taken[still] >= p.max_steps]] = TIMEOUT
+        _settle(
+            self.status,
+            self.pos,
+            self.target,
+            self.blocked_run,
+            self.steps_taken,
+            np.asarray(act, dtype=np.int64),
+            np.asarray(gap, dtype=float),
+            p.reach_radius_m,
+            p.stop_patience,
+            p.max_steps,
+        )
 
     def done(self) -> bool:
         return not np.any(self.status == ACTIVE)
 
     def outcomes(self) -> list[str]:
         return [OUTCOMES[int(s)] for s in self.status]
+
+
+@njit(**JIT)
+def _move(pos, heading, path_length, blocked_run, steps_taken, act, stop, turn_deg, step_m, rotate, rotate_rad):
+    """:meth:`Vehicles.move` for each vehicle ``act[j]``: heading, then position, then the counters."""
+    for j in range(len(act)):
+        i = act[j]
+        if stop[j]:
+            blocked_run[i] += 1
+            if rotate:
+                heading[i] = heading[i] + rotate_rad
+        else:
+            h = heading[i] + np.radians(turn_deg[j])
+            heading[i] = h
+            pos[i, 0] = pos[i, 0] + step_m * np.cos(h)
+            pos[i, 1] = pos[i, 1] + step_m * np.sin(h)
+            path_length[i] = path_length[i] + step_m
+            blocked_run[i] = 0
+        heading[i] = np.mod(heading[i], 2 * np.pi)
+        steps_taken[i] += 1
+
+
+@njit(**JIT)
+def _settle(status, pos, target, blocked_run, steps_taken, act, gap, reach_radius, patience, max_steps):
+    """:meth:`Vehicles.settle` for each vehicle ``act[j]``: collision, reached, stopped, timeout, in that order."""
+    for j in range(len(act)):
+        i = act[j]
+        if gap[j] < 0.0:
+            status[i] = COLLISION
+        if status[i] != ACTIVE:
+            continue
+        dx = pos[i, 0] - target[i, 0]
+        dy = pos[i, 1] - target[i, 1]
+        if np.sqrt(dx * dx + dy * dy) <= reach_radius:
+            status[i] = REACHED
+        elif blocked_run[i] >= patience:
+            status[i] = STOPPED
+        elif steps_taken[i] >= max_steps:
+            status[i] = TIMEOUT

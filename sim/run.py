@@ -12,7 +12,8 @@ import numpy as np
 
 from famnn.model.controller import FloatController
 from famnn.model.core.io import atomic_write_text
-from famnn.model.core.lfsr import seed_from
+from famnn.model.core.lfsr import seed_from, seeds_from
+from famnn.model.core.seeds import child_words
 from famnn.model.fixed import FixedController
 from famnn.model.noise import LFSRNoise, UniformNoise
 from famnn.model.training import fixed_model_for
@@ -32,6 +33,16 @@ TRACE_COLUMNS = (
 def vehicle_seeds(seed: int, n: int) -> list[int]:
     """Independent noise seeds for ``n`` vehicles of one run."""
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
+
+
+def first_vehicle_seeds(seeds) -> np.ndarray:
+    """``vehicle_seeds(s, 1)[0]`` for each of many run seeds, at once (:mod:`famnn.model.core.seeds`)."""
+    return child_words(seeds, 0)
+
+
+def first_vehicle_lfsr_states(seeds) -> np.ndarray:
+    """The LFSR state of vehicle 0 of a run with each of many seeds: ``lfsr_sources(1, s)[0].lfsr.state``, at once."""
+    return seeds_from(first_vehicle_seeds(seeds))
 
 
 BACKENDS = ("float", "fixed", "hdl")

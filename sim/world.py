@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from famnn.model.core import geometry as G
+from famnn.model.core import kernels as K
 from famnn.model.core.params import WorldParams
 from famnn.model.core.sensors import Observation, sense
 from famnn.sim.motion import REACHED, Vehicles
@@ -124,7 +124,7 @@ class World(Vehicles):
         p = self.params
         pos = self.pos if pos is None else pos
         step = self.step_index if step is None else step
-        gap = G.surface_distance(pos, self.obstacles.discs(step), self.obstacles.segments) - p.vehicle_radius_m
+        gap = K.surface_distance(pos, self.obstacles.discs(step), self.obstacles.segments) - p.vehicle_radius_m
         if len(pos) > 1:
             dv = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1) - 2 * p.vehicle_radius_m
             dv[:, ~self.present()] = np.inf

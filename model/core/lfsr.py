@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from famnn.model.core.seeds import first_words
+
 WIDTH = 16
 TAPS = (16, 14, 13, 11)
 MASK = (1 << WIDTH) - 1
@@ -82,5 +84,12 @@ def leap_masks(steps: int) -> tuple[list[int], list[int]]:
 
 def seed_from(seed: int) -> int:
     """A valid nonzero 16-bit LFSR state derived from any integer seed."""
-    s = int(np.random.SeedSequence(seed).generate_state(1)[0]) & MASK
-    return s or 1
+    return int(seeds_from([seed])[0])
+
+
+def seeds_from(seeds) -> np.ndarray:
+    """:func:`seed_from` of each of many seeds (int64): the first word of ``SeedSequence(seed)``, its
+    low 16 bits, and 1 for 0 (:mod:`famnn.model.core.seeds` computes the words in arrays)."""
+    s = first_words(seeds) & MASK
+    s[s == 0] = 1
+    return s

@@ -9,11 +9,13 @@ vehicles' poses and the obstacles as discs and segments, it casts each cone's ra
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from famnn.model.core import geometry as G
+from famnn.model.core import kernels as K
 from famnn.model.core import situations as S
 from famnn.model.core.params import WorldParams
 
@@ -74,8 +76,74 @@ def _min_into(t, v, tp):
     t[rows] = np.minimum(t[rows], np.minimum.reduceat(tp, starts, axis=0))
 
 
-def free_distances(p: WorldParams, pos, heading, *, discs=None, segments=None, present=None, reach=None):
+def free_distances(p: WorldParams, pos, heading, *, discs=None, segments=None, present=None, reach=None, rows=None):
     """Free travel (n, 5, R) of the sensing disc of each vehicle along each of its rays.
+
+    Parameters
+    ----------
+    p : the sensor model's parameters (range, sense radius, rays per cone).
+    pos : (n, 2) vehicle positions; ``heading`` (n,) their headings in radians.
+    discs : (K, 3) or (n, K, 3) discs x, y, r: static circles, oscillators, other vehicles;
+        one table for every vehicle, or one per vehicle.
+    segments : (S, 4) or (n, S, 4) segments ax, ay, bx, by (walls, rectangle sides).
+    present : (n, K) which discs each vehicle sees (default: all); a vehicle does not see itself.
+    reach : the broad phase's cut (default ``sensor_range_m + sense_radius_m``); ``inf`` casts
+        every pair.
+    rows : (n,) ints, optional. With it, ``discs`` (W, K, 3) and ``segments`` (W, S, 4) hold one
+        table per world, and vehicle ``i`` reads table ``rows[i]`` (a batch senses its active
+        worlds without gathering their tables).
+
+    Returns
+    -------
+    t : (n, 5, R) the distance each ray's vehicle could travel before its disc, inflated by the
+        clearance, touches an obstacle; ``inf`` when nothing is in the way.
+
+    Notes
+    -----
+    Broad phase: an obstacle whose inflated surface is farther than ``reach`` from the vehicle
+    cannot shorten a reading (readings are capped at the sensor range), so rays are cast only
+    for the (vehicle, obstacle) pairs within reach, and each vehicle takes the minimum over its
+    pairs. The narrow phase is the same arithmetic for every pair, so the readings do not depend
+    on which other pairs were cast, to the last bit.
+
+    The rays are cast by the compiled kernel :func:`famnn.model.core.kernels.cast_rays`, which
+    computes what :func:`free_distances_reference` computes, to the last bit.
+    """
+    pos = np.ascontiguousarray(pos, dtype=float).reshape(-1, 2)
+    n = len(pos)
+    heading = np.ascontiguousarray(heading, dtype=float).reshape(-1)
+    if len(heading) != n:
+        raise ValueError(f"free_distances needs one heading per position; got {len(heading)} for {n}")
+    rs = p.sense_radius_m
+    reach = p.sensor_range_m + rs if reach is None else float(reach)
+    discs, disc_rows = K.table_rows(discs, 3, n, rows)
+    segments, seg_rows = K.table_rows(segments, 4, n, rows)
+    if present is None:
+        present = _EVERY
+    else:
+        present = np.ascontiguousarray(np.broadcast_to(present, (n, discs.shape[1])), dtype=np.bool_)
+    out = np.empty((n, 5, p.rays_per_sensor))
+    K.cast_rays(
+        pos, heading, _ray_rel(p.rays_per_sensor), discs, disc_rows, segments, seg_rows, present, rs, reach, out
+    )
+    return out
+
+
+_EVERY = np.zeros((0, 0), dtype=np.bool_)
+
+
+@functools.cache
+def _ray_rel(rays_per_sensor: int) -> np.ndarray:
+    r = ray_angles(rays_per_sensor)
+    r.flags.writeable = False
+    return r
+
+
+def free_distances_reference(p: WorldParams, pos, heading, *, discs=None, segments=None, present=None, reach=None):
+    """:func:`free_distances` in numpy: the readable reference that the compiled kernel is pinned to.
+
+    The same parameters and result as :func:`free_distances` (without ``rows``); the kernel
+    (:func:`famnn.model.core.kernels.cast_rays`) gives the same bits (tests/model/core/test_kernels.py).
 
     Parameters
     ----------
@@ -155,10 +223,10 @@ def readings(p: WorldParams, t, pos, target, heading) -> Observation:
     )
 
 
-def sense(p: WorldParams, pos, heading, target, *, discs=None, segments=None, present=None) -> Observation:
+def sense(p: WorldParams, pos, heading, target, *, discs=None, segments=None, present=None, rows=None) -> Observation:
     """The Observation of vehicles at ``pos`` heading ``heading`` (radians) towards ``target``.
 
-    ``discs``, ``segments`` and ``present`` are those of :func:`free_distances`.
+    ``discs``, ``segments``, ``present`` and ``rows`` are those of :func:`free_distances`.
     """
-    t = free_distances(p, pos, heading, discs=discs, segments=segments, present=present)
+    t = free_distances(p, pos, heading, discs=discs, segments=segments, present=present, rows=rows)
     return readings(p, t, pos, target, heading)

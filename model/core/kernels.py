@@ -1,0 +1,241 @@
+"""The geometry and sensing kernels, compiled (numba): the arithmetic of :mod:`.geometry`, to the last bit.
+
+:mod:`famnn.model.core.geometry` states the geometry as broadcasting numpy expressions, and
+:func:`famnn.model.core.sensors.free_distances_reference` the sensing built on it. Those are the
+readable reference. This module computes the same numbers one vehicle (or point) at a time in
+compiled loops, for the world, the batched worlds, training and the random-world generator:
+
+* every value is computed with the same operations in the same order as the reference: a
+  two-component dot product is ``x0 * y0 + x1 * y1`` and a norm ``sqrt(x0 * x0 + x1 * x1)``,
+  as numpy's einsum and ``linalg.norm`` compute them; ``max``/``min`` are numpy's ``maximum``/
+  ``minimum`` (:func:`_max`, :func:`_min`);
+* numba's fastmath is off (its default), so no multiply-add is fused; ``error_model="numpy"``
+  makes a float division by zero give inf or nan as in numpy, on which the capsule's side test
+  relies (a ray parallel to a side);
+* cos, sin and sqrt are libm's, which equal numpy's on every value tested (numpy's arctan2 and
+  exp do not: the target bearing's arctan2 stays a numpy call in :mod:`.sensors`).
+
+Quantities that do not depend on the ray are computed once per (vehicle, obstacle) pair where the
+reference computes them per ray (``f = o - c`` and ``f.f - R^2`` of a disc, the capsule's side
+offsets): the same double either way. ``tests/model/core/test_kernels.py`` pins every kernel to
+the reference bit for bit (corner cases, seeded random scenes, property tests).
+
+Every kernel releases the GIL (``nogil``), so independent batches can run on threads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# Shared by every kernel of the project: cached compilation (numba writes the machine code
+# beside the module, or in NUMBA_CACHE_DIR), no GIL, numpy's float semantics. fastmath stays off.
+JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(inline="always", **JIT)
+def _max(a, b):
+    """``np.maximum(a, b)`` of two floats: nan if either is."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(inline="always", **JIT)
+def _min(a, b):
+    """``np.minimum(a, b)`` of two floats: nan if either is."""
+    return a if (a <= b or a != a) else b
+
+
+@njit(inline="always", **JIT)
+def _ray_disc(f0, f1, c, dx, dy):
+    """:func:`.geometry.ray_discs` for one ray ``(dx, dy)``, given ``f = o - centre`` and ``c = f.f - R^2``."""
+    b = f0 * dx + f1 * dy
+    disc = b * b - c
+    sq = np.sqrt(_max(disc, 0.0))
+    if disc >= 0.0 and -b + sq >= 0.0:
+        return _max(-b - sq, 0.0)
+    return np.inf
+
+
+@njit(inline="always", **JIT)
+def point_segment(px, py, ax, ay, bx, by):
+    """:func:`.geometry.point_segment_distance` of one point and one segment."""
+    abx = bx - ax
+    aby = by - ay
+    L2 = _max(abx * abx + aby * aby, 1e-300)
+    apx = px - ax
+    apy = py - ay
+    s = _min(_max((apx * abx + apy * aby) / L2, 0.0), 1.0)
+    qx = px - (ax + s * abx)
+    qy = py - (ay + s * aby)
+    return np.sqrt(qx * qx + qy * qy)
+
+
+@njit(**JIT)
+def cast_rays(pos, heading, ray_rel, discs, disc_rows, segments, seg_rows, present, rs, reach, out):
+    """Free distances ``out`` (n, 5, R) of n vehicles: :func:`.sensors.free_distances_reference`, compiled.
+
+    Parameters
+    ----------
+    pos, heading : (n, 2) and (n,) poses.
+    ray_rel : (5, R) ray angles relative to the heading (:func:`.sensors.ray_angles`).
+    discs : (T, K, 3) disc tables (x, y, r); vehicle i reads table ``disc_rows[i]``.
+    segments : (T2, S, 4) segment tables; vehicle i reads table ``seg_rows[i]``.
+    present : (n, K) bool, which discs vehicle i sees; an empty (0, 0) array: all of them.
+    rs, reach : the sense radius and the broad phase's cut.
+
+    Notes
+    -----
+    Broad phase per (vehicle, obstacle) pair as the reference: a disc whose inflated surface
+    (``|c - o| - (r + rs)``), or a segment whose distance less ``rs``, is farther than ``reach``
+    is not cast. A segment the vehicle's disc overlaps (distance ``<= rs``) reads 0 on every ray.
+    Each ray keeps the minimum over the obstacles cast, which is the reference's whatever the order.
+    """
+    n = pos.shape[0]
+    n_cones, R = ray_rel.shape
+    nq = n_cones * R
+    K = discs.shape[1]
+    S = segments.shape[1]
+    every = present.shape[0] == 0
+    dx = np.empty(nq)
+    dy = np.empty(nq)
+    t = np.empty(nq)
+    for i in range(n):
+        ox = pos[i, 0]
+        oy = pos[i, 1]
+        h = heading[i]
+        for q in range(nq):
+            a = h + ray_rel[q // R, q % R]
+            dx[q] = np.cos(a)
+            dy[q] = np.sin(a)
+            t[q] = np.inf
+        row = disc_rows[i]
+        for k in range(K):
+            if not every and not present[i, k]:
+                continue
+            cx = discs[row, k, 0]
+            cy = discs[row, k, 1]
+            Rk = discs[row, k, 2] + rs
+            ex = cx - ox
+            ey = cy - oy
+            if not np.sqrt(ex * ex + ey * ey) - Rk <= reach:
+                continue
+            f0 = ox - cx
+            f1 = oy - cy
+            c = (f0 * f0 + f1 * f1) - Rk * Rk
+            for q in range(nq):
+                t[q] = _min(t[q], _ray_disc(f0, f1, c, dx[q], dy[q]))
+        row = seg_rows[i]
+        for k in range(S):
+            ax = segments[row, k, 0]
+            ay = segments[row, k, 1]
+            bx = segments[row, k, 2]
+            by = segments[row, k, 3]
+            dist = point_segment(ox, oy, ax, ay, bx, by)
+            if not dist - rs <= reach:
+                continue
+            if dist <= rs:  # the vehicle's disc overlaps the capsule's core: nothing is free
+                for q in range(nq):
+                    t[q] = _min(t[q], 0.0)
+                continue
+            # :func:`.geometry.ray_capsules`: the two end discs, then the two sides of the core.
+            fa0 = ox - ax
+            fa1 = oy - ay
+            ca = (fa0 * fa0 + fa1 * fa1) - rs * rs
+            fb0 = ox - bx
+            fb1 = oy - by
+            cb = (fb0 * fb0 + fb1 * fb1) - rs * rs
+            abx = bx - ax
+            aby = by - ay
+            L = np.sqrt(abx * abx + aby * aby)
+            Lm = _max(L, 1e-300)
+            ux = abx / Lm
+            uy = aby / Lm
+            nx = -uy
+            ny = ux
+            on = ox * nx + oy * ny
+            rp = 1.0 * rs  # the side offsets (sign * r) * n, sign = +1 and -1
+            rm = -1.0 * rs
+            num_p = ((ax + rp * nx) * nx + (ay + rp * ny) * ny) - on
+            num_m = ((ax + rm * nx) * nx + (ay + rm * ny) * ny) - on
+            for q in range(nq):
+                ddx = dx[q]
+                ddy = dy[q]
+                best = _min(_ray_disc(fa0, fa1, ca, ddx, ddy), _ray_disc(fb0, fb1, cb, ddx, ddy))
+                denom = ddx * nx + ddy * ny
+                for num in (num_p, num_m):
+                    tt = num / denom  # inf or nan where the ray runs parallel to the side
+                    s = ((ox + tt * ddx) - ax) * ux + ((oy + tt * ddy) - ay) * uy
+                    if tt >= 0.0 and s >= 0.0 and s <= L and np.isfinite(tt):
+                        best = _min(best, tt)
+                    else:
+                        best = _min(best, np.inf)
+                t[q] = _min(t[q], best)
+        for q in range(nq):
+            out[i, q // R, q % R] = t[q]
+
+
+@njit(**JIT)
+def surface_gaps(p, discs, disc_rows, segments, seg_rows, out):
+    """:func:`.geometry.surface_distance` of points ``p`` (n, 2), compiled, into ``out`` (n,).
+
+    ``discs`` (T, K, 3) and ``segments`` (T2, S, 4) are tables; point i reads table
+    ``disc_rows[i]`` and ``seg_rows[i]``. Negative inside a disc; inf with no obstacle.
+    """
+    K = discs.shape[1]
+    S = segments.shape[1]
+    for i in range(p.shape[0]):
+        px = p[i, 0]
+        py = p[i, 1]
+        row = disc_rows[i]
+        dmin = np.inf
+        for k in range(K):
+            ex = px - discs[row, k, 0]
+            ey = py - discs[row, k, 1]
+            dmin = _min(dmin, np.sqrt(ex * ex + ey * ey) - discs[row, k, 2])
+        gap = _min(np.inf, dmin) if K else np.inf
+        row = seg_rows[i]
+        smin = np.inf
+        for k in range(S):
+            smin = _min(
+                smin,
+                point_segment(
+                    px, py, segments[row, k, 0], segments[row, k, 1], segments[row, k, 2], segments[row, k, 3]
+                ),
+            )
+        if S:
+            gap = _min(gap, smin)
+        out[i] = gap
+
+
+def surface_distance(p, discs, segments, *, rows=None) -> np.ndarray:
+    """:func:`.geometry.surface_distance` by :func:`surface_gaps`: distance (n,) from points ``p`` (n, 2)
+    to the nearest disc surface or segment.
+
+    ``discs`` (K, 3) and ``segments`` (S, 4) are shared by the points, or hold one table per
+    point (3-D); with ``rows`` (n,), one table per world, point ``i`` reading table ``rows[i]``.
+    """
+    p = np.ascontiguousarray(p, dtype=float).reshape(-1, 2)
+    n = len(p)
+    out = np.empty(n)
+    dt, dr = table_rows(discs, 3, n, rows)
+    st, sr = table_rows(segments, 4, n, rows)
+    surface_gaps(p, dt, dr, st, sr, out)
+    return out
+
+
+def table_rows(tables, width: int, n: int, rows=None) -> tuple[np.ndarray, np.ndarray]:
+    """Obstacle tables as a contiguous (T, K, width) array, with the table row each of n vehicles reads.
+
+    ``tables`` is None (no obstacle), one table (K, width) for all, one per vehicle
+    (n, K, width), or, with ``rows`` (n,), one per world (W, K, width).
+    """
+    if tables is None:
+        return np.zeros((1, 0, width)), np.zeros(n, dtype=np.int64)
+    tables = np.ascontiguousarray(tables, dtype=float)
+    if rows is not None:
+        return tables, np.ascontiguousarray(rows, dtype=np.int64)
+    if tables.ndim == 2 or len(tables) == 1:
+        return tables.reshape(1, -1, width), np.zeros(n, dtype=np.int64)
+    if len(tables) != n:
+        raise ValueError(f"one obstacle table per vehicle is needed; got {len(tables)} for {n} vehicles")
+    return tables, np.arange(n, dtype=np.int64)
