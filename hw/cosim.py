@@ -133,6 +133,16 @@ def build(sim: str, sources: list[Path], build_dir: Path, *, top: str, waves: st
         args = [f"-Wno-{w}" for w in LINT_WAIVERS]
         if waves == "fst":
             args.append("--trace-fst")
+    if sim == "icarus":
+        # famnn_nav.v is Verilog-2005 (Yosys write_verilog). Its always @* blocks run at time 0 only because
+        # a declaration initialiser (reg ..dump_module$N = 0) changes a trigger register; in SystemVerilog
+        # mode a declaration initialiser makes no event (IEEE 1800 6.8), so blocks whose inputs never change
+        # (constant tables indexed by a counter still at its reset value) stay X. The cocotb runner passes
+        # -g2012; a later -g2005 wins.
+        args = ["-g2005"]
+    # The runner skips compiling when its output is newer than the sources, so a change of flags alone
+    # would reuse a stale build; Icarus compiles in seconds, so always compile.
+    always = sim == "icarus"
     build_dir = Path(build_dir)
     build_dir.mkdir(parents=True, exist_ok=True)
     log = Path(log or build_dir / "build.log")
@@ -145,6 +155,7 @@ def build(sim: str, sources: list[Path], build_dir: Path, *, top: str, waves: st
             waves=waves is not None,
             timescale=("1ns", "1ps"),
             log_file=str(log),
+            always=always,
         )
     except (RuntimeError, SystemExit) as e:
         tail = log.read_text()[-2500:] if log.exists() else ""
