@@ -22,13 +22,17 @@ The generator, with its defaults (``RandomWorldSpec``):
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from famnn.model.core import geometry as G
+from famnn.model.core import kernels as K
+from famnn.model.core.kernels import JIT
 from famnn.model.core.params import WorldParams
 from famnn.sim.scenario import Scenario
 from famnn.sim.world import Obstacles, rect_segments
@@ -56,7 +60,9 @@ def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float):
     xs = np.arange(x0 + grid_m / 2, x1, grid_m)
     ys = np.arange(y0 + grid_m / 2, y1, grid_m)
     P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    gap = G.surface_distance(P, obstacles.circles, obstacles.segments)
+    # The compiled kernel: geometry.surface_distance's arithmetic to the last bit, so the same grid
+    # (tests/sim/test_randomworld.py), without the (cells, obstacles, 2) temporaries.
+    gap = K.surface_distance(P, obstacles.circles, obstacles.segments)
     return (gap < inflate).reshape(len(ys), len(xs)), xs, ys
 
 
@@ -71,8 +77,72 @@ def _neighbour_pairs(free, idx, dy, dx):
     return idx[ys, xs][ok], idx[yd, xd][ok]
 
 
+def _cell(p, xs, ys, grid_m):
+    """The grid cell (row, column) of point ``p``, clipped to the grid."""
+    ny, nx = len(ys), len(xs)
+    return int(np.clip(round((p[1] - ys[0]) / grid_m), 0, ny - 1)), int(
+        np.clip(round((p[0] - xs[0]) / grid_m), 0, nx - 1)
+    )
+
+
 def shortest_path_length(obstacles: Obstacles, arena, start, target, *, inflate: float, grid_m: float) -> float:
-    """Length of the shortest 8-connected grid path between free cells, or inf."""
+    """Length of the shortest 8-connected grid path between free cells, or inf.
+
+    A step to one of the 4 side neighbours costs ``grid_m``, to one of the 4 diagonal ones
+    ``sqrt(2) * grid_m``, and a diagonal step may not cut a corner (both cells beside it must be
+    free). The search is :func:`_grid_dijkstra`, compiled; it returns the double scipy's sparse
+    Dijkstra returns (:func:`shortest_path_length_reference`): both give each cell the minimum,
+    over its settled neighbours, of ``d[u] + w``, and float addition is monotone, so the value
+    does not depend on the order cells are settled in (tests/sim/test_randomworld.py).
+    """
+    occ, xs, ys = occupancy(obstacles, arena, inflate=inflate, grid_m=grid_m)
+    s, t = _cell(start, xs, ys, grid_m), _cell(target, xs, ys, grid_m)
+    if occ[s] or occ[t]:
+        return float("inf")
+    return float(_grid_dijkstra(~occ, s[0], s[1], t[0], t[1], 1.0 * grid_m, np.sqrt(2) * grid_m))
+
+
+@njit(**JIT)
+def _grid_dijkstra(free, sy, sx, ty, tx, side, diagonal):
+    """Dijkstra over the free cells of ``free`` (ny, nx) from (sy, sx) to (ty, tx); inf without a path."""
+    ny, nx = free.shape
+    dist = np.full((ny, nx), np.inf)
+    done = np.zeros((ny, nx), dtype=np.bool_)
+    dist[sy, sx] = 0.0
+    heap = [(0.0, sy * nx + sx)]
+    while heap:
+        d, k = heapq.heappop(heap)
+        y = k // nx
+        x = k - y * nx
+        if done[y, x]:
+            continue
+        done[y, x] = True
+        if y == ty and x == tx:
+            return d
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                if dy == 0 and dx == 0:
+                    continue
+                v = y + dy
+                u = x + dx
+                if v < 0 or v >= ny or u < 0 or u >= nx or not free[v, u] or done[v, u]:
+                    continue
+                if dy != 0 and dx != 0:
+                    if not (free[y, u] and free[v, x]):  # no corner cutting
+                        continue
+                    nd = d + diagonal
+                else:
+                    nd = d + side
+                if nd < dist[v, u]:
+                    dist[v, u] = nd
+                    heapq.heappush(heap, (nd, v * nx + u))
+    return np.inf
+
+
+def shortest_path_length_reference(
+    obstacles: Obstacles, arena, start, target, *, inflate: float, grid_m: float
+) -> float:
+    """:func:`shortest_path_length` by scipy's sparse Dijkstra: the reference the compiled search is pinned to."""
     occ, xs, ys = occupancy(obstacles, arena, inflate=inflate, grid_m=grid_m)
     ny, nx = occ.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
@@ -88,12 +158,7 @@ def shortest_path_length(obstacles: Obstacles, arena, start, target, *, inflate:
         (np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(ny * nx,) * 2
     ).tocsr()
 
-    def cell(p):
-        return int(np.clip(round((p[1] - ys[0]) / grid_m), 0, ny - 1)), int(
-            np.clip(round((p[0] - xs[0]) / grid_m), 0, nx - 1)
-        )
-
-    s, t = cell(start), cell(target)
+    s, t = _cell(start, xs, ys, grid_m), _cell(target, xs, ys, grid_m)
     if occ[s] or occ[t]:
         return float("inf")
     d = dijkstra(graph, indices=idx[s], min_only=True)
