@@ -23,14 +23,15 @@ import numpy as np
 from numba import njit
 
 from famnn.model.controller import FloatController
+from famnn.model.core import geometry as G
 from famnn.model.core import kernels as K
 from famnn.model.core import lfsr as L
 from famnn.model.core.kernels import JIT
-from famnn.model.core.sensors import Observation, sense
+from famnn.model.core.sensors import Observation, free_distances_reference, readings, sense
 from famnn.model.fixed import FixedController
 from famnn.model.training import fixed_model_for
-from famnn.sim.motion import OUTCOMES, Vehicles
-from famnn.sim.run import first_vehicle_lfsr_states, first_vehicle_seeds, noise_for
+from famnn.sim.motion import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT, Vehicles
+from famnn.sim.run import first_vehicle_lfsr_states, first_vehicle_seeds, lfsr_sources, noise_for
 from famnn.sim.world import oscillator_positions
 
 FAR = 1.0e6  # where the padding obstacles sit: far beyond any sensor range
@@ -102,6 +103,26 @@ def _lfsr_draw(state, idx, outs, nxt, bits, out):
         for k in range(16):
             ns |= _parity(s & nxt[k]) << k
         state[idx[j]] = ns
+
+
+class ReferenceLFSRBank(LFSRBank):
+    """:class:`LFSRBank` in numpy (the arithmetic before the compiled kernel): the reference of the bench."""
+
+    def draw_ints(self, n: int) -> np.ndarray:
+        if n != len(self._idx):
+            raise ValueError(f"draw for {n} vehicles, but {len(self._idx)} are selected")
+        s = self.state[self._idx]
+        bits = _np_parity(s[:, None] & self._outs[None, :]).reshape(n, 5, self.bits)
+        self.state[self._idx] = (_np_parity(s[:, None] & self._next[None, :]) << np.arange(L.WIDTH)).sum(axis=1)
+        return bits @ (1 << np.arange(self.bits - 1, -1, -1)).astype(np.int64) + 1
+
+
+def _np_parity(x: np.ndarray) -> np.ndarray:
+    x = x ^ (x >> 8)
+    x = x ^ (x >> 4)
+    x = x ^ (x >> 2)
+    x = x ^ (x >> 1)
+    return x & 1
 
 
 class UniformBank:
@@ -248,6 +269,58 @@ class BatchWorld(Vehicles):
         return [OUTCOMES[s] for s in self.status.tolist()]
 
 
+class ReferenceBatchWorld(BatchWorld):
+    """:class:`BatchWorld` stepped by the numpy reference arithmetic, with no compiled kernel.
+
+    Sensing by :func:`famnn.model.core.sensors.free_distances_reference`, clearance by
+    :func:`famnn.model.core.geometry.surface_distance` over each active world's gathered
+    tables, and motion and outcomes in numpy, as the batch computed them before the kernels
+    (:mod:`famnn.model.core.kernels`). It follows the same trajectories to the last bit
+    (tests/sim/test_batch.py); ``famnn bench-nav`` times both in one run.
+    """
+
+    def discs(self, idx, step) -> np.ndarray:
+        op = oscillator_positions(self.osc_a[idx], self.osc_b[idx], self.osc_speed[idx], self.osc_phase[idx], step)
+        return np.concatenate([self.circles[idx], np.concatenate([op, self.osc_r[idx][..., None]], axis=-1)], axis=1)
+
+    def sense(self, idx) -> Observation:
+        p, pos, heading = self.params, self.pos[idx], self.heading[idx]
+        t = free_distances_reference(
+            p, pos, heading, discs=self.discs(idx, self.step_index), segments=self.segments[idx]
+        )
+        return readings(p, t, pos, self.target[idx], heading)
+
+    def clearance(self, idx, step) -> np.ndarray:
+        gap = G.surface_distance(self.pos[idx], self.discs(idx, step), self.segments[idx])
+        return gap - self.params.vehicle_radius_m
+
+    def move(self, act, stop, turn_deg):
+        p = self.params
+        stop = np.asarray(stop, dtype=bool)
+        mv, st = act[~stop], act[stop]
+        self.heading[mv] += np.radians(np.asarray(turn_deg, dtype=float)[~stop])
+        self.pos[mv] += p.step_m * np.stack([np.cos(self.heading[mv]), np.sin(self.heading[mv])], axis=1)
+        self.path_length[mv] += p.step_m
+        self.blocked_run[mv] = 0
+        self.blocked_run[st] += 1
+        if p.blocked_policy == "rotate":
+            self.heading[st] += np.radians(p.rotate_deg)
+        self.heading = np.mod(self.heading, 2 * np.pi)
+        self.steps_taken[act] += 1
+        self.step_index += 1
+
+    def settle(self, act, gap):
+        p = self.params
+        self.status[act[np.asarray(gap) < 0.0]] = COLLISION
+        still = act[self.status[act] == ACTIVE]
+        reached = still[np.linalg.norm(self.pos[still] - self.target[still], axis=1) <= p.reach_radius_m]
+        self.status[reached] = REACHED
+        still = act[self.status[act] == ACTIVE]
+        self.status[still[self.blocked_run[still] >= p.stop_patience]] = STOPPED
+        still = act[self.status[act] == ACTIVE]
+        self.status[still[self.steps_taken[still] >= p.max_steps]] = TIMEOUT
+
+
 class SplitBatch:
     """Batches of consecutive worlds, each stepped on its own thread: one batch of their worlds in all.
 
@@ -294,7 +367,9 @@ class SplitBatch:
         return [o for b in self.parts for o in b.outcomes()]
 
 
-def famnn_batch(model, scenarios, seeds, *, backend: str = "float", noise: str = "lfsr", threads: int = 1):
+def famnn_batch(
+    model, scenarios, seeds, *, backend: str = "float", noise: str = "lfsr", threads: int = 1, reference: bool = False
+):
     """The FAMNN controller over a batch of single-vehicle worlds, world ``k`` seeded ``seeds[k]``.
 
     World ``k`` gets the controller and the noise that ``make_controllers(model, n=1,
@@ -307,6 +382,8 @@ def famnn_batch(model, scenarios, seeds, *, backend: str = "float", noise: str =
     noise : "lfsr" (every backend) or "uniform" (float only).
     threads : the worlds are cut into this many parts of consecutive worlds, each stepped on its
         own thread (:class:`SplitBatch`). 1: one BatchWorld.
+    reference : True steps the worlds by the numpy reference arithmetic
+        (:class:`ReferenceBatchWorld`, :class:`ReferenceLFSRBank`): the same trajectories, slower.
 
     Returns
     -------
@@ -314,6 +391,8 @@ def famnn_batch(model, scenarios, seeds, *, backend: str = "float", noise: str =
     """
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"famnn_batch threads must be a positive integer, not {threads!r}")
+    if not isinstance(reference, bool):
+        raise TypeError(f"famnn_batch reference must be a bool, not {reference!r}")
     noise = noise_for(backend, noise)
     if backend == "hdl":
         raise ValueError("famnn_batch runs the float and fixed backends; the hdl backend steps world by world")
@@ -321,16 +400,20 @@ def famnn_batch(model, scenarios, seeds, *, backend: str = "float", noise: str =
     if len(seeds) != len(scenarios):
         raise ValueError(f"famnn_batch needs one seed per world; got {len(seeds)} for {len(scenarios)}")
     fixed = fixed_model_for(model) if (noise == "lfsr" or backend == "fixed") else None
-    if noise == "lfsr":
+    if noise == "lfsr" and reference:  # one run's sources per world, as the batch drew them before
+        states = [lfsr_sources(1, int(s), bits=fixed.spec.noise_bits)[0].lfsr.state for s in seeds.tolist()]
+    elif noise == "lfsr":
         states = first_vehicle_lfsr_states(seeds)
 
     def part(lo, hi):
         if noise == "uniform":
             bank = UniformBank(first_vehicle_seeds(seeds[lo:hi]), beta=model.nn3.beta)
         else:
-            bank = LFSRBank(states[lo:hi], bits=fixed.spec.noise_bits, beta=model.nn3.beta)
+            bank = (ReferenceLFSRBank if reference else LFSRBank)(
+                states[lo:hi], bits=fixed.spec.noise_bits, beta=model.nn3.beta
+            )
         ctrl = FloatController(model, noise=bank) if backend == "float" else FixedController(fixed, noise=bank)
-        return BatchWorld(scenarios[lo:hi], ctrl, noise=bank)
+        return (ReferenceBatchWorld if reference else BatchWorld)(scenarios[lo:hi], ctrl, noise=bank)
 
     if threads == 1:
         return part(0, len(scenarios))
