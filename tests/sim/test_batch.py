@@ -1,5 +1,6 @@
 """Batched worlds follow exactly the trajectories of the same worlds run one by one."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -8,7 +9,7 @@ from click.testing import CliRunner
 
 from famnn.model.noise import LFSRNoise
 from famnn.sim import scenario as SC
-from famnn.sim.batch import BatchWorld, LFSRBank, famnn_batch
+from famnn.sim.batch import BatchWorld, LFSRBank, ReferenceBatchWorld, ReferenceLFSRBank, SplitBatch, famnn_batch
 from famnn.sim.cli import main
 from famnn.sim.randomworld import random_world
 from famnn.sim.run import make_controllers, run_world
@@ -66,3 +67,117 @@ def test_bench_quick_writes_a_report(model, tmp_path):
     assert rep["random_world_benchmark"]["worlds"] == 50
     assert {h["simulator"] for h in rep["hardware_simulation"]["runs"]} == {"amaranth"}
     assert "batched / single" in (tmp_path / "b" / "bench_report.txt").read_text()
+
+
+# -- the compiled path against the numpy reference ----------------------------------------------
+
+FIELDS = ("pos", "heading", "status", "steps_taken", "path_length", "blocked_run")
+
+
+def test_compiled_and_reference_batches_agree_at_every_step(model):
+    """famnn_batch against famnn_batch(reference=True): every state array, after every step, to the last bit."""
+    params = model.world_params()
+    scs = [random_world(k, params=params)[0] for k in range(24)]
+    a, b = famnn_batch(model, scs, range(24)), famnn_batch(model, scs, range(24), reference=True)
+    assert isinstance(b, ReferenceBatchWorld) and isinstance(b.noise, ReferenceLFSRBank)
+    while True:
+        act = a.step()
+        np.testing.assert_array_equal(act, b.step())
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        np.testing.assert_array_equal(a.noise.state, b.noise.state)
+        if len(act) == 0:
+            break
+    assert set(a.outcomes()) >= {"reached"}
+
+
+def test_fixed_backend_batch_equals_fixed_single_runs(model):
+    params = model.world_params()
+    scs = [random_world(k, params=params)[0] for k in range(6)]
+    singles = [
+        run_world(sc.world(make_controllers(model, n=1, seed=k, backend="fixed")), record=False)
+        for k, sc in enumerate(scs)
+    ]
+    b = famnn_batch(model, scs, range(6), backend="fixed")
+    b.run()
+    assert b.outcomes() == [r.outcomes[0] for r in singles]
+    np.testing.assert_array_equal(b.path_length, [r.path_length[0] for r in singles])
+
+
+def test_worlds_split_over_threads_follow_the_same_trajectories(model):
+    params = model.world_params()
+    scs = [random_world(k, params=params)[0] for k in range(9)]
+    one = famnn_batch(model, scs, range(9))
+    two = famnn_batch(model, scs, range(9), threads=2)
+    assert isinstance(two, SplitBatch) and [p.n_worlds for p in two.parts] == [4, 5] and two.n_worlds == 9
+    assert two.run() == one.run()
+    assert two.outcomes() == one.outcomes()
+    np.testing.assert_array_equal(two.steps_taken, one.steps_taken)
+    np.testing.assert_array_equal(two.path_length, one.path_length)
+    np.testing.assert_array_equal(two.status, one.status)
+
+
+def test_famnn_batch_checks_its_parameters(model):
+    sc = [random_world(0, params=model.world_params())[0]]
+    with pytest.raises(ValueError, match=r"^famnn_batch threads must be a positive integer, not 0$"):
+        famnn_batch(model, sc, [0], threads=0)
+    with pytest.raises(ValueError, match=r"^famnn_batch threads must be a positive integer, not True$"):
+        famnn_batch(model, sc, [0], threads=True)
+    with pytest.raises(TypeError, match=r"^famnn_batch reference must be a bool, not 1$"):
+        famnn_batch(model, sc, [0], reference=1)
+    with pytest.raises(ValueError, match=r"^famnn_batch needs one seed per world; got 2 for 1$"):
+        famnn_batch(model, sc, [0, 1])
+
+
+def test_reference_lfsr_bank_equals_the_compiled_bank():
+    seeds = [1, 0xACE1, 0xFFFF, 12345, 777]
+    a, b = LFSRBank(seeds, bits=8), ReferenceLFSRBank(seeds, bits=8)
+    for step in range(40):
+        idx = [k for k in range(5) if (k + step) % 4]
+        a.select(idx)
+        b.select(idx)
+        np.testing.assert_array_equal(a.draw_ints(len(idx)), b.draw_ints(len(idx)))
+    np.testing.assert_array_equal(a.state, b.state)
+
+
+def test_oscillators_at_their_turning_points(model):
+    """The disc table updated in place equals the reference's gathered discs, at the ends of the sweep too."""
+    params = model.world_params()
+    scs = [random_world(k, params=params)[0] for k in range(3)]
+    a, b = famnn_batch(model, scs, range(3)), famnn_batch(model, scs, range(3), reference=True)
+    for w in (a, b):  # a sweep of exactly 2 m at 0.5 m a step: at b after 4 steps, back at a after 8
+        w.osc_b = w.osc_a + np.array([2.0, 0.0])
+        w.osc_speed = np.full_like(w.osc_speed, 0.5)
+        w.osc_phase = np.zeros_like(w.osc_phase)
+    idx = np.array([2, 0])
+    C = a.circles.shape[1]
+    for step in [0, 3, 4, 5, 8, 12, 4, 0]:  # back and forth: the in-place table follows
+        got = a.discs(idx, step)
+        np.testing.assert_array_equal(got, b.discs(idx, step))
+        np.testing.assert_array_equal(got[:, :C], a.circles[idx])
+    # at the ends, within a rounding: |b - a| is 2 m only to the last bit
+    np.testing.assert_allclose(a.discs(idx, 4)[:, C:, :2], a.osc_b[idx], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.discs(idx, 8)[:, C:, :2], a.osc_a[idx], rtol=0, atol=1e-12)
+
+
+def test_compiled_motion_equals_the_reference_under_both_blocked_policies(model):
+    """move and settle of BatchWorld (kernels) against ReferenceBatchWorld's numpy, on random decisions."""
+    rng = np.random.default_rng(3)
+    for policy in ("rotate", "stop"):
+        params = dataclasses.replace(model.world_params(), blocked_policy=policy)
+        scs = [random_world(k, params=params)[0] for k in range(8)]
+        a, b = BatchWorld(scs, controller=None), ReferenceBatchWorld(scs, controller=None)
+        for _ in range(60):
+            act = a.active()
+            if len(act) == 0:
+                break
+            stop = rng.random(len(act)) < 0.3
+            turn = rng.choice([-90.0, -45.0, 0.0, 45.0, 90.0], len(act))
+            a.move(act, stop, turn)
+            b.move(act, stop, turn)
+            gap = rng.uniform(-0.01, 1.0, len(act))
+            a.settle(act, gap)
+            b.settle(act, gap)
+            for f in FIELDS:
+                np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        assert len(set(a.status.tolist())) > 1
