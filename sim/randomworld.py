@@ -54,15 +54,19 @@ class RandomWorldSpec:
     max_tries: int = 200
 
 
-def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float):
-    """Boolean grid (ny, nx) of cells whose centre is within ``inflate`` of a static obstacle."""
+def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float, reference: bool = False):
+    """Boolean grid (ny, nx) of cells whose centre is within ``inflate`` of a static obstacle.
+
+    ``reference``: the distances by numpy (:func:`famnn.model.core.geometry.surface_distance`), not the kernel.
+    """
     x0, y0, x1, y1 = arena
     xs = np.arange(x0 + grid_m / 2, x1, grid_m)
     ys = np.arange(y0 + grid_m / 2, y1, grid_m)
     P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
     # The compiled kernel: geometry.surface_distance's arithmetic to the last bit, so the same grid
     # (tests/sim/test_randomworld.py), without the (cells, obstacles, 2) temporaries.
-    gap = K.surface_distance(P, obstacles.circles, obstacles.segments)
+    dist = G.surface_distance if reference else K.surface_distance
+    gap = dist(P, obstacles.circles, obstacles.segments)
     return (gap < inflate).reshape(len(ys), len(xs)), xs, ys
 
 
@@ -142,8 +146,8 @@ def _grid_dijkstra(free, sy, sx, ty, tx, side, diagonal):
 def shortest_path_length_reference(
     obstacles: Obstacles, arena, start, target, *, inflate: float, grid_m: float
 ) -> float:
-    """:func:`shortest_path_length` by scipy's sparse Dijkstra: the reference the compiled search is pinned to."""
-    occ, xs, ys = occupancy(obstacles, arena, inflate=inflate, grid_m=grid_m)
+    """:func:`shortest_path_length` by numpy and scipy's sparse Dijkstra: the reference of the compiled search."""
+    occ, xs, ys = occupancy(obstacles, arena, inflate=inflate, grid_m=grid_m, reference=True)
     ny, nx = occ.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
     free = ~occ
@@ -165,8 +169,14 @@ def shortest_path_length_reference(
     return float(d[idx[t]])
 
 
-def random_world(seed: int, *, spec: RandomWorldSpec | None = None, params: WorldParams | None = None):
-    """One random world as a :class:`Scenario`, and its shortest path length."""
+def random_world(
+    seed: int, *, spec: RandomWorldSpec | None = None, params: WorldParams | None = None, reference: bool = False
+):
+    """One random world as a :class:`Scenario`, and its shortest path length.
+
+    ``reference``: the path check by numpy and scipy (:func:`shortest_path_length_reference`); the
+    same world and the same length, slower (``famnn bench-nav`` times both).
+    """
     spec = spec or RandomWorldSpec()
     params = params or WorldParams()
     rng = np.random.default_rng(seed)
@@ -206,7 +216,8 @@ def random_world(seed: int, *, spec: RandomWorldSpec | None = None, params: Worl
             osc_speed=speed,
             osc_phase=rng.uniform(0.0, 1.0, size=len(osc_a)),
         )
-        L = shortest_path_length(obstacles, arena, start, target, inflate=params.vehicle_radius_m, grid_m=spec.grid_m)
+        search = shortest_path_length_reference if reference else shortest_path_length
+        L = search(obstacles, arena, start, target, inflate=params.vehicle_radius_m, grid_m=spec.grid_m)
         if np.isfinite(L):
             sc = Scenario(
                 name=f"random-{seed}",

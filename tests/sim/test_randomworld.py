@@ -16,7 +16,9 @@ ARENA = (0.0, 0.0, SPEC.arena_m, SPEC.arena_m)
 def reference_occupancy(obstacles, *, inflate, grid_m):
     occ, xs, ys = R.occupancy(obstacles, ARENA, inflate=inflate, grid_m=grid_m)
     P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    return occ, (G.surface_distance(P, obstacles.circles, obstacles.segments) < inflate).reshape(occ.shape)
+    ref = (G.surface_distance(P, obstacles.circles, obstacles.segments) < inflate).reshape(occ.shape)
+    np.testing.assert_array_equal(R.occupancy(obstacles, ARENA, inflate=inflate, grid_m=grid_m, reference=True)[0], ref)
+    return occ, ref
 
 
 def obstacles(circles, segments=None):
@@ -87,3 +89,14 @@ def test_coarser_grids_give_the_reference_length(grid_m):
         c = np.c_[rng.uniform(2, 18, (15, 2)), rng.uniform(0.3, 1.5, 15)]
         got, ref = both_lengths(obstacles(c), (1.5, 1.5), (18.5, 18.5), grid_m=grid_m)
         assert got == ref
+
+
+@pytest.mark.parametrize("seed", [0, 5, 9])
+def test_the_reference_generator_draws_the_same_world(seed):
+    sc, L = R.random_world(seed, spec=SPEC, params=PARAMS)
+    ref, Lr = R.random_world(seed, spec=SPEC, params=PARAMS, reference=True)
+    assert L == Lr
+    for f in ("circles", "segments", "osc_a", "osc_b", "osc_radius", "osc_speed", "osc_phase"):
+        np.testing.assert_array_equal(getattr(sc.obstacles, f), getattr(ref.obstacles, f))
+    np.testing.assert_array_equal(sc.starts, ref.starts)
+    np.testing.assert_array_equal(sc.headings_deg, ref.headings_deg)
