@@ -497,6 +497,33 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
     _write_report(out, "bench_worlds", report, bench_worlds_table(report), plot=plot_bench)
 
 
+@main.command("bench-nav")
+@MODEL
+@OUT
+@count_option("--worlds", 1000, help="Random worlds in the batch.")
+@count_option("--steps", 60, help="Steps of the batched figure.")
+@count_option("--generate", 40, help="Worlds generated per round for the generation figure.")
+@count_option("--repeats", 5, help="Rounds; every figure is the median over them.")
+@count_option("--threads", 2, help="The compiled batch is also timed on this many threads (1: not).")
+@count_option("--benchmark", 1000, least=0, help="Worlds of the random-world benchmark timed at the end (0: skip).")
+def bench_nav_cmd(
+    model_dir: Path, out: Path, worlds: int, steps: int, generate: int, repeats: int, threads: int, benchmark: int
+):
+    """Time batched navigation and world generation, numpy reference against compiled, side by side."""
+    from famnn.sim.studies.navbench import bench_nav, bench_nav_table  # see the note at the top
+
+    report = bench_nav(
+        TrainedModel.load(model_dir),
+        worlds=worlds,
+        steps=steps,
+        generate=generate,
+        repeats=repeats,
+        threads=threads,
+        benchmark=benchmark,
+    )
+    _write_report(out, "bench_nav", report, bench_nav_table(report), text=True)
+
+
 @main.command("scenario-study")
 @MODEL
 @OUT
