@@ -90,7 +90,7 @@ def bench_nav(
     scs = [w[0] for w in random_worlds(params, range(worlds))]
     seeds = range(worlds)
     # Compile (or load from numba's cache) every kernel before any timing.
-    famnn_batch(model, scs[:4], range(4)).run(steps=3)
+    famnn_batch(model, scs[:4], range(len(scs[:4]))).run(steps=3)
     random_world(0, params=params)
 
     paths = {
