@@ -27,7 +27,7 @@ from famnn.model.core import geometry as G
 from famnn.model.core import kernels as K
 from famnn.model.core import lfsr as L
 from famnn.model.core.kernels import JIT
-from famnn.model.core.sensors import Observation, free_distances_reference, readings, sense
+from famnn.model.core.sensors import Observation, free_distances_reference, readings_reference, sense
 from famnn.model.fixed import FixedController
 from famnn.model.training import fixed_model_for
 from famnn.sim.motion import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT, Vehicles
@@ -272,7 +272,8 @@ class BatchWorld(Vehicles):
 class ReferenceBatchWorld(BatchWorld):
     """:class:`BatchWorld` stepped by the numpy reference arithmetic, with no compiled kernel.
 
-    Sensing by :func:`famnn.model.core.sensors.free_distances_reference`, clearance by
+    Sensing by :func:`famnn.model.core.sensors.free_distances_reference` and
+    :func:`~famnn.model.core.sensors.readings_reference`, clearance by
     :func:`famnn.model.core.geometry.surface_distance` over each active world's gathered
     tables, and motion and outcomes in numpy, as the batch computed them before the kernels
     (:mod:`famnn.model.core.kernels`). It follows the same trajectories to the last bit
@@ -288,7 +289,7 @@ class ReferenceBatchWorld(BatchWorld):
         t = free_distances_reference(
             p, pos, heading, discs=self.discs(idx, self.step_index), segments=self.segments[idx]
         )
-        return readings(p, t, pos, self.target[idx], heading)
+        return readings_reference(p, t, pos, self.target[idx], heading)
 
     def clearance(self, idx, step) -> np.ndarray:
         gap = G.surface_distance(self.pos[idx], self.discs(idx, step), self.segments[idx])

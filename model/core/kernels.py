@@ -239,3 +239,37 @@ def table_rows(tables, width: int, n: int, rows=None) -> tuple[np.ndarray, np.nd
     if len(tables) != n:
         raise ValueError(f"one obstacle table per vehicle is needed; got {len(tables)} for {n} vehicles")
     return tables, np.arange(n, dtype=np.int64)
+
+
+@njit(**JIT)
+def read_cones(
+    t, pos, target, heading, atan, action_rad, sensor_range, gate_lo, gated, detected_max, rays, x_o, x_t, bearing, dist
+):
+    """:func:`.sensors.readings_reference`, compiled, but for the arctan2 (``atan``, numpy's).
+
+    From the free distances ``t`` (n, 5, R): the capped ``rays``, ``x_o`` (n, 5), the target's
+    ``dist`` (n,), ``bearing`` (n,) in degrees and ``x_t`` (n, 5), with the reference's operations
+    in its order: ``degrees(atan - heading) + 90`` wrapped by ``mod 360``, then
+    ``clip((1 + cos(theta_k - radians(bearing))) / 2, 0, 1)``.
+    """
+    n, n_cones, R = t.shape
+    for i in range(n):
+        dx = target[i, 0] - pos[i, 0]
+        dy = target[i, 1] - pos[i, 1]
+        d = np.sqrt(dx * dx + dy * dy)
+        dist[i] = d
+        gate = sensor_range
+        if gated:
+            gate = _min(_max(d, gate_lo), sensor_range)
+        for c in range(n_cones):
+            near = np.inf
+            for r in range(R):
+                v = _min(t[i, c, r], sensor_range)
+                rays[i, c, r] = v
+                near = _min(near, v)
+            x_o[i, c] = detected_max * near / sensor_range if near < gate else 1.0
+        b = np.mod(np.degrees(atan[i] - heading[i]) + 90.0, 360.0)
+        bearing[i] = b
+        phi = np.radians(b)
+        for c in range(n_cones):
+            x_t[i, c] = _min(_max((1.0 + np.cos(action_rad[c] - phi)) / 2.0, 0.0), 1.0)

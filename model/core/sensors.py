@@ -203,6 +203,53 @@ def readings(p: WorldParams, t, pos, target, heading) -> Observation:
 
     Caps the rays at the sensor range, turns the nearest echo of each cone into
     X_O (1.0 when free or gated beyond the target), and the target bearing into X_T.
+    Computed by :func:`famnn.model.core.kernels.read_cones`, to the last bit
+    :func:`readings_reference`; the bearing's arctan2 stays numpy's (numba's libm atan2
+    differs from numpy's SIMD loop in the last bit on some values).
+    """
+    t = np.ascontiguousarray(t, dtype=float)
+    pos = np.ascontiguousarray(pos, dtype=float).reshape(-1, 2)
+    target = np.ascontiguousarray(np.broadcast_to(target, pos.shape), dtype=float)
+    heading = np.ascontiguousarray(np.broadcast_to(heading, (len(pos),)), dtype=float)
+    n = len(pos)
+    delta = target - pos
+    atan = np.arctan2(delta[:, 1], delta[:, 0])
+    rays, x_o, x_t = np.empty_like(t), np.empty((n, t.shape[1])), np.empty((n, t.shape[1]))
+    bearing, dist = np.empty(n), np.empty(n)
+    K.read_cones(
+        t,
+        pos,
+        target,
+        heading,
+        atan,
+        _action_rad(),
+        float(p.sensor_range_m),
+        float(2 * p.step_m + p.reach_radius_m),
+        bool(p.gate_at_target),
+        float(p.detected_reading_max),
+        rays,
+        x_o,
+        x_t,
+        bearing,
+        dist,
+    )
+    return Observation(
+        x_t=x_t, x_o=x_o, rays=rays, target_bearing_deg=bearing, target_distance_m=dist, range_m=p.sensor_range_m
+    )
+
+
+@functools.cache
+def _action_rad() -> np.ndarray:
+    a = np.radians(S.ACTION_DEG).astype(float)
+    a.flags.writeable = False
+    return a
+
+
+def readings_reference(p: WorldParams, t, pos, target, heading) -> Observation:
+    """:func:`readings` in numpy: the readable reference that the compiled kernel is pinned to.
+
+    Caps the rays at the sensor range, turns the nearest echo of each cone into
+    X_O (1.0 when free or gated beyond the target), and the target bearing into X_T.
     """
     rays = np.minimum(t, p.sensor_range_m)
     near = rays.min(axis=-1)

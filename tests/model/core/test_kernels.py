@@ -7,6 +7,8 @@ corner cases by name (rays grazing a disc or a capsule, rays parallel to a side,
 an obstacle, degenerate segments, the broad phase's edge), then seeded random scenes and property tests.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -15,7 +17,7 @@ from hypothesis import strategies as st
 from famnn.model.core import geometry as G
 from famnn.model.core import kernels as K
 from famnn.model.core.params import WorldParams
-from famnn.model.core.sensors import free_distances, free_distances_reference, ray_angles
+from famnn.model.core.sensors import free_distances, free_distances_reference, ray_angles, readings, readings_reference
 
 P = WorldParams()
 RS = P.sense_radius_m
@@ -152,7 +154,7 @@ def test_random_scenes_read_the_same_bits(seed):
     k=st.integers(0, 5),
     s=st.integers(0, 4),
 )
-def test_property_readings_equal_the_reference(seed, n, k, s):
+def test_property_free_distances_equal_the_reference(seed, n, k, s):
     rng = np.random.default_rng(seed)
     pos, heading, discs, segments = scene(rng, n, k, s)
     same_readings(pos, heading, discs=discs if k else None, segments=segments if s else None)
@@ -185,3 +187,44 @@ def test_surface_distance_at_corners_and_per_world_tables():
     np.testing.assert_array_equal(
         bits(K.surface_distance(p, tables, segs, rows=rows)), bits(G.surface_distance(p, tables[rows], segs[rows]))
     )
+
+
+# -- readings ------------------------------------------------------------------------------------
+
+
+def same_observation(p, t, pos, target, heading):
+    got = readings(p, t, pos, target, heading)
+    ref = readings_reference(p, t, pos, target, heading)
+    for f in ("x_t", "x_o", "rays", "target_bearing_deg", "target_distance_m"):
+        np.testing.assert_array_equal(bits(getattr(got, f)), bits(getattr(ref, f)), err_msg=f)
+    return got
+
+
+@pytest.mark.parametrize("gate", [True, False])
+def test_readings_at_their_corners(gate):
+    """Free, touching and capped rays; the target on the vehicle, straight ahead, behind; the gate's edges."""
+    p = dataclasses.replace(P, gate_at_target=gate)
+    R, n_r = p.sensor_range_m, p.rays_per_sensor
+    t = np.full((6, 5, n_r), np.inf)
+    t[1] = 0.0  # touching
+    t[2] = R  # exactly at the range
+    t[3, :, 0] = np.nextafter(R, 0)  # a hair inside it
+    lo = 2 * p.step_m + p.reach_radius_m
+    t[4] = lo  # at the gate's lower edge
+    t[5, 2] = 1.0
+    pos = np.zeros((6, 2))
+    target = np.array([[0.0, 0.0], [0.0, 5.0], [0.0, -5.0], [lo, 0.0], [np.nextafter(lo, 0), 0.0], [-3.0, 1e-300]])
+    heading = np.array([0.0, np.pi / 2, np.pi / 2, 0.0, 2 * np.pi - 1e-16, np.pi])
+    got = same_observation(p, t, pos, target, heading)
+    assert (got.x_o[0] == 1.0).all() and (got.x_o[1] == 0.0).all()
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 12), gate=st.booleans())
+def test_property_observations_equal_the_reference(seed, n, gate):
+    p = dataclasses.replace(P, gate_at_target=gate)
+    rng = np.random.default_rng(seed)
+    t = rng.uniform(0, 1.5 * p.sensor_range_m, (n, 5, p.rays_per_sensor))
+    t[rng.random(t.shape) < 0.3] = np.inf
+    pos, target = rng.uniform(-10, 10, (n, 2)), rng.uniform(-10, 10, (n, 2))
+    same_observation(p, t, pos, target, rng.uniform(-4 * np.pi, 4 * np.pi, n))
