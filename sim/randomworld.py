@@ -22,7 +22,6 @@ The generator, with its defaults (``RandomWorldSpec``):
 
 from __future__ import annotations
 
-import heapq
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,16 +105,63 @@ def shortest_path_length(obstacles: Obstacles, arena, start, target, *, inflate:
     return float(_grid_dijkstra(~occ, s[0], s[1], t[0], t[1], 1.0 * grid_m, np.sqrt(2) * grid_m))
 
 
+@njit(inline="always", **JIT)
+def _heap_push(keys, cells, n, key, cell):
+    """Push (key, cell) onto the binary min-heap of ``n`` entries in ``keys``/``cells``; return the new size."""
+    i = n
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        cells[i] = cells[parent]
+        i = parent
+    keys[i] = key
+    cells[i] = cell
+    return n + 1
+
+
+@njit(inline="always", **JIT)
+def _heap_drop(keys, cells, n):
+    """Remove the top of the heap of ``n`` entries (read it first); return the new size."""
+    n -= 1
+    key = keys[n]
+    cell = cells[n]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and keys[c + 1] < keys[c]:
+            c += 1
+        if keys[c] >= key:
+            break
+        keys[i] = keys[c]
+        cells[i] = cells[c]
+        i = c
+    keys[i] = key
+    cells[i] = cell
+    return n
+
+
 @njit(**JIT)
 def _grid_dijkstra(free, sy, sx, ty, tx, side, diagonal):
-    """Dijkstra over the free cells of ``free`` (ny, nx) from (sy, sx) to (ty, tx); inf without a path."""
+    """Dijkstra over the free cells of ``free`` (ny, nx) from (sy, sx) to (ty, tx); inf without a path.
+
+    A binary heap in two arrays, with lazy deletion: a cell is pushed each time its distance
+    improves (at most once per incoming edge, 8 per cell) and skipped when popped settled.
+    """
     ny, nx = free.shape
     dist = np.full((ny, nx), np.inf)
     done = np.zeros((ny, nx), dtype=np.bool_)
+    keys = np.empty(8 * ny * nx + 1)
+    cells = np.empty(8 * ny * nx + 1, dtype=np.int64)
     dist[sy, sx] = 0.0
-    heap = [(0.0, sy * nx + sx)]
-    while heap:
-        d, k = heapq.heappop(heap)
+    n = _heap_push(keys, cells, 0, 0.0, sy * nx + sx)
+    while n > 0:
+        d = keys[0]
+        k = cells[0]
+        n = _heap_drop(keys, cells, n)
         y = k // nx
         x = k - y * nx
         if done[y, x]:
@@ -139,7 +185,7 @@ def _grid_dijkstra(free, sy, sx, ty, tx, side, diagonal):
                     nd = d + side
                 if nd < dist[v, u]:
                     dist[v, u] = nd
-                    heapq.heappush(heap, (nd, v * nx + u))
+                    n = _heap_push(keys, cells, n, nd, v * nx + u)
     return np.inf
 
 
