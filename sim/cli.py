@@ -9,7 +9,8 @@ defined once here:
   integer or 'all', not '0'";
 - the options: :data:`MODEL`, :data:`OUT`, :func:`bits_option`, :data:`SOURCE`, :data:`NOISE`,
   :func:`backend_option`, :func:`parallel_option`, :func:`seed_option`, :func:`count_option`,
-  :data:`WORKERS`, :data:`N_TEST`, :data:`WORLD`, and :func:`hdl_options`, which hands a
+  :data:`WORKERS` and :data:`SCHEDULER` (together :func:`cluster_options`, for every
+  campaign), :data:`N_TEST`, :data:`WORLD`, and :func:`hdl_options`, which hands a
   command one :class:`HdlOptions` (its checks and its hardware session);
 - the errors: :func:`user_errors` is the one place that turns the project's errors into
   click's, so that a mistake prints the usage or one line, and a bug its traceback. Every
@@ -34,6 +35,7 @@ from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.core.io import atomic_write_text
 from famnn.model.core.params import WorldParams
 from famnn.model.fixed import FixedModel
+from famnn.model.memory import image
 from famnn.sim import scenario as SC
 from famnn.sim.run import NOISES, make_controllers, noise_for, run_world, trace_csv, write_outputs
 from famnn.sim.scenario import ScenarioError
@@ -241,7 +243,33 @@ def seed_option(help: str):
     return click.option("--seed", default=0, show_default=True, type=int, help=help)
 
 
-WORKERS = count_option("--workers", 2, help="Designs built at once (processes).")
+WORKERS = count_option("--workers", 2, help="Worker processes of the local dask cluster (without --scheduler).")
+SCHEDULER = click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    default=None,
+    help="Send the jobs to the running dask scheduler at ADDRESS (e.g. tcp://10.0.0.5:8786) instead of "
+    "--workers local processes.",
+)
+
+
+def cluster_options(f):
+    """``--workers`` and ``--scheduler``: the command receives them as one ``cluster``
+    (:class:`famnn.sim.studies.jobs.Cluster`), and a job that fails or a scheduler that cannot be
+    reached is reported as ``Error: ...`` (exit 1)."""
+
+    @functools.wraps(f)
+    def command(*args, workers, scheduler, **kwargs):
+        from famnn.sim.studies.jobs import Cluster, JobFailed  # see the note at the top
+
+        with user_errors(usage=ValueError):  # an empty address
+            cluster = Cluster(scheduler=scheduler, workers=workers)
+        with user_errors(failure=JobFailed):
+            return f(*args, cluster=cluster, **kwargs)
+
+    return options(WORKERS, SCHEDULER)(command)
+
+
 N_TEST = count_option("--n-test", 10_000, least=100, help="Test situations per classifier.")
 WORLD = click.option(
     "--world",
@@ -488,12 +516,13 @@ def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits, source: 
 @OUT
 @count_option("--n", 200, help="Number of random worlds.")
 @seed_option("Seed of the random worlds.")
-def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
+@cluster_options
+def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, cluster):
     """Run FAMNN and a potential-field baseline on N seeded random worlds."""
     from famnn.sim.studies.evaluate import bench_worlds, bench_worlds_table  # see the note at the top
     from famnn.sim.studies.plots import plot_bench
 
-    report = bench_worlds(TrainedModel.load(model_dir), n=n, seed=seed)
+    report = bench_worlds(TrainedModel.load(model_dir), n=n, seed=seed, cluster=cluster)
     _write_report(out, "bench_worlds", report, bench_worlds_table(report), plot=plot_bench)
 
 
@@ -503,14 +532,17 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
 @count_option("--seeds", 20, help="Noise seeds 0..SEEDS-1.")
 @backend_option("float", "fixed", default="float")
 @NOISE
+@cluster_options
 @click.argument("scenarios", nargs=-1)
-def scenario_study_cmd(model_dir: Path, out: Path, seeds: int, backend: str, noise, scenarios: tuple):
+def scenario_study_cmd(model_dir: Path, out: Path, seeds: int, backend: str, noise, scenarios: tuple, cluster):
     """Run SCENARIOS (default: the paper's four) for noise seeds 0..SEEDS-1 and count outcomes."""
     from famnn.sim.studies.evaluate import scenario_study, scenario_study_table  # see the note at the top
 
     _noise(backend, noise)
     model = TrainedModel.load(model_dir)
-    report = scenario_study(model, scenarios=scenarios or SC.BUILTIN, seeds=seeds, backend=backend, noise=noise)
+    report = scenario_study(
+        model, scenarios=scenarios or SC.BUILTIN, seeds=seeds, backend=backend, noise=noise, cluster=cluster
+    )
     click.echo(scenario_study_table(report))
     _write_json(out / "scenario_study.json", report)
 
@@ -520,11 +552,12 @@ def scenario_study_cmd(model_dir: Path, out: Path, seeds: int, backend: str, noi
 @OUT
 @N_TEST
 @WORLD
-def train_study_cmd(seeds: int, out: Path, n_test: int, world: dict):
+@cluster_options
+def train_study_cmd(seeds: int, out: Path, n_test: int, world: dict, cluster):
     """Train with seeds 0..SEEDS-1 and tabulate the train_report figures."""
     from famnn.sim.studies.evaluate import train_study, train_study_table  # see the note at the top
 
-    report = train_study(seeds=seeds, n_test=n_test, world=world)
+    report = train_study(seeds=seeds, n_test=n_test, world=world, cluster=cluster)
     _write_json(out / "train_study.json", report)
     table = train_study_table(report)
     atomic_write_text(out / "train_study.md", table + "\n")
@@ -541,8 +574,16 @@ def train_study_cmd(seeds: int, out: Path, n_test: int, world: dict):
 @count_option(
     "--train-seeds", 0, least=0, help="Also measure the decision agreement of models trained with seeds 0..K-1."
 )
+@cluster_options
 def sweep_bits_cmd(
-    model_dir: Path, out: Path, min_bits: int, max_bits: int, vectors: int, scenario_seeds: int, train_seeds: int
+    model_dir: Path,
+    out: Path,
+    min_bits: int,
+    max_bits: int,
+    vectors: int,
+    scenario_seeds: int,
+    train_seeds: int,
+    cluster,
 ):
     """Agreement of fixed with float, scenario outcomes and memory, for input widths MIN..MAX."""
     from famnn.sim.studies.compare import sweep_bits, sweep_bits_table  # see the note at the top
@@ -556,6 +597,7 @@ def sweep_bits_cmd(
         n_vectors=vectors,
         scenario_seeds=scenario_seeds,
         train_seeds=train_seeds,
+        cluster=cluster,
     )
     _write_report(out, "sweep_bits", report, sweep_bits_table(report), plot=plot_sweep)
 
@@ -613,13 +655,13 @@ def synth_cmd(directory: Path, family: str):
 @parallel_option(default="1,2,4,8,16,all", many=True)
 @bits_option(many=True, default="8,10,12")
 @SOURCE
-@WORKERS
-def sweep_hw_cmd(model_dir: Path, out: Path, parallel: tuple, bits: tuple, source: str, workers: int):
+@cluster_options
+def sweep_hw_cmd(model_dir: Path, out: Path, parallel: tuple, bits: tuple, source: str, cluster):
     """Synthesise and simulate famnn_nav over P x n: LUT/FF/DSP/BRAM, logic levels, cycles, Pareto figure."""
     from famnn.sim.studies.sweep import sweep_hw, sweep_table, write_sweep  # see the note at the top
 
     TrainedModel.load(model_dir)  # a clear error before any worker starts
-    report = sweep_hw(model_dir, out, parallel=parallel, widths=bits, source=source, workers=workers)
+    report = sweep_hw(model_dir, out, parallel=parallel, widths=bits, source=source, cluster=cluster)
     write_sweep(report, out)
     click.echo(sweep_table(report))
     click.echo(f"report: {out / 'sweep_hw.json'}, figure: {out / 'sweep_hw.png'}")
@@ -632,8 +674,8 @@ def sweep_hw_cmd(model_dir: Path, out: Path, parallel: tuple, bits: tuple, sourc
 @parallel_option(default="1,all", many=True)
 @count_option("--vectors", 20_000, least=100, help="Navigation vectors for recognition.")
 @count_option("--seed", 0, least=0, help="Baselines' initial weights and the vectors.")
-@WORKERS
-def fpga_claim_cmd(model_dir: Path, out: Path, bits, parallel: tuple, vectors: int, seed: int, workers: int):
+@cluster_options
+def fpga_claim_cmd(model_dir: Path, out: Path, bits, parallel: tuple, vectors: int, seed: int, cluster):
     """Test the paper's claim: FAMNN1/FAMNN2 against back-propagation NN1 (5-5-6) and NN2 (5-15-30) on an FPGA."""
     from famnn.sim.studies.claim import claim_table, fpga_claim, write_claim  # see the note at the top
 
@@ -646,7 +688,7 @@ def fpga_claim_cmd(model_dir: Path, out: Path, bits, parallel: tuple, vectors: i
         parallel=parallel,
         n_vectors=vectors,
         seed=seed,
-        workers=workers,
+        cluster=cluster,
     )
     write_claim(report, out)
     click.echo(claim_table(report))
@@ -667,8 +709,16 @@ def fpga_claim_cmd(model_dir: Path, out: Path, bits, parallel: tuple, vectors: i
     type=click.Choice(["SensorStuck", "Dropout", "ReadingNoise", "CategoryLost", "BitFlips"]),
     help="Run only these kinds of fault (repeatable); the fault-free reference always runs.",
 )
+@cluster_options
 def faults_cmd(
-    model_dir: Path, out: Path, worlds: int, scenario_seeds: int, vectors: int, flip_draws: int, kinds: tuple
+    model_dir: Path,
+    out: Path,
+    worlds: int,
+    scenario_seeds: int,
+    vectors: int,
+    flip_draws: int,
+    kinds: tuple,
+    cluster,
 ):
     """Fault-injection campaign on the fixed-point controller: sensors, categories, weight bits."""
     from famnn.sim.studies.faults import campaign, default_faults, faults_table  # see the note at the top
@@ -681,9 +731,34 @@ def faults_cmd(
         flip_draws=flip_draws,
         kinds=kinds or None,
     )
-    report = campaign(model, faults=fl, n_vectors=vectors, n_worlds=worlds, scenario_seeds=scenario_seeds)
+    report = campaign(
+        model, faults=fl, n_vectors=vectors, n_worlds=worlds, scenario_seeds=scenario_seeds, cluster=cluster
+    )
     plot_faults(report, out / "faults.png")
     _write_report(out, "faults_report", report, faults_table(report))
+
+
+@main.command("seu-map")
+@MODEL
+@OUT
+@count_option("--worlds", 100, help="Random worlds per flip: the first N of bench-worlds.")
+@click.option(
+    "--sample", type=click.IntRange(min=1), default=None, help="Flip a seeded sample of K bits instead of every bit."
+)
+@seed_option("Seed of the --sample draw.")
+@SOURCE
+@cluster_options
+def seu_map_cmd(model_dir: Path, out: Path, worlds: int, sample, seed: int, source: str, cluster):
+    """Flip every bit of every memory of the hardware, one at a time, and measure each on the fixed backend."""
+    from famnn.sim.studies.plots import plot_seu_map  # see the note at the top
+    from famnn.sim.studies.seu import collision_list, seu_bits, seu_map, seu_table
+
+    model = TrainedModel.load(model_dir)
+    with user_errors(usage=ValueError):  # a sample larger than the memories
+        seu_bits(image(training.fixed_model_for(model, source=source)), sample=sample, seed=seed)
+    report = seu_map(model, n_worlds=worlds, sample=sample, seed=seed, source=source, cluster=cluster)
+    atomic_write_text(out / "seu_collisions.txt", collision_list(report) + "\n")
+    _write_report(out, "seu_map", report, seu_table(report), plot=plot_seu_map, text=True)
 
 
 @main.command("bench")
@@ -691,12 +766,13 @@ def faults_cmd(
 @OUT
 @count_option("--repeats", 3, help="Runs per figure.")
 @click.option("--quick", is_flag=True, help="Small sizes, for a smoke run (the figures are not the reported ones).")
-def bench_cmd(model_dir: Path, out: Path, repeats: int, quick: bool):
+@cluster_options
+def bench_cmd(model_dir: Path, out: Path, repeats: int, quick: bool, cluster):
     """Measure SFAM throughput, navigation speed (single and batched), the 1,000-world benchmark and HIL speed."""
     from famnn.sim.studies.bench import bench, bench_table  # see the note at the top
 
     model = TrainedModel.load(model_dir)
-    report = bench(model, training.training_data(model), repeats=repeats, quick=quick)
+    report = bench(model, training.training_data(model), repeats=repeats, quick=quick, cluster=cluster)
     _write_report(out, "bench_report", report, bench_table(report), text=True)
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from tqdm import tqdm
@@ -21,9 +20,9 @@ from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.sim.baseline import PotentialFieldController
 from famnn.sim.batch import BatchWorld, famnn_batch
-from famnn.sim.randomworld import random_world
 from famnn.sim.run import make_controllers, run_world
-from famnn.sim.studies.evaluate import labelled_vectors, navigation_observations
+from famnn.sim.studies.evaluate import labelled_vectors, navigation_observations, random_worlds
+from famnn.sim.studies.jobs import Campaign
 
 
 def timed(fn, repeats: int) -> dict:
@@ -97,24 +96,15 @@ def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0)
     return out
 
 
-def _world(args):
-    k, params = args
-    return random_world(k, params=params)
+def navigation_speed(
+    model, *, single_worlds: int, batch_worlds: int, batch_steps: int, repeats: int, campaign: Campaign
+) -> dict:
+    """Vehicle-steps per second: one world at a time in a Python loop, and many worlds advanced together.
 
-
-def random_worlds(params, seeds, *, workers: int = 2):
-    """The random worlds of ``seeds`` with their shortest paths, generated on ``workers`` processes."""
-    jobs = [(k, params) for k in seeds]
-    if workers <= 1:
-        return [_world(j) for j in jobs]
-    with ProcessPoolExecutor(workers) as pool:
-        return list(pool.map(_world, jobs, chunksize=16))
-
-
-def navigation_speed(model, *, single_worlds: int, batch_worlds: int, batch_steps: int, repeats: int) -> dict:
-    """Vehicle-steps per second: one world at a time in a Python loop, and many worlds advanced together."""
+    The worlds are generated on the open ``campaign``'s cluster, outside the timed runs.
+    """
     params = model.world_params()
-    worlds = random_worlds(params, range(max(single_worlds, batch_worlds)))
+    worlds = random_worlds(params, range(max(single_worlds, batch_worlds)), campaign=campaign)
     scs = [w[0] for w in worlds]
 
     def single():
@@ -138,11 +128,14 @@ def navigation_speed(model, *, single_worlds: int, batch_worlds: int, batch_step
     }
 
 
-def random_world_benchmark(model, *, n: int, workers: int = 2) -> dict:
-    """The random-world benchmark (FAMNN and the potential field) over ``n`` worlds, batched; timed parts."""
+def random_world_benchmark(model, *, n: int, campaign: Campaign) -> dict:
+    """The random-world benchmark (FAMNN and the potential field) over ``n`` worlds, batched; timed parts.
+
+    The worlds are generated on the open ``campaign``'s cluster (``generate_worlds`` times that).
+    """
     params = model.world_params()
     t0 = time.perf_counter()
-    worlds = random_worlds(params, range(n), workers=workers)
+    worlds = random_worlds(params, range(n), campaign=campaign)
     t1 = time.perf_counter()
     scs = [w[0] for w in worlds]
     fam = famnn_batch(model, scs, range(n))
@@ -214,7 +207,13 @@ def _interval(fixed, P):
     return max(math.ceil(c / (c if P == "all" else min(P, c))) for c in C)
 
 
-def bench(model, data, *, repeats: int = 3, quick: bool = False, progress: bool = True) -> dict:
+def bench(model, data, *, repeats: int = 3, quick: bool = False, cluster=None, progress: bool = True) -> dict:
+    """Every figure of ``famnn bench``; the random worlds are generated on ``cluster`` (one campaign for all)."""
+    with Campaign(cluster) as c:
+        return _bench(model, data, repeats=repeats, quick=quick, campaign=c, progress=progress)
+
+
+def _bench(model, data, *, repeats: int, quick: bool, campaign: Campaign, progress: bool) -> dict:
     parts = {
         "sfam": lambda: sfam_throughput(model, data, n_vectors=10_000 if quick else 100_000, repeats=repeats),
         "vehicle_steps_per_s": lambda: navigation_speed(
@@ -223,8 +222,9 @@ def bench(model, data, *, repeats: int = 3, quick: bool = False, progress: bool 
             batch_worlds=100 if quick else 1000,
             batch_steps=20 if quick else 60,
             repeats=repeats,
+            campaign=campaign,
         ),
-        "random_world_benchmark": lambda: random_world_benchmark(model, n=50 if quick else 1000),
+        "random_world_benchmark": lambda: random_world_benchmark(model, n=50 if quick else 1000, campaign=campaign),
         "hardware_simulation": lambda: hardware_simulation(
             model, decisions=30 if quick else 300, repeats=repeats, verilator=not quick
         ),

@@ -37,8 +37,9 @@ from famnn.model.core.io import atomic_write_text, write_if_changed
 from famnn.model.mlp import MLP, IntMLP, MLPConfig
 from famnn.model.training import fixed_model_for
 from famnn.sim.studies.evaluate import labelled_vectors
+from famnn.sim.studies.jobs import run_jobs
 from famnn.sim.studies.plots import plot_claim
-from famnn.sim.studies.sweep import RESOURCES, run_jobs, stream_cycles, synth_figures
+from famnn.sim.studies.sweep import RESOURCES, stream_cycles, synth_figures
 
 COMPARED = ("LUT", "FF", "DSP48E1", "BRAM", "LUT_fabric_only", "FF_fabric_only")
 PAIRS = (("famnn1", "nn1", 5, S.N_TARGET_CLASSES), ("famnn2", "nn2", 15, S.N_OBSTACLE_CLASSES))
@@ -156,10 +157,15 @@ def fpga_claim(
     parallel=(1, "all"),
     n_vectors: int = 20_000,
     seed: int = 0,
-    workers: int = 2,
+    cluster=None,
     progress: bool = True,
 ) -> dict:
-    out = Path(out)
+    """Train the baselines, measure recognition, and build every design as one job on ``cluster``.
+
+    Each job writes its design's folder under ``out``, which the workers must see at the same
+    (absolute) path.
+    """
+    out = Path(out).resolve()  # a worker's working directory is its own
     fixed = fixed_model_for(model, spec=spec)
     mlps = train_baselines(data, seed=seed)
     ints = {name: IntMLP(net, fixed.spec) for name, net in mlps.items()}
@@ -196,7 +202,9 @@ def fpga_claim(
             )
     t = time.perf_counter()
     # The largest designs (P = all, NN2) first, so that the workers finish together.
-    designs = run_jobs(build_design, jobs[::-1], workers=workers, desc="fpga-claim", progress=progress)
+    designs = run_jobs(
+        build_design, jobs[::-1], cluster=cluster, desc="fpga-claim", name=lambda j: j["name"], progress=progress
+    )
     order = {j["name"]: k for k, j in enumerate(jobs)}
     designs.sort(key=lambda d: order[d["name"]])
     n = fixed.spec.n

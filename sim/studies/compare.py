@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from tqdm import tqdm
 
 from famnn.model.controller import float_decision
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
@@ -13,6 +14,7 @@ from famnn.model.training import TrainingConfig, fixed_model_for, train, trainin
 from famnn.sim import scenario as SC
 from famnn.sim.run import TRACE_COLUMNS, fixed_controllers, make_controllers, run_world
 from famnn.sim.studies.evaluate import navigation_observations
+from famnn.sim.studies.jobs import Campaign
 
 ACTION = TRACE_COLUMNS.index("action")
 T_CLASS = TRACE_COLUMNS.index("t_class")
@@ -145,6 +147,58 @@ def decision_agreement(model, widths, *, n_vectors: int, seed: int = 0, params=N
     return out
 
 
+@dataclass(frozen=True)
+class _Widths:
+    """What every width's job of :func:`sweep_bits` reads."""
+
+    model: object
+    data: dict | None
+    X_T: np.ndarray
+    X_O: np.ndarray
+    n_int: np.ndarray
+    float_decisions: tuple  # T classes, O classes and actions of the float model on the vectors
+    scenarios: list
+    scenario_seeds: int
+    base: FixedSpec
+
+
+def _width_row(sh: _Widths, job) -> dict:
+    n, source = job
+    spec = FixedSpec(n=n, weight_frac=sh.base.weight_frac, noise_bits=sh.base.noise_bits)
+    q = Quantiser(spec)
+    if source == "quantised":
+        fixed = FixedModel.quantised(sh.model, spec)
+    else:
+        fixed = FixedModel.trained(sh.model, sh.data, spec)
+    r = fixed.decide_codes(q(sh.X_T), q(sh.X_O), sh.n_int)
+    scen = {}
+    for sc in sh.scenarios:
+        ok = 0
+        for s in range(sh.scenario_seeds):
+            res = run_world(sc.world(fixed_controllers(fixed, n=sc.n_vehicles, seed=s)), record=False)
+            ok += all(o == "reached" for o in res.outcomes)
+        scen[sc.name] = ok
+    ft, fo, fa = sh.float_decisions
+    return {
+        "n": n,
+        "source": source,
+        "t_agreement": float(np.mean(r.t_class == ft)),
+        "o_agreement": float(np.mean(r.o_class == fo)),
+        "decision_agreement": float(np.mean(r.action == fa)),
+        "famnn1_categories": fixed.famnn1.n_categories,
+        "famnn2_categories": fixed.famnn2.n_categories,
+        "scenarios_all_reached": scen,
+        "scenario_seeds": sh.scenario_seeds,
+        "memory_bits": fixed.memory_bits(),
+    }
+
+
+def _training_seed(shared, ts) -> dict:
+    cfg, world, widths, n_vectors = shared
+    m, _ = train(seed=ts, config=TrainingConfig(**cfg), world_params=world)
+    return decision_agreement(m, widths, n_vectors=n_vectors, seed=ts, params=world)
+
+
 def sweep_bits(
     model,
     *,
@@ -154,14 +208,17 @@ def sweep_bits(
     sources=("quantised", "trained"),
     seed: int = 0,
     train_seeds: int = 0,
+    cluster=None,
     progress: bool = True,
 ) -> dict:
     """Agreement with float, scenario outcomes and memory for each input width ``n``.
 
     With ``train_seeds = K > 0`` it also measures the decision agreement of
     models trained with seeds 0..K-1 (same configuration), and names the
-    smallest ``n`` that reaches 99.9 % for all of them.
+    smallest ``n`` that reaches 99.9 % for all of them. One job per (width, source) and per
+    training seed on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`).
     """
+    widths = list(widths)
     obs = navigation_observations(
         model, n_steps=n_vectors, seed=seed, params=model.world_params(), progress=progress, desc="navigation vectors"
     )
@@ -169,40 +226,25 @@ def sweep_bits(
     data = training_data(model) if "trained" in sources else None
     world = model.world_params()
     scenarios = [SC.load(name, base=world) for name in SC.BUILTIN]
-    rows = []
     base = FixedSpec()
     lfsr = LFSR(seed=0xACE1, bits=base.noise_bits)
     n_int = lfsr.draw_ints(len(X_T)) + 1
-    ft, fo, fa = float_decisions(model, X_T, X_O, n_int / float(base.noise_max))
-    for n in tqdm(widths, desc="widths", disable=not progress):
-        spec = FixedSpec(n=n, weight_frac=base.weight_frac, noise_bits=base.noise_bits)
-        q = Quantiser(spec)
-        xt, xo = q(X_T), q(X_O)
-        for source in sources:
-            fixed = (
-                FixedModel.quantised(model, spec) if source == "quantised" else FixedModel.trained(model, data, spec)
-            )
-            r = fixed.decide_codes(xt, xo, n_int)
-            scen = {}
-            for sc in scenarios:
-                ok = 0
-                for s in range(scenario_seeds):
-                    res = run_world(sc.world(fixed_controllers(fixed, n=sc.n_vehicles, seed=s)), record=False)
-                    ok += all(o == "reached" for o in res.outcomes)
-                scen[sc.name] = ok
-            rows.append(
-                {
-                    "n": n,
-                    "source": source,
-                    "t_agreement": float(np.mean(r.t_class == ft)),
-                    "o_agreement": float(np.mean(r.o_class == fo)),
-                    "decision_agreement": float(np.mean(r.action == fa)),
-                    "famnn1_categories": fixed.famnn1.n_categories,
-                    "famnn2_categories": fixed.famnn2.n_categories,
-                    "scenarios_all_reached": scen,
-                    "scenario_seeds": scenario_seeds,
-                    "memory_bits": fixed.memory_bits(),
-                }
+    fdec = float_decisions(model, X_T, X_O, n_int / float(base.noise_max))
+    sh = _Widths(model, data, X_T, X_O, n_int, fdec, scenarios, scenario_seeds, base)
+    jobs = [(n, source) for n in widths for source in sources]
+    with Campaign(cluster) as c:
+        rows = c.run(_width_row, jobs, desc="widths", shared=sh, name=lambda j: f"n={j[0]} {j[1]}", progress=progress)
+        if train_seeds:
+            cfg = dict(model.meta["training"])
+            cfg.pop("nn3_schedule")
+            cfg["obstacle_radius_m"] = tuple(cfg["obstacle_radius_m"])
+            agreements = c.run(
+                _training_seed,
+                range(train_seeds),
+                desc="training seeds",
+                shared=(cfg, world, widths, n_vectors),
+                name=lambda ts: f"training seed {ts}",
+                progress=progress,
             )
     best = {}
     for source in sources:
@@ -217,13 +259,7 @@ def sweep_bits(
         "smallest_n_at_999": best,
     }
     if train_seeds:
-        cfg = dict(model.meta["training"])
-        cfg.pop("nn3_schedule")
-        cfg["obstacle_radius_m"] = tuple(cfg["obstacle_radius_m"])
-        per_seed = {}
-        for ts in tqdm(range(train_seeds), desc="training seeds", disable=not progress):
-            m, _ = train(seed=ts, config=TrainingConfig(**cfg), world_params=world)
-            per_seed[ts] = decision_agreement(m, widths, n_vectors=n_vectors, seed=ts, params=world)
+        per_seed = dict(enumerate(agreements))
         ok = [n for n in widths if all(per_seed[ts][n] >= 0.999 for ts in per_seed)]
         report["training_seeds"] = {
             "decision_agreement": per_seed,

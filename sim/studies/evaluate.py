@@ -27,8 +27,10 @@ from famnn.sim import scenario as SC
 from famnn.sim.baseline import PotentialFieldController
 from famnn.sim.randomworld import RandomWorldSpec, random_world
 from famnn.sim.run import make_controllers, noise_for, run_world
+from famnn.sim.studies.jobs import Campaign, run_jobs
 
 TEST_SEED_BASE = 10**6
+WORLDS_PER_JOB = 10  # random worlds generated per job
 
 
 def navigation_observations(
@@ -153,21 +155,28 @@ def _check_seeds(study: str, seeds) -> None:
         raise ValueError(f"{study} seeds must be a positive integer, not {seeds!r}")
 
 
-def train_study(*, seeds: int, n_test: int = 10_000, world: dict | None = None, progress: bool = True) -> dict:
+def _train_seed(job) -> dict:
+    seed, n_test, world = job
+    model, data = train(seed=seed, world_params=WorldParams(**world))
+    rep = classifier_report(model, data, n_test=n_test, seed=seed)
+    return {"seed": seed, "famnn1": rep["famnn1"], "famnn2": rep["famnn2"]}
+
+
+def train_study(
+    *, seeds: int, n_test: int = 10_000, world: dict | None = None, cluster=None, progress: bool = True
+) -> dict:
     """Train with seeds ``0..seeds-1`` and measure each as ``famnn train`` does (train_study.json).
 
     ``world`` holds the overridden :class:`~famnn.model.core.params.WorldParams` fields (the
     report records them as given). The report's ``rows`` hold each seed's FAMNN1 and FAMNN2
-    figures of :func:`classifier_report`, its ``summary`` is :func:`train_summary`.
+    figures of :func:`classifier_report`, its ``summary`` is :func:`train_summary`. One job per
+    seed on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`).
     """
     _check_seeds("train_study", seeds)
     world = dict(world or {})
-    wp = WorldParams(**world)
-    rows = []
-    for s in tqdm(range(seeds), desc="seeds", disable=not progress):
-        model, data = train(seed=s, world_params=wp)
-        rep = classifier_report(model, data, n_test=n_test, seed=s)
-        rows.append({"seed": s, "famnn1": rep["famnn1"], "famnn2": rep["famnn2"]})
+    WorldParams(**world)  # refused here, before any job
+    jobs = [(s, n_test, world) for s in range(seeds)]
+    rows = run_jobs(_train_seed, jobs, cluster=cluster, desc="seeds", name=lambda j: f"seed {j[0]}", progress=progress)
     return {"seeds": seeds, "n_test": n_test, "world": world, "summary": train_summary(rows), "rows": rows}
 
 
@@ -206,39 +215,57 @@ def train_study_table(report: dict) -> str:
     return "\n".join(lines)
 
 
+def _scenario_run(shared, job) -> dict:
+    model, loaded, backend, noise = shared
+    k, seed = job
+    sc = loaded[k]
+    ctrls = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, noise=noise)
+    r = run_world(sc.world(ctrls), record=False)
+    return {"outcomes": list(r.outcomes), "steps": int(r.steps.max())}
+
+
 def scenario_study(
-    model, *, scenarios=SC.BUILTIN, seeds: int, backend: str = "float", noise: str | None = None, progress: bool = True
+    model,
+    *,
+    scenarios=SC.BUILTIN,
+    seeds: int,
+    backend: str = "float",
+    noise: str | None = None,
+    cluster=None,
+    progress: bool = True,
 ) -> dict:
     """Run each scenario for noise seeds ``0..seeds-1`` and count the outcomes (scenario_study.json).
 
     ``scenarios`` are names or .toml paths (:func:`famnn.sim.scenario.load`); every one is loaded,
     and the backend ("float" or "fixed") and noise checked, before the first run. Per scenario: the seeds in which every
     vehicle reached its target, the count of each vehicle outcome, and the median of the runs'
-    lengths in steps.
+    lengths in steps. One job per run on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`).
     """
     _check_seeds("scenario_study", seeds)
     if backend not in ("float", "fixed"):
         raise ValueError(f"scenario_study backend must be 'float' or 'fixed', not {backend!r}")
     noise_for(backend, noise)
     loaded = [SC.load(name, base=model.world_params()) for name in scenarios]
+    jobs = [(k, seed) for k in range(len(loaded)) for seed in range(seeds)]
+    runs = run_jobs(
+        _scenario_run,
+        jobs,
+        cluster=cluster,
+        desc="scenario runs",
+        shared=(model, loaded, backend, noise),
+        name=lambda j: f"{loaded[j[0]].name}, seed {j[1]}",
+        progress=progress,
+    )
     report = {"seeds": seeds, "backend": backend, "noise": noise, "scenarios": {}}
-    bar = tqdm(total=len(loaded) * seeds, desc="scenario runs", disable=not progress, leave=False)
-    for sc in loaded:
-        outcomes, all_ok, steps = Counter(), 0, []
-        for seed in range(seeds):
-            ctrls = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, noise=noise)
-            r = run_world(sc.world(ctrls), record=False)
-            outcomes.update(r.outcomes)
-            all_ok += all(o == "reached" for o in r.outcomes)
-            steps.append(int(r.steps.max()))
-            bar.update()
+    for k, sc in enumerate(loaded):
+        mine = runs[k * seeds : (k + 1) * seeds]
+        outcomes = Counter(o for r in mine for o in r["outcomes"])
         report["scenarios"][sc.name] = {
             "vehicles": sc.n_vehicles,
-            "seeds_all_reached": all_ok,
+            "seeds_all_reached": sum(all(o == "reached" for o in r["outcomes"]) for r in mine),
             "vehicle_outcomes": dict(outcomes),
-            "steps_median": float(np.median(steps)),
+            "steps_median": float(np.median([r["steps"] for r in mine])),
         }
-    bar.close()
     return report
 
 
@@ -254,30 +281,53 @@ def scenario_study_table(report: dict) -> str:
 OUTCOME_NAMES = ("reached", "collision", "stopped", "timeout")
 
 
+def _bench_world(shared, k) -> dict:
+    model, seed, spec, params = shared
+    world = seed * 100_000 + k
+    sc, L = random_world(world, spec=spec, params=params)
+    ctrls = {
+        "famnn": make_controllers(model, n=1, seed=world),
+        "potential_field": [PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor)],
+    }
+    out = {}
+    for name, c in ctrls.items():
+        r = run_world(sc.world(c), record=False)
+        out[name] = {
+            "world": world,
+            "outcome": r.outcomes[0],
+            "steps": int(r.steps[0]),
+            "path_length_m": float(r.path_length[0]),
+            "shortest_m": L,
+        }
+    return out
+
+
 def bench_worlds(
-    model, *, n: int, seed: int = 0, spec: RandomWorldSpec | None = None, params=None, progress: bool = True
+    model,
+    *,
+    n: int,
+    seed: int = 0,
+    spec: RandomWorldSpec | None = None,
+    params=None,
+    cluster=None,
+    progress: bool = True,
 ):
-    """Run FAMNN (float) and the potential-field baseline on the same ``n`` random worlds."""
+    """Run FAMNN (float) and the potential-field baseline on the same ``n`` random worlds.
+
+    One job per world on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`).
+    """
     spec = spec or RandomWorldSpec()
     params = params or model.world_params()
-    per = {"famnn": [], "potential_field": []}
-    for k in tqdm(range(n), desc="random worlds", disable=not progress):
-        sc, L = random_world(seed * 100_000 + k, spec=spec, params=params)
-        ctrls = {
-            "famnn": make_controllers(model, n=1, seed=seed * 100_000 + k),
-            "potential_field": [PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor)],
-        }
-        for name, c in ctrls.items():
-            r = run_world(sc.world(c), record=False)
-            per[name].append(
-                {
-                    "world": seed * 100_000 + k,
-                    "outcome": r.outcomes[0],
-                    "steps": int(r.steps[0]),
-                    "path_length_m": float(r.path_length[0]),
-                    "shortest_m": L,
-                }
-            )
+    runs = run_jobs(
+        _bench_world,
+        range(n),
+        cluster=cluster,
+        desc="random worlds",
+        shared=(model, seed, spec, params),
+        name=lambda k: f"world {seed * 100_000 + k}",
+        progress=progress,
+    )
+    per = {name: [r[name] for r in runs] for name in ("famnn", "potential_field")}
     report = {"n_worlds": n, "seed": seed, "spec": {k: getattr(spec, k) for k in spec.__dataclass_fields__}}
     for name, rows in per.items():
         c = Counter(r["outcome"] for r in rows)
@@ -316,3 +366,18 @@ def labelled_vectors(model, *, n: int, seed: int) -> dict:
         "famnn1": (obs["X_T"][:n], S.target_class(obs["bearing"][:n])),
         "famnn2": (obs["X_O"][det][:n], mask[det][:n]),
     }
+
+
+def _worlds(params, seeds) -> list:
+    return [random_world(k, params=params) for k in seeds]
+
+
+def random_worlds(params, seeds, *, cluster=None, campaign: Campaign | None = None, progress: bool = False) -> list:
+    """The random worlds of ``seeds`` (:func:`famnn.sim.randomworld.random_world`) with their shortest paths.
+
+    Generated as jobs of :data:`WORLDS_PER_JOB` worlds, on ``cluster`` or on the open ``campaign``.
+    """
+    kw = dict(desc="random worlds", shared=params, chunk=WORLDS_PER_JOB, name=str, progress=progress)
+    if campaign is not None:
+        return campaign.run(_worlds, list(seeds), **kw)
+    return run_jobs(_worlds, list(seeds), cluster=cluster, **kw)

@@ -15,10 +15,9 @@ reference is the same campaign without a fault. For each fault it measures:
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from tqdm import tqdm
 
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import Quantiser
@@ -26,9 +25,9 @@ from famnn.model.core.lfsr import LFSR
 from famnn.model.faults import BitFlips, CategoryLost, Dropout, Fault, ReadingNoise, SensorStuck
 from famnn.model.training import fixed_model_for
 from famnn.sim import scenario as SC
-from famnn.sim.randomworld import random_world
 from famnn.sim.run import fixed_controllers, run_world, vehicle_seeds
-from famnn.sim.studies.evaluate import OUTCOME_NAMES, navigation_observations
+from famnn.sim.studies.evaluate import OUTCOME_NAMES, navigation_observations, random_worlds
+from famnn.sim.studies.jobs import Campaign
 
 
 class FaultyController:
@@ -93,16 +92,18 @@ def recognition(fixed, fault: Fault, X_T, X_O, y_T, y_O, noise_int, ref_action, 
     }
 
 
-def navigation(fixed, fault: Fault, *, n_worlds: int, scenarios, scenario_seeds: int, params) -> dict:
+def navigation(fixed, fault: Fault, *, worlds, scenarios, scenario_seeds: int) -> dict:
+    """Outcome rates over the random ``worlds`` (world ``k`` with noise seed ``k``), and the share of the
+    ``scenarios``' runs (noise seeds ``0..scenario_seeds-1``) in which every vehicle arrived."""
     faulty = fault.model(fixed)
+    n_worlds = len(worlds)
 
     def controllers(n, seed):
         inner = fixed_controllers(faulty, n=n, seed=seed)
         return [FaultyController(c, fault, seed=s) for c, s in zip(inner, vehicle_seeds(seed, n))]
 
     counts = Counter()
-    for k in range(n_worlds):
-        sc, _ = random_world(k, params=params)
+    for k, sc in enumerate(worlds):
         counts.update(run_world(sc.world(controllers(1, k)), record=False).outcomes)
     ok = total = 0
     for sc in scenarios:
@@ -116,6 +117,32 @@ def navigation(fixed, fault: Fault, *, n_worlds: int, scenarios, scenario_seeds:
     }
 
 
+@dataclass(frozen=True)
+class _Shared:
+    """What every fault's job reads: the fault-free model, vectors and reference, the worlds and scenarios."""
+
+    fixed: object
+    X_T: np.ndarray
+    X_O: np.ndarray
+    y_T: np.ndarray
+    y_O: np.ndarray
+    noise_int: np.ndarray
+    ref_action: np.ndarray
+    worlds: list
+    scenarios: list
+    scenario_seeds: int
+
+
+def _fault_job(sh: _Shared, job) -> dict:
+    i, f = job
+    row = {"name": f.name, "kind": _kind(f), "params": {k: v for k, v in asdict(f).items() if k != "name"}}
+    row["recognition"] = recognition(sh.fixed, f, sh.X_T, sh.X_O, sh.y_T, sh.y_O, sh.noise_int, sh.ref_action, seed=i)
+    row["navigation"] = navigation(
+        sh.fixed, f, worlds=sh.worlds, scenarios=sh.scenarios, scenario_seeds=sh.scenario_seeds
+    )
+    return row
+
+
 def campaign(
     model,
     *,
@@ -124,9 +151,13 @@ def campaign(
     n_worlds: int = 20,
     scenario_seeds: int = 2,
     source: str = "quantised",
+    cluster=None,
     progress: bool = True,
 ) -> dict:
-    """Run every fault; return the JSON report."""
+    """Run every fault, one job per fault on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`); the JSON report.
+
+    Fault ``i`` draws its random readings from seed ``i``, so the report does not depend on the cluster.
+    """
     params = model.world_params()
     fixed = fixed_model_for(model, source=source)
     faults = faults if faults is not None else default_faults(fixed, detected_reading_max=params.detected_reading_max)
@@ -140,14 +171,12 @@ def campaign(
     q = Quantiser(fixed.spec)
     ref_action = fixed.decide_codes(q(X_T), q(X_O), noise_int).action
     scenarios = [SC.load(name, base=params) for name in SC.BUILTIN]
-    rows = []
-    for i, f in enumerate(tqdm(faults, desc="faults", disable=not progress)):
-        row = {"name": f.name, "kind": _kind(f), "params": {k: v for k, v in asdict(f).items() if k != "name"}}
-        row["recognition"] = recognition(fixed, f, X_T, X_O, y_T, y_O, noise_int, ref_action, seed=i)
-        row["navigation"] = navigation(
-            fixed, f, n_worlds=n_worlds, scenarios=scenarios, scenario_seeds=scenario_seeds, params=params
+    with Campaign(cluster) as c:
+        worlds = [sc for sc, _ in random_worlds(params, range(n_worlds), campaign=c, progress=progress)]
+        sh = _Shared(fixed, X_T, X_O, y_T, y_O, noise_int, ref_action, worlds, scenarios, scenario_seeds)
+        rows = c.run(
+            _fault_job, list(enumerate(faults)), desc="faults", shared=sh, name=lambda j: j[1].name, progress=progress
         )
-        rows.append(row)
     base = rows[0] if rows and rows[0]["kind"] == "Fault" else None
     if base:
         for row in rows:

@@ -11,6 +11,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from famnn.model.core import situations as S  # noqa: E402
@@ -328,4 +329,50 @@ def plot_claim(report, path):
             ax.legend(fontsize=7)
     fig.suptitle(f"The paper's FPGA claim at n = {report['n']} bits (Yosys, Xilinx 7-series), each design alone")
     fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_seu_map(report, path):
+    """Criticality of every memory bit of a :func:`famnn.sim.studies.seu.seu_map` report.
+
+    One heat map per memory: bit of the word (LSB first, field boundaries marked) across, address
+    down; the colour is the flip's decision disagreement (log scale; white where no decision
+    changes, grey where the bit was not flipped), and a red cross marks a bit whose flip causes a
+    collision.
+    """
+    mems = report["memories"]
+    by = {m: np.full((v["addresses"], v["width"]), np.nan) for m, v in mems.items()}
+    hits = {m: [] for m in mems}
+    for r in report["bits"]:
+        by[r["memory"]][r["address"], r["bit"]] = r["disagreement"]
+        if r["new_collisions"]:
+            hits[r["memory"]].append((r["bit"], r["address"]))
+    heights = [max(v["addresses"], 2) + 3 for v in mems.values()]
+    fig, axes = plt.subplots(
+        len(mems), 1, figsize=(12, 0.12 * sum(heights) + 1.5), gridspec_kw={"height_ratios": heights}
+    )
+    floor = 10 ** np.floor(np.log10(1.0 / max(report["fault_free"]["decisions"], 1)))
+    norm = LogNorm(vmin=floor, vmax=1.0)
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.85", under="white")
+    image = None
+    for ax, (m, v) in zip(np.atleast_1d(axes), mems.items()):
+        grid = by[m]
+        shown = np.where(grid == 0, floor / 10, grid)
+        image = ax.imshow(shown, aspect="auto", cmap=cmap, norm=norm, interpolation="nearest", origin="upper")
+        for _, lsb, _ in v["fields"]:
+            ax.axvline(lsb - 0.5, color="0.3", lw=0.4)
+        if len(v["fields"]) <= 16:
+            ax.set_xticks([lsb + (w - 1) / 2 for _, lsb, w in v["fields"]], [f[0] for f in v["fields"]], fontsize=6)
+        if hits[m]:
+            x, y = zip(*hits[m])
+            ax.plot(x, y, "x", color="red", ms=3, mew=0.8)
+        ax.set_ylabel(f"{m}\naddress", fontsize=7)
+        ax.tick_params(axis="y", labelsize=6)
+    np.atleast_1d(axes)[-1].set_xlabel("field of the word (bit positions LSB first)", fontsize=8)
+    fig.colorbar(image, ax=axes, fraction=0.02, pad=0.01, label="decision disagreement (log)", extend="min")
+    fig.suptitle(
+        f"single-bit upsets: {len(report['bits'])} bits over {report['n_worlds']} random worlds "
+        f"(red x: causes a collision, {len(report['collision_bits'])} bits)",
+        fontsize=10,
+    )
     _save(fig, path)

@@ -21,12 +21,10 @@ from __future__ import annotations
 
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 from amaranth.sim import Simulator
-from tqdm import tqdm
 
 from famnn.hw.build import generate, synth
 from famnn.hw.famnn import FamnnNav
@@ -34,6 +32,7 @@ from famnn.model.bundle import TrainedModel
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.core.io import atomic_write_text
 from famnn.model.training import fixed_model_for
+from famnn.sim.studies.jobs import run_jobs
 from famnn.sim.studies.plots import plot_pareto
 
 PARALLEL = (1, 2, 4, 8, 16, "all")
@@ -126,10 +125,9 @@ def _fresh(report: Path, vfile: Path) -> bool:
     return report.exists() and report.stat().st_mtime >= vfile.stat().st_mtime
 
 
-def sweep_point(job) -> dict:
-    """One grid point: Verilog, synthesis (kept when the Verilog did not change), cycles."""
-    model_dir, root, parallel, n, source = job
-    model = TrainedModel.load(model_dir)
+def sweep_point(model, job) -> dict:
+    """One grid point of ``model``: Verilog, synthesis (kept when the Verilog did not change), cycles."""
+    root, parallel, n, source = job
     fixed = fixed_model_for(model, spec=FixedSpec(n=n), source=source)
     d = point_dir(root, parallel, n)
     t0 = time.perf_counter()
@@ -153,25 +151,6 @@ def sweep_point(job) -> dict:
     }
 
 
-def run_jobs(fn, jobs, *, workers: int, desc: str, progress: bool = True) -> list:
-    """``fn(job)`` for every job, on ``workers`` processes (in this one when 1), with a progress bar.
-
-    Results come in the order they finish; a worker's exception is raised here.
-    """
-    out = []
-    with tqdm(total=len(jobs), desc=desc, disable=not progress) as bar:
-        if workers <= 1:
-            for j in jobs:
-                out.append(fn(j))
-                bar.update()
-        else:
-            with ProcessPoolExecutor(workers) as pool:
-                for f in as_completed([pool.submit(fn, j) for j in jobs]):
-                    out.append(f.result())
-                    bar.update()
-    return out
-
-
 def pareto(rows, x="cycles_streamed", y="LUT", key="pareto") -> None:
     """Mark ``key`` on each row: no row of the same width is at least as good on both, better on one."""
     for r in rows:
@@ -188,16 +167,29 @@ def sweep_hw(
     parallel=PARALLEL,
     widths=WIDTHS,
     source: str = "quantised",
-    workers: int = 2,
+    cluster=None,
     progress: bool = True,
 ) -> dict:
-    """Build, synthesise and simulate every (P, n) point; return the report (rows sorted by n, then P)."""
-    out = Path(out)
-    jobs = [(str(model_dir), str(out), P, n, source) for n in widths for P in parallel]
+    """Build, synthesise and simulate every (P, n) point; return the report (rows sorted by n, then P).
+
+    One job per point on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`); each writes its
+    build folder under ``out``, which the workers must see at the same (absolute) path.
+    """
+    out = Path(out).resolve()  # a worker's working directory is its own
+    model = TrainedModel.load(model_dir)
+    jobs = [(str(out), P, n, source) for n in widths for P in parallel]
     t = time.perf_counter()
     # The largest points first, so that the workers finish together.
-    order = sorted(jobs, key=lambda j: (j[2] == "all", j[2] if j[2] != "all" else 0, j[3]), reverse=True)
-    rows = run_jobs(sweep_point, order if workers > 1 else jobs, workers=workers, desc="sweep-hw", progress=progress)
+    order = sorted(jobs, key=lambda j: (j[1] == "all", j[1] if j[1] != "all" else 0, j[2]), reverse=True)
+    rows = run_jobs(
+        sweep_point,
+        order,
+        cluster=cluster,
+        desc="sweep-hw",
+        shared=model,
+        name=lambda j: f"P={j[1]} n={j[2]}",
+        progress=progress,
+    )
     key = {P: k for k, P in enumerate(parallel)}
     rows.sort(key=lambda r: (r["n"], key[r["parallel"]]))
     pareto(rows)

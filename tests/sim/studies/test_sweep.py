@@ -5,6 +5,7 @@ import json
 from click.testing import CliRunner
 
 from famnn.sim.cli import main
+from famnn.sim.studies.jobs import Cluster
 from famnn.sim.studies.sweep import pareto, sweep_hw, sweep_table, write_sweep
 
 
@@ -21,7 +22,7 @@ def test_pareto_marks_dominated_points_per_width():
 
 
 def test_a_small_sweep_measures_every_point(model_dir, tmp_path):
-    report = sweep_hw(model_dir, tmp_path, parallel=(1, 3), widths=(6,), workers=1, progress=False)
+    report = sweep_hw(model_dir, tmp_path, parallel=(1, 3), widths=(6,), cluster=Cluster.here(), progress=False)
     rows = report["rows"]
     assert [(r["parallel"], r["n"]) for r in rows] == [(1, 6), (3, 6)]
     for r in rows:
@@ -39,7 +40,7 @@ def test_a_small_sweep_measures_every_point(model_dir, tmp_path):
     assert (tmp_path / "sweep_hw.png").stat().st_size > 10_000
     assert "| 6 | 3 |" in sweep_table(report)
     # a second run reuses the synthesis of unchanged Verilog, with the same figures
-    again = sweep_hw(model_dir, tmp_path, parallel=(1,), widths=(6,), workers=1, progress=False)["rows"][0]
+    again = sweep_hw(model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False)["rows"][0]
     assert again["seconds"]["synth_cached"] and again["LUT"] == one["LUT"]
 
 

@@ -1,0 +1,520 @@
+"""Every single-bit upset of the hardware's memories, one at a time (famnn seu-map, docs/robustness.md).
+
+For each bit of :meth:`famnn.model.memory.Image.bits` (every bit a decision reads: the committed
+FAMNN1 and FAMNN2 weight words with their stored norms, the labels, the two vigilance thresholds,
+the NN3 tables U and V), the memory image of the booted core gets that one bit inverted, is
+decoded into the integer model that computes what the upset hardware computes
+(:meth:`~famnn.model.memory.Image.fixed`), and drives the batched fixed backend over the first
+``N`` random worlds of ``famnn bench-worlds`` (world ``k`` with the LFSR noise of seed ``k``, as
+a single fixed run of that world has it).
+
+The shortcut, and why it is exact
+---------------------------------
+A trajectory depends on the controller only through its decisions: the world moves a vehicle by
+its action (a turn, or a stop when the action is 0), and the LFSR advances by one draw per
+decision whatever is decided. So:
+
+1. the fault-free batch runs once and records, for every world and step, the decision's inputs
+   (the codes X_T and X_O, the noise N_int) and its action (:func:`record_fault_free`);
+2. for each flip, the upset model decides on all those recorded inputs at once
+   (:func:`screen`). Where every action of world ``k`` equals the recorded one, world ``k``
+   under the upset follows the fault-free trajectory step by step (by induction over the
+   steps: the same position gives the same readings, the same codes, the same noise, hence the
+   same action) and ends with the fault-free outcome, which is reused as it is;
+3. only the worlds with some differing action are simulated again with the upset model
+   (:func:`resimulate`), all of a job's (flip, world) pairs in one batch.
+
+``tests/sim/studies/test_seu.py`` checks that the shortcut equals a full re-simulation of every
+world for a sample of flips (``shortcut=False`` runs the latter).
+
+The screening decides through :func:`famnn.model.controller.nav_decision`, the one decision of
+the integer model; only the classifier that the flip cannot touch is not asked again: its
+answers on the recorded inputs are known (:class:`Recalled`).
+
+Decision disagreement of a flip: the share of the fault-free run's decisions (all vehicle-steps
+of the ``N`` worlds) at which the upset model, given the same codes and the same noise, decides
+another action. A flip *causes a collision* when some world collides under it that does not
+collide without it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from famnn.model.controller import NavDecision, gate_obstacles, nav_decision
+from famnn.model.core.fixedpoint import Quantiser
+from famnn.model.fixed import FixedController, IntPrediction, choice_beats, fixed_decision
+from famnn.model.memory import image
+from famnn.model.training import fixed_model_for
+from famnn.sim.batch import BatchWorld, LFSRBank
+from famnn.sim.motion import COLLISION, OUTCOMES
+from famnn.sim.run import lfsr_sources
+from famnn.sim.studies.evaluate import OUTCOME_NAMES, random_worlds
+from famnn.sim.studies.jobs import Campaign
+
+FLIPS_PER_JOB = 150  # screening: flips per job
+PAIRS_PER_JOB = 600  # re-simulation: (flip, world) pairs per batch
+
+
+class SelectingBank(LFSRBank):
+    """The batch's LFSRs, which also say for which worlds the next draw is (``selected``)."""
+
+    def select(self, idx):
+        super().select(idx)
+        self.selected = np.asarray(idx)
+
+
+def lfsr_bank(spec, seeds) -> SelectingBank:
+    """One LFSR per world, world ``i`` starting where a single fixed run with seed ``seeds[i]`` starts."""
+    states = [lfsr_sources(1, int(s), bits=spec.noise_bits)[0].lfsr.state for s in seeds]
+    return SelectingBank(states, bits=spec.noise_bits)
+
+
+def fixed_batch(fixed, scenarios, seeds) -> BatchWorld:
+    """A BatchWorld of the fixed controller ``fixed``, world ``i`` with the LFSR noise of seed ``seeds[i]``."""
+    bank = lfsr_bank(fixed.spec, seeds)
+    return BatchWorld(scenarios, FixedController(fixed, noise=bank), noise=bank)
+
+
+class Recorder:
+    """A controller that passes decisions through and records what each was made of, per step."""
+
+    def __init__(self, inner, bank: SelectingBank):
+        self.inner, self.bank, self.steps = inner, bank, []
+
+    def decide(self, obs):
+        d = self.inner.decide(obs)
+        self.steps.append((self.bank.selected.copy(), d.raw["xt_q"], d.raw["xo_q"], d.raw["noise_int"], d.action))
+        return d
+
+
+@dataclass(frozen=True)
+class Recording:
+    """The fault-free run's decisions, one row per vehicle-step: world, step, codes, noise and action."""
+
+    world: np.ndarray
+    step: np.ndarray
+    xt: np.ndarray
+    xo: np.ndarray
+    noise: np.ndarray
+    action: np.ndarray
+    outcome: np.ndarray  # (N,) each world's final status (famnn.sim.motion)
+    steps_taken: np.ndarray  # (N,)
+
+
+def record_fault_free(fixed, scenarios, seeds) -> Recording:
+    """Run the fault-free batch once, recording every decision's inputs and action."""
+    bank = lfsr_bank(fixed.spec, seeds)
+    rec = Recorder(FixedController(fixed, noise=bank), bank)
+    world = BatchWorld(scenarios, rec, noise=bank)
+    world.run()
+    cat = lambda k: np.concatenate([s[k] for s in rec.steps])  # noqa: E731
+    return Recording(
+        world=cat(0),
+        step=np.concatenate([np.full(len(s[0]), t) for t, s in enumerate(rec.steps)]),
+        xt=cat(1),
+        xo=cat(2),
+        noise=cat(3),
+        action=cat(4),
+        outcome=world.status.copy(),
+        steps_taken=world.steps_taken.copy(),
+    )
+
+
+class Recalled:
+    """A classifier whose answers on the recorded inputs are known: ``explain`` gives them back.
+
+    Only the inputs it was made with are accepted, so it cannot answer for another question.
+    """
+
+    def __init__(self, X, prediction):
+        self.X, self.prediction = X, prediction
+
+    def explain(self, X):
+        if X.shape != self.X.shape or not np.array_equal(X, self.X):
+            raise ValueError("Recalled answers only for the inputs it recorded")
+        return self.prediction
+
+
+def take(p: IntPrediction, rows) -> IntPrediction:
+    """The rows ``rows`` of a prediction."""
+    return IntPrediction(p.labels[rows], p.category[rows], p.S[rows], p.W[rows], p.unfamiliar[rows])
+
+
+@dataclass(frozen=True)
+class Answers:
+    """The fault-free model's answers on rows of codes: its decision and both classifiers' predictions.
+
+    ``p1`` is FAMNN1's on every row, ``p2`` FAMNN2's on the rows it is asked about (``todo``: some
+    but not every cone blocked), in their order.
+    """
+
+    xt: np.ndarray
+    xo: np.ndarray
+    noise: np.ndarray
+    todo: np.ndarray
+    p1: IntPrediction
+    p2: IntPrediction
+    d: NavDecision
+
+    @classmethod
+    def of(cls, fixed, xt, xo, noise) -> Answers:
+        free = xo == fixed.spec.q_max
+        todo = gate_obstacles(free) < 0
+        p1, p2 = fixed.famnn1.explain(xt), fixed.famnn2.explain(xo[todo])
+        d = nav_decision(Recalled(xt, p1), Recalled(xo[todo], p2), fixed.nn3, x_t=xt, x_o=xo, free=free, noise=noise)
+        return cls(xt, xo, noise, todo, p1, p2, d)
+
+
+class Upset:
+    """One flipped bit: the integer model it gives, and the rows whose decision it may change.
+
+    :meth:`rows` is a superset, found from the fault-free answers without deciding again:
+
+    * a weight or norm of category ``j`` (``c.w``): the rows that ``c`` is asked about where ``j``
+      wins without the upset, or where the fault-free winner ``b`` does not beat ``j``'s upset
+      value (``choice_beats(S_b, W_b, S'_j, W'_j)`` false). Elsewhere ``b`` still beats every
+      category: the others did not change, and the choice order (:func:`famnn.model.fixed.choice_beats`,
+      ties to the lowest index) is a strict weak order, so the sequential search keeps ``b``;
+    * a label of category ``j``: the rows where ``j`` wins;
+    * a vigilance threshold: every row ``c`` is asked about (it changes only the unfamiliar flag);
+    * an NN3 column of class ``t`` (``nn3.u``) or ``o`` (``nn3.v``): the rows of that class, as the
+      activation of a row reads only the columns of its classes.
+
+    The upset model then decides those rows (:meth:`decide`): its decision is the fault-free one on
+    every other row. ``tests/sim/studies/test_seu.py`` checks both against the upset model on
+    every row.
+    """
+
+    def __init__(self, img, flip):
+        self.flip = tuple(flip)
+        memory, self.address, _ = self.flip
+        self.net, self.kind = memory.split(".")
+        self.model = upset(img, flip)
+        if self.kind == "w":
+            net = getattr(self.model, self.net)
+            self.w = net.weights_[self.address]
+            self.W = (net.weights_.sum(axis=1) if net.norms_ is None else net.norms_)[self.address]
+
+    def rows(self, a: Answers) -> np.ndarray:
+        """A boolean mask of the rows of ``a`` whose decision the upset may change."""
+        if self.net == "nn3":
+            cls = a.d.t_class if self.kind == "u" else a.d.o_class
+            return cls == self.address + 1
+        p, X = (a.p1, a.xt) if self.net == "famnn1" else (a.p2, a.xo[a.todo])
+        if self.kind == "w":
+            I = np.concatenate([X, self.model.spec.q_max - X], axis=1)
+            S = np.minimum(I, self.w).sum(axis=1)
+            hit = (p.category == self.address) | ~choice_beats(p.S, p.W, S, self.W)
+        elif self.kind == "label":
+            hit = p.category == self.address
+        else:
+            hit = np.ones(len(p.labels), dtype=bool)
+        if self.net == "famnn1":
+            return hit
+        out = np.zeros(len(a.xt), dtype=bool)
+        out[np.flatnonzero(a.todo)[hit]] = True
+        return out
+
+    def decide(self, a: Answers, mask=None) -> tuple[np.ndarray, NavDecision | None]:
+        """The rows (of ``mask``, default all) that the upset may change, and the upset model's decision on them."""
+        rows = self.rows(a) if mask is None else self.rows(a) & mask
+        idx = np.flatnonzero(rows)
+        if len(idx) == 0:
+            return idx, None
+        return idx, self.model.decide_codes(a.xt[idx], a.xo[idx], a.noise[idx])
+
+
+@dataclass(frozen=True)
+class Shared:
+    """What every job of a map reads: the boot image, the worlds, and the fault-free run with its answers."""
+
+    fixed: object
+    image: object
+    scenarios: list
+    rec: Recording
+    answers: Answers
+
+
+def shared_for(fixed, img, scenarios, rec: Recording) -> Shared:
+    return Shared(fixed, img, scenarios, rec, Answers.of(fixed, rec.xt, rec.xo, rec.noise))
+
+
+def upset(img, flip):
+    """The integer model of the image with the bit ``flip = (memory, address, bit)`` inverted."""
+    return img.flip(*flip).fixed()
+
+
+def recorded_actions(sh: Shared, flip) -> np.ndarray:
+    """The actions of the model upset by ``flip`` on every recorded decision's inputs."""
+    idx, d = Upset(sh.image, flip).decide(sh.answers)
+    action = sh.rec.action.copy()
+    if d is not None:
+        action[idx] = d.action
+    return action
+
+
+def screen(sh: Shared, flips) -> list[dict]:
+    """Per flip: its decision disagreement and the worlds in which some decision differs."""
+    out = []
+    for flip in flips:
+        differs = recorded_actions(sh, flip) != sh.rec.action
+        out.append({"disagreement": float(np.mean(differs)), "worlds": np.unique(sh.rec.world[differs]).tolist()})
+    return out
+
+
+DECISION_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o", "A")
+
+
+class ModelPerWorld:
+    """The fixed controller of a batch in which world ``i`` has the upset ``upsets[group[i]]`` of ``fixed``.
+
+    Each step draws the noise once for every active world (each from its own LFSR), decides every
+    row with the fault-free model, and lets each upset decide again the rows it may change
+    (:meth:`Upset.decide`).
+    """
+
+    def __init__(self, fixed, upsets, group, *, noise: SelectingBank):
+        self.fixed, self.upsets, self.group, self.noise = fixed, upsets, np.asarray(group), noise
+        self.quantiser = Quantiser(fixed.spec)
+
+    def decide(self, obs):
+        xt_q, xo_q = self.quantiser(obs.x_t), self.quantiser(obs.x_o)
+        n_int = self.noise.draw_ints(len(xt_q))
+        a = Answers.of(self.fixed, xt_q, xo_q, n_int)
+        parts = {k: getattr(a.d, k).copy() for k in DECISION_FIELDS}
+        g = self.group[self.noise.selected]
+        for k in np.unique(g):
+            idx, d = self.upsets[k].decide(a, g == k)
+            if d is not None:
+                for name, arr in parts.items():
+                    arr[idx] = getattr(d, name)
+        return fixed_decision(NavDecision(**parts, noise=n_int), self.fixed.spec, xt_q=xt_q, xo_q=xo_q)
+
+
+def resimulate(sh: Shared, pairs) -> list[int]:
+    """The final status of each ``(flip, world)`` pair, simulated again with the upset model."""
+    flips = list(dict.fromkeys(tuple(f) for f, _ in pairs))
+    upsets = [Upset(sh.image, f) for f in flips]
+    which = {f: k for k, f in enumerate(flips)}
+    worlds = [w for _, w in pairs]
+    bank = lfsr_bank(sh.fixed.spec, worlds)
+    batch = BatchWorld(
+        [sh.scenarios[w] for w in worlds],
+        ModelPerWorld(sh.fixed, upsets, [which[tuple(f)] for f, _ in pairs], noise=bank),
+        noise=bank,
+    )
+    batch.run()
+    return batch.status.tolist()
+
+
+def full_run(sh: Shared, flips) -> list[list[int]]:
+    """Without the shortcut: each flip's upset model on every world (the reference of the shortcut's test)."""
+    seeds = range(len(sh.scenarios))
+    out = []
+    for flip in flips:
+        b = fixed_batch(upset(sh.image, flip), sh.scenarios, seeds)
+        b.run()
+        out.append(b.status.tolist())
+    return out
+
+
+def _field(layout, bit: int):
+    for f in layout.fields:
+        if f.lsb <= bit < f.lsb + f.width:
+            return f.name, bit - f.lsb
+    raise ValueError(f"bit {bit} lies in no field of memory {layout.name}")
+
+
+def seu_bits(img, *, sample: int | None = None, seed: int = 0) -> list[tuple[str, int, int]]:
+    """The bits a map flips: every bit of ``img.bits()``, or a sample of ``sample`` of them drawn with ``seed``.
+
+    The sample keeps the order of ``img.bits()``.
+    """
+    bits = img.bits()
+    _check_sample(sample, seed, len(bits))
+    if sample is None:
+        return bits
+    pick = np.sort(np.random.default_rng(seed).choice(len(bits), size=sample, replace=False))
+    return [bits[i] for i in pick]
+
+
+def _check_sample(sample, seed, total):
+    if sample is not None:
+        if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)):
+            raise TypeError(f"seu_map sample must be a positive integer or None, not {sample!r}")
+        if not 1 <= sample <= total:
+            raise ValueError(f"seu_map sample must lie in [1, {total}] (the bits of the memories), not {sample!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seu_map seed must be an integer, not {seed!r}")
+
+
+def seu_map(
+    model,
+    *,
+    n_worlds: int = 100,
+    sample: int | None = None,
+    seed: int = 0,
+    source: str = "quantised",
+    shortcut: bool = True,
+    cluster=None,
+    progress: bool = True,
+) -> dict:
+    """Flip every bit of the memories (or a seeded sample of ``sample`` of them) and measure each (seu_map.json).
+
+    ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`) runs the worlds' generation, the
+    screening and the re-simulations; ``shortcut=False`` re-simulates every world of every flip.
+    """
+    if isinstance(n_worlds, bool) or not isinstance(n_worlds, (int, np.integer)):
+        raise TypeError(f"seu_map n_worlds must be a positive integer, not {n_worlds!r}")
+    if n_worlds < 1:
+        raise ValueError(f"seu_map n_worlds must be a positive integer, not {n_worlds!r}")
+    fixed = fixed_model_for(model, source=source)
+    img = image(fixed)
+    bits = seu_bits(img, sample=sample, seed=seed)
+    t = {"start": time.perf_counter()}
+    with Campaign(cluster) as c:
+        worlds = random_worlds(model.world_params(), range(n_worlds), campaign=c, progress=progress)
+        scenarios = [sc for sc, _ in worlds]
+        t["worlds"] = time.perf_counter()
+        rec = record_fault_free(fixed, scenarios, range(n_worlds))
+        sh = shared_for(fixed, img, scenarios, rec)
+        t["fault_free"] = time.perf_counter()
+        kw = dict(shared=sh, name=str, progress=progress)
+        screened = c.run(screen, bits, desc="seu-map screen", chunk=FLIPS_PER_JOB, **kw)
+        t["screen"] = time.perf_counter()
+        if shortcut:
+            pairs = [(f, w) for f, s in zip(bits, screened) for w in s["worlds"]]
+            done = c.run(resimulate, pairs, desc="seu-map re-simulate", chunk=PAIRS_PER_JOB, **kw)
+            status = np.repeat(rec.outcome[None], len(bits), axis=0)
+            k = {f: i for i, f in enumerate(bits)}
+            for (f, w), s in zip(pairs, done):
+                status[k[f], w] = s
+        else:
+            pairs = [(f, w) for f in bits for w in range(n_worlds)]
+            status = np.array(c.run(full_run, bits, desc="seu-map full", chunk=10, **kw))
+        t["resimulate"] = time.perf_counter()
+    rows = []
+    ref = rec.outcome
+    for (mem, addr, bit), s, st in zip(bits, screened, status):
+        field, field_bit = _field(img.layouts[mem], bit)
+        counts = Counter(OUTCOMES[int(x)] for x in st)
+        rows.append(
+            {
+                "memory": mem,
+                "address": int(addr),
+                "bit": int(bit),
+                "field": field,
+                "field_bit": int(field_bit),
+                **{o: counts.get(o, 0) / n_worlds for o in OUTCOME_NAMES},
+                "disagreement": s["disagreement"],
+                "worlds_with_changed_decisions": len(s["worlds"]),
+                "outcomes_changed": int(np.sum(st != ref)),
+                "new_collisions": int(np.sum((st == COLLISION) & (ref != COLLISION))),
+            }
+        )
+    ref_counts = Counter(OUTCOMES[int(x)] for x in ref)
+    return {
+        "n_worlds": n_worlds,
+        "worlds": "random_world(k) for k < n_worlds, as famnn bench-worlds makes them (seed 0), LFSR noise seed k",
+        "backend": "fixed, batched (famnn.sim.batch.BatchWorld)",
+        "source": source,
+        "spec": fixed.spec.describe()["chosen"],
+        "capacity": {m.split(".")[0]: lay.depth for m, lay in img.layouts.items() if m.endswith(".w")},
+        "bits_in_memories": len(img.bits()),
+        "memories": {
+            name: {
+                "addresses": img.live(name),
+                "width": lay.width,
+                "fields": [[f.name, f.lsb, f.width] for f in lay.fields],
+            }
+            for name, lay in img.layouts.items()
+        },
+        "sample": sample,
+        "seed": seed if sample is not None else None,
+        "shortcut": shortcut,
+        "fault_free": {
+            **{o: ref_counts.get(o, 0) / n_worlds for o in OUTCOME_NAMES},
+            "decisions": int(len(rec.action)),
+        },
+        "resimulated_pairs": len(pairs),
+        "seconds": {
+            "worlds": t["worlds"] - t["start"],
+            "fault_free_run": t["fault_free"] - t["worlds"],
+            "screen": t["screen"] - t["fault_free"],
+            "resimulate": t["resimulate"] - t["screen"],
+            "total": t["resimulate"] - t["start"],
+        },
+        "definitions": {
+            "disagreement": "share of the fault-free run's decisions (every vehicle-step of the worlds) at which the "
+            "upset model, given the same codes X_T, X_O and the same noise N_int, decides another action",
+            "new_collisions": "worlds that collide under the flip and do not collide without it",
+            "outcomes_changed": "worlds whose final outcome differs from the fault-free one",
+        },
+        "summary": summarise(rows),
+        "collision_bits": [
+            {k: r[k] for k in ("memory", "address", "bit", "field", "field_bit", "collision", "new_collisions")}
+            for r in rows
+            if r["new_collisions"]
+        ],
+        "bits": rows,
+    }
+
+
+def summarise(rows) -> dict:
+    """Per memory: its bits, those that change some decision, some outcome, cause a collision; the worst."""
+    out = {}
+    for mem in dict.fromkeys(r["memory"] for r in rows):
+        sel = [r for r in rows if r["memory"] == mem]
+        out[mem] = {
+            "bits": len(sel),
+            "bits_changing_decisions": sum(r["disagreement"] > 0 for r in sel),
+            "bits_changing_outcomes": sum(r["outcomes_changed"] > 0 for r in sel),
+            "bits_causing_collisions": sum(r["new_collisions"] > 0 for r in sel),
+            "disagreement_max": max(r["disagreement"] for r in sel),
+            "collision_max": max(r["collision"] for r in sel),
+            "reached_min": min(r["reached"] for r in sel),
+        }
+    return out
+
+
+def seu_table(report: dict) -> str:
+    """Per memory of a :func:`seu_map`: bits, those that change decisions, outcomes, collisions; the worst case."""
+    ff = report["fault_free"]
+    lines = [
+        f"{len(report['bits'])} single-bit upsets of {report['bits_in_memories']} memory bits, each over "
+        f"{report['n_worlds']} random worlds (fault-free: reached {100 * ff['reached']:.1f} %, collision "
+        f"{100 * ff['collision']:.1f} %, {ff['decisions']} decisions)",
+        "",
+        f"{'memory':<14}{'bits':>6}{'decisions':>11}{'outcomes':>10}{'collisions':>12}{'max disagr.':>13}"
+        f"{'max coll.':>11}{'min reached':>13}",
+    ]
+    for mem, v in report["summary"].items():
+        lines.append(
+            f"{mem:<14}{v['bits']:>6}{v['bits_changing_decisions']:>11}{v['bits_changing_outcomes']:>10}"
+            f"{v['bits_causing_collisions']:>12}{100 * v['disagreement_max']:>12.2f}%{100 * v['collision_max']:>10.1f}%"
+            f"{100 * v['reached_min']:>12.1f}%"
+        )
+    s = report["seconds"]
+    lines += [
+        "",
+        f"{len(report['collision_bits'])} bits cause a collision; {report['resimulated_pairs']} (flip, world) pairs "
+        f"simulated again; {s['total']:.0f} s (worlds {s['worlds']:.0f} s, fault-free run {s['fault_free_run']:.1f} s, "
+        f"screen {s['screen']:.0f} s, re-simulate {s['resimulate']:.0f} s)",
+    ]
+    return "\n".join(lines)
+
+
+def collision_list(report: dict) -> str:
+    """The bits whose flip causes a collision, one a line (seu_collisions.txt)."""
+    lines = ["memory address bit field field_bit collision new_collisions"]
+    for r in report["collision_bits"]:
+        lines.append(
+            f"{r['memory']} {r['address']} {r['bit']} {r['field']} {r['field_bit']} {r['collision']:.2f} "
+            f"{r['new_collisions']}"
+        )
+    return "\n".join(lines)
