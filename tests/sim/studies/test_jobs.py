@@ -1,12 +1,21 @@
 """The campaigns' job runner (famnn.sim.studies.jobs): order, identity across runners, failures, progress."""
 
 import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
 
 import dask
 import pytest
+from click.testing import CliRunner
+from distributed import Client
 
+from famnn.sim.cli import main
 from famnn.sim.studies.evaluate import bench_worlds, scenario_study
 from famnn.sim.studies.jobs import Campaign, Cluster, JobFailed, run_jobs
+
+ROOT = Path(__file__).resolve().parents[3]  # the checkout, where the package ``tests`` lives
 
 
 def square_or_fail(job):
@@ -174,3 +183,70 @@ def test_the_progress_bar_counts_the_jobs(capsys):
     run_jobs(square_or_fail, range(5), cluster=Cluster.here(), desc="counted")
     err = capsys.readouterr().err
     assert "counted" in err and "5/5" in err
+
+
+# -- a real cluster: a dask scheduler and two dask workers, separate processes on 127.0.0.1 ----------
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    """``dask scheduler`` and two ``dask worker`` processes (one thread each), stopped after the module."""
+    dask_cli = str(Path(sys.executable).with_name("dask"))
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the workers import this module's jobs by name
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    procs = [
+        subprocess.Popen(
+            [dask_cli, "scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard"],
+            **quiet,
+        )
+    ]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen([dask_cli, "worker", address, "--nthreads", "1", "--no-dashboard"], **quiet))
+        with Client(address, timeout=60) as c:
+            c.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs[::-1]:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def test_a_campaign_on_a_running_scheduler_equals_the_in_process_run(model, scheduler):
+    there = bench_worlds(model, n=4, cluster=Cluster(scheduler=scheduler), progress=False)
+    assert there == bench_worlds(model, n=4, cluster=Cluster.here(), progress=False)
+
+
+def test_a_worker_of_a_running_scheduler_that_dies_loses_no_result(scheduler, tmp_path):
+    marker = str(tmp_path / "died")
+    got = run_jobs(
+        die_once, range(6), cluster=Cluster(scheduler=scheduler), desc="dying", shared=marker, progress=False
+    )
+    assert os.path.exists(marker) and got == [0, 10, 20, 30, 40, 50]
+
+
+def test_the_command_sends_its_jobs_to_the_scheduler(model_dir, scheduler, tmp_path):
+    args = ["bench-worlds", "--model", str(model_dir), "--n", "3"]
+    r = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "a"), "--scheduler", scheduler])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "b"), "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "a" / "bench_worlds.json").read_bytes() == (tmp_path / "b" / "bench_worlds.json").read_bytes()
+
+
+def test_the_command_reports_an_unreachable_scheduler(model_dir, tmp_path):
+    args = ["bench-worlds", "--model", str(model_dir), "--out", str(tmp_path), "--n", "3"]
+    r = CliRunner().invoke(main, [*args, "--scheduler", "tcp://127.0.0.1:9"])
+    assert r.exit_code == 1 and "Error: cannot reach the dask scheduler at tcp://127.0.0.1:9" in r.output
