@@ -271,13 +271,14 @@ def test_every_command_maps_the_errors():
 @pytest.mark.parametrize(
     "name,commands",
     [
-        ("--model", 10),
-        ("--out", 12),
-        ("--source", 4),
+        ("--model", 11),
+        ("--out", 13),
+        ("--source", 5),
         ("--noise", 2),
         ("--n-test", 2),
         ("--world", 2),
-        ("--workers", 2),
+        ("--workers", 9),
+        ("--scheduler", 9),
         ("--hdl-sim", 2),
     ],
 )
