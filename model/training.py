@@ -11,6 +11,8 @@ model as navigation. The label is what the sensors detect; a draw whose
 detection differs from the class asked for (a disc seen by two cones) is
 drawn again, so that the labels stay balanced and always agree with the
 readings.
+
+Both labels come from :mod:`famnn.model.labels`, the rules that label online learning too.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.core.params import WorldParams
 from famnn.model.core.sensors import sense
 from famnn.model.fixed import FixedModel
+from famnn.model.labels import obstacle_label, target_label
 from famnn.model.nn3 import NN3, TrialSchedule
 from famnn.model.sfam import SFAM
 
@@ -53,7 +56,7 @@ def famnn1_training_set(rng, *, n, arena_m):
     pos = rng.uniform(-half, half, size=(n, 2))
     heading = rng.uniform(0.0, 360.0, size=n)
     bearing = S.wrap_deg(np.degrees(np.arctan2(-pos[:, 1], -pos[:, 0])) - heading + 90.0)
-    return S.temperature(bearing), S.target_class(bearing), bearing
+    return S.temperature(bearing), target_label(bearing), bearing
 
 
 def famnn2_configuration(rng, mask, *, world_params, radius_range):
@@ -78,7 +81,7 @@ def famnn2_configuration(rng, mask, *, world_params, radius_range):
         discs=np.array(discs, dtype=float).reshape(-1, 3),
     )
     x_o = obs.x_o[0]
-    return x_o, int(S.blocked_mask(x_o < 1.0))
+    return x_o, int(obstacle_label(x_o))
 
 
 def famnn2_training_set(rng, *, n, world_params, radius_range, balanced=True, max_tries=20_000):

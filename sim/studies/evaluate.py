@@ -20,8 +20,8 @@ from collections import Counter
 import numpy as np
 from tqdm import tqdm
 
-from famnn.model.core import situations as S
 from famnn.model.core.params import WorldParams
+from famnn.model.labels import learnable_obstacle, obstacle_label, target_label
 from famnn.model.training import famnn1_training_set, famnn2_training_set, train
 from famnn.sim import scenario as SC
 from famnn.sim.baseline import PotentialFieldController
@@ -60,8 +60,7 @@ def navigation_observations(
             xt.append(obs.x_t)
             xo.append(obs.x_o)
             bt.append(obs.target_bearing_deg)
-            m = S.blocked_mask(obs.x_o < 1.0)
-            detected += int(((m > 0) & (m < S.ALL_BLOCKED)).sum())
+            detected += int(learnable_obstacle(obstacle_label(obs.x_o)).sum())
             bar.update(min(len(obs.x_t), max(n_steps - steps, 0)))
             steps += len(obs.x_t)
     bar.close()
@@ -71,15 +70,14 @@ def navigation_observations(
 def navigation_samples(model, *, n_t: int, n_o: int, seed: int = 0, params=None, progress: bool = False):
     """Draw ``n_t`` (X_T, T) and ``n_o`` (X_O, O) pairs from navigation in random worlds."""
     obs = navigation_observations(model, n_steps=n_t, n_detected=n_o, seed=seed, params=params, progress=progress)
-    m = S.blocked_mask(obs["X_O"] < 1.0)
-    X_O = obs["X_O"][(m > 0) & (m < S.ALL_BLOCKED)][:n_o]
+    X_O = obs["X_O"][learnable_obstacle(obstacle_label(obs["X_O"]))][:n_o]
     bearing = obs["bearing"][:n_t]
     return {
         "X_T": obs["X_T"][:n_t],
-        "y_T": S.target_class(bearing),
+        "y_T": target_label(bearing),
         "bearing": bearing,
         "X_O": X_O,
-        "y_O": S.blocked_mask(X_O < 1.0),
+        "y_O": obstacle_label(X_O),
         "worlds": obs["worlds"],
     }
 
@@ -308,11 +306,12 @@ def bench_worlds_table(report: dict) -> str:
 
 
 def labelled_vectors(model, *, n: int, seed: int) -> dict:
-    """Navigation vectors with their true classes: T from the target bearing, O from the readings."""
+    """Navigation vectors with their true classes (:mod:`famnn.model.labels`): T from the target
+    bearing, O from the readings."""
     obs = navigation_observations(model, n_steps=n, n_detected=n, seed=seed, params=model.world_params())
-    mask = S.blocked_mask(obs["X_O"] < 1.0)
-    det = (mask > 0) & (mask < S.ALL_BLOCKED)  # FAMNN2 and NN2 see only these: the others are gated
+    mask = obstacle_label(obs["X_O"])
+    det = learnable_obstacle(mask)  # FAMNN2 and NN2 see only these: the others are gated
     return {
-        "famnn1": (obs["X_T"][:n], S.target_class(obs["bearing"][:n])),
+        "famnn1": (obs["X_T"][:n], target_label(obs["bearing"][:n])),
         "famnn2": (obs["X_O"][det][:n], mask[det][:n]),
     }

@@ -24,6 +24,7 @@ from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.core.lfsr import LFSR
 from famnn.model.faults import BitFlips, CategoryLost, Dropout, Fault, ReadingNoise, SensorStuck
+from famnn.model.labels import obstacle_label, target_label
 from famnn.model.training import fixed_model_for
 from famnn.sim import scenario as SC
 from famnn.sim.randomworld import random_world
@@ -134,8 +135,8 @@ def campaign(
         model, n_steps=n_vectors, seed=3, params=params, progress=progress, desc="fault-free vectors"
     )
     X_T, X_O = obs["X_T"][:n_vectors], obs["X_O"][:n_vectors]
-    y_T = S.target_class(obs["bearing"][:n_vectors])
-    y_O = S.blocked_mask(X_O < 1.0)
+    y_T = target_label(obs["bearing"][:n_vectors])
+    y_O = obstacle_label(X_O)
     noise_int = LFSR(seed=0xACE1, bits=fixed.spec.noise_bits).draw_ints(len(X_T)) + 1
     q = Quantiser(fixed.spec)
     ref_action = fixed.decide_codes(q(X_T), q(X_O), noise_int).action
