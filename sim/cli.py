@@ -9,8 +9,10 @@ defined once here:
   integer or 'all', not '0'";
 - the options: :data:`MODEL`, :data:`OUT`, :func:`bits_option`, :data:`SOURCE`, :data:`NOISE`,
   :func:`backend_option`, :func:`parallel_option`, :func:`seed_option`, :func:`count_option`,
-  :data:`WORKERS`, :data:`N_TEST`, :data:`WORLD`, and :func:`hdl_options`, which hands a
-  command one :class:`HdlOptions` (its checks and its hardware session);
+  :data:`WORKERS`, :data:`N_TEST`, :data:`WORLD`, :data:`LEARN_ON`, :data:`CAPACITY`,
+  :func:`hdl_options`, which hands a command one :class:`HdlOptions` (its checks and its
+  hardware session), and :func:`learn_options`, which hands it one
+  :class:`famnn.sim.run.LearnOptions` or None (learning in the loop, docs/learning.md);
 - the errors: :func:`user_errors` is the one place that turns the project's errors into
   click's, so that a mistake prints the usage or one line, and a bug its traceback. Every
   command runs inside it (:class:`Command`), for the model and scenario files; a command
@@ -34,8 +36,21 @@ from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.core.io import atomic_write_text
 from famnn.model.core.params import WorldParams
 from famnn.model.fixed import FixedModel
+from famnn.model.learning import LEARN_ON as LEARN_ON_CHOICES
 from famnn.sim import scenario as SC
-from famnn.sim.run import NOISES, make_controllers, noise_for, run_world, trace_csv, write_outputs
+from famnn.sim.run import (
+    NOISES,
+    SHARES,
+    LearnOptions,
+    learning_lines,
+    learning_run,
+    make_controllers,
+    noise_for,
+    run_world,
+    trace_csv,
+    write_learned,
+    write_outputs,
+)
 from famnn.sim.scenario import ScenarioError
 
 # Each command imports the studies (famnn.sim.studies: scipy, matplotlib) and the hardware
@@ -151,6 +166,20 @@ class Width(Word):
         return v
 
 
+class Capacities(Word):
+    """``--capacity``: the categories FAMNN1's and FAMNN2's memories hold, two positive integers ``C1,C2``."""
+
+    name = "capacity"
+    what = "two comma-separated positive integers, FAMNN1's and FAMNN2's"
+    metavar = "C1,C2"
+
+    def parse(self, text: str) -> tuple[int, int]:
+        values = tuple(int(t) for t in text.split(","))
+        if len(values) != 2 or min(values) < 1:
+            raise ValueError(text)
+        return values
+
+
 class CommaSeparated(Word):
     """A comma-separated list of ``item`` values, as a tuple (an empty list is refused)."""
 
@@ -242,6 +271,18 @@ def seed_option(help: str):
 
 
 WORKERS = count_option("--workers", 2, help="Designs built at once (processes).")
+LEARN_ON = click.option(
+    "--learn-on",
+    type=click.Choice(LEARN_ON_CHOICES),
+    default=None,
+    help="What learning presents: every input, or those misclassified or unfamiliar (default: all).",
+)
+CAPACITY = click.option(
+    "--capacity",
+    type=Capacities(),
+    default=None,
+    help="Categories FAMNN1's and FAMNN2's memories hold, for the fixed and hdl backends (default: 16,64).",
+)
 N_TEST = count_option("--n-test", 10_000, least=100, help="Test situations per classifier.")
 WORLD = click.option(
     "--world",
@@ -300,6 +341,12 @@ class HdlOptions:
         if backend != "hdl" and self.waveform:
             raise click.UsageError("--vcd and --fst record the simulated hardware: use them with --backend hdl")
 
+    def can_learn(self) -> bool:
+        """Whether the hardware session has a learner (``HilSession.learner``, issue 13): asked before one opens."""
+        from famnn.hw.hil import HilSession  # see the note at the top
+
+        return callable(getattr(HilSession, "learner", None))
+
     def session(self, backend: str, model, *, bits, source: str):
         """The hardware session of the hdl backend (a null context for the other backends)."""
         if backend != "hdl":
@@ -340,6 +387,33 @@ def hdl_options(f):
             show_default=True,
             help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
         ),
+    )(command)
+
+
+def learn_options(f):
+    """The options of learning in the loop; the command receives them as one ``learn``: a
+    :class:`~famnn.sim.run.LearnOptions`, or None without ``--learn``."""
+
+    @functools.wraps(f)
+    def command(*args, learn, learn_on, learn_share, capacity, **kwargs):
+        if not learn:
+            for name, value in (("--learn-on", learn_on), ("--learn-share", learn_share), ("--capacity", capacity)):
+                if value is not None:
+                    raise click.UsageError(f"{name} says how --learn learns: use it with --learn")
+            return f(*args, learn=None, **kwargs)
+        opts = LearnOptions(learn_on=learn_on or "all", share=learn_share or "fleet", capacity=capacity)
+        return f(*args, learn=opts, **kwargs)
+
+    return options(
+        click.option("--learn", is_flag=True, help="Go on learning online (docs/learning.md); writes model.json."),
+        LEARN_ON,
+        click.option(
+            "--learn-share",
+            type=click.Choice(SHARES),
+            default=None,
+            help="The vehicles learn one model (fleet) or each its own copy (default: fleet).",
+        ),
+        CAPACITY,
     )(command)
 
 
@@ -416,32 +490,41 @@ def train(out: Path, seed: int, n_test: int, figures: bool, world: dict):
 @bits_option()
 @SOURCE
 @hdl_options
-def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, noise, bits, source: str, hdl):
-    """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png."""
+@learn_options
+def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, noise, bits, source: str, hdl, learn):
+    """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png.
+
+    With --learn, the controller goes on learning as it drives; the trace says what each classifier
+    did with each sample, and the learned model is written as model.json.
+    """
     from famnn.sim.studies.compare import hdl_lines  # see the note at the top
     from famnn.sim.studies.plots import plot_trajectories
 
     hdl.check(backend)
     noise = _noise(backend, noise)
+    if learn is not None:
+        with user_errors(usage=ValueError):
+            learn.check(backend, hdl_can_learn=backend == "hdl" and hdl.can_learn())
     model = TrainedModel.load(model_dir)
     sc = SC.load(scenario, base=model.world_params())
     with hdl.session(backend, model, bits=bits, source=source) as session:
-        ctrls = make_controllers(
-            model,
-            n=sc.n_vehicles,
-            seed=seed,
-            backend=backend,
-            noise=noise,
-            spec=_spec(bits),
-            fixed_source=source,
-            hdl=session,
-        )
-        result = run_world(sc.world(ctrls))
+        kw = dict(noise=noise, spec=_spec(bits), fixed_source=source, hdl=session)
+        if learn is None:
+            ctrls, learning = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, **kw), None
+        else:
+            with user_errors(usage=ValueError):  # a capacity below the model's categories
+                ctrls, learning = learning_run(model, n=sc.n_vehicles, seed=seed, backend=backend, options=learn, **kw)
+        result = run_world(sc.world(ctrls), learning=learning)
     extra = {"hdl": session.stats()} if backend == "hdl" else {}
+    if learning is not None:
+        note = {"scenario": sc.name, "seed": seed, "backend": backend, "source": source, "bits": bits}
+        extra["learning"] = write_learned(out, model, learning, learn, source=source, note=note)
     summary = write_outputs(out, result, sc, seed=seed, backend=backend, extra=extra)
     plot_trajectories(sc, result, out / "trajectory.png", title=f"{sc.name} (seed {seed}, {backend})")
     if backend == "hdl":
         click.echo("\n".join(hdl_lines(extra["hdl"], waveform=hdl.waveform)))
+    if learning is not None:
+        click.echo("\n".join(learning_lines(extra["learning"])))
     for v in summary["vehicles"]:
         click.echo(f"Veh{v['vehicle'] + 1}: {v['outcome']} after {v['steps']} steps, path {v['path_length_m']:.2f} m")
     click.echo(f"outputs: {out}")
