@@ -138,13 +138,18 @@ def train(*, seed: int, config: TrainingConfig | None = None, world_params=None,
     return model, data
 
 
-def training_data(model):
-    """The training sets of ``model``, drawn again from its seed and configuration (deterministic)."""
+def training_config(model) -> TrainingConfig:
+    """The :class:`TrainingConfig` ``model`` was trained with (from its ``meta``)."""
     cfg = dict(model.meta["training"])
     cfg["nn3_schedule"] = TrialSchedule(**cfg["nn3_schedule"])
     cfg["obstacle_radius_m"] = tuple(cfg["obstacle_radius_m"])
+    return TrainingConfig(**cfg)
+
+
+def training_data(model):
+    """The training sets of ``model``, drawn again from its seed and configuration (deterministic)."""
     _, data = train(
-        seed=model.meta["seed"], config=TrainingConfig(**cfg), world_params=WorldParams(**model.meta["world"])
+        seed=model.meta["seed"], config=training_config(model), world_params=WorldParams(**model.meta["world"])
     )
     return data
 

@@ -22,6 +22,7 @@ from famnn.model.controller import FloatController
 from famnn.model.core import geometry as G
 from famnn.model.core import lfsr as L
 from famnn.model.core.sensors import Observation, sense
+from famnn.model.fixed import FixedController
 from famnn.sim.motion import Vehicles
 from famnn.sim.run import lfsr_sources
 from famnn.sim.world import oscillator_positions
@@ -158,3 +159,11 @@ def famnn_batch(model, scenarios, seeds):
     states = [lfsr_sources(1, s, bits=bits)[0].lfsr.state for s in seeds]
     bank = LFSRBank(states, bits=bits, beta=model.nn3.beta)
     return BatchWorld(scenarios, FloatController(model, noise=bank), noise=bank)
+
+
+def fixed_batch(fixed, scenarios, seeds):
+    """A BatchWorld of the integer controller ``fixed`` (a FixedModel) with each world's LFSR noise
+    (as ``make_controllers(..., backend="fixed")`` gives a single run with the same seed)."""
+    bits = fixed.spec.noise_bits
+    bank = LFSRBank([lfsr_sources(1, s, bits=bits)[0].lfsr.state for s in seeds], bits=bits)
+    return BatchWorld(scenarios, FixedController(fixed, noise=bank), noise=bank)

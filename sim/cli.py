@@ -580,6 +580,65 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
     _write_report(out, "bench_worlds", report, bench_worlds_table(report), plot=plot_bench)
 
 
+@main.command("learn-study")
+@MODEL
+@OUT
+@count_option("--worlds", 1000, help="Random worlds driven, seeds SEED*100000 + 0..WORLDS-1 (as bench-worlds).")
+@backend_option("float", "fixed", default="fixed")
+@click.option(
+    "--start",
+    "starts",
+    multiple=True,
+    metavar="half|paper",
+    help="Starting model (repeatable; default both): the model given, or its seed trained on half the patterns.",
+)
+@LEARN_ON
+@CAPACITY
+@count_option("--every", 50, help="Worlds per block: held-out accuracy and outcome rates are measured per block.")
+@count_option("--n-test", 2000, least=100, help="Held-out labelled vectors per classifier.")
+@seed_option("Seed of the random worlds and the held-out vectors.")
+@bits_option()
+@SOURCE
+@count_option("--workers", 2, help="Processes (the report does not depend on it).")
+def learn_study_cmd(
+    model_dir: Path,
+    out: Path,
+    worlds: int,
+    backend: str,
+    starts: tuple,
+    learn_on,
+    capacity,
+    every: int,
+    n_test: int,
+    seed: int,
+    bits,
+    source: str,
+    workers: int,
+):
+    """Frozen against lifelong learning on WORLDS random worlds, from the paper's and a half training set."""
+    from famnn.sim.studies.learn import STARTS, learn_study, learn_study_plan, learn_study_table  # see the note
+    from famnn.sim.studies.plots import plot_learn_study
+
+    model = TrainedModel.load(model_dir)
+    with user_errors(usage=ValueError):  # the options' mistakes, before any world is driven
+        plan = learn_study_plan(
+            model,
+            worlds=worlds,
+            backend=backend,
+            starts=starts or STARTS,
+            learn_on=learn_on or "errors",
+            capacity=capacity,
+            every=every,
+            n_test=n_test,
+            seed=seed,
+            spec=_spec(bits),
+            source=source,
+            workers=workers,
+        )
+    report = learn_study(plan)
+    _write_report(out, "learn_study", report, learn_study_table(report), plot=plot_learn_study, text=True)
+
+
 @main.command("scenario-study")
 @MODEL
 @OUT

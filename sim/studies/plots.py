@@ -329,3 +329,61 @@ def plot_claim(report, path):
     fig.suptitle(f"The paper's FPGA claim at n = {report['n']} bits (Yosys, Xilinx 7-series), each design alone")
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_learn_study(report, path):
+    """Frozen against lifelong learning over the worlds driven (famnn learn-study): per start, the reach
+    and collision rates of each block of worlds, the held-out accuracy of FAMNN1 and FAMNN2, the
+    committed categories and the samples presented and refused. Solid: learning; dashed: frozen."""
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.2))
+    (reach, coll, cats), (acc1, acc2, pres) = axes
+    cap = report.get("capacity") or {}
+    for i, (start, r) in enumerate(report["starts"].items()):
+        col = COLOURS[i % len(COLOURS)]
+        pts = r["curve"]
+        w = [p["worlds"] for p in pts]
+        blocks = pts[1:]
+        wb = [p["worlds"] for p in blocks]
+        for ax, outcome in ((reach, "reached"), (coll, "collision")):
+            ax.plot(wb, [100 * p["block"]["learning"][outcome] for p in blocks], "-o", ms=3, color=col, label=start)
+            ax.plot(wb, [100 * p["block"]["frozen"][outcome] for p in blocks], "--", color=col, alpha=0.8)
+        for ax, c in ((acc1, "famnn1"), (acc2, "famnn2")):
+            ax.plot(w, [100 * p["accuracy"][c] for p in pts], "-", color=col, label=start)
+            ax.axhline(100 * r["frozen"]["heldout"][c]["accuracy"], ls="--", color=col, alpha=0.8)
+        for c, mark in (("famnn1", "-"), ("famnn2", ":")):
+            cats.plot(w, [p["categories"][c] for p in pts], mark, color=col, label=f"{start} {c}")
+            pres.plot(w, [p["presented"][c] for p in pts], mark, color=col, label=f"{start} {c} presented")
+            if any(p["refused"][c] for p in pts):
+                pres.plot(
+                    w,
+                    [p["refused"][c] for p in pts],
+                    mark,
+                    color=col,
+                    marker="x",
+                    ms=4,
+                    lw=0.8,
+                    label=f"{start} {c} refused",
+                )
+    for c, mark in (("famnn1", "-"), ("famnn2", ":")):
+        if c in cap:
+            cats.axhline(cap[c], ls=mark, color="k", lw=0.8, label=f"capacity {c} ({cap[c]})")
+    titles = (
+        (reach, "reached, per block of worlds (%)"),
+        (coll, "collisions, per block of worlds (%)"),
+        (cats, "committed categories"),
+        (acc1, "FAMNN1 held-out accuracy (%)"),
+        (acc2, "FAMNN2 held-out accuracy (%)"),
+        (pres, "samples presented / refused (cumulative)"),
+    )
+    for ax, t in titles:
+        ax.set_title(t, fontsize=10)
+        ax.set_xlabel("worlds driven")
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=7)
+    pres.set_yscale("symlog", linthresh=10)
+    fig.suptitle(
+        f"Lifelong learning (solid) against frozen (dashed): {report['worlds']} random worlds, "
+        f"{report['backend']} backend, learn on {report['learn_on']}, blocks of {report['every']}"
+    )
+    fig.tight_layout()
+    _save(fig, path)

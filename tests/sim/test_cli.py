@@ -5,6 +5,7 @@ import click
 import pytest
 from click.testing import CliRunner
 
+from famnn.model.bundle import TrainedModel
 from famnn.sim.cli import Command, CommaSeparated, HdlOptions, OptionError, Parallel, Width, main, user_errors
 from famnn.sim.scenario import ScenarioError
 from famnn.sim.studies import evaluate
@@ -202,6 +203,20 @@ def test_comma_separated_refuses_a_bad_item_or_none(item, text, message):
         (["scenario-study", "--backend", "fixed", "--noise", "uniform"], NOISE_REFUSED),
         (["run", "static", "--vcd", "w.vcd"], VCD_REFUSED),
         (["compare", "static", "--fst", "w.fst"], VCD_REFUSED),
+        (["run", "static", "--learn-on", "errors"], "--learn-on says how --learn learns: use it with --learn"),
+        (
+            ["run", "static", "--learn", "--capacity", "16,64"],
+            "the float backend learns without a capacity: a capacity is for the fixed and hdl backends",
+        ),
+        (
+            ["learn-study", "--backend", "float", "--capacity", "16,64"],
+            "the float backend learns without a capacity: a capacity is for the fixed and hdl backends",
+        ),
+        (["learn-study", "--start", "all"], "learn_study starts must be some of half, paper, not ('all',)"),
+        (
+            ["learn-study", "--capacity", "2,64"],
+            "FixedLearner capacity of famnn1 is 2, below the 4 categories the model holds",
+        ),
     ],
 )
 def test_a_bad_option_prints_the_usage_and_one_line(model_dir, tmp_path, args, message):
@@ -321,3 +336,29 @@ def test_the_hdl_options_reach_a_command_as_one(model_dir, tmp_path, monkeypatch
         "source": "quantised",
     }
     assert got["hdl"].waveform == tmp_path / "w.vcd"
+
+
+def test_learn_study_writes_its_report_table_and_figure(model_dir, tmp_path):
+    out = tmp_path / "ls"
+    args = ["learn-study", "--model", str(model_dir), "--out", str(out), "--worlds", "2", "--every", "1"]
+    r = CliRunner().invoke(main, [*args, "--n-test", "100", "--start", "half", "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    report = json.loads((out / "learn_study.json").read_text())
+    assert report["worlds"] == 2 and list(report["starts"]) == ["half"] and report["learn_on"] == "errors"
+    table = (out / "learn_study.txt").read_text()
+    assert table.startswith("learn-study: 2 worlds, fixed backend, learn on errors") and table in r.output + "\n"
+    assert (out / "learn_study.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert f"report: {out / 'learn_study.json'}\n" in r.output
+
+
+def test_run_learn_writes_the_learned_model_and_the_learning_columns(model_dir, tmp_path):
+    out = tmp_path / "learn"
+    args = ["run", "static", "--model", str(model_dir), "--out", str(out), "--backend", "fixed"]
+    r = CliRunner().invoke(main, [*args, "--learn", "--learn-on", "errors", "--capacity", "16,64"])
+    assert r.exit_code == 0, r.output
+    head = (out / "trace.csv").read_text().splitlines()[0].split(",")
+    assert head[-8:] == [f"{k}_{c}" for c in ("t", "o") for k in ("label", "learn", "category", "categories")]
+    section = json.loads((out / "summary.json").read_text())["learning"]
+    assert section["learn_on"] == "errors" and section["capacity"] == {"famnn1": 16, "famnn2": 64}
+    learned = TrainedModel.load(out)
+    assert learned.meta["learning"][-1]["learn_on"] == "errors"
