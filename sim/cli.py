@@ -626,7 +626,7 @@ def learn_study_cmd(
             worlds=worlds,
             backend=backend,
             starts=starts or STARTS,
-            learn_on=learn_on or "errors",
+            learn_on=learn_on or "all",
             capacity=capacity,
             every=every,
             n_test=n_test,

@@ -164,7 +164,7 @@ def learn_study_plan(
     worlds: int = 1000,
     backend: str = "fixed",
     starts=STARTS,
-    learn_on: str = "errors",
+    learn_on: str = "all",
     every: int = 50,
     n_test: int = 2000,
     seed: int = 0,

@@ -344,9 +344,9 @@ def test_learn_study_writes_its_report_table_and_figure(model_dir, tmp_path):
     r = CliRunner().invoke(main, [*args, "--n-test", "100", "--start", "half", "--workers", "1"])
     assert r.exit_code == 0, r.output
     report = json.loads((out / "learn_study.json").read_text())
-    assert report["worlds"] == 2 and list(report["starts"]) == ["half"] and report["learn_on"] == "errors"
+    assert report["worlds"] == 2 and list(report["starts"]) == ["half"] and report["learn_on"] == "all"
     table = (out / "learn_study.txt").read_text()
-    assert table.startswith("learn-study: 2 worlds, fixed backend, learn on errors") and table in r.output + "\n"
+    assert table.startswith("learn-study: 2 worlds, fixed backend, learn on all") and table in r.output + "\n"
     assert (out / "learn_study.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert f"report: {out / 'learn_study.json'}\n" in r.output
 
