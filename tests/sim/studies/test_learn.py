@@ -113,9 +113,13 @@ def test_a_full_memory_refuses_and_counts_and_overwrites_nothing(model, half):
     assert [p["refused"]["famnn1"] for p in h["curve"]][-1] == t["refused"]
 
 
-def test_the_float_backend_learns_without_a_capacity(model):
+def test_the_float_backend_learns_without_a_capacity(model, half):
     r = learn_study(model, backend="float", starts=("half",), learn_on="all", **SMALL)
     h = r["starts"]["half"]
+    scs = [w[0] for w in random_worlds(model.world_params(), range(4), workers=1)]
+    for s, sc in enumerate(scs):  # the batched frozen float worlds are single runs with the LFSR noise
+        ctrls = make_controllers(half, n=1, seed=s, backend="float", noise="lfsr")
+        assert run_world(sc.world(ctrls), record=False).outcomes[0] == h["outcomes"]["frozen"][s]
     assert r["capacity"] is None and r["learn_on"] == "all"
     t = h["learning"]["tally"]["famnn1"]
     assert t["presented"] == t["decisions"] > 0 and t["refused"] == 0
