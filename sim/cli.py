@@ -270,7 +270,7 @@ def seed_option(help: str):
     return click.option("--seed", default=0, show_default=True, type=int, help=help)
 
 
-WORKERS = count_option("--workers", 2, help="Designs built at once (processes).")
+WORKERS = count_option("--workers", 2, help="Processes run at once.")
 LEARN_ON = click.option(
     "--learn-on",
     type=click.Choice(LEARN_ON_CHOICES),
@@ -595,11 +595,11 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int):
 @LEARN_ON
 @CAPACITY
 @count_option("--every", 50, help="Worlds per block: held-out accuracy and outcome rates are measured per block.")
-@count_option("--n-test", 2000, least=100, help="Held-out labelled vectors per classifier.")
+@N_TEST
 @seed_option("Seed of the random worlds and the held-out vectors.")
 @bits_option()
 @SOURCE
-@count_option("--workers", 2, help="Processes (the report does not depend on it).")
+@WORKERS
 def learn_study_cmd(
     model_dir: Path,
     out: Path,

@@ -166,7 +166,7 @@ def learn_study_plan(
     starts=STARTS,
     learn_on: str = "all",
     every: int = 50,
-    n_test: int = 2000,
+    n_test: int = 10_000,
     seed: int = 0,
     capacity=None,
     spec=None,

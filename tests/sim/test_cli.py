@@ -286,13 +286,13 @@ def test_every_command_maps_the_errors():
 @pytest.mark.parametrize(
     "name,commands",
     [
-        ("--model", 10),
-        ("--out", 12),
-        ("--source", 4),
+        ("--model", 11),
+        ("--out", 13),
+        ("--source", 5),
         ("--noise", 2),
-        ("--n-test", 2),
+        ("--n-test", 3),
         ("--world", 2),
-        ("--workers", 2),
+        ("--workers", 3),
         ("--hdl-sim", 2),
     ],
 )
@@ -307,7 +307,7 @@ def test_a_shared_option_is_the_same_everywhere(name, commands):
 
 def test_bits_and_parallel_are_checked_alike_everywhere():
     bits = _params("--bits")
-    assert sorted(bits) == ["compare", "fpga-claim", "run", "sweep-hw", "verilog"]
+    assert sorted(bits) == ["compare", "fpga-claim", "learn-study", "run", "sweep-hw", "verilog"]
     assert {p.help for cmd, p in bits.items() if cmd != "sweep-hw"} == {bits["run"].help}
     parallel = _params("--parallel")
     assert sorted(parallel) == ["compare", "fpga-claim", "run", "sweep-hw", "verilog"]

@@ -185,3 +185,17 @@ def test_the_plot_is_reproducible(report, tmp_path):
     plot_learn_study(report, tmp_path / "b.png")
     a = (tmp_path / "a.png").read_bytes()
     assert a[:8] == b"\x89PNG\r\n\x1a\n" and a == (tmp_path / "b.png").read_bytes()
+
+
+def test_a_start_is_half_or_paper(model):
+    with pytest.raises(ValueError) as e:
+        start_model(model, "quarter")
+    assert str(e.value) == "learn_study start must be one of half, paper, not 'quarter'"
+
+
+def test_a_plan_runs_as_it_was_checked(model):
+    plan = learn_study_plan(model, worlds=1, starts="paper", n_test=100, workers=1)
+    assert plan.starts == ("paper",) and plan.learn_on == "all" and plan.backend == "fixed"
+    with pytest.raises(TypeError) as e:
+        learn_study(plan, worlds=2)
+    assert str(e.value) == "learn_study of a LearnStudy takes no options, not ['worlds']"
