@@ -420,3 +420,13 @@ def famnn_batch(
         return part(0, len(scenarios))
     cuts = np.linspace(0, len(scenarios), threads + 1).round().astype(int)
     return SplitBatch([part(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:]) if hi > lo])
+
+
+def fixed_batch(fixed, scenarios, seeds, *, bank=None) -> BatchWorld:
+    """A BatchWorld of the integer controller ``fixed`` (a FixedModel, e.g. a learned one), world
+    ``k`` with the LFSR noise ``make_controllers(..., seed=seeds[k], backend="fixed")`` gives its
+    single run; ``bank``: another noise bank of those states (e.g. one that records its draws)."""
+    seeds = np.asarray(list(seeds), dtype=np.int64)
+    if bank is None:
+        bank = LFSRBank(first_vehicle_lfsr_states(seeds), bits=fixed.spec.noise_bits)
+    return BatchWorld(list(scenarios), FixedController(fixed, noise=bank), noise=bank)

@@ -10,8 +10,10 @@ defined once here:
 - the options: :data:`MODEL`, :data:`OUT`, :func:`bits_option`, :data:`SOURCE`, :data:`NOISE`,
   :func:`backend_option`, :func:`parallel_option`, :func:`seed_option`, :func:`count_option`,
   :data:`WORKERS` and :data:`SCHEDULER` (together :func:`cluster_options`, for every
-  campaign), :data:`N_TEST`, :data:`WORLD`, and :func:`hdl_options`, which hands a
-  command one :class:`HdlOptions` (its checks and its hardware session);
+  campaign), :data:`N_TEST`, :data:`WORLD`, :data:`LEARN_ON`, :data:`CAPACITY`,
+  :func:`hdl_options`, which hands a command one :class:`HdlOptions` (its checks and its
+  hardware session), and :func:`learn_options`, which hands it one
+  :class:`famnn.sim.run.LearnOptions` or None (learning in the loop, docs/learning.md);
 - the errors: :func:`user_errors` is the one place that turns the project's errors into
   click's, so that a mistake prints the usage or one line, and a bug its traceback. Every
   command runs inside it (:class:`Command`), for the model and scenario files; a command
@@ -35,9 +37,22 @@ from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.core.io import atomic_write_text
 from famnn.model.core.params import WorldParams
 from famnn.model.fixed import FixedModel
+from famnn.model.learning import LEARN_ON as LEARN_ON_CHOICES
 from famnn.model.memory import image
 from famnn.sim import scenario as SC
-from famnn.sim.run import NOISES, make_controllers, noise_for, run_world, trace_csv, write_outputs
+from famnn.sim.run import (
+    NOISES,
+    SHARES,
+    LearnOptions,
+    learning_lines,
+    learning_run,
+    make_controllers,
+    noise_for,
+    run_world,
+    trace_csv,
+    write_learned,
+    write_outputs,
+)
 from famnn.sim.scenario import ScenarioError
 
 # Each command imports the studies (famnn.sim.studies: scipy, matplotlib) and the hardware
@@ -151,6 +166,20 @@ class Width(Word):
         if not self.lo <= v <= self.hi:
             raise ValueError(text)
         return v
+
+
+class Capacities(Word):
+    """``--capacity``: the categories FAMNN1's and FAMNN2's memories hold, two positive integers ``C1,C2``."""
+
+    name = "capacity"
+    what = "two comma-separated positive integers, FAMNN1's and FAMNN2's"
+    metavar = "C1,C2"
+
+    def parse(self, text: str) -> tuple[int, int]:
+        values = tuple(int(t) for t in text.split(","))
+        if len(values) != 2 or min(values) < 1:
+            raise ValueError(text)
+        return values
 
 
 class CommaSeparated(Word):
@@ -270,6 +299,18 @@ def cluster_options(f):
     return options(WORKERS, SCHEDULER)(command)
 
 
+LEARN_ON = click.option(
+    "--learn-on",
+    type=click.Choice(LEARN_ON_CHOICES),
+    default=None,
+    help="What learning presents: every input, or those misclassified or unfamiliar (default: all).",
+)
+CAPACITY = click.option(
+    "--capacity",
+    type=Capacities(),
+    default=None,
+    help="Categories FAMNN1's and FAMNN2's memories hold, for the fixed and hdl backends (default: 16,64).",
+)
 N_TEST = count_option("--n-test", 10_000, least=100, help="Test situations per classifier.")
 WORLD = click.option(
     "--world",
@@ -328,6 +369,12 @@ class HdlOptions:
         if backend != "hdl" and self.waveform:
             raise click.UsageError("--vcd and --fst record the simulated hardware: use them with --backend hdl")
 
+    def can_learn(self) -> bool:
+        """Whether the hardware session has a learner (``HilSession.learner``, issue 13): asked before one opens."""
+        from famnn.hw.hil import HilSession  # see the note at the top
+
+        return callable(getattr(HilSession, "learner", None))
+
     def session(self, backend: str, model, *, bits, source: str):
         """The hardware session of the hdl backend (a null context for the other backends)."""
         if backend != "hdl":
@@ -368,6 +415,33 @@ def hdl_options(f):
             show_default=True,
             help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
         ),
+    )(command)
+
+
+def learn_options(f):
+    """The options of learning in the loop; the command receives them as one ``learn``: a
+    :class:`~famnn.sim.run.LearnOptions`, or None without ``--learn``."""
+
+    @functools.wraps(f)
+    def command(*args, learn, learn_on, learn_share, capacity, **kwargs):
+        if not learn:
+            for name, value in (("--learn-on", learn_on), ("--learn-share", learn_share), ("--capacity", capacity)):
+                if value is not None:
+                    raise click.UsageError(f"{name} says how --learn learns: use it with --learn")
+            return f(*args, learn=None, **kwargs)
+        opts = LearnOptions(learn_on=learn_on or "all", share=learn_share or "fleet", capacity=capacity)
+        return f(*args, learn=opts, **kwargs)
+
+    return options(
+        click.option("--learn", is_flag=True, help="Go on learning online (docs/learning.md); writes model.json."),
+        LEARN_ON,
+        click.option(
+            "--learn-share",
+            type=click.Choice(SHARES),
+            default=None,
+            help="The vehicles learn one model (fleet) or each its own copy (default: fleet).",
+        ),
+        CAPACITY,
     )(command)
 
 
@@ -444,32 +518,41 @@ def train(out: Path, seed: int, n_test: int, figures: bool, world: dict):
 @bits_option()
 @SOURCE
 @hdl_options
-def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, noise, bits, source: str, hdl):
-    """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png."""
+@learn_options
+def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, noise, bits, source: str, hdl, learn):
+    """Run SCENARIO (a name or a .toml path) and write trace.csv, summary.json, trajectory.png.
+
+    With --learn, the controller goes on learning as it drives; the trace says what each classifier
+    did with each sample, and the learned model is written as model.json.
+    """
     from famnn.sim.studies.compare import hdl_lines  # see the note at the top
     from famnn.sim.studies.plots import plot_trajectories
 
     hdl.check(backend)
     noise = _noise(backend, noise)
+    if learn is not None:
+        with user_errors(usage=ValueError):
+            learn.check(backend, hdl_can_learn=backend == "hdl" and hdl.can_learn())
     model = TrainedModel.load(model_dir)
     sc = SC.load(scenario, base=model.world_params())
     with hdl.session(backend, model, bits=bits, source=source) as session:
-        ctrls = make_controllers(
-            model,
-            n=sc.n_vehicles,
-            seed=seed,
-            backend=backend,
-            noise=noise,
-            spec=_spec(bits),
-            fixed_source=source,
-            hdl=session,
-        )
-        result = run_world(sc.world(ctrls))
+        kw = dict(noise=noise, spec=_spec(bits), fixed_source=source, hdl=session)
+        if learn is None:
+            ctrls, learning = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, **kw), None
+        else:
+            with user_errors(usage=ValueError):  # a capacity below the model's categories
+                ctrls, learning = learning_run(model, n=sc.n_vehicles, seed=seed, backend=backend, options=learn, **kw)
+        result = run_world(sc.world(ctrls), learning=learning)
     extra = {"hdl": session.stats()} if backend == "hdl" else {}
+    if learning is not None:
+        note = {"scenario": sc.name, "seed": seed, "backend": backend, "source": source, "bits": bits}
+        extra["learning"] = write_learned(out, model, learning, learn, source=source, note=note)
     summary = write_outputs(out, result, sc, seed=seed, backend=backend, extra=extra)
     plot_trajectories(sc, result, out / "trajectory.png", title=f"{sc.name} (seed {seed}, {backend})")
     if backend == "hdl":
         click.echo("\n".join(hdl_lines(extra["hdl"], waveform=hdl.waveform)))
+    if learning is not None:
+        click.echo("\n".join(learning_lines(extra["learning"])))
     for v in summary["vehicles"]:
         click.echo(f"Veh{v['vehicle'] + 1}: {v['outcome']} after {v['steps']} steps, path {v['path_length_m']:.2f} m")
     click.echo(f"outputs: {out}")
@@ -551,6 +634,65 @@ def bench_nav_cmd(
         benchmark=benchmark,
     )
     _write_report(out, "bench_nav", report, bench_nav_table(report), text=True)
+
+
+@main.command("learn-study")
+@MODEL
+@OUT
+@count_option("--worlds", 1000, help="Random worlds driven, seeds SEED*100000 + 0..WORLDS-1 (as bench-worlds).")
+@backend_option("float", "fixed", default="fixed")
+@click.option(
+    "--start",
+    "starts",
+    multiple=True,
+    metavar="half|paper",
+    help="Starting model (repeatable; default both): the model given, or its seed trained on half the patterns.",
+)
+@LEARN_ON
+@CAPACITY
+@count_option("--every", 50, help="Worlds per block: held-out accuracy and outcome rates are measured per block.")
+@N_TEST
+@seed_option("Seed of the random worlds and the held-out vectors.")
+@bits_option()
+@SOURCE
+@cluster_options
+def learn_study_cmd(
+    model_dir: Path,
+    out: Path,
+    worlds: int,
+    backend: str,
+    starts: tuple,
+    learn_on,
+    capacity,
+    every: int,
+    n_test: int,
+    seed: int,
+    bits,
+    source: str,
+    cluster,
+):
+    """Frozen against lifelong learning on WORLDS random worlds, from the paper's and a half training set."""
+    from famnn.sim.studies.learn import STARTS, learn_study, learn_study_plan, learn_study_table  # see the note
+    from famnn.sim.studies.plots import plot_learn_study
+
+    model = TrainedModel.load(model_dir)
+    with user_errors(usage=ValueError):  # the options' mistakes, before any world is driven
+        plan = learn_study_plan(
+            model,
+            worlds=worlds,
+            backend=backend,
+            starts=starts or STARTS,
+            learn_on=learn_on or "all",
+            capacity=capacity,
+            every=every,
+            n_test=n_test,
+            seed=seed,
+            spec=_spec(bits),
+            source=source,
+            cluster=cluster,
+        )
+    report = learn_study(plan)
+    _write_report(out, "learn_study", report, learn_study_table(report), plot=plot_learn_study, text=True)
 
 
 @main.command("scenario-study")

@@ -50,7 +50,7 @@ from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import FixedController, IntPrediction, choice_beats, fixed_decision
 from famnn.model.memory import image
 from famnn.model.training import fixed_model_for
-from famnn.sim.batch import BatchWorld, LFSRBank
+from famnn.sim.batch import BatchWorld, LFSRBank, fixed_batch
 from famnn.sim.motion import COLLISION, OUTCOMES
 from famnn.sim.run import lfsr_sources
 from famnn.sim.studies.evaluate import OUTCOME_NAMES, random_worlds
@@ -72,12 +72,6 @@ def lfsr_bank(spec, seeds) -> SelectingBank:
     """One LFSR per world, world ``i`` starting where a single fixed run with seed ``seeds[i]`` starts."""
     states = [lfsr_sources(1, int(s), bits=spec.noise_bits)[0].lfsr.state for s in seeds]
     return SelectingBank(states, bits=spec.noise_bits)
-
-
-def fixed_batch(fixed, scenarios, seeds) -> BatchWorld:
-    """A BatchWorld of the fixed controller ``fixed``, world ``i`` with the LFSR noise of seed ``seeds[i]``."""
-    bank = lfsr_bank(fixed.spec, seeds)
-    return BatchWorld(scenarios, FixedController(fixed, noise=bank), noise=bank)
 
 
 class Recorder:
