@@ -618,8 +618,17 @@ def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, cluster):
 @count_option("--repeats", 5, help="Rounds; every figure is the median over them.")
 @count_option("--threads", 2, help="The compiled batch is also timed on this many threads (1: not).")
 @count_option("--benchmark", 1000, least=0, help="Worlds of the random-world benchmark timed at the end (0: skip).")
+@cluster_options
 def bench_nav_cmd(
-    model_dir: Path, out: Path, worlds: int, steps: int, generate: int, repeats: int, threads: int, benchmark: int
+    model_dir: Path,
+    out: Path,
+    worlds: int,
+    steps: int,
+    generate: int,
+    repeats: int,
+    threads: int,
+    benchmark: int,
+    cluster,
 ):
     """Time batched navigation and world generation, numpy reference against compiled, side by side."""
     from famnn.sim.studies.navbench import bench_nav, bench_nav_table  # see the note at the top
@@ -632,6 +641,7 @@ def bench_nav_cmd(
         repeats=repeats,
         threads=threads,
         benchmark=benchmark,
+        cluster=cluster,
     )
     _write_report(out, "bench_nav", report, bench_nav_table(report), text=True)
 

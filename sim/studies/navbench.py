@@ -30,6 +30,7 @@ from tqdm import tqdm
 from famnn.sim.batch import famnn_batch
 from famnn.sim.randomworld import random_world
 from famnn.sim.studies.bench import random_world_benchmark, random_worlds
+from famnn.sim.studies.jobs import Campaign, Cluster
 
 
 def _stats(rates: list[float], secs: list[float], units) -> dict:
@@ -65,6 +66,7 @@ def bench_nav(
     repeats: int = 5,
     threads: int = 2,
     benchmark: int = 1000,
+    cluster: Cluster | None = None,
     progress: bool = True,
 ) -> dict:
     """Time the navigation of ``worlds`` random worlds by the reference and the compiled path, side by side.
@@ -76,6 +78,8 @@ def bench_nav(
     repeats : rounds; every figure is the median over them.
     threads : the compiled batch is also timed cut into this many threads (1: not).
     benchmark : worlds of the 1,000-world benchmark timed once at the end (0: skip it).
+    cluster : where the random worlds are generated (:class:`famnn.sim.studies.jobs.Cluster`;
+        None: a local cluster of 2 processes); the benchmark's generation time is measured on it.
 
     Returns
     -------
@@ -87,7 +91,7 @@ def bench_nav(
     if isinstance(benchmark, bool) or not isinstance(benchmark, int) or benchmark < 0:
         raise ValueError(f"bench_nav benchmark must be a non-negative integer, not {benchmark!r}")
     params = model.world_params()
-    scs = [w[0] for w in random_worlds(params, range(worlds))]
+    scs = [w[0] for w in random_worlds(params, range(worlds), cluster=cluster)]
     seeds = range(worlds)
     # Compile (or load from numba's cache) every kernel before any timing.
     famnn_batch(model, scs[:4], range(len(scs[:4]))).run(steps=3)
@@ -163,7 +167,8 @@ def bench_nav(
         report["generate"]["compiled"]["per_s"] / report["generate"]["reference"]["per_s"]
     )
     if benchmark:
-        report["random_world_benchmark"] = random_world_benchmark(model, n=benchmark)
+        with Campaign(cluster) as campaign:
+            report["random_world_benchmark"] = random_world_benchmark(model, n=benchmark, campaign=campaign)
     return report
 
 

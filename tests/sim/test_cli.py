@@ -292,8 +292,8 @@ def test_every_command_maps_the_errors():
         ("--noise", 2),
         ("--n-test", 3),
         ("--world", 2),
-        ("--workers", 10),
-        ("--scheduler", 10),
+        ("--workers", 11),
+        ("--scheduler", 11),
         ("--hdl-sim", 2),
     ],
 )

@@ -10,7 +10,7 @@ from famnn.sim.studies.navbench import bench_nav, bench_nav_table
 
 
 def test_bench_nav_writes_a_report_with_both_paths(model_dir, tmp_path):
-    args = ["--worlds", "6", "--steps", "3", "--generate", "1", "--repeats", "2", "--benchmark", "4"]
+    args = ["--worlds", "6", "--steps", "3", "--generate", "1", "--repeats", "2", "--benchmark", "4", "--workers", "1"]
     r = CliRunner().invoke(main, ["bench-nav", "--model", str(model_dir), "--out", str(tmp_path / "b"), *args])
     assert r.exit_code == 0, r.output
     rep = json.loads((tmp_path / "b" / "bench_nav.json").read_text())
