@@ -22,11 +22,12 @@ from fractions import Fraction
 
 import numpy as np
 
+from famnn.model import kernels
 from famnn.model.controller import Decision, NavDecision, nav_decision, turn_for
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.nn3 import column_sums
-from famnn.model.sfam import check_fit_options, check_labels, check_real, learn_epochs
+from famnn.model.sfam import check_fit_options, check_flag, check_labels, check_real, learn_epochs
 
 
 def quantise_weights(w_float, spec: FixedSpec) -> np.ndarray:
@@ -76,6 +77,12 @@ class IntArithmetic:
 
     def learn(self, I, w):
         return np.minimum(I, w)
+
+    def rule(self) -> kernels.IntRule:
+        return kernels.IntRule(baseline=int(self.baseline), step=int(self.step))
+
+    def kernel_ready(self, width, *arrays):
+        return all(a.dtype == np.int64 for a in arrays) and kernels.int_ready(width, *arrays)
 
 
 class IntSFAM:
@@ -182,7 +189,16 @@ class IntSFAM:
         return np.concatenate([Xq, self.spec.q_max - Xq], axis=1)
 
     # -- learning (second way to get an integer model) --------------------------------
-    def fit(self, Xq, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+    def fit(
+        self,
+        Xq,
+        y,
+        *,
+        epochs: int = 1,
+        until_stable: bool = False,
+        history: list | None = None,
+        reference: bool = False,
+    ):
         """Learn the codes ``Xq`` (n, M) with labels ``y`` (n,), from scratch; weights stay exact integers.
 
         Parameters
@@ -194,15 +210,31 @@ class IntSFAM:
             category nor changes a weight.
         history : list, optional
             If given, receives ``(sample_index, category, created)`` per sample.
+        reference : bool
+            Run the readable numpy search instead of the compiled one (the same result to the bit).
         """
-        return self._learn(Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=False)
+        return self._learn(
+            Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=False, reference=reference
+        )
 
-    def partial_fit(self, Xq, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+    def partial_fit(
+        self,
+        Xq,
+        y,
+        *,
+        epochs: int = 1,
+        until_stable: bool = False,
+        history: list | None = None,
+        reference: bool = False,
+    ):
         """Like :meth:`fit`, but keep the categories already learnt."""
-        return self._learn(Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=True)
+        return self._learn(
+            Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=True, reference=reference
+        )
 
-    def _learn(self, Xq, y, *, epochs, until_stable, history, keep: bool):
+    def _learn(self, Xq, y, *, epochs, until_stable, history, keep: bool, reference: bool):
         check_fit_options("IntSFAM", epochs=epochs, until_stable=until_stable)
+        reference = check_flag("IntSFAM", "reference", reference)
         Xq = self._check_codes(Xq)
         y = check_labels("IntSFAM", y, Xq, x_name="Xq")
         W, L, epochs_before, refused_before = (
@@ -221,6 +253,7 @@ class IntSFAM:
             history=history,
             capacity=self.capacity,
             n_classes=self.n_classes,
+            reference=reference,
         )
         self.n_epochs_ = epochs_before + run
         self.n_refused_ = refused_before + refused
@@ -228,13 +261,31 @@ class IntSFAM:
         return self
 
     # -- recall -------------------------------------------------------------------------
-    def explain(self, Xq) -> IntPrediction:
-        """Winner by sequential comparison over categories, as the hardware does with P = 1."""
+    def explain(self, Xq, *, reference: bool = False) -> IntPrediction:
+        """Winner by sequential comparison over categories, as the hardware does with P = 1.
+
+        ``reference=True`` computes it with the numpy code below instead of the compiled
+        :func:`famnn.model.kernels.explain`; the two agree exactly.
+        """
+        reference = check_flag("IntSFAM", "reference", reference)
         if len(self.weights_) == 0:
             raise RuntimeError("IntSFAM is not fitted: call fit(Xq, y) first")
-        I = self.complement(self._check_codes(Xq))
+        Xq = self._check_codes(Xq)
+        Wm = self.weights_.sum(axis=1) if self.norms_ is None else np.asarray(self.norms_, dtype=np.int64)  # (C,)
+        arithmetic = self.arithmetic()
+        if not reference and arithmetic.kernel_ready(2 * self.spec.m, self.weights_, Wm, np.array([self.spec.q_max])):
+            labels, best, _, bS, bW, unfamiliar = kernels.explain(
+                np.ascontiguousarray(Xq),
+                np.ascontiguousarray(self.weights_),
+                Wm,
+                np.asarray(self.labels_, dtype=np.int64),
+                arithmetic.rule(),
+                int(self.spec.q_max),
+                True,
+            )
+            return IntPrediction(labels=labels, category=best, S=bS, W=bW, unfamiliar=unfamiliar)
+        I = self.complement(Xq)
         Sm = np.minimum(I[:, None, :], self.weights_[None]).sum(axis=2)  # (n, C)
-        Wm = self.weights_.sum(axis=1) if self.norms_ is None else self.norms_  # (C,)
         n = len(I)
         best = np.zeros(n, dtype=np.int64)
         bS, bW = Sm[:, 0].copy(), np.full(n, Wm[0])
@@ -245,8 +296,9 @@ class IntSFAM:
             bW[win] = Wm[j]
         return IntPrediction(labels=self.labels_[best], category=best, S=bS, W=bW, unfamiliar=bS < self.theta)
 
-    def predict(self, Xq) -> np.ndarray:
-        return self.explain(Xq).labels
+    def predict(self, Xq, *, reference: bool = False) -> np.ndarray:
+        """The winners' classes (``reference`` as in :meth:`explain`)."""
+        return self.explain(Xq, reference=reference).labels
 
     @property
     def n_categories(self) -> int:

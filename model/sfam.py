@@ -18,6 +18,11 @@ The search is written once (:func:`resonance_search`, :func:`learn_sample`,
 :func:`learn_epochs`) and shared with the integer SFAM of :mod:`famnn.model.fixed`;
 only the arithmetic differs (:class:`SearchArithmetic`: :class:`FloatArithmetic`
 here, :class:`famnn.model.fixed.IntArithmetic` there).
+
+That numpy code is the readable reference. ``fit``, ``partial_fit``, ``explain`` and ``predict``
+run the same search and the same winner scan compiled (:mod:`famnn.model.kernels`, where the
+arithmetic is a parameter too) and give the same results to the bit; ``reference=True`` runs the
+numpy code instead (tests/model/test_kernels.py holds the two together).
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+from famnn.model import kernels
 
 
 def check_real(owner: str, name: str, value, *, low: float, high: float | None, low_open: bool = False):
@@ -69,8 +76,14 @@ def check_fit_options(owner: str, *, epochs, until_stable) -> None:
         raise TypeError(f"{owner} epochs must be a positive integer, not {epochs!r}")
     if epochs < 1:
         raise ValueError(f"{owner} epochs must be a positive integer, not {epochs!r}")
-    if not isinstance(until_stable, (bool, np.bool_)):
-        raise TypeError(f"{owner} until_stable must be True or False, not {until_stable!r}")
+    check_flag(owner, "until_stable", until_stable)
+
+
+def check_flag(owner: str, name: str, value) -> bool:
+    """``value`` as a bool, or a TypeError naming ``owner`` and the parameter."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{owner} {name} must be True or False, not {value!r}")
+    return bool(value)
 
 
 def check_labels(owner: str, y, X: np.ndarray, *, x_name: str = "X") -> np.ndarray:
@@ -118,6 +131,12 @@ class SearchArithmetic(Protocol):
     def learn(self, I: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The new weights of a category that resonates with ``I`` and carries its label."""
 
+    def rule(self):
+        """The same arithmetic for the compiled kernels: a :class:`famnn.model.kernels.FloatRule` or ``IntRule``."""
+
+    def kernel_ready(self, width: int, *arrays: np.ndarray) -> bool:
+        """True when the kernels give this arithmetic's results on rows of ``width`` terms from ``arrays``."""
+
 
 class FloatArithmetic:
     """The float SFAM's arithmetic, in double precision.
@@ -143,6 +162,20 @@ class FloatArithmetic:
 
     def learn(self, I, w):
         return self.beta * np.minimum(I, w) + (1.0 - self.beta) * w
+
+    def rule(self) -> kernels.FloatRule:
+        return kernels.FloatRule(
+            baseline=float(self.baseline),
+            step=float(self.step),
+            alpha=float(self.alpha),
+            beta=float(self.beta),
+            norm_I=self.norm_I,
+        )
+
+    def kernel_ready(self, width, *arrays):
+        return (
+            width <= kernels.MAX_WIDTH and all(a.dtype == np.float64 for a in arrays) and kernels.float_ready(*arrays)
+        )
 
 
 def resonance_search(order, match, labels, label, *, threshold, step) -> int:
@@ -241,6 +274,7 @@ def learn_epochs(
     history,
     capacity: int | None = None,
     n_classes: int | None = None,
+    reference: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, int, int]:
     """SFAM learning over ``epochs`` passes of ``(I_all, y)``, starting from the categories ``(weights, labels)``.
 
@@ -254,10 +288,21 @@ def learn_epochs(
     memory is full is refused, and nothing is written. With ``n_classes``, a sample whose label
     is not a class ``1 .. n_classes`` (what the hardware's label memory can hold) is refused the
     same way, before any search. ``refused`` counts the refused samples.
+
+    The loop below is the readable reference. Unless ``reference`` is True, the compiled
+    :func:`famnn.model.kernels.learn_epochs` runs it instead, with ``arithmetic.rule()``, whenever
+    the arithmetic says that the kernel reproduces it on these arrays (``kernel_ready``); the
+    results are the same to the bit.
     """
     n = len(weights)
     if capacity is not None and n > capacity:
         raise ValueError(f"SFAM capacity {capacity} is below the {n} categories already learnt")
+    if not reference:
+        fast = _learn_compiled(
+            weights, labels, I_all, y, arithmetic, epochs, until_stable, capacity, n_classes, history
+        )
+        if fast is not None:
+            return fast
     size = capacity if capacity is not None else max(2 * n, 16)
     W = np.empty((size, I_all.shape[1]), dtype=arithmetic.dtype)
     L = np.empty(size, dtype=np.int64)
@@ -283,6 +328,35 @@ def learn_epochs(
         if until_stable and not changed:
             break
     return W[:n].copy(), L[:n].copy(), run, refused
+
+
+def _learn_compiled(weights, labels, I_all, y, arithmetic, epochs, until_stable, capacity, n_classes, history):
+    """:func:`learn_epochs` by the compiled kernel, or None where the kernel does not take these arguments."""
+    dtype = getattr(arithmetic, "dtype", None)
+    if not hasattr(arithmetic, "rule") or np.asarray(I_all).dtype != dtype or np.asarray(y).dtype.kind not in "iu":
+        return None
+    y = np.asarray(y)
+    if y.dtype == np.uint64 and y.size and y.max() > np.iinfo(np.int64).max:
+        return None
+    W0 = np.ascontiguousarray(weights, dtype=dtype)
+    I_all = np.ascontiguousarray(I_all)
+    if not arithmetic.kernel_ready(I_all.shape[1], W0, I_all):
+        return None
+    W, L, run, refused, hist = kernels.learn_epochs(
+        W0,
+        np.ascontiguousarray(labels, dtype=np.int64),
+        I_all,
+        np.ascontiguousarray(y, dtype=np.int64),
+        arithmetic.rule(),
+        int(epochs),
+        bool(until_stable),
+        -1 if capacity is None else int(capacity),
+        -1 if n_classes is None else int(n_classes),
+        history is not None,
+    )
+    if history is not None:
+        history.extend((k, J, bool(c)) for k, J, c in hist.tolist())
+    return W, L, run, refused
 
 
 @dataclass(frozen=True)
@@ -349,7 +423,9 @@ class SFAM:
         return FloatArithmetic(m=m, rho=self.rho, alpha=self.alpha, beta=self.beta, epsilon=self.epsilon)
 
     # -- learning ---------------------------------------------------------
-    def fit(self, X, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+    def fit(
+        self, X, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None, reference: bool = False
+    ):
         """Learn ``X`` (n, M) with labels ``y`` (n,), from scratch.
 
         Parameters
@@ -361,15 +437,24 @@ class SFAM:
             category nor changes a weight.
         history : list, optional
             If given, receives ``(sample_index, category, created)`` per sample.
+        reference : bool
+            Run the readable numpy search instead of the compiled one (the same result to the bit).
         """
-        return self._learn(X, y, epochs=epochs, until_stable=until_stable, history=history, keep=False)
+        return self._learn(
+            X, y, epochs=epochs, until_stable=until_stable, history=history, keep=False, reference=reference
+        )
 
-    def partial_fit(self, X, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+    def partial_fit(
+        self, X, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None, reference: bool = False
+    ):
         """Like :meth:`fit`, but keep the categories already learnt."""
-        return self._learn(X, y, epochs=epochs, until_stable=until_stable, history=history, keep=True)
+        return self._learn(
+            X, y, epochs=epochs, until_stable=until_stable, history=history, keep=True, reference=reference
+        )
 
-    def _learn(self, X, y, *, epochs, until_stable, history, keep: bool):
+    def _learn(self, X, y, *, epochs, until_stable, history, keep: bool, reference: bool):
         check_fit_options("SFAM", epochs=epochs, until_stable=until_stable)
+        reference = check_flag("SFAM", "reference", reference)
         X = check_unit_inputs(X)
         y = check_labels("SFAM", y, X)
         M = X.shape[1]
@@ -388,6 +473,7 @@ class SFAM:
             epochs=epochs,
             until_stable=until_stable,
             history=history,
+            reference=reference,
         )
         self.n_epochs_ = epochs_before + run
         return self
@@ -397,13 +483,31 @@ class SFAM:
         if self.weights_ is None or len(self.weights_) == 0:
             raise RuntimeError("SFAM is not fitted: call fit(X, y) first")
 
-    def explain(self, X) -> Prediction:
-        """Winner, choice, match and the unfamiliar flag for each row of ``X``."""
+    def explain(self, X, *, reference: bool = False) -> Prediction:
+        """Winner, choice, match and the unfamiliar flag for each row of ``X``.
+
+        ``reference=True`` computes it with the numpy code below instead of the compiled
+        :func:`famnn.model.kernels.explain`; the two agree to the bit.
+        """
+        reference = check_flag("SFAM", "reference", reference)
         self._check_fitted()
         X = check_unit_inputs(X)
         M = self.weights_.shape[1] // 2
         if X.shape[1] != M:
             raise ValueError(f"SFAM input width must be {M}, not {X.shape[1]}")
+        arithmetic = self.arithmetic(M)
+        if not reference and arithmetic.kernel_ready(2 * M, self.weights_):
+            norms = self.weights_.sum(axis=1)
+            labels, J, T, S, _, unfamiliar = kernels.explain(
+                np.ascontiguousarray(X),
+                np.ascontiguousarray(self.weights_),
+                norms,
+                self.labels_,
+                arithmetic.rule(),
+                1.0,
+                True,
+            )
+            return Prediction(labels=labels, category=J, choice=T, match=S / M, unfamiliar=unfamiliar)
         I = np.concatenate([X, 1.0 - X], axis=1)
         mins = np.minimum(I[:, None, :], self.weights_[None, :, :]).sum(axis=2)
         T = mins / (self.alpha + self.weights_.sum(axis=1))[None, :]
@@ -418,9 +522,9 @@ class SFAM:
             unfamiliar=match < self.rho,
         )
 
-    def predict(self, X) -> np.ndarray:
-        """Class of the category with the highest choice, for each row of ``X``."""
-        return self.explain(X).labels
+    def predict(self, X, *, reference: bool = False) -> np.ndarray:
+        """Class of the category with the highest choice for each row of ``X`` (``reference``: see :meth:`explain`)."""
+        return self.explain(X, reference=reference).labels
 
     def score(self, X, y) -> float:
         """Share of rows of ``X`` whose predicted class equals ``y``."""
