@@ -88,13 +88,13 @@ def _is_int(rule) -> bool:
 # -- float helpers: numpy's operations ---------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _nmin(a, b):
     """``np.minimum(a, b)`` for numbers that are not NaN (equal zeros: ``b``)."""
     return a if a < b else b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pairwise(a, b, lo, n):
     """numpy's ``np.minimum(a, b)[lo : lo + n].sum()``, ``n <= MAX_WIDTH``: from +0.0, pairwise."""
     if n < 8:
@@ -129,7 +129,7 @@ def _pairwise(a, b, lo, n):
     return 0.0 + s  # the reduction starts from +0.0: a sum of negative zeros is +0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pairwise_row(a, b):
     """``np.minimum(a, b).sum()`` of two rows; the paper's width (10 terms) written out, same operations."""
     if len(a) == 10:
@@ -204,7 +204,7 @@ def _ov_lane_min_sums(rule, It, w, out, nb):
         return impl
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lane_pairwise(It, w, out, nb):
     """The float :func:`_lane_min_sums`: the paper's width written out (samples in SIMD lanes), else row by row."""
     D = len(w)
@@ -312,7 +312,7 @@ def _ov_learn(rule, i, w):
 # -- the search, once --------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sort_by_choice(rule, idx, T, S, N):
     """``idx`` in search order: a stable merge sort by :func:`_precedes`."""
     n = len(idx)
@@ -346,7 +346,7 @@ def _sort_by_choice(rule, idx, T, S, N):
     return src
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _search(rule, n, T, S, N, labels, label, visited):
     """:func:`famnn.model.sfam.resonance_search` with the candidates in search order: the category, or -1."""
     threshold = rule.baseline
@@ -382,7 +382,7 @@ def _search(rule, n, T, S, N, labels, label, visited):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def learn_epochs(weights, labels, I_all, y, rule, epochs, until_stable, capacity, n_classes, record):
     """:func:`famnn.model.sfam.learn_epochs` (with ``learn_sample``), compiled for one rule.
 
@@ -480,7 +480,7 @@ def learn_epochs(weights, labels, I_all, y, rule, epochs, until_stable, capacity
 # -- the winner scan of explain, once ----------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def explain(X, weights, norms, labels, rule, top, want_all):
     """The winner of every row of ``X``: ``SFAM.explain`` (float rule) or ``IntSFAM.explain`` (integer rule).
 

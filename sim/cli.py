@@ -700,5 +700,21 @@ def bench_cmd(model_dir: Path, out: Path, repeats: int, quick: bool):
     _write_report(out, "bench_report", report, bench_table(report), text=True)
 
 
+@main.command("bench-sfam")
+@MODEL
+@OUT
+@count_option("--repeats", 5, help="Interleaved rounds; every figure is the median.")
+@count_option("--vectors", 100_000, least=0, help="Labelled navigation vectors per net (0: the paper's sets only).")
+@seed_option("Seed of the navigation vectors.")
+def bench_sfam_cmd(model_dir: Path, out: Path, repeats: int, vectors: int, seed: int):
+    """Time SFAM fit and predict: famnn's numpy reference, its compiled kernels and artlib, side by side."""
+    from famnn.sim.studies.plots import plot_sfam_speed  # see the note at the top
+    from famnn.sim.studies.sfam_speed import bench_sfam, bench_sfam_table
+
+    model = TrainedModel.load(model_dir)
+    report = bench_sfam(model, training.training_data(model), vectors=vectors, repeats=repeats, seed=seed)
+    _write_report(out, "sfam_speed", report, bench_sfam_table(report), plot=plot_sfam_speed, text=True)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -149,6 +149,25 @@ def plot_bench(report, path):
     _save(fig, path)
 
 
+def plot_sfam_speed(report, path):
+    """Median samples/s of every SFAM method on every set, fit and predict side by side (log scale)."""
+    methods = report["methods"]
+    sets = list(report["sets"])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
+    x = np.arange(len(sets))
+    w = 0.8 / len(methods)
+    for ax, op in zip(axes, ("fit", "predict")):
+        for k, m in enumerate(methods):
+            v = [report["sets"][s]["times"][m][op]["per_s"] for s in sets]
+            ax.bar(x + (k - (len(methods) - 1) / 2) * w, v, w, label=m)
+        ax.set_xticks(x, sets, rotation=15)
+        ax.set_yscale("log")
+        ax.set_title(f"{op}: medians of {report['repeats']} interleaved rounds")
+    axes[0].set_ylabel("samples / s")
+    axes[1].legend(fontsize=8)
+    _save(fig, path)
+
+
 def plot_compare(scenario, ref, other, report, path, *, title="", label="fixed"):
     """Float and fixed (or hdl) trajectories overlaid, the first divergence of each vehicle marked."""
     fig, ax = plt.subplots(figsize=(6.5, 6.8))
