@@ -21,6 +21,9 @@ Floating point is reproduced operation by operation:
   ``W.sum(axis=1)`` and the ``(n, C, 2M)`` sum of ``SFAM.explain`` all sum so;
   :func:`_pairwise` does the same, for rows of at most :data:`MAX_WIDTH` terms (a wider row
   goes to the numpy code).
+* The helpers (:func:`_nmin`, :func:`_pairwise`, ...) and the rules' operations are inlined into
+  the kernels by numba (``inline="always"``): called, they cost a call per component, and the
+  float fit ran at a seventh of its speed (docs/speed.md).
 * numba compiles without ``fastmath``: no reassociation and no fused multiply-add, so
   ``S / (alpha + N)``, ``S / M`` and ``beta * min(I, w) + (1 - beta) * w`` round as numpy's do.
 * The float search order is ``argsort(-T, kind="stable")``. The kernel visits the candidates
@@ -41,11 +44,18 @@ later process loads the machine code. docs/speed.md gives the times.
 
 from __future__ import annotations
 
+import warnings
 from collections import namedtuple
 
 import numpy as np
 from numba import njit
+from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import overload
+
+# Inlining the rules' operations (``inline="always"`` below) makes numba's internal SSA check warn
+# that inlined loop variables are "not in scope", once per variable, while it compiles; the check
+# is pedantic (numba says so in the message) and the tests pin the results. Only that warning.
+warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
 
 # -- the two arithmetics ---------------------------------------------------------------------------
 
@@ -88,13 +98,13 @@ def _is_int(rule) -> bool:
 # -- float helpers: numpy's operations ---------------------------------------------------------------
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _nmin(a, b):
     """``np.minimum(a, b)`` for numbers that are not NaN (equal zeros: ``b``)."""
     return a if a < b else b
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _pairwise(a, b, lo, n):
     """numpy's ``np.minimum(a, b)[lo : lo + n].sum()``, ``n <= MAX_WIDTH``: from +0.0, pairwise."""
     if n < 8:
@@ -129,7 +139,7 @@ def _pairwise(a, b, lo, n):
     return 0.0 + s  # the reduction starts from +0.0: a sum of negative zeros is +0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _pairwise_row(a, b):
     """``np.minimum(a, b).sum()`` of two rows; the paper's width (10 terms) written out, same operations."""
     if len(a) == 10:
@@ -149,7 +159,7 @@ def _min_sum(rule, I, w):
     """``S = |I ^ w|`` as ``learn_sample`` computes it: ``np.minimum(W, I).sum(axis=1)``."""
 
 
-@overload(_min_sum)
+@overload(_min_sum, inline="always")
 def _ov_min_sum(rule, I, w):
     if _is_float(rule):
         return lambda rule, I, w: _pairwise_row(w, I)
@@ -168,7 +178,7 @@ def _sum(rule, w):
     """``N = |w|`` as numpy sums a row."""
 
 
-@overload(_sum)
+@overload(_sum, inline="always")
 def _ov_sum(rule, w):
     if _is_float(rule):
         return lambda rule, w: _pairwise_row(w, w)  # min(w, w) = w: the same additions as w.sum()
@@ -187,7 +197,7 @@ def _lane_min_sums(rule, It, w, out, nb):
     """``out[b] = |I_b ^ w|`` for the ``nb`` samples of a block, as explain's ``np.minimum(I, W).sum(axis=2)``."""
 
 
-@overload(_lane_min_sums)
+@overload(_lane_min_sums, inline="always")
 def _ov_lane_min_sums(rule, It, w, out, nb):
     if _is_float(rule):
         return lambda rule, It, w, out, nb: _lane_pairwise(It, w, out, nb)
@@ -204,7 +214,7 @@ def _ov_lane_min_sums(rule, It, w, out, nb):
         return impl
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _lane_pairwise(It, w, out, nb):
     """The float :func:`_lane_min_sums`: the paper's width written out (samples in SIMD lanes), else row by row."""
     D = len(w)
@@ -230,7 +240,7 @@ def _choice(rule, S, N):
     """The float choice ``T = S / (alpha + N)``; the integer rule compares ``(S, N)`` themselves (0.0 here)."""
 
 
-@overload(_choice)
+@overload(_choice, inline="always")
 def _ov_choice(rule, S, N):
     if _is_float(rule):
         return lambda rule, S, N: S / (rule.alpha + N)
@@ -247,7 +257,7 @@ def _precedes(rule, Ta, Sa, Na, Tb, Sb, Nb):
     """
 
 
-@overload(_precedes)
+@overload(_precedes, inline="always")
 def _ov_precedes(rule, Ta, Sa, Na, Tb, Sb, Nb):
     if _is_float(rule):
         return lambda rule, Ta, Sa, Na, Tb, Sb, Nb: Ta > Tb
@@ -271,7 +281,7 @@ def _beats(rule, Ta, Sa, Na, Tb, Sb, Nb):
     """
 
 
-@overload(_beats)
+@overload(_beats, inline="always")
 def _ov_beats(rule, Ta, Sa, Na, Tb, Sb, Nb):
     if _is_float(rule):
         return lambda rule, Ta, Sa, Na, Tb, Sb, Nb: Ta > Tb
@@ -289,7 +299,7 @@ def _match(rule, S):
     """What vigilance compares with the threshold: ``S / |I|`` (float) or ``S`` (integer)."""
 
 
-@overload(_match)
+@overload(_match, inline="always")
 def _ov_match(rule, S):
     if _is_float(rule):
         return lambda rule, S: S / rule.norm_I
@@ -301,7 +311,7 @@ def _learn(rule, i, w):
     """One component of the learnt weights: ``beta np.minimum(I, w) + (1 - beta) w`` (float), ``min(I, w)``."""
 
 
-@overload(_learn)
+@overload(_learn, inline="always")
 def _ov_learn(rule, i, w):
     if _is_float(rule):
         return lambda rule, i, w: rule.beta * _nmin(i, w) + (1.0 - rule.beta) * w
