@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
-	$(BIN)/python -m famnn.model.kernels
+	$(BIN)/python -c 'from famnn.model import kernels; kernels.warm_up()'  # numba's cache (docs/speed.md)
 	touch $(STAMP)
 
 demo: $(STAMP)
