@@ -271,8 +271,8 @@ def test_every_command_maps_the_errors():
 @pytest.mark.parametrize(
     "name,commands",
     [
-        ("--model", 10),
-        ("--out", 12),
+        ("--model", 11),
+        ("--out", 13),
         ("--source", 4),
         ("--noise", 2),
         ("--n-test", 2),
