@@ -25,10 +25,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from famnn.model.core import geometry as G
+from famnn.model.core import kernels as K
+from famnn.model.core.kernels import JIT
 from famnn.model.core.params import WorldParams
 from famnn.sim.scenario import Scenario
 from famnn.sim.world import Obstacles, rect_segments
@@ -50,13 +53,19 @@ class RandomWorldSpec:
     max_tries: int = 200
 
 
-def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float):
-    """Boolean grid (ny, nx) of cells whose centre is within ``inflate`` of a static obstacle."""
+def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float, reference: bool = False):
+    """Boolean grid (ny, nx) of cells whose centre is within ``inflate`` of a static obstacle.
+
+    ``reference``: the distances by numpy (:func:`famnn.model.core.geometry.surface_distance`), not the kernel.
+    """
     x0, y0, x1, y1 = arena
     xs = np.arange(x0 + grid_m / 2, x1, grid_m)
     ys = np.arange(y0 + grid_m / 2, y1, grid_m)
     P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    gap = G.surface_distance(P, obstacles.circles, obstacles.segments)
+    # The compiled kernel: geometry.surface_distance's arithmetic to the last bit, so the same grid
+    # (tests/sim/test_randomworld.py), without the (cells, obstacles, 2) temporaries.
+    dist = G.surface_distance if reference else K.surface_distance
+    gap = dist(P, obstacles.circles, obstacles.segments)
     return (gap < inflate).reshape(len(ys), len(xs)), xs, ys
 
 
@@ -71,9 +80,120 @@ def _neighbour_pairs(free, idx, dy, dx):
     return idx[ys, xs][ok], idx[yd, xd][ok]
 
 
+def _cell(p, xs, ys, grid_m):
+    """The grid cell (row, column) of point ``p``, clipped to the grid."""
+    ny, nx = len(ys), len(xs)
+    return int(np.clip(round((p[1] - ys[0]) / grid_m), 0, ny - 1)), int(
+        np.clip(round((p[0] - xs[0]) / grid_m), 0, nx - 1)
+    )
+
+
 def shortest_path_length(obstacles: Obstacles, arena, start, target, *, inflate: float, grid_m: float) -> float:
-    """Length of the shortest 8-connected grid path between free cells, or inf."""
+    """Length of the shortest 8-connected grid path between free cells, or inf.
+
+    A step to one of the 4 side neighbours costs ``grid_m``, to one of the 4 diagonal ones
+    ``sqrt(2) * grid_m``, and a diagonal step may not cut a corner (both cells beside it must be
+    free). The search is :func:`_grid_dijkstra`, compiled; it returns the double scipy's sparse
+    Dijkstra returns (:func:`shortest_path_length_reference`): both give each cell the minimum,
+    over its settled neighbours, of ``d[u] + w``, and float addition is monotone, so the value
+    does not depend on the order cells are settled in (tests/sim/test_randomworld.py).
+    """
     occ, xs, ys = occupancy(obstacles, arena, inflate=inflate, grid_m=grid_m)
+    s, t = _cell(start, xs, ys, grid_m), _cell(target, xs, ys, grid_m)
+    if occ[s] or occ[t]:
+        return float("inf")
+    return float(_grid_dijkstra(~occ, s[0], s[1], t[0], t[1], 1.0 * grid_m, np.sqrt(2) * grid_m))
+
+
+@njit(inline="always", **JIT)
+def _heap_push(keys, cells, n, key, cell):
+    """Push (key, cell) onto the binary min-heap of ``n`` entries in ``keys``/``cells``; return the new size."""
+    i = n
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        cells[i] = cells[parent]
+        i = parent
+    keys[i] = key
+    cells[i] = cell
+    return n + 1
+
+
+@njit(inline="always", **JIT)
+def _heap_drop(keys, cells, n):
+    """Remove the top of the heap of ``n`` entries (read it first); return the new size."""
+    n -= 1
+    key = keys[n]
+    cell = cells[n]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and keys[c + 1] < keys[c]:
+            c += 1
+        if keys[c] >= key:
+            break
+        keys[i] = keys[c]
+        cells[i] = cells[c]
+        i = c
+    keys[i] = key
+    cells[i] = cell
+    return n
+
+
+@njit(**JIT)
+def _grid_dijkstra(free, sy, sx, ty, tx, side, diagonal):
+    """Dijkstra over the free cells of ``free`` (ny, nx) from (sy, sx) to (ty, tx); inf without a path.
+
+    A binary heap in two arrays, with lazy deletion: a cell is pushed each time its distance
+    improves (at most once per incoming edge, 8 per cell) and skipped when popped settled.
+    """
+    ny, nx = free.shape
+    dist = np.full((ny, nx), np.inf)
+    done = np.zeros((ny, nx), dtype=np.bool_)
+    keys = np.empty(8 * ny * nx + 1)
+    cells = np.empty(8 * ny * nx + 1, dtype=np.int64)
+    dist[sy, sx] = 0.0
+    n = _heap_push(keys, cells, 0, 0.0, sy * nx + sx)
+    while n > 0:
+        d = keys[0]
+        k = cells[0]
+        n = _heap_drop(keys, cells, n)
+        y = k // nx
+        x = k - y * nx
+        if done[y, x]:
+            continue
+        done[y, x] = True
+        if y == ty and x == tx:
+            return d
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                if dy == 0 and dx == 0:
+                    continue
+                v = y + dy
+                u = x + dx
+                if v < 0 or v >= ny or u < 0 or u >= nx or not free[v, u] or done[v, u]:
+                    continue
+                if dy != 0 and dx != 0:
+                    if not (free[y, u] and free[v, x]):  # no corner cutting
+                        continue
+                    nd = d + diagonal
+                else:
+                    nd = d + side
+                if nd < dist[v, u]:
+                    dist[v, u] = nd
+                    n = _heap_push(keys, cells, n, nd, v * nx + u)
+    return np.inf
+
+
+def shortest_path_length_reference(
+    obstacles: Obstacles, arena, start, target, *, inflate: float, grid_m: float
+) -> float:
+    """:func:`shortest_path_length` by numpy and scipy's sparse Dijkstra: the reference of the compiled search."""
+    occ, xs, ys = occupancy(obstacles, arena, inflate=inflate, grid_m=grid_m, reference=True)
     ny, nx = occ.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
     free = ~occ
@@ -88,20 +208,21 @@ def shortest_path_length(obstacles: Obstacles, arena, start, target, *, inflate:
         (np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(ny * nx,) * 2
     ).tocsr()
 
-    def cell(p):
-        return int(np.clip(round((p[1] - ys[0]) / grid_m), 0, ny - 1)), int(
-            np.clip(round((p[0] - xs[0]) / grid_m), 0, nx - 1)
-        )
-
-    s, t = cell(start), cell(target)
+    s, t = _cell(start, xs, ys, grid_m), _cell(target, xs, ys, grid_m)
     if occ[s] or occ[t]:
         return float("inf")
     d = dijkstra(graph, indices=idx[s], min_only=True)
     return float(d[idx[t]])
 
 
-def random_world(seed: int, *, spec: RandomWorldSpec | None = None, params: WorldParams | None = None):
-    """One random world as a :class:`Scenario`, and its shortest path length."""
+def random_world(
+    seed: int, *, spec: RandomWorldSpec | None = None, params: WorldParams | None = None, reference: bool = False
+):
+    """One random world as a :class:`Scenario`, and its shortest path length.
+
+    ``reference``: the path check by numpy and scipy (:func:`shortest_path_length_reference`); the
+    same world and the same length, slower (``famnn bench-nav`` times both).
+    """
     spec = spec or RandomWorldSpec()
     params = params or WorldParams()
     rng = np.random.default_rng(seed)
@@ -141,7 +262,8 @@ def random_world(seed: int, *, spec: RandomWorldSpec | None = None, params: Worl
             osc_speed=speed,
             osc_phase=rng.uniform(0.0, 1.0, size=len(osc_a)),
         )
-        L = shortest_path_length(obstacles, arena, start, target, inflate=params.vehicle_radius_m, grid_m=spec.grid_m)
+        search = shortest_path_length_reference if reference else shortest_path_length
+        L = search(obstacles, arena, start, target, inflate=params.vehicle_radius_m, grid_m=spec.grid_m)
         if np.isfinite(L):
             sc = Scenario(
                 name=f"random-{seed}",
