@@ -286,8 +286,8 @@ def test_every_command_maps_the_errors():
 @pytest.mark.parametrize(
     "name,commands",
     [
-        ("--model", 13),
-        ("--out", 15),
+        ("--model", 14),
+        ("--out", 16),
         ("--source", 6),
         ("--noise", 2),
         ("--n-test", 3),
