@@ -33,16 +33,6 @@ from famnn.hw.reference import OUT_FIELDS
 CLOCK_NS = 10
 
 
-def bernoulli(p: float, seed: int):
-    """An endless generator of booleans, True with probability ``p`` (0 gives never)."""
-    if not 0.0 <= p < 1.0:
-        raise ValueError(f"a stall probability must lie in [0, 1), not {p}")
-    if p == 0.0:
-        return itertools.repeat(False)
-    rng = np.random.default_rng(seed)
-    return (bool(rng.random() < p) for _ in itertools.count())
-
-
 class PayloadCodec:
     """Pack named fields into a payload integer and back, from ``famnn_nav.json``'s field list."""
 

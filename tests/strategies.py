@@ -24,6 +24,18 @@ def labelled_sets(draw):
     return X / 20.0, y, rho
 
 
+@st.composite
+def tree_cases(draw, *, max_lanes: int, bits: int, max_cases: int = 20):
+    """Inputs of one reduce tree: (lane count n, cases), each case (n values of ``bits`` bits, n ok flags).
+
+    Few bits, so that ties are common; one lane count per example, so that a test builds one tree.
+    """
+    n = draw(st.integers(1, max_lanes))
+    values = st.lists(st.integers(0, (1 << bits) - 1), min_size=n, max_size=n)
+    oks = st.lists(st.booleans(), min_size=n, max_size=n)
+    return n, draw(st.lists(st.tuples(values, oks), min_size=1, max_size=max_cases))
+
+
 # -- scenario documents: mostly well-formed, with random damage -------------------------------
 
 _point = st.lists(st.floats(-5, 25, allow_nan=False), min_size=2, max_size=2)

@@ -14,7 +14,8 @@ from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly
 
 from famnn.hw.cocotb_tests.common import load_desc, load_fixed
 from famnn.hw.reference import expected_rows, first_mismatch
-from famnn.hw.tb import FamnnNavTB, bernoulli
+from famnn.hw.streams import bernoulli
+from famnn.hw.tb import FamnnNavTB
 
 
 def vectors(name: str):

@@ -1,8 +1,18 @@
 import numpy as np
 import pytest
 
+from famnn.hw import streams
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.sim.studies.evaluate import navigation_observations
+
+# The four traffic patterns every stream test runs under: (share of idle input cycles, share of
+# output cycles with ready low).
+TRAFFIC = [
+    pytest.param(0.0, 0.0, id="full-rate"),
+    pytest.param(0.3, 0.0, id="idle"),
+    pytest.param(0.0, 0.4, id="backpressure"),
+    pytest.param(0.3, 0.4, id="idle+backpressure"),
+]
 
 
 @pytest.fixture(scope="session")
@@ -28,3 +38,20 @@ def corner_inputs(spec, m=5):
         rows.append(e)
         rows.append(Q - e)
     return np.array(rows, dtype=np.int64)
+
+
+def traffic(idle: float, backpressure: float, seed: int = 5) -> dict:
+    """The idle and back-pressure generators of :func:`famnn.hw.streams.transfer`."""
+    return {"idle": streams.bernoulli(idle, seed), "backpressure": streams.bernoulli(backpressure, seed + 1)}
+
+
+def run_classifier(dut, X, *, idle=0.0, backpressure=0.0, fields=lambda p: (p.label, p.category, p.unfamiliar)):
+    """Stream the rows of ``X`` through a classifier; one row of ``fields(o.payload)`` per result."""
+    out = streams.run(dut, streams.payloads(x=X), fields=fields(dut.o.payload), **traffic(idle, backpressure))
+    return np.array(out.rows).reshape(len(X), -1)
+
+
+def measure_timing(dut, n: int, item=None):
+    """Cycles at which ``n`` copies of ``item`` were accepted and their results delivered, at full rate."""
+    out = streams.run(dut, [item or {}] * n)
+    return out.accepted, out.delivered

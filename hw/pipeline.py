@@ -1,0 +1,374 @@
+"""The pipeline vocabulary of famnn's hardware: lanes, stages, one reduce tree, one output register.
+
+Every pipelined component of ``famnn.hw`` (the SFAM classifier, NN3, the top, the
+back-propagation baselines) is written in these words:
+
+* a **lane** is one candidate of a choice (a category, a neuron, an action): a view of a
+  :class:`amaranth.lib.data.StructLayout`, for example the classifier's ``{S, W, j, ok}``.
+  Where a lane layout has a 1-bit field ``ok``, it says whether the lane holds a candidate
+  at all (the padding lanes of a last block do not; a vigilance test can take a category out);
+* a **stage** is the registers between two steps of a pipeline: one ``Signal`` of a
+  ``StructLayout``, loaded in every cycle the pipeline advances (:class:`Pipeline`);
+* :func:`reduce_tree` chooses the best lane by a balanced tree of pairwise choices, ties to
+  the earlier lane; the classifier's comparator tree, NN3's argmax and the baselines' argmax
+  are three uses of it;
+* :class:`BlockIssue` is the issue stage of a design that works on each input in blocks;
+* :class:`OutputRegister` is the last register of every pipeline: valid/ready, it holds its
+  result under back-pressure and stalls the pipeline behind it;
+* :class:`Join` joins two result streams into one;
+* :func:`parallel_lanes` reads a ``parallel`` argument (an integer or ``"all"``).
+"""
+
+from __future__ import annotations
+
+import numbers
+from types import SimpleNamespace
+
+from amaranth import Cat, Module, Mux, Signal, Value
+from amaranth.lib import data, stream, wiring
+from amaranth.lib.wiring import In, Out
+
+
+def index_width(n: int) -> int:
+    """Bits of an index into ``n`` items (at least 1)."""
+    return max(1, (n - 1).bit_length())
+
+
+def parallel_lanes(parallel, count: int, *, owner: str) -> int:
+    """The lanes that ``parallel`` asks for over ``count`` items (categories, neurons).
+
+    ``"all"`` gives ``count``; a positive integer ``P`` gives ``min(P, count)``. This is the one
+    reading of a ``parallel`` argument in famnn (:class:`famnn.hw.top.FamnnNav`,
+    :class:`famnn.hw.mlp.MLPClassifier`, and the studies that size a design). ``owner`` names the
+    caller in the error message.
+    """
+    message = f"{owner} parallel must be a positive integer or 'all', not {parallel!r}"
+    if isinstance(parallel, str):
+        if parallel != "all":
+            raise ValueError(message)
+        return count
+    if isinstance(parallel, bool) or not isinstance(parallel, numbers.Integral):
+        raise TypeError(message)
+    if parallel < 1:
+        raise ValueError(message)
+    return min(int(parallel), count)
+
+
+def adder_tree(terms):
+    """Expression: the sum of ``terms`` as a balanced tree of adders, ``ceil(log2 len(terms))`` deep."""
+    terms = list(terms)
+    while len(terms) > 1:
+        terms = [terms[j] + terms[j + 1] if j + 1 < len(terms) else terms[j] for j in range(0, len(terms), 2)]
+    return terms[0]
+
+
+def load(target, value) -> list:
+    """Statements that assign ``value`` to the view ``target``, field by field.
+
+    ``value`` is a value (or view) of the target's shape, a dict of field values for a
+    ``StructLayout`` (every field, no other), or a list of element values for an
+    ``ArrayLayout``. Each leaf is assigned with ``eq``, so it is truncated or extended to its
+    field exactly as an assignment to a signal of that shape would be.
+    """
+    if isinstance(value, dict):
+        names = [name for name, _ in target.shape()]
+        if sorted(names) != sorted(value):
+            raise ValueError(f"a value of {target.shape()!r} needs the fields {names}, not {sorted(value)}")
+        return [s for name, v in value.items() for s in load(target[name], v)]
+    if isinstance(value, (list, tuple)):
+        length = target.shape().length
+        if len(value) != length:
+            raise ValueError(f"a value of {target.shape()!r} needs {length} elements, not {len(value)}")
+        return [s for k, v in enumerate(value) for s in load(target[k], v)]
+    return [target.eq(value)]
+
+
+def pack(layout: data.StructLayout, **fields) -> data.View:
+    """A view of ``layout`` over the concatenation of ``fields``, each exactly its field's width.
+
+    For lanes that are computed, not registered: a reduce tree's first level over constants,
+    a combinational tree's winners.
+    """
+    parts = []
+    for name, field in sorted(layout, key=lambda f: f[1].offset):
+        v = Value.cast(fields[name])
+        if len(v) != field.width:
+            raise ValueError(f"field {name} of {layout!r} is {field.width} bits wide, not {len(v)}")
+        parts.append(v)
+    if set(fields) != {name for name, _ in layout}:
+        raise ValueError(f"fields {sorted(fields)} do not match {layout!r}")
+    return data.View(layout, Cat(*parts))
+
+
+class Pipeline:
+    """The stages of a pipeline that advances as one.
+
+    Parameters
+    ----------
+    m : Module
+    en : Value or None
+        The pipeline advances in every cycle ``en`` is high: every stage register loads. With
+        None the stages are wires (a combinational pipeline, latency 0).
+    ctl : View or None
+        The control that travels with every stage (valid, last block, tag...): each stage has it
+        as its first field ``ctl``, and :attr:`ctl` is the latest stage's.
+
+    A stage is one ``Signal`` of a ``StructLayout`` (:meth:`stage`, :meth:`register`), so a
+    stage reads like a datasheet row: ``sum.lanes[k].S``.
+    """
+
+    def __init__(self, m: Module, *, en=None, ctl: data.View | None = None):
+        self.m, self.en, self.ctl = m, en, ctl
+
+    def register(self, name: str, layout, value) -> data.View:
+        """One stage register of ``layout``, loaded from ``value`` (see :func:`load`)."""
+        reg = Signal(layout, name=name)
+        if self.en is None:
+            self.m.d.comb += load(reg, value)
+        else:
+            with self.m.If(self.en):
+                self.m.d.sync += load(reg, value)
+        return reg
+
+    def stage(self, name: str, **fields) -> data.View:
+        """A stage of ``{ctl, **fields}``; each field is given as ``(shape, value)``."""
+        members, values = {}, {}
+        if self.ctl is not None:
+            members["ctl"], values["ctl"] = self.ctl.shape(), self.ctl
+        for key, (shape, value) in fields.items():
+            members[key], values[key] = shape, value
+        reg = self.register(name, data.StructLayout(members), values)
+        if self.ctl is not None:
+            self.ctl = reg.ctl
+        return reg
+
+
+def select(take, a: data.View, b: data.View) -> data.View:
+    """Lane ``b`` where ``take`` is high, else lane ``a``, field by field.
+
+    A lane layout's ``ok`` field is not selected but merged, ``a.ok | b.ok``: the pair holds a
+    candidate if either lane does.
+    """
+    layout = a.shape()
+    return pack(layout, **{n: (a.ok | b.ok) if n == "ok" else Mux(take, b[n], a[n]) for n, _ in layout})
+
+
+def reduce_tree(
+    lanes, *, better, prepare=None, pipe: Pipeline | None = None, trailing_mask: bool = False, name: str = "tree"
+) -> data.View:
+    """The best of ``lanes`` by a balanced tree of pairwise choices, ties to the earlier lane.
+
+    Parameters
+    ----------
+    lanes : list of View
+        Views of one ``StructLayout``, earliest (lowest index) first.
+    better : callable(pair) -> Value
+        1 when ``pair.b``, the later lane, replaces ``pair.a``. It must be 0 on a tie, so that a
+        tie goes to the earlier lane and the tree's winner is the first best lane.
+    prepare : callable(a, b) -> dict of name -> (shape, value), optional
+        Values that the choice needs, computed from the two lanes in a stage of their own (the
+        classifier's cross products); ``better`` reads them as ``pair.<name>``.
+    pipe : Pipeline, optional
+        Holds every level: a prepare stage (with ``prepare``) and a choice stage, registers when
+        the pipeline has an enable, named wires when it has none. Without it the tree is one
+        expression, which is fine for a few lanes (the simulator evaluates a deep one slowly).
+    trailing_mask : bool
+        A promise that only trailing lanes can have ``ok`` low (the padding of a last block):
+        then the earlier lane of a pair always holds a candidate when the later one does, and
+        its ``ok`` need not be tested.
+    name : str
+        Prefix of the stage names.
+
+    Returns
+    -------
+    View
+        The winning lane.
+
+    Notes
+    -----
+    ``L = ceil(log2 len(lanes))`` levels; pipelined, a level costs one stage, or two with
+    ``prepare``, so the tree's latency is ``L`` or ``2 L`` stages. An odd lane out of a level
+    passes to the next unchanged.
+
+    Masking: where the lane layout has a 1-bit field ``ok``, a lane whose ``ok`` is low never
+    wins over one whose ``ok`` is high (``take = b.ok & (~a.ok | better(pair))``, or
+    ``b.ok & better(pair)`` with ``trailing_mask``), and the winner's ``ok`` is ``a.ok | b.ok``:
+    low only when no lane holds a candidate. So the padding lanes of a last block drop out, and
+    so can, anywhere, the categories that a vigilance test rejects.
+    """
+    lanes = list(lanes)
+    layout = lanes[0].shape()
+    masked = "ok" in layout.members
+    level = 0
+    while len(lanes) > 1:
+        halves = [(lanes[k], lanes[k + 1]) for k in range(0, len(lanes) - 1, 2)]
+        odd = lanes[-1:] if len(lanes) % 2 else []
+        extra = [prepare(a, b) for a, b in halves] if prepare is not None else [{} for _ in halves]
+        if prepare is not None and pipe is not None:
+            pair_layout = data.StructLayout({"a": layout, "b": layout, **{k: s for k, (s, _) in extra[0].items()}})
+            values = [{"a": a, "b": b, **{k: v for k, (_, v) in e.items()}} for (a, b), e in zip(halves, extra)]
+            fields = {"pairs": (data.ArrayLayout(pair_layout, len(halves)), values)}
+            if odd:
+                fields["odd"] = (layout, odd[0])
+            st = pipe.stage(f"{name}{level}_prep", **fields)
+            pairs = [st.pairs[k] for k in range(len(halves))]
+            odd = [st.odd] if odd else []
+        else:
+            pairs = [SimpleNamespace(a=a, b=b, **{k: v for k, (_, v) in e.items()}) for (a, b), e in zip(halves, extra)]
+        winners = []
+        for p in pairs:
+            take = better(p)
+            if masked:
+                take = p.b.ok & (take if trailing_mask else ~p.a.ok | take)
+            winners.append(select(take, p.a, p.b))
+        winners += odd
+        if pipe is not None:
+            st = pipe.stage(f"{name}{level}", lanes=(data.ArrayLayout(layout, len(winners)), winners))
+            winners = [st.lanes[k] for k in range(len(winners))]
+        lanes = winners
+        level += 1
+    return lanes[0]
+
+
+def _check_blocks(blocks):
+    if isinstance(blocks, bool) or not isinstance(blocks, int):
+        raise TypeError(f"BlockIssue blocks must be a positive integer, not {blocks!r}")
+    if blocks < 1:
+        raise ValueError(f"BlockIssue blocks must be a positive integer, not {blocks!r}")
+
+
+class BlockIssue(wiring.Component):
+    """The issue stage of a design that works on each input in ``blocks`` blocks.
+
+    Parameters
+    ----------
+    layout : Layout
+        The input payload.
+    blocks : int >= 1
+        ``B``, the blocks of each input (``ceil(C / P)`` for ``C`` categories, ``P`` lanes).
+
+    Ports
+    -----
+    i : In(stream.Signature(layout)) - the inputs
+    en : In(1) - the pipeline behind advances: issue a block, and accept an input if one is due
+    data : Out(layout) - the input whose blocks are being issued (a register)
+    valid : Out(1) - a block of ``data`` is issued in this cycle (when ``en``)
+    block : Out(range(max(B, 2))) - that block's index, 0 to B - 1
+
+    Timing
+    ------
+    An input accepted in cycle ``t`` issues its blocks in the cycles ``t + 1 ... t + B`` that
+    ``en`` is high, and the next input is accepted in the cycle of the last block:
+
+    * latency 1 (:attr:`latency`), from the accepting cycle to the first block;
+    * one input every ``B`` cycles at full rate (:attr:`interval`).
+    """
+
+    def __init__(self, *, layout, blocks: int):
+        _check_blocks(blocks)
+        self.blocks = blocks
+        super().__init__(
+            {
+                "i": In(stream.Signature(layout)),
+                "en": In(1),
+                "data": Out(layout),
+                "valid": Out(1),
+                "block": Out(range(max(blocks, 2))),
+            }
+        )
+
+    latency = 1
+
+    @property
+    def interval(self) -> int:
+        return self.blocks
+
+    def elaborate(self, platform):
+        m = Module()
+        last = self.valid & (self.block == self.blocks - 1)
+        m.d.comb += self.i.ready.eq(self.en & (~self.valid | last))
+        with m.If(self.en & self.valid):
+            m.d.sync += self.block.eq(Mux(last, 0, self.block + 1))
+            with m.If(last):
+                m.d.sync += self.valid.eq(0)
+        with m.If(self.i.valid & self.i.ready):
+            m.d.sync += [self.data.eq(self.i.payload), self.valid.eq(1), self.block.eq(0)]
+        return m
+
+
+class OutputRegister(wiring.Component):
+    """The last register of a pipeline: a result in, held on ``o`` until it is taken.
+
+    Parameters
+    ----------
+    layout : Layout
+        The result payload.
+
+    Ports
+    -----
+    i : In(stream.Signature(layout)) - the pipeline's result; ``i.ready`` low means stall
+    o : Out(stream.Signature(layout)) - the result, from a register
+
+    ``i.ready = ~o.valid | o.ready``: a result is taken while the register is empty or being
+    emptied. A full register whose result is not taken holds it, unchanged, and its low
+    ``i.ready`` stalls the pipeline behind it (back-pressure), so no result is lost or repeated.
+
+    * latency 1 (:attr:`latency`); one result per clock (:attr:`interval`).
+    """
+
+    latency = 1
+    interval = 1
+
+    def __init__(self, *, layout):
+        super().__init__({"i": In(stream.Signature(layout)), "o": Out(stream.Signature(layout))})
+
+    def elaborate(self, platform):
+        m = Module()
+        m.d.comb += self.i.ready.eq(~self.o.valid | self.o.ready)
+        with m.If(self.o.valid & self.o.ready):
+            m.d.sync += self.o.valid.eq(0)
+        with m.If(self.i.valid & self.i.ready):
+            m.d.sync += [self.o.valid.eq(1), self.o.payload.eq(self.i.payload)]
+        return m
+
+
+class Join(wiring.Component):
+    """Two streams into one: a transfer on ``o`` takes one item from ``a`` and one from ``b``.
+
+    Parameters
+    ----------
+    a, b : Layout
+        The two payloads.
+
+    Ports
+    -----
+    a : In(stream.Signature(a))
+    b : In(stream.Signature(b))
+    o : Out(stream.Signature(StructLayout{a, b})) - both payloads
+
+    ``o.valid = a.valid & b.valid``; ``a`` and ``b`` transfer together, in the cycle ``o`` does
+    (``ready = a.valid & b.valid & o.ready``). Combinational, latency 0.
+    """
+
+    latency = 0
+
+    def __init__(self, *, a, b):
+        super().__init__(
+            {
+                "a": In(stream.Signature(a)),
+                "b": In(stream.Signature(b)),
+                "o": Out(stream.Signature(data.StructLayout({"a": a, "b": b}))),
+            }
+        )
+
+    def elaborate(self, platform):
+        m = Module()
+        fire = self.a.valid & self.b.valid & self.o.ready
+        m.d.comb += [
+            self.o.valid.eq(self.a.valid & self.b.valid),
+            self.o.payload.a.eq(self.a.payload),
+            self.o.payload.b.eq(self.b.payload),
+            self.a.ready.eq(fire),
+            self.b.ready.eq(fire),
+        ]
+        return m
