@@ -21,7 +21,7 @@ from amaranth.back import verilog
 from amaranth.lib import data
 
 from famnn.hw.depth import logic_depth
-from famnn.hw.famnn import FamnnNav, nav_input_layout, nav_output_layout
+from famnn.hw.top import FamnnNav, nav_input_layout, nav_output_layout
 from famnn.model.core.io import atomic_write_text, write_if_changed
 
 TOP = "famnn_nav"

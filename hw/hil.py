@@ -37,8 +37,9 @@ from amaranth import Signal
 from amaranth.sim import Simulator
 
 from famnn.hw import cosim
-from famnn.hw.famnn import FamnnNav
 from famnn.hw.reference import OUT_FIELDS
+from famnn.hw.streams import CLOCK_PERIOD_S, payloads, transfer
+from famnn.hw.top import FamnnNav
 from famnn.model.controller import Decision, turn_for
 from famnn.model.core.fixedpoint import Quantiser
 
@@ -114,7 +115,7 @@ class AmaranthHil(HilSession):
         self._request = None
         self._answer = None
         self._sim = Simulator(dut)
-        self._sim.add_clock(1e-8)
+        self._sim.add_clock(CLOCK_PERIOD_S)
         self._sim.add_testbench(self._testbench, background=True)
         self._stack = ExitStack()
         if vcd is not None:
@@ -149,28 +150,8 @@ class AmaranthHil(HilSession):
             ctx.set(self.world_step, step)
             ctx.set(self.vehicle, vehicle)
             ctx.set(dut.lfsr.state, state)
-            ctx.set(dut.o.ready, 1)
-            rows, sent, cycles, first, loaded = [], 0, 0, None, -1
-            while len(rows) < len(XT):
-                if sent < len(XT) and loaded != sent:  # set a payload once, not on every cycle it waits
-                    loaded = sent
-                    for k in range(5):
-                        ctx.set(dut.i.payload.xt[k], int(XT[sent, k]))
-                        ctx.set(dut.i.payload.xo[k], int(XO[sent, k]))
-                ctx.set(dut.i.valid, int(sent < len(XT)))
-                accepted = sent < len(XT) and ctx.get(dut.i.ready)
-                if accepted and first is None:
-                    first = cycles
-                if ctx.get(dut.o.valid):
-                    rows.append([ctx.get(f) for f in self._fields])
-                    last = cycles
-                await ctx.tick()
-                cycles += 1
-                sent += bool(accepted)
-            ctx.set(dut.i.valid, 0)
-            ctx.set(dut.o.ready, 0)
-            # Cycles from the one that accepts the first input to the one that delivers the last output.
-            self._answer = (np.array(rows, dtype=np.int64), int(ctx.get(dut.lfsr.state)), last - first + 1)
+            out = await transfer(ctx, dut, payloads(xt=XT, xo=XO), fields=self._fields)
+            self._answer = (np.array(out.rows, dtype=np.int64), int(ctx.get(dut.lfsr.state)), out.cycles)
 
     def _decide(self, XT, XO, state, step, vehicle):
         self._request = (XT, XO, state, step, vehicle)

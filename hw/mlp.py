@@ -1,7 +1,7 @@
 """The back-propagation baselines NN1 and NN2 in hardware, built the way FAMNNClassifier is built.
 
 :class:`MLPClassifier` computes exactly what :class:`famnn.model.mlp.IntMLP` computes,
-on the same input stream as :class:`famnn.hw.famnn.FAMNNClassifier`, so that the two
+on the same input stream as :class:`famnn.hw.sfam.FAMNNClassifier`, so that the two
 can be synthesised side by side (``famnn fpga-claim``, docs/benchmarks.md):
 
 * constant weights, selected per block of ``P`` neurons by a multiplexer on the
@@ -14,8 +14,9 @@ can be synthesised side by side (``famnn fpga-claim``, docs/benchmarks.md):
 * the output layer's argmax: a compare-and-select tree per block and an
   accumulator over blocks (ties to the lowest index).
 
-The two layers are two :class:`MLPLayer` components joined by a stream: the
-hidden layer works on the next input while the output layer finishes the last.
+The two layers are two :class:`MLPLayer` components joined by a stream (``wiring.connect``):
+the hidden layer works on the next input while the output layer finishes the last. Both are
+written in the vocabulary of :mod:`famnn.hw.pipeline`.
 """
 
 from __future__ import annotations
@@ -27,7 +28,16 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from famnn.hw.famnn import _index_width, _refuse, adder_tree, issue_blocks, stage_maker
+from famnn.hw.pipeline import (
+    BlockIssue,
+    OutputRegister,
+    Pipeline,
+    adder_tree,
+    index_width,
+    pack,
+    parallel_lanes,
+    reduce_tree,
+)
 from famnn.model.mlp import IntMLP, sum_bounds
 
 
@@ -53,17 +63,19 @@ class MLPLayer(wiring.Component):
     Ports
     -----
     i : In(stream.Signature(StructLayout{x: M x in_width, tag}))
-    o : Out(stream.Signature(StructLayout{h: K x out_width, tag}))  (sigmoid), or
+    o : Out(stream.Signature(StructLayout{x: K x out_width, tag}))  (sigmoid: the next layer's input), or
         Out(stream.Signature(StructLayout{index, tag}))  (argmax)
 
     Pipeline
     --------
-    ``B = ceil(K / P)`` blocks per input, one per clock, through registered stages:
-    the block's weights; the ``P x M`` products; the sums (adder tree plus bias); then,
-    for a sigmoid layer, the ROM read (its synchronous read port is the stage
-    register), and for an argmax layer one compare-and-select stage per level of the
-    ``ceil(log2 P)``-level tree. A sigmoid layer shifts each block's codes into a
-    collection register; an argmax layer folds the block winners into an accumulator.
+    A :class:`~famnn.hw.pipeline.BlockIssue` issues ``B = ceil(K / P)`` blocks per input, one
+    per clock, through the registered stages of a :class:`~famnn.hw.pipeline.Pipeline`: the
+    block's weights; the ``P x M`` products; the sums (adder tree plus bias); then, for a
+    sigmoid layer, the ROM read (its synchronous read port is the stage register), and for an
+    argmax layer the ``ceil(log2 P)`` levels of a :func:`~famnn.hw.pipeline.reduce_tree`, one
+    stage each. A sigmoid layer shifts each block's codes into a collection register; an
+    argmax layer folds the block winners into an accumulator. The result goes into an
+    :class:`~famnn.hw.pipeline.OutputRegister`.
 
     * latency: ``B + depth + 1`` cycles from the accepting cycle to the first valid cycle;
     * throughput: one input every ``B`` cycles.
@@ -84,15 +96,19 @@ class MLPLayer(wiring.Component):
         out_width: int = 1,
         tag_width: int = 1,
     ):
-        self.W = [[int(v) for v in row] for row in W]
-        self.B = [int(v) for v in B]
-        K, M = len(self.W), len(self.W[0])
-        if isinstance(parallel, bool) or not isinstance(parallel, int) or not 1 <= parallel <= K:
-            _refuse(self, f"MLPLayer parallel must be an integer in [1, {K}] (the neurons), not {parallel!r}")
+        W = [[int(v) for v in row] for row in W]
+        K, M = len(W), len(W[0])
+        message = f"MLPLayer parallel must be an integer in [1, {K}] (the neurons), not {parallel!r}"
+        if isinstance(parallel, bool) or not isinstance(parallel, int):
+            raise TypeError(message)
+        if not 1 <= parallel <= K:
+            raise ValueError(message)
         if mode not in ("sigmoid", "argmax"):
-            _refuse(self, f"MLPLayer mode must be 'sigmoid' or 'argmax', not {mode!r}")
+            raise ValueError(f"MLPLayer mode must be 'sigmoid' or 'argmax', not {mode!r}")
         if mode == "sigmoid" and (rom is None or len(rom) != 1 << rom_bits):
-            _refuse(self, "MLPLayer in sigmoid mode needs a ROM of 2^rom_bits entries")
+            got = "none" if rom is None else len(rom)
+            raise ValueError(f"MLPLayer in sigmoid mode needs a ROM of 2^rom_bits = {1 << rom_bits} entries, not {got}")
+        self.W, self.B = W, [int(v) for v in B]
         self.K, self.M, self.parallel, self.mode = K, M, parallel, mode
         self.in_width, self.out_width, self.tag_width = in_width, out_width, max(1, tag_width)
         self.rom, self.shift, self.rom_bits = (None if rom is None else [int(v) for v in rom]), shift, rom_bits
@@ -103,9 +119,9 @@ class MLPLayer(wiring.Component):
         self.sum_width = _signed_bits(*sum_bounds(self.W, self.B, in_max))
         in_layout = data.StructLayout({"x": data.ArrayLayout(unsigned(in_width), M), "tag": unsigned(self.tag_width)})
         if mode == "sigmoid":
-            out = {"h": data.ArrayLayout(unsigned(out_width), K), "tag": unsigned(self.tag_width)}
+            out = {"x": data.ArrayLayout(unsigned(out_width), K), "tag": unsigned(self.tag_width)}
         else:
-            out = {"index": unsigned(_index_width(K)), "tag": unsigned(self.tag_width)}
+            out = {"index": unsigned(index_width(K)), "tag": unsigned(self.tag_width)}
         super().__init__({"i": In(stream.Signature(in_layout)), "o": Out(stream.Signature(data.StructLayout(out)))})
 
     @property
@@ -124,56 +140,64 @@ class MLPLayer(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         K, M, P, Bk = self.K, self.M, self.parallel, self.blocks
-        tw, ww, sw, iw = self.tag_width, self.weight_width, self.sum_width, _index_width(K)
+        tw, ww, sw, iw = self.tag_width, self.weight_width, self.sum_width, index_width(K)
+        bw, pw = self.bias_width, self.weight_width + self.in_width + 1
         stall = Signal()
 
-        # -- issue: input register and block counter (as FAMNNClassifier) -------------------
-        x_reg, tag_reg, busy, blk = issue_blocks(
-            m, self.i, x_shape=data.ArrayLayout(unsigned(self.in_width), M), tag_width=tw, blocks=Bk, stall=stall
+        m.submodules.issue = issue = BlockIssue(layout=self.i.payload.shape(), blocks=Bk)
+        m.submodules.result = result = OutputRegister(layout=self.o.payload.shape())
+        wiring.connect(m, wiring.flipped(self.i), issue.i)
+        wiring.connect(m, result.o, wiring.flipped(self.o))
+        m.d.comb += issue.en.eq(~stall)
+        blk = issue.block
+        ctl = data.StructLayout({"valid": 1, "first": 1, "last": 1, "tag": unsigned(tw)})
+        pipe = Pipeline(
+            m, en=~stall, ctl=pack(ctl, valid=issue.valid, first=blk == 0, last=blk == Bk - 1, tag=issue.data.tag)
         )
-        stage = stage_maker(m, stall)
 
-        issue = {
-            "valid": (1, busy),
-            "first": (1, blk == 0),
-            "last": (1, blk == Bk - 1),
-            "tag": (tw, tag_reg),
-            **{f"x{i}": (self.in_width, x_reg[i]) for i in range(M)},
-        }
+        # -- the block's weights and biases (constants on the block index), then products, sums --
+        neuron = data.StructLayout({"w": data.ArrayLayout(signed(ww), M), "b": signed(bw), "ok": 1})
+        neurons = []
         for lane in range(P):
             rows = [b * P + lane for b in range(Bk)]
-            for i in range(M):
-                consts = Array([Const(self.W[j][i] if j < K else 0, signed(ww)) for j in rows])
-                issue[f"w{lane}_{i}"] = (signed(ww), consts[blk])
-            issue[f"b{lane}"] = (
-                signed(self.bias_width),
-                Array([Const(self.B[j] if j < K else 0, signed(self.bias_width)) for j in rows])[blk],
+            table = lambda values, shape: Array([Const(v, shape) for v in values])[blk]  # noqa: E731
+            neurons.append(
+                {
+                    "w": [table([self.W[j][i] if j < K else 0 for j in rows], signed(ww)) for i in range(M)],
+                    "b": table([self.B[j] if j < K else 0 for j in rows], signed(bw)),
+                    "ok": table([int(j < K) for j in rows], 1),
+                }
             )
-            issue[f"ok{lane}"] = (1, Array([Const(int(j < K), 1) for j in rows])[blk])
-        s1 = stage("sel", issue)
-        carry = ("valid", "first", "last", "tag")
-        pass_on = lambda st: {k: (len(st[k]), st[k]) for k in carry}  # noqa: E731
-
-        # -- products, then sums -------------------------------------------------------------
-        prods = pass_on(s1)
-        pw = ww + self.in_width + 1
-        for lane in range(P):
-            for i in range(M):
-                prods[f"p{lane}_{i}"] = (signed(pw), s1[f"x{i}"] * s1[f"w{lane}_{i}"])
-            for key in ("b", "ok"):
-                prods[f"{key}{lane}"] = (s1[f"{key}{lane}"].shape(), s1[f"{key}{lane}"])
-        s2 = stage("prod", prods)
-        sums = pass_on(s2)
-        for lane in range(P):
-            total = adder_tree([s2[f"p{lane}_{i}"] for i in range(M)] + [s2[f"b{lane}"]])
-            sums[f"S{lane}"] = (signed(sw), total)
-            sums[f"ok{lane}"] = (1, s2[f"ok{lane}"])
-        cur = stage("sum", sums)
-        for lane in range(P):
-            cur[f"j{lane}"] = Const(lane, iw)  # lane index; the fold adds the block's first neuron
-
-        with m.If(self.o.valid & self.o.ready):
-            m.d.sync += self.o.valid.eq(0)
+        sel = pipe.stage(
+            "sel",
+            x=(data.ArrayLayout(unsigned(self.in_width), M), issue.data.x),
+            lanes=(data.ArrayLayout(neuron, P), neurons),
+        )
+        products = data.StructLayout({"p": data.ArrayLayout(signed(pw), M), "b": signed(bw), "ok": 1})
+        prod = pipe.stage(
+            "prod",
+            lanes=(
+                data.ArrayLayout(products, P),
+                [
+                    {"p": [sel.x[i] * sel.lanes[k].w[i] for i in range(M)], "b": sel.lanes[k].b, "ok": sel.lanes[k].ok}
+                    for k in range(P)
+                ],
+            ),
+        )
+        total = data.StructLayout({"S": signed(sw), "ok": 1})
+        sums = pipe.stage(
+            "sum",
+            lanes=(
+                data.ArrayLayout(total, P),
+                [
+                    {
+                        "S": adder_tree([*(prod.lanes[k].p[i] for i in range(M)), prod.lanes[k].b]),
+                        "ok": prod.lanes[k].ok,
+                    }
+                    for k in range(P)
+                ],
+            ),
+        )
 
         if self.mode == "sigmoid":
             half = 1 << (self.rom_bits - 1)
@@ -185,67 +209,56 @@ class MLPLayer(wiring.Component):
                     rom = Memory(shape=unsigned(self.out_width), depth=1 << self.rom_bits, init=self.rom)
                     m.submodules[f"rom{lane // 2}"] = rom
                 rp = rom.read_port(domain="sync")
-                q = cur[f"S{lane}"] >> self.shift
+                q = sums.lanes[lane].S >> self.shift
                 sat = Mux(q < -half, -half, Mux(q > half - 1, half - 1, q))
                 m.d.comb += [rp.addr.eq((sat + half)[: self.rom_bits]), rp.en.eq(~stall)]
                 codes.append(rp.data)
-            end = stage("rom", pass_on(cur))
-            m.d.comb += stall.eq(end["valid"] & end["last"] & self.o.valid & ~self.o.ready)
+            end = pipe.stage("rom").ctl
+            done = end.valid & end.last
             new = Cat(*codes)
             if Bk == 1:
                 vec = new
             else:
                 coll = Signal(Bk * P * self.out_width)
                 vec = Cat(coll[P * self.out_width :], new)
-                with m.If(end["valid"] & ~stall):
+                with m.If(end.valid & ~stall):
                     m.d.sync += coll.eq(vec)
-            with m.If(end["valid"] & end["last"] & ~stall):
-                m.d.sync += [
-                    self.o.valid.eq(1),
-                    self.o.payload.h.as_value().eq(vec[: K * self.out_width]),
-                    self.o.payload.tag.eq(end["tag"]),
-                ]
+            m.d.comb += [
+                result.i.valid.eq(done),
+                result.i.payload.x.eq(vec[: K * self.out_width]),
+                result.i.payload.tag.eq(end.tag),
+                stall.eq(done & ~result.i.ready),
+            ]
             return m
 
-        # -- argmax: a compare-and-select tree per block, ties to the lower lane -------------------
-        lanes = [(f"S{k}", f"j{k}", f"ok{k}") for k in range(P)]
-        for level in range(self.tree_levels):
-            sel = pass_on(cur)
-            pairs = [(lanes[k], lanes[k + 1] if k + 1 < len(lanes) else None) for k in range(0, len(lanes), 2)]
-            new_lanes = []
-            for p_i, (a, b) in enumerate(pairs):
-                names = (f"S{p_i}", f"j{p_i}", f"ok{p_i}")
-                if b is None:
-                    for dst, src in zip(names, a):
-                        sel[dst] = (cur[src].shape(), cur[src])
-                else:
-                    take_b = cur[b[2]] & (cur[b[0]] > cur[a[0]])
-                    for dst, sa, sb in zip(names, a, b):
-                        va, vb = cur[sa], cur[sb]
-                        sel[dst] = (va.shape(), Mux(take_b, vb, va) if dst[0] != "o" else va | vb)
-                new_lanes.append(names)
-            cur = stage(f"tree{level}", sel)
-            lanes = new_lanes
-        S0, j0 = cur["S0"], cur["j0"]
-        m.d.comb += stall.eq(cur["valid"] & cur["last"] & self.o.valid & ~self.o.ready)
+        # -- argmax: a reduce tree per block, ties to the lower lane ------------------------------
+        lane = data.StructLayout({"S": signed(sw), "j": unsigned(iw), "ok": 1})
+        lanes = [pack(lane, S=sums.lanes[k].S, j=Const(k, iw), ok=sums.lanes[k].ok) for k in range(P)]
+        best = reduce_tree(lanes, better=lambda pair: pair.b.S > pair.a.S, pipe=pipe, trailing_mask=True)
+        end = pipe.ctl
+        done = end.valid & end.last
         if Bk == 1:
-            best_j = j0
+            best_j = best.j
         else:
             # Fold the block winners: the block's first neuron is blk * P; a later block must be
             # strictly greater to win (ties to the lower index).
             base = Signal(iw)
             acc_S, acc_j = Signal(signed(sw)), Signal(iw)
-            j_abs = (base + j0)[:iw]
-            take = cur["first"] | (S0 > acc_S)
+            j_abs = (base + best.j)[:iw]
+            take = end.first | (best.S > acc_S)
             best_j = Mux(take, j_abs, acc_j)
-            with m.If(cur["valid"] & ~stall):
+            with m.If(end.valid & ~stall):
                 m.d.sync += [
-                    acc_S.eq(Mux(take, S0, acc_S)),
+                    acc_S.eq(Mux(take, best.S, acc_S)),
                     acc_j.eq(best_j),
-                    base.eq(Mux(cur["last"], 0, base + P)),
+                    base.eq(Mux(end.last, 0, base + P)),
                 ]
-        with m.If(cur["valid"] & cur["last"] & ~stall):
-            m.d.sync += [self.o.valid.eq(1), self.o.payload.index.eq(best_j), self.o.payload.tag.eq(cur["tag"])]
+        m.d.comb += [
+            result.i.valid.eq(done),
+            result.i.payload.index.eq(best_j),
+            result.i.payload.tag.eq(end.tag),
+            stall.eq(done & ~result.i.ready),
+        ]
         return m
 
 
@@ -269,12 +282,8 @@ class MLPClassifier(wiring.Component):
     def __init__(self, *, net: IntMLP, parallel="all", tag_width: int = 1):
         spec = net.spec
         H, K = net.hidden, net.n_classes
-        if parallel == "all":
-            p1, p2 = H, K
-        elif isinstance(parallel, int) and not isinstance(parallel, bool) and parallel >= 1:
-            p1, p2 = min(parallel, H), min(parallel, K)
-        else:
-            _refuse(self, f"MLPClassifier parallel must be a positive integer or 'all', not {parallel!r}")
+        p1 = parallel_lanes(parallel, H, owner="MLPClassifier")
+        p2 = parallel_lanes(parallel, K, owner="MLPClassifier")
         self.net, self.parallel = net, parallel
         self.hidden_layer = MLPLayer(
             W=net.W1,
@@ -298,17 +307,15 @@ class MLPClassifier(wiring.Component):
             mode="argmax",
             tag_width=tag_width,
         )
-        in_layout = data.StructLayout(
-            {"x": data.ArrayLayout(unsigned(spec.n), spec.m), "tag": unsigned(max(1, tag_width))}
-        )
         self.label_width = max(1, int(max(net.classes_)).bit_length())
         out_layout = data.StructLayout(
             {
                 "label": unsigned(self.label_width),
-                "index": unsigned(_index_width(K)),
+                "index": unsigned(index_width(K)),
                 "tag": unsigned(max(1, tag_width)),
             }
         )
+        in_layout = self.hidden_layer.i.payload.shape()
         super().__init__({"i": In(stream.Signature(in_layout)), "o": Out(stream.Signature(out_layout))})
 
     @property
@@ -323,19 +330,15 @@ class MLPClassifier(wiring.Component):
         m = Module()
         m.submodules.hidden = h = self.hidden_layer
         m.submodules.output = o = self.output_layer
+        wiring.connect(m, wiring.flipped(self.i), h.i)
+        wiring.connect(m, h.o, o.i)
+        # The class: a constant table on the output layer's index, after its output register.
+        labels = Array([Const(int(c), self.label_width) for c in self.net.classes_])
         m.d.comb += [
-            h.i.valid.eq(self.i.valid),
-            h.i.payload.eq(self.i.payload),
-            self.i.ready.eq(h.i.ready),
-            o.i.valid.eq(h.o.valid),
-            o.i.payload.x.as_value().eq(h.o.payload.h.as_value()),
-            o.i.payload.tag.eq(h.o.payload.tag),
-            h.o.ready.eq(o.i.ready),
             self.o.valid.eq(o.o.valid),
             o.o.ready.eq(self.o.ready),
             self.o.payload.index.eq(o.o.payload.index),
             self.o.payload.tag.eq(o.o.payload.tag),
+            self.o.payload.label.eq(labels[o.o.payload.index]),
         ]
-        labels = Array([Const(int(c), self.label_width) for c in self.net.classes_])
-        m.d.comb += self.o.payload.label.eq(labels[o.o.payload.index])
         return m

@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from famnn.hw import cosim
 from famnn.hw.hil import AmaranthHil, CocotbHil
+from famnn.hw.pipeline import parallel_lanes
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.sim.baseline import PotentialFieldController
@@ -209,9 +210,9 @@ def hardware_simulation(model, *, decisions: int, repeats: int, parallel=(1, 4),
 
 
 def _interval(fixed, P):
-    """One decision every max(B1, B2) cycles (famnn.hw.famnn.FamnnNav.interval), without elaborating a design."""
+    """One decision every max(B1, B2) cycles (famnn.hw.top.FamnnNav.interval), without building a design."""
     C = (fixed.famnn1.n_categories, fixed.famnn2.n_categories)
-    return max(math.ceil(c / (c if P == "all" else min(P, c))) for c in C)
+    return max(math.ceil(c / parallel_lanes(P, c, owner="bench")) for c in C)
 
 
 def bench(model, data, *, repeats: int = 3, quick: bool = False, progress: bool = True) -> dict:

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from famnn.hw.famnn import FamnnNav
+from famnn.hw.reference import expected_rows
+from famnn.hw.top import FamnnNav
 from famnn.model.faults import BitFlips, CategoryLost, flip_bits
-from tests.hw.top import expected_top, run_top, top_inputs
+from tests.hw.top import run_top, top_inputs
 
 
 @pytest.mark.parametrize("k, seed", [(1, 0), (8, 1), (32, 2), (200, 3)])
@@ -13,7 +14,7 @@ def test_random_bit_flips(fixed, nav_codes, k, seed):
     flipped = BitFlips(k=k, seed=seed).model(fixed)
     XT, XO = top_inputs(fixed, nav_codes, k=80)
     got = run_top(FamnnNav(fixed=flipped, parallel=5, seed=0x2222), XT, XO, backpressure=0.2)
-    np.testing.assert_array_equal(got, expected_top(flipped, XT, XO, 0x2222))
+    np.testing.assert_array_equal(got, expected_rows(flipped, XT, XO, 0x2222))
 
 
 def test_sign_and_top_bits_of_every_table(fixed, nav_codes):
@@ -29,13 +30,13 @@ def test_sign_and_top_bits_of_every_table(fixed, nav_codes):
     flipped = flip_bits(fixed, flips)
     XT, XO = top_inputs(fixed, nav_codes, k=80)
     got = run_top(FamnnNav(fixed=flipped, parallel="all", seed=0x3333), XT, XO)
-    want = expected_top(flipped, XT, XO, 0x3333)
+    want = expected_rows(flipped, XT, XO, 0x3333)
     np.testing.assert_array_equal(got, want)
-    assert not np.array_equal(want, expected_top(fixed, XT, XO, 0x3333))  # the flips do change decisions
+    assert not np.array_equal(want, expected_rows(fixed, XT, XO, 0x3333))  # the flips do change decisions
 
 
 def test_a_lost_category(fixed, nav_codes):
     lost = CategoryLost(network=2, category=5).model(fixed)
     XT, XO = top_inputs(fixed, nav_codes, k=60)
     got = run_top(FamnnNav(fixed=lost, parallel=4, seed=9), XT, XO, idle=0.2)
-    np.testing.assert_array_equal(got, expected_top(lost, XT, XO, 9))
+    np.testing.assert_array_equal(got, expected_rows(lost, XT, XO, 9))

@@ -1,15 +1,15 @@
+# amaranth: UnusedElaboratable=no
+# (Amaranth's own linter option, as in its test suite: the error tests build refused components.)
 """MLPClassifier (the back-propagation baselines in hardware) against IntMLP, bit for bit."""
 
 import numpy as np
 import pytest
-from amaranth.sim import Simulator
 
+from famnn.hw import streams
 from famnn.hw.mlp import MLPClassifier, MLPLayer
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.mlp import MLP, IntMLP, MLPConfig
-from tests.hw.conftest import corner_inputs
-from tests.hw.streams import collect, drive
-from tests.hw.test_classifier_and_top import TRAFFIC, measure_timing, run_classifier
+from tests.hw.conftest import TRAFFIC, corner_inputs, measure_timing, run_classifier
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_nn1_is_bit_exact_with_the_integer_model(baselines, nav_codes, parallel)
 @pytest.mark.parametrize("parallel", [1, 2, 4, "all"])
 def test_latency_and_throughput_follow_the_formulas(baselines, parallel):
     dut = MLPClassifier(net=baselines["famnn2"], parallel=parallel)
-    accepted, delivered = measure_timing(dut, 12 * dut.interval + dut.latency + 4)
+    accepted, delivered = measure_timing(dut, 12)
     assert delivered[0] - accepted[0] == dut.latency
     # The hidden layer runs ahead until the stream between the layers is full; then the slower layer sets the pace.
     assert np.all(np.diff(accepted[-6:]) == dut.interval)
@@ -66,36 +66,53 @@ def test_ties_and_argmax_go_to_the_lowest_index():
     W = [[1, 2], [3, 3], [3, 3], [0, 1], [3, 3]]
     B = [0, 0, 0, 0, 0]
     X = [[1, 1], [0, 2], [2, 0], [0, 0]]
+    expect = np.argmax(np.array(X) @ np.array(W).T + B, axis=1)
     for P in (1, 2, 3, 5):
         layer = MLPLayer(W=W, B=B, in_width=2, in_max=3, parallel=P, mode="argmax")
-        sim = Simulator(layer)
-        sim.add_clock(1e-8)
-        got = []
-
-        def put(ctx, x, layer=layer):
-            for k in range(2):
-                ctx.set(layer.i.payload.x[k], x[k])
-
-        async def src(ctx, layer=layer, put=put):
-            await drive(ctx, layer.i, X, put)
-
-        async def sink(ctx, layer=layer, got=got):
-            await collect(ctx, layer.o, len(X), (layer.o.payload.index,), got)
-
-        sim.add_testbench(src)
-        sim.add_testbench(sink)
-        sim.run()
-        expect = np.argmax(np.array(X) @ np.array(W).T + B, axis=1)
-        assert [g[0] for g in got] == expect.tolist(), P
+        out = streams.run(layer, streams.payloads(x=X), fields=[layer.o.payload.index])
+        assert [r[0] for r in out.rows] == expect.tolist(), P
 
 
 def test_parameter_errors(baselines):
     net = baselines["famnn1"]
-    with pytest.raises(ValueError, match="parallel"):
-        MLPClassifier(net=net, parallel=0)
-    with pytest.raises(ValueError, match="parallel"):
-        MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=2, mode="argmax")
-    with pytest.raises(ValueError, match="mode"):
-        MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=1, mode="relu")
-    with pytest.raises(ValueError, match="ROM"):
-        MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=1, mode="sigmoid", rom=[0, 1], rom_bits=3)
+    cases = [
+        (
+            lambda: MLPClassifier(net=net, parallel=0),
+            ValueError,
+            "MLPClassifier parallel must be a positive integer or 'all', not 0",
+        ),
+        (
+            lambda: MLPClassifier(net=net, parallel="x"),
+            ValueError,
+            "MLPClassifier parallel must be a positive integer or 'all', not 'x'",
+        ),
+        (
+            lambda: MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=2, mode="argmax"),
+            ValueError,
+            "MLPLayer parallel must be an integer in [1, 1] (the neurons), not 2",
+        ),
+        (
+            lambda: MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=None, mode="argmax"),
+            TypeError,
+            "MLPLayer parallel must be an integer in [1, 1] (the neurons), not None",
+        ),
+        (
+            lambda: MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=1, mode="relu"),
+            ValueError,
+            "MLPLayer mode must be 'sigmoid' or 'argmax', not 'relu'",
+        ),
+        (
+            lambda: MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=1, mode="sigmoid", rom=[0, 1], rom_bits=3),
+            ValueError,
+            "MLPLayer in sigmoid mode needs a ROM of 2^rom_bits = 8 entries, not 2",
+        ),
+        (
+            lambda: MLPLayer(W=[[1]], B=[0], in_width=2, in_max=3, parallel=1, mode="sigmoid", rom_bits=3),
+            ValueError,
+            "MLPLayer in sigmoid mode needs a ROM of 2^rom_bits = 8 entries, not none",
+        ),
+    ]
+    for build, kind, message in cases:
+        with pytest.raises(kind) as e:
+            build()
+        assert str(e.value) == message

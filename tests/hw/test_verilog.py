@@ -27,6 +27,38 @@ def test_verilog_is_reproducible_and_lint_clean(fixed, tmp_path, parallel):
     assert names and names <= set(LINT_WAIVERS), names - set(LINT_WAIVERS)
 
 
+# The instances of famnn_nav.v, by the component each is (docs/hardware.md): every module that the
+# docs list is in the Verilog, so that its own tests test logic that ships.
+INSTANCES = {
+    "NavFork": r"fork",
+    "Join": r"join",
+    "NoiseLFSR": r"lfsr",
+    "NN3": r"nn3",
+    "OutputRegister": r"(famnn[12]\.)?result",
+    "BlockIssue": r"famnn[12]\.issue",
+    "ComplementCoder": r"famnn[12]\.coder",
+    "MinSum": r"famnn[12]\.minsum\d+",
+    "CrossProducts": r"famnn[12]\.(cross\d+|fold_cross|combine_cross)",
+    "ChoiceCompare": r"famnn[12]\.(choice\d+|fold_choice|combine_choice)",
+    "VigilanceTest": r"famnn[12]\.vigilance",
+}
+
+
+@pytest.mark.parametrize("parallel", [1, 4, "all"])
+def test_every_documented_component_is_in_the_verilog(fixed, tmp_path, parallel):
+    generate(fixed, tmp_path, parallel=parallel)
+    modules = re.findall(r"^module \\famnn_nav\.(\S+) ", (tmp_path / "famnn_nav.v").read_text(), re.M)
+    for component, pattern in INSTANCES.items():
+        found = [name for name in modules if re.fullmatch(pattern, name)]
+        assert found, f"no instance of {component} in famnn_nav.v at P={parallel}"
+    lanes = {"famnn1": 6 if parallel == "all" else min(parallel, 6), "famnn2": 31 if parallel == "all" else parallel}
+    for net, P in lanes.items():
+        assert sum(re.fullmatch(rf"{net}\.minsum\d+", name) is not None for name in modules) == P
+        # P lanes, P - 1 choices in the tree; two more in the fold when there are several blocks
+        fold = 2 if P < {"famnn1": 6, "famnn2": 31}[net] else 0
+        assert sum(re.fullmatch(rf"{net}\.\w*choice\d*", name) is not None for name in modules) == P - 1 + fold
+
+
 def test_description_gives_ports_and_latency(fixed, tmp_path):
     d = generate(fixed, tmp_path, parallel=4)
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())

@@ -1,23 +1,15 @@
-"""Helpers for testbenches of the famnn_nav top: inputs, expected outputs, a full-traffic run."""
+"""Helpers for testbenches of the famnn_nav top: inputs, the fields of a decision, a run under traffic."""
 
 import numpy as np
-from amaranth.sim import Simulator
 
-from famnn.model.noise import LFSRNoise
-from tests.hw.streams import collect, drive
-
-OUT_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o")
+from famnn.hw import streams
+from famnn.hw.reference import OUT_FIELDS
+from tests.hw.conftest import traffic
 
 
 def top_fields(dut):
     p = dut.o.payload
     return [getattr(p, f) for f in OUT_FIELDS] + [p.a[k] for k in range(5)] + [p.noise[k] for k in range(5)]
-
-
-def expected_top(fixed, XT, XO, seed):
-    n_int = LFSRNoise(seed=seed, bits=fixed.spec.noise_bits).draw_ints(len(XT))
-    r = fixed.decide_codes(XT, XO, n_int)
-    return np.column_stack([r[f] for f in OUT_FIELDS] + [r["A"], n_int]).astype(np.int64)
 
 
 def top_inputs(fixed, nav_codes, k=120):
@@ -28,28 +20,7 @@ def top_inputs(fixed, nav_codes, k=120):
     return XT, XO
 
 
-def put_top(dut):
-    def put(ctx, item):
-        xt, xo = item
-        for k in range(5):
-            ctx.set(dut.i.payload.xt[k], int(xt[k]))
-            ctx.set(dut.i.payload.xo[k], int(xo[k]))
-
-    return put
-
-
 def run_top(dut, XT, XO, *, idle=0.0, backpressure=0.0):
-    sim = Simulator(dut)
-    sim.add_clock(1e-8)
-    got = []
-
-    async def src(ctx):
-        await drive(ctx, dut.i, list(zip(XT, XO)), put_top(dut), idle=idle, seed=11)
-
-    async def sink(ctx):
-        await collect(ctx, dut.o, len(XT), top_fields(dut), got, backpressure=backpressure, seed=12)
-
-    sim.add_testbench(src)
-    sim.add_testbench(sink)
-    sim.run()
-    return np.array(got)
+    """The decisions of ``dut`` for the rows of XT, XO: (n, 16) integers (famnn.hw.reference.ROW_COLUMNS)."""
+    out = streams.run(dut, streams.payloads(xt=XT, xo=XO), fields=top_fields(dut), **traffic(idle, backpressure, 11))
+    return np.array(out.rows, dtype=np.int64).reshape(len(XT), 16)

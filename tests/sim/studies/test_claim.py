@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from famnn.hw.famnn import FAMNNClassifier
 from famnn.hw.mlp import MLPClassifier
+from famnn.hw.sfam import FAMNNClassifier
+from famnn.hw.streams import payloads, stream_cycles
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.mlp import IntMLP
 from famnn.sim.cli import main
 from famnn.sim.studies.claim import build_design, compare, recognition, train_baselines
 from famnn.sim.studies.evaluate import labelled_vectors
-from famnn.sim.studies.sweep import stream_cycles
 
 
 @pytest.fixture(scope="module")
@@ -51,9 +51,9 @@ def test_stream_cycles_measures_both_kinds(trained, baselines):
     model, _ = trained
     fixed = model.fixed["quantised"]
     X = np.random.default_rng(0).integers(0, fixed.spec.q_max + 1, size=(8, 5))
-    sfam = stream_cycles(FAMNNClassifier(spec=fixed.spec, net=fixed.famnn2, n_classes=30, parallel=4), X)
+    sfam = stream_cycles(FAMNNClassifier(spec=fixed.spec, net=fixed.famnn2, n_classes=30, parallel=4), payloads(x=X))
     assert sfam["matches_design"] and sfam["cycles_streamed"] == 8
-    mlp = stream_cycles(MLPClassifier(net=IntMLP(baselines["nn2"], fixed.spec), parallel=1), X)
+    mlp = stream_cycles(MLPClassifier(net=IntMLP(baselines["nn2"], fixed.spec), parallel=1), payloads(x=X))
     assert mlp["matches_design"] and mlp["cycles_streamed"] == 30
 
 

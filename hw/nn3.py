@@ -1,0 +1,98 @@
+"""NN3, the association network, in integers: column select, add, ReLU, times the noise, argmax, stop."""
+
+from __future__ import annotations
+
+from amaranth import Array, Const, Module, Mux, Signal, signed, unsigned
+from amaranth.lib import data, wiring
+from amaranth.lib.wiring import In, Out
+
+from famnn.hw.pipeline import Pipeline, pack, reduce_tree
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import FixedSpec
+
+
+class NN3(wiring.Component):
+    """NN3 in integers (:class:`famnn.model.fixed.IntNN3`): the action for a pair of classes.
+
+    Parameters
+    ----------
+    spec : FixedSpec
+    U, V : integer tables (5 x 6, 5 x 30) in the ``weight_frac`` format
+    pipelined : bool
+        False: all combinational (latency 0). True: a stage after the sums and a stage after
+        the products, both loaded when ``en`` is high (latency 2 enabled cycles); the argmax
+        stays combinational after the second.
+
+    Ports
+    -----
+    t_class : In(3) - 1..6
+    o_class : In(5) - 0 no obstacle, 1..30, 31 all blocked
+    noise : In(ArrayLayout(unsigned(k), 5)) - LFSR values ``v``; ``N_int = v + 1``
+    en : In(1) - advance the pipeline (only with ``pipelined``)
+    a : Out(ArrayLayout(unsigned(activation_width), 5)) - ``A_int``, 0 when stopped
+    action : Out(3) - 1..5, 0 when stopped
+    stop : Out(1)
+
+    Logic: two table look-ups, five adders, five ``relu_width`` x ``noise_width``
+    multipliers, and the 5-way argmax as a :func:`~famnn.hw.pipeline.reduce_tree` (ties to
+    the lowest index, as ``numpy.argmax``).
+    """
+
+    def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False):
+        self.spec = spec
+        self.U = [[int(v) for v in row] for row in U]
+        self.V = [[int(v) for v in row] for row in V]
+        self.pipelined = bool(pipelined)
+        A = spec.n_actions
+        ports = {
+            "t_class": In(3),
+            "o_class": In(5),
+            "noise": In(data.ArrayLayout(unsigned(spec.noise_bits), A)),
+            "a": Out(data.ArrayLayout(unsigned(spec.activation_width), A)),
+            "action": Out(3),
+            "stop": Out(1),
+        }
+        if self.pipelined:
+            ports["en"] = In(1)
+        super().__init__(ports)
+
+    @property
+    def latency(self) -> int:
+        return 2 if self.pipelined else 0
+
+    def elaborate(self, platform):
+        m = Module()
+        spec, A = self.spec, self.spec.n_actions
+        ww, pw = spec.weight_width, spec.pre_width
+        pipe = Pipeline(m, en=self.en if self.pipelined else None)
+
+        stop = Signal()
+        m.d.comb += stop.eq(self.o_class == S.ALL_BLOCKED)
+        has_o = (self.o_class >= 1) & (self.o_class <= S.N_OBSTACLE_CLASSES)
+        pre, n_int = [], []
+        for i in range(A):
+            u = Array([Const(0, signed(ww))] + [Const(v, signed(ww)) for v in self.U[i]])[self.t_class]
+            v = Array([Const(0, signed(ww))] + [Const(x, signed(ww)) for x in self.V[i]] + [Const(0, signed(ww))])[
+                self.o_class
+            ]
+            pre.append(u + Mux(has_o, v, 0))
+            n_int.append(self.noise[i] + 1)
+        sums = pipe.stage(
+            "sums",
+            stop=(1, stop),
+            pre=(data.ArrayLayout(signed(pw), A), pre),
+            n_int=(data.ArrayLayout(unsigned(spec.noise_width), A), n_int),
+        )
+        prods = []
+        for i in range(A):
+            relu = Mux(sums.pre[i] > 0, sums.pre[i][: spec.relu_width], 0)
+            prods.append(Mux(sums.stop, 0, relu * sums.n_int[i]))
+        acts = pipe.stage("acts", stop=(1, sums.stop), a=(self.a.shape(), prods))
+        m.d.comb += self.a.eq(acts.a)
+
+        # The argmax: a lane per action, the later one winning only when strictly larger.
+        choice = data.StructLayout({"A": unsigned(spec.activation_width), "action": unsigned(3)})
+        lanes = [pack(choice, A=acts.a[i], action=Const(i + 1, 3)) for i in range(A)]
+        best = reduce_tree(lanes, better=lambda pair: pair.b.A > pair.a.A, pipe=Pipeline(m), name="argmax")
+        m.d.comb += [self.stop.eq(acts.stop), self.action.eq(Mux(acts.stop, 0, best.action))]
+        return m
