@@ -19,9 +19,10 @@ from pathlib import Path
 from amaranth import Shape
 from amaranth.back import verilog
 from amaranth.lib import data
+from amaranth.lib.wiring import In
 
 from famnn.hw.depth import logic_depth
-from famnn.hw.top import FamnnNav, nav_input_layout, nav_output_layout
+from famnn.hw.top import FamnnNav
 from famnn.model.core.io import atomic_write_text, write_if_changed
 
 TOP = "famnn_nav"
@@ -54,6 +55,23 @@ def _field(shape, name, offset):
     return [{"name": name, "lsb": offset, "width": Shape.cast(shape).width}]
 
 
+def ports(component) -> dict:
+    """The Verilog ports of a component, from its signature: name, direction, width, and fields of a layout.
+
+    Amaranth names a port by the path of its signature member joined with ``__``
+    (``i.payload`` is ``i__payload``); the direction is the component's.
+    """
+    out = {}
+    for path, member in component.signature.members.flatten():
+        if not member.is_port:
+            continue
+        port = {"direction": "in" if member.flow == In else "out", "width": Shape.cast(member.shape).width}
+        if isinstance(member.shape, data.Layout):
+            port["fields"] = layout_fields(member.shape)
+        out["__".join(path)] = port
+    return out
+
+
 def describe(top: FamnnNav) -> dict:
     """Ports, fields, timing and the spec of a famnn_nav instance."""
     spec = top.spec
@@ -70,22 +88,7 @@ def describe(top: FamnnNav) -> dict:
         "one decision every max(B1, B2) cycles",
         "categories": {"famnn1": top.fixed.famnn1.n_categories, "famnn2": top.fixed.famnn2.n_categories},
         "lfsr_seed": top.seed,
-        "ports": {
-            "i__payload": {
-                "direction": "in",
-                "width": nav_input_layout(spec).size,
-                "fields": layout_fields(nav_input_layout(spec)),
-            },
-            "i__valid": {"direction": "in", "width": 1},
-            "i__ready": {"direction": "out", "width": 1},
-            "o__payload": {
-                "direction": "out",
-                "width": nav_output_layout(spec).size,
-                "fields": layout_fields(nav_output_layout(spec)),
-            },
-            "o__valid": {"direction": "out", "width": 1},
-            "o__ready": {"direction": "in", "width": 1},
-        },
+        "ports": ports(top),
         "spec": spec.describe(),
         "weights": "constants (LUT ROM): each category's 2M weights and the NN3 tables are elaboration-time constants",
     }

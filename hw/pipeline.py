@@ -7,8 +7,9 @@ back-propagation baselines) is written in these words:
   :class:`amaranth.lib.data.StructLayout`, for example the classifier's ``{S, W, j, ok}``.
   Where a lane layout has a 1-bit field ``ok``, it says whether the lane holds a candidate
   at all (the padding lanes of a last block do not; a vigilance test can take a category out);
-* a **stage** is the registers between two steps of a pipeline: one ``Signal`` of a
-  ``StructLayout``, loaded in every cycle the pipeline advances (:class:`Pipeline`);
+* a **stage** is the registers between two steps of a pipeline: a view of a ``StructLayout``
+  over one register per field (:func:`signals`), loaded in every cycle the pipeline advances
+  (:class:`Pipeline`);
 * :func:`reduce_tree` chooses the best lane by a balanced tree of pairwise choices, ties to
   the earlier lane; the classifier's comparator tree, NN3's argmax and the baselines' argmax
   are three uses of it;
@@ -100,6 +101,30 @@ def pack(layout: data.StructLayout, **fields) -> data.View:
     return data.View(layout, Cat(*parts))
 
 
+def signals(layout, *, name: str):
+    """A view of ``layout`` over one ``Signal`` per leaf field (``name__field__index``).
+
+    A shape that is not a layout gives one ``Signal`` of it, named ``name``.
+
+    A stage is a view like any signal of a layout, but each of its fields is a register of its
+    own, as a hand-written pipeline would have it: the simulator wakes only what reads a field
+    that changed, and the synthesis tools see (and merge, or drop when constant) each field on
+    its own.
+    """
+
+    def leaves(shape, path):
+        if isinstance(shape, data.StructLayout):
+            fields = sorted(shape, key=lambda f: f[1].offset)
+            return [leaf for n, f in fields for leaf in leaves(f.shape, f"{path}__{n}")]
+        if isinstance(shape, data.ArrayLayout):
+            return [leaf for k in range(shape.length) for leaf in leaves(shape.elem_shape, f"{path}__{k}")]
+        return [Value.cast(Signal(shape, name=path))]
+
+    if not isinstance(layout, data.Layout):
+        return Signal(layout, name=name)
+    return data.View(layout, Cat(*leaves(layout, name)))
+
+
 class Pipeline:
     """The stages of a pipeline that advances as one.
 
@@ -113,16 +138,16 @@ class Pipeline:
         The control that travels with every stage (valid, last block, tag...): each stage has it
         as its first field ``ctl``, and :attr:`ctl` is the latest stage's.
 
-    A stage is one ``Signal`` of a ``StructLayout`` (:meth:`stage`, :meth:`register`), so a
-    stage reads like a datasheet row: ``sum.lanes[k].S``.
+    A stage is a view of a ``StructLayout`` (:meth:`stage`, :meth:`register`) over one register
+    per field (:func:`signals`), so a stage reads like a datasheet row: ``sum.lanes[k].S``.
     """
 
     def __init__(self, m: Module, *, en=None, ctl: data.View | None = None):
         self.m, self.en, self.ctl = m, en, ctl
 
     def register(self, name: str, layout, value) -> data.View:
-        """One stage register of ``layout``, loaded from ``value`` (see :func:`load`)."""
-        reg = Signal(layout, name=name)
+        """One stage register of ``layout`` (:func:`signals`), loaded from ``value`` (see :func:`load`)."""
+        reg = signals(layout, name=name)
         if self.en is None:
             self.m.d.comb += load(reg, value)
         else:
@@ -285,14 +310,15 @@ class BlockIssue(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
+        held = signals(self.data.shape(), name="held")
         last = self.valid & (self.block == self.blocks - 1)
-        m.d.comb += self.i.ready.eq(self.en & (~self.valid | last))
+        m.d.comb += [self.i.ready.eq(self.en & (~self.valid | last)), self.data.eq(held)]
         with m.If(self.en & self.valid):
             m.d.sync += self.block.eq(Mux(last, 0, self.block + 1))
             with m.If(last):
                 m.d.sync += self.valid.eq(0)
         with m.If(self.i.valid & self.i.ready):
-            m.d.sync += [self.data.eq(self.i.payload), self.valid.eq(1), self.block.eq(0)]
+            m.d.sync += [held.eq(self.i.payload), self.valid.eq(1), self.block.eq(0)]
         return m
 
 

@@ -33,6 +33,7 @@ from famnn.hw.pipeline import (
     index_width,
     pack,
     reduce_tree,
+    signals,
 )
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.fixed import IntSFAM
@@ -441,7 +442,7 @@ class FAMNNClassifier(wiring.Component):
         # -- the fold, B > 1: even and odd blocks go to two accumulators, each with a two-cycle
         # loop (products, then compare), and the two are combined after the last block.
         held = data.StructLayout({"S": unsigned(sw), "W": unsigned(sw), "j": lane["j"].shape})
-        acc = [Signal(held, name=f"acc{p}") for p in (0, 1)]
+        acc = [signals(held, name=f"acc{p}") for p in (0, 1)]
         par = pipe.ctl.par
         m.submodules.fold_cross = cross = CrossProducts(spec=spec)
         m.d.comb += [

@@ -68,7 +68,7 @@ def leap_masks(steps: int) -> tuple[list[int], list[int]]:
 
     Bit ``k`` of a mask selects bit ``k`` of the current state; the bit is the XOR
     of the selected state bits. Derived by running :func:`step` on symbolic
-    states, so the hardware (famnn.hw.famnn.NoiseLFSR) and the batched worlds
+    states, so the hardware (famnn.hw.lfsr.NoiseLFSR) and the batched worlds
     (famnn.sim.batch.LFSRBank) advance exactly as the model does.
     """
     state = [1 << k for k in range(WIDTH)]  # state[k] = mask of state bit k

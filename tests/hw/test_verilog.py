@@ -4,9 +4,11 @@ import json
 import re
 
 import pytest
+from amaranth.back import verilog
 
-from famnn.hw.build import LINT_WAIVERS, generate, lint, parse_stat, synth
+from famnn.hw.build import LINT_WAIVERS, generate, lint, parse_stat, ports, synth
 from famnn.hw.depth import logic_depth
+from famnn.hw.sfam import FAMNNClassifier
 
 
 @pytest.mark.parametrize("parallel", [1, 7, "all"])
@@ -69,6 +71,17 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     assert fields["action"] == {"name": "action", "lsb": 0, "width": 3}
     assert sum(f["width"] for f in fields.values()) == d["ports"]["o__payload"]["width"]
     assert d["ports"]["i__payload"]["width"] == 10 * fixed.spec.n
+
+
+def test_ports_come_from_the_signature(fixed):
+    dut = FAMNNClassifier(spec=fixed.spec, net=fixed.famnn2, n_classes=30, parallel=2, tag_width=2)
+    p = ports(dut)
+    assert list(p) == ["i__payload", "i__valid", "i__ready", "o__payload", "o__valid", "o__ready"]
+    header = re.search(r"^module c\((.*)\);", verilog.convert(dut, name="c", emit_src=False), re.M).group(1)
+    assert set(header.replace(" ", "").split(",")) == set(p) | {"clk", "rst"}  # the Verilog's own ports
+    assert [p[k]["direction"] for k in p] == ["in", "in", "out", "out", "out", "in"]
+    assert p["i__payload"]["width"] == 5 * fixed.spec.n + 2 and "fields" not in p["i__valid"]
+    assert [f["name"] for f in p["o__payload"]["fields"]] == ["label", "category", "unfamiliar", "tag"]
 
 
 def test_synthesis_report(fixed, tmp_path):
