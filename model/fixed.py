@@ -22,10 +22,11 @@ from fractions import Fraction
 
 import numpy as np
 
-from famnn.model.controller import Decision, gate_obstacles, turn_for
+from famnn.model.controller import Decision, NavDecision, nav_decision, turn_for
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.nn3 import column_sums
+from famnn.model.sfam import check_fit_options, check_labels, check_real, learn_epochs
 
 
 def quantise_weights(w_float, spec: FixedSpec) -> np.ndarray:
@@ -49,27 +50,100 @@ class IntPrediction:
     unfamiliar: np.ndarray
 
 
+class IntArithmetic:
+    """The integer SFAM's arithmetic: exact, with alpha infinitesimal (the module's Notes).
+
+    * order: decreasing choice ``S_j / |w_j|`` as exact rationals, then decreasing ``S_j``, then
+      increasing index: the order of :func:`choice_beats`;
+    * vigilance: ``S_j >= theta``, ``theta = ceil(rho M Q)``;
+    * match tracking: ``theta <- S_J + step``, ``step = ceil(epsilon M Q)``;
+    * learning (fast, beta = 1): ``w <- I ^ w``.
+    """
+
+    dtype = np.int64
+
+    def __init__(self, *, theta: int, step: int):
+        self.baseline, self.step = theta, step
+
+    def order(self, S, norms):
+        return sorted(
+            range(len(S)),
+            key=lambda j: (-(Fraction(int(S[j]), int(norms[j])) if norms[j] else Fraction(0)), -int(S[j]), j),
+        )
+
+    def match(self, S):
+        return S
+
+    def learn(self, I, w):
+        return np.minimum(I, w)
+
+
 class IntSFAM:
-    """Integer SFAM with fast learning (beta = 1).
+    """Integer SFAM with fast learning (beta = 1): :class:`famnn.model.sfam.SFAM` in integers.
 
     Parameters
     ----------
     spec : FixedSpec
-    rho, epsilon : float
-        Baseline vigilance and match-tracking increment; they become the
-        integer thresholds ``spec.vigilance_threshold(rho)`` and
-        ``spec.tracking_step(epsilon)``.
+    rho : float in [0, 1]
+        Baseline vigilance; it becomes the integer threshold ``theta = spec.vigilance_threshold(rho)``.
+    epsilon : float >= 0
+        Match-tracking increment; it becomes ``step = spec.tracking_step(epsilon)``.
+    capacity : positive int, optional
+        The most categories it may hold, as a hardware classifier generated with that capacity
+        (``famnn verilog --capacity``). When it is full and no category accepts a sample, the
+        sample is refused and nothing is overwritten. None (the default): no limit.
+    n_classes : positive int, optional
+        The classes ``1 .. n_classes`` a label may name (what the hardware's label memory holds);
+        a sample with any other label is refused the same way. None: every integer label learns.
+
+    Attributes
+    ----------
+    weights_ : (n_categories, 2M) int64 array of codes in [0, Q]
+    labels_ : (n_categories,) int64 array
+    n_epochs_ : int, the epochs run by the last ``fit`` (and the ``partial_fit`` calls since)
+    n_refused_ : int, the samples refused by the last ``fit`` (and the ``partial_fit`` calls since)
+    norms_ : None, or (n_categories,) int64 array
+        The norms ``|w_j|`` the choice uses, when they are not the sums of the weights: the
+        hardware stores each norm beside its weights (:mod:`famnn.model.memory`), so an upset
+        can make them differ. None (always, but after such an upset): the sums. Learning
+        recomputes them from the weights and sets this back to None.
+
+    Notes
+    -----
+    The search is the float SFAM's (:func:`famnn.model.sfam.learn_epochs`) with the arithmetic
+    of :class:`IntArithmetic`.
     """
 
-    def __init__(self, *, spec: FixedSpec, rho: float, epsilon: float = 1e-4):
+    def __init__(
+        self,
+        *,
+        spec: FixedSpec,
+        rho: float,
+        epsilon: float = 1e-4,
+        capacity: int | None = None,
+        n_classes: int | None = None,
+    ):
+        if not isinstance(spec, FixedSpec):
+            raise TypeError(f"IntSFAM spec must be a FixedSpec, not {spec!r}")
+        for name, v in (("capacity", capacity), ("n_classes", n_classes)):
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise TypeError(f"IntSFAM {name} must be a positive integer or None, not {v!r}")
+            if v < 1:
+                raise ValueError(f"IntSFAM {name} must be a positive integer or None, not {v!r}")
         self.spec = spec
-        self.rho = float(rho)
-        self.epsilon = float(epsilon)
-        self.theta = spec.vigilance_threshold(rho)
-        self.step = spec.tracking_step(epsilon)
+        self.rho = check_real("IntSFAM", "rho", rho, low=0.0, high=1.0)
+        self.epsilon = check_real("IntSFAM", "epsilon", epsilon, low=0.0, high=None)
+        self.capacity = None if capacity is None else int(capacity)
+        self.n_classes = None if n_classes is None else int(n_classes)
+        self.theta = spec.vigilance_threshold(self.rho)
+        self.step = spec.tracking_step(self.epsilon)
         self.weights_ = np.zeros((0, 2 * spec.m), dtype=np.int64)
         self.labels_ = np.zeros(0, dtype=np.int64)
+        self.norms_ = None  # stored norms |w_j| that differ from the weights' sums (an upset: famnn.model.memory)
         self.n_epochs_ = 0
+        self.n_refused_ = 0
 
     @classmethod
     def from_float(cls, sfam, spec: FixedSpec) -> IntSFAM:
@@ -82,65 +156,85 @@ class IntSFAM:
         net.n_epochs_ = sfam.n_epochs_
         return net
 
+    def arithmetic(self) -> IntArithmetic:
+        """The search arithmetic of this SFAM (the float class's takes the input width, fixed here by the spec)."""
+        return IntArithmetic(theta=self.theta, step=self.step)
+
     def _check_codes(self, Xq) -> np.ndarray:
         Xq = np.asarray(Xq)
         if Xq.ndim == 1:
             Xq = Xq[None]
         if not np.issubdtype(Xq.dtype, np.integer):
             raise TypeError(f"IntSFAM inputs must be integer codes, not {Xq.dtype}")
+        if Xq.ndim != 2:
+            raise ValueError(f"IntSFAM input must be a 1-D or 2-D array, not {Xq.ndim}-D")
         if Xq.shape[1] != self.spec.m:
             raise ValueError(f"IntSFAM input width must be {self.spec.m}, not {Xq.shape[1]}")
         if Xq.size and (Xq.min() < 0 or Xq.max() > self.spec.q_max):
-            raise ValueError(f"IntSFAM input codes must lie in [0, {self.spec.q_max}]; got {Xq.min()}..{Xq.max()}")
+            bad = np.argwhere((Xq < 0) | (Xq > self.spec.q_max))[0]
+            raise ValueError(
+                f"IntSFAM input codes must lie in [0, {self.spec.q_max}]; "
+                f"element {tuple(int(i) for i in bad)} is {int(Xq[tuple(bad)])}"
+            )
         return Xq.astype(np.int64)
 
     def complement(self, Xq) -> np.ndarray:
         return np.concatenate([Xq, self.spec.q_max - Xq], axis=1)
 
     # -- learning (second way to get an integer model) --------------------------------
-    def fit(self, Xq, y, *, epochs: int = 1):
-        """Train on integer codes from scratch; weights stay exact integers."""
-        Xq = self._check_codes(Xq)
-        y = np.asarray(y, dtype=np.int64)
-        W, L = [], []
-        self.n_epochs_ = 0
-        for _ in range(epochs):
-            for I, label in zip(self.complement(Xq), y):
-                self._learn_one(W, L, I, int(label))
-            self.n_epochs_ += 1
-        self.weights_ = np.array(W, dtype=np.int64).reshape(len(W), 2 * self.spec.m)
-        self.labels_ = np.array(L, dtype=np.int64)
-        return self
+    def fit(self, Xq, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+        """Learn the codes ``Xq`` (n, M) with labels ``y`` (n,), from scratch; weights stay exact integers.
 
-    def _learn_one(self, W, L, I, label):
-        if W:
-            Wa = np.array(W)
-            Sv = np.minimum(Wa, I).sum(axis=1)
-            Wv = Wa.sum(axis=1)
-            # Search order: decreasing choice (S/W, then S), ties by index.
-            order = sorted(
-                range(len(W)),
-                key=lambda j: (-(Fraction(int(Sv[j]), int(Wv[j])) if Wv[j] else Fraction(0)), -int(Sv[j]), j),
-            )
-            theta = self.theta
-            for J in order:
-                if Sv[J] < theta:
-                    continue
-                if L[J] == label:
-                    W[J] = np.minimum(I, W[J])
-                    return
-                theta = int(Sv[J]) + self.step
-        W.append(I.copy())
-        L.append(label)
+        Parameters
+        ----------
+        epochs : int
+            Passes over the data (the paper uses one).
+        until_stable : bool
+            Stop early, before ``epochs``, once a whole pass neither creates a
+            category nor changes a weight.
+        history : list, optional
+            If given, receives ``(sample_index, category, created)`` per sample.
+        """
+        return self._learn(Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=False)
+
+    def partial_fit(self, Xq, y, *, epochs: int = 1, until_stable: bool = False, history: list | None = None):
+        """Like :meth:`fit`, but keep the categories already learnt."""
+        return self._learn(Xq, y, epochs=epochs, until_stable=until_stable, history=history, keep=True)
+
+    def _learn(self, Xq, y, *, epochs, until_stable, history, keep: bool):
+        check_fit_options("IntSFAM", epochs=epochs, until_stable=until_stable)
+        Xq = self._check_codes(Xq)
+        y = check_labels("IntSFAM", y, Xq, x_name="Xq")
+        W, L, epochs_before, refused_before = (
+            (self.weights_, self.labels_, self.n_epochs_, self.n_refused_)
+            if keep
+            else (self.weights_[:0], self.labels_[:0], 0, 0)
+        )
+        self.weights_, self.labels_, run, refused = learn_epochs(
+            W,
+            L,
+            self.complement(Xq),
+            y,
+            self.arithmetic(),
+            epochs=epochs,
+            until_stable=until_stable,
+            history=history,
+            capacity=self.capacity,
+            n_classes=self.n_classes,
+        )
+        self.n_epochs_ = epochs_before + run
+        self.n_refused_ = refused_before + refused
+        self.norms_ = None
+        return self
 
     # -- recall -------------------------------------------------------------------------
     def explain(self, Xq) -> IntPrediction:
         """Winner by sequential comparison over categories, as the hardware does with P = 1."""
         if len(self.weights_) == 0:
-            raise RuntimeError("IntSFAM is not fitted")
+            raise RuntimeError("IntSFAM is not fitted: call fit(Xq, y) first")
         I = self.complement(self._check_codes(Xq))
         Sm = np.minimum(I[:, None, :], self.weights_[None]).sum(axis=2)  # (n, C)
-        Wm = self.weights_.sum(axis=1)  # (C,)
+        Wm = self.weights_.sum(axis=1) if self.norms_ is None else self.norms_  # (C,)
         n = len(I)
         best = np.zeros(n, dtype=np.int64)
         bS, bW = Sm[:, 0].copy(), np.full(n, Wm[0])
@@ -159,20 +253,27 @@ class IntSFAM:
         return len(self.weights_)
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "rho": self.rho,
             "epsilon": self.epsilon,
             "epochs": self.n_epochs_,
             "weights": self.weights_.tolist(),
             "labels": self.labels_.tolist(),
         }
+        # Written only when set, so that a model without them reads and writes as before.
+        d.update({k: v for k, v in (("capacity", self.capacity), ("n_classes", self.n_classes)) if v is not None})
+        return d
 
     @classmethod
     def from_dict(cls, d: dict, spec: FixedSpec) -> IntSFAM:
-        net = cls(spec=spec, rho=d["rho"], epsilon=d["epsilon"])
+        net = cls(
+            spec=spec, rho=d["rho"], epsilon=d["epsilon"], capacity=d.get("capacity"), n_classes=d.get("n_classes")
+        )
         W = np.asarray(d["weights"], dtype=np.int64)
         if W.ndim != 2 or W.shape[1] != 2 * spec.m or len(d["labels"]) != len(W):
             raise ValueError(f"IntSFAM weights must be (n, {2 * spec.m}) with one label each; got {W.shape}")
+        if net.capacity is not None and len(W) > net.capacity:
+            raise ValueError(f"IntSFAM holds {len(W)} categories, more than its capacity {net.capacity}")
         if W.size and (W.min() < 0 or W.max() > spec.q_max):
             raise ValueError(f"IntSFAM weights must lie in [0, {spec.q_max}] for n={spec.n}")
         net.weights_, net.labels_ = W, np.asarray(d["labels"], dtype=np.int64)
@@ -273,31 +374,42 @@ class FixedModel:
             source=d["source"],
         )
 
-    def decide_codes(self, xt_q, xo_q, noise_int) -> dict:
-        """The whole decision on integer codes: every intermediate, all integers."""
-        spec = self.spec
-        pt = self.famnn1.explain(xt_q)
-        gate = gate_obstacles(np.asarray(xo_q) == spec.q_max)
-        o_class = gate.copy()
-        unfamiliar_o = np.zeros(len(gate), dtype=bool)
-        todo = gate < 0
-        if todo.any():
-            po = self.famnn2.explain(np.asarray(xo_q)[todo])
-            o_class[todo] = po.labels
-            unfamiliar_o[todo] = po.unfamiliar
-        stop = o_class == S.ALL_BLOCKED
-        A = self.nn3.activations(pt.labels, np.where(stop, 0, o_class), noise_int)
-        A[stop] = 0
-        action = np.where(stop, 0, np.argmax(A, axis=1) + 1)
-        return {
-            "t_class": pt.labels,
-            "o_class": o_class,
-            "A": A,
-            "action": action,
-            "stop": stop,
-            "unfamiliar_t": pt.unfamiliar,
-            "unfamiliar_o": unfamiliar_o,
-        }
+    def decide_codes(self, xt_q, xo_q, noise_int) -> NavDecision:
+        """The whole decision on integer codes (:func:`famnn.model.controller.nav_decision`): all integers.
+
+        A reading is free when its code is ``Q``, the code of 1.0.
+        """
+        xo_q = np.asarray(xo_q)
+        return nav_decision(
+            self.famnn1,
+            self.famnn2,
+            self.nn3,
+            x_t=np.asarray(xt_q),
+            x_o=xo_q,
+            free=xo_q == self.spec.q_max,
+            noise=np.asarray(noise_int),
+        )
+
+
+def fixed_decision(d: NavDecision, spec: FixedSpec, *, xt_q, xo_q, **raw) -> Decision:
+    """The controller's :class:`Decision` from an integer :class:`NavDecision` (the fixed and hdl backends).
+
+    Activations and noise are given in real units, ``A_int / 2^(f+k)`` and ``N_int / 2^k`` (exact
+    binary fractions). ``Decision.raw`` holds the integers: the codes ``xt_q`` and ``xo_q``,
+    ``noise_int``, ``A_int``, and any further keyword (the hdl backend adds ``cycles``).
+    """
+    return Decision(
+        t_class=d.t_class,
+        o_class=d.o_class,
+        activations=d.A / float(spec.activation_scale),
+        noise=d.noise / float(spec.noise_max),
+        action=d.action,
+        stop=d.stop,
+        unfamiliar_t=d.unfamiliar_t,
+        unfamiliar_o=d.unfamiliar_o,
+        turn_deg=turn_for(d.action),
+        raw={"xt_q": xt_q, "xo_q": xo_q, "noise_int": d.noise, "A_int": d.A, **raw},
+    )
 
 
 class FixedController:
@@ -319,20 +431,7 @@ class FixedController:
             )
 
     def decide(self, obs) -> Decision:
-        spec = self.fixed.spec
         xt_q = self.quantiser(obs.x_t)
         xo_q = self.quantiser(obs.x_o)
         n_int = self.noise.draw_ints(len(xt_q))
-        r = self.fixed.decide_codes(xt_q, xo_q, n_int)
-        return Decision(
-            t_class=r["t_class"],
-            o_class=r["o_class"],
-            activations=r["A"] / float(spec.activation_scale),
-            noise=n_int / float(spec.noise_max),
-            action=r["action"],
-            stop=r["stop"],
-            unfamiliar_t=r["unfamiliar_t"],
-            unfamiliar_o=r["unfamiliar_o"],
-            turn_deg=turn_for(r["action"]),
-            raw={"xt_q": xt_q, "xo_q": xo_q, "noise_int": n_int, "A_int": r["A"]},
-        )
+        return fixed_decision(self.fixed.decide_codes(xt_q, xo_q, n_int), self.fixed.spec, xt_q=xt_q, xo_q=xo_q)

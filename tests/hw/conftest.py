@@ -3,7 +3,6 @@ import pytest
 
 from famnn.hw import streams
 from famnn.model.core.fixedpoint import Quantiser
-from famnn.sim.studies.evaluate import navigation_observations
 
 # The four traffic patterns every stream test runs under: (share of idle input cycles, share of
 # output cycles with ready low).
@@ -21,11 +20,10 @@ def fixed(model):
 
 
 @pytest.fixture(scope="session")
-def nav_codes(model, fixed):
+def nav_codes(fixed, nav_readings):
     """A recorded navigation trace, quantised: (X_T codes, X_O codes)."""
-    obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
-    return q(obs["X_T"][:400]), q(obs["X_O"][:400])
+    return q(nav_readings[0]), q(nav_readings[1])
 
 
 def corner_inputs(spec, m=5):

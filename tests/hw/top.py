@@ -3,13 +3,12 @@
 import numpy as np
 
 from famnn.hw import streams
-from famnn.hw.reference import OUT_FIELDS
+from famnn.hw.reference import RowCodec
 from tests.hw.conftest import traffic
 
 
 def top_fields(dut):
-    p = dut.o.payload
-    return [getattr(p, f) for f in OUT_FIELDS] + [p.a[k] for k in range(5)] + [p.noise[k] for k in range(5)]
+    return RowCodec(dut.spec).signals(dut.o.payload)
 
 
 def top_inputs(fixed, nav_codes, k=120):
@@ -21,6 +20,8 @@ def top_inputs(fixed, nav_codes, k=120):
 
 
 def run_top(dut, XT, XO, *, idle=0.0, backpressure=0.0):
-    """The decisions of ``dut`` for the rows of XT, XO: (n, 16) integers (famnn.hw.reference.ROW_COLUMNS)."""
-    out = streams.run(dut, streams.payloads(xt=XT, xo=XO), fields=top_fields(dut), **traffic(idle, backpressure, 11))
-    return np.array(out.rows, dtype=np.int64).reshape(len(XT), 16)
+    """The decisions of ``dut`` for the rows of XT, XO: one row each, one column per output field
+    (:attr:`famnn.hw.reference.RowCodec.columns`)."""
+    fields = top_fields(dut)
+    out = streams.run(dut, streams.payloads(xt=XT, xo=XO), fields=fields, **traffic(idle, backpressure, 11))
+    return np.array(out.rows, dtype=np.int64).reshape(len(XT), len(fields))

@@ -108,12 +108,141 @@ def test_prediction_ties_and_unfamiliar():
     assert strict.explain(np.array([[15, 15]])).unfamiliar.tolist() == [True]
 
 
-def test_integer_sfam_refuses_floats_and_out_of_range_codes():
-    net = IntSFAM(spec=FixedSpec(n=4, m=2), rho=0.5).fit(np.array([[1, 2]]), [1])
-    with pytest.raises(TypeError, match="IntSFAM inputs must be integer codes, not float64"):
-        net.predict(np.array([[0.5, 0.5]]))
-    with pytest.raises(ValueError, match=r"IntSFAM input codes must lie in \[0, 15\]; got 0..16"):
-        net.predict(np.array([[0, 16]]))
+SPEC_4_2 = FixedSpec(n=4, m=2)  # Q = 15, two inputs per row
+
+
+@pytest.mark.parametrize(
+    ("X", "exc", "msg"),
+    [
+        (np.array([[0.5, 0.5]]), TypeError, "IntSFAM inputs must be integer codes, not float64"),
+        (np.array([[True, False]]), TypeError, "IntSFAM inputs must be integer codes, not bool"),
+        (np.zeros((1, 1, 2), dtype=np.int64), ValueError, "IntSFAM input must be a 1-D or 2-D array, not 3-D"),
+        (np.array([[1, 2, 3]]), ValueError, "IntSFAM input width must be 2, not 3"),
+        (np.array([[0, 16]]), ValueError, "IntSFAM input codes must lie in [0, 15]; element (0, 1) is 16"),
+        (np.array([[3, 4], [-1, 0]]), ValueError, "IntSFAM input codes must lie in [0, 15]; element (1, 0) is -1"),
+    ],
+)
+def test_integer_sfam_refuses_bad_codes_in_fit_and_predict(X, exc, msg):
+    with pytest.raises(exc) as e:
+        IntSFAM(spec=SPEC_4_2, rho=0.5).fit(X, np.ones(len(X), dtype=np.int64))
+    assert str(e.value) == msg
+    net = IntSFAM(spec=SPEC_4_2, rho=0.5).fit(np.array([[1, 2]]), [1])
+    with pytest.raises(exc) as e:
+        net.predict(X)
+    assert str(e.value) == msg
+
+
+@pytest.mark.parametrize(
+    ("call", "exc", "msg"),
+    [
+        (
+            lambda n: n.fit(np.array([[1, 2], [3, 4]]), [1]),
+            ValueError,
+            "IntSFAM y must be a 1-D array with one label per row of Xq; got y of shape (1,) for Xq of shape (2, 2)",
+        ),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [[1]]),
+            ValueError,
+            "IntSFAM y must be a 1-D array with one label per row of Xq; got y of shape (1, 1) for Xq of shape (1, 2)",
+        ),
+        (lambda n: n.fit(np.array([[1, 2]]), [1.0]), TypeError, "IntSFAM labels must be integers, not float64"),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [1], epochs=0),
+            ValueError,
+            "IntSFAM epochs must be a positive integer, not 0",
+        ),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [1], epochs=1.5),
+            TypeError,
+            "IntSFAM epochs must be a positive integer, not 1.5",
+        ),
+        (
+            lambda n: n.fit(np.array([[1, 2]]), [1], epochs=True),
+            TypeError,
+            "IntSFAM epochs must be a positive integer, not True",
+        ),
+        (
+            lambda n: n.partial_fit(np.array([[1, 2]]), [1], until_stable=1),
+            TypeError,
+            "IntSFAM until_stable must be True or False, not 1",
+        ),
+        (lambda n: n.predict(np.array([[1, 2]])), RuntimeError, "IntSFAM is not fitted: call fit(Xq, y) first"),
+    ],
+)
+def test_integer_sfam_fit_errors(call, exc, msg):
+    with pytest.raises(exc) as e:
+        call(IntSFAM(spec=SPEC_4_2, rho=0.5))
+    assert str(e.value) == msg
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "msg"),
+    [
+        ({"spec": SPEC_4_2, "rho": 1.5}, ValueError, "IntSFAM rho must lie in [0.0, 1.0], not 1.5"),
+        ({"spec": SPEC_4_2, "rho": "x"}, TypeError, "IntSFAM rho must be a real number, not 'x'"),
+        ({"spec": SPEC_4_2, "rho": 0.5, "epsilon": -1}, ValueError, "IntSFAM epsilon must lie in [0.0, inf), not -1.0"),
+        ({"spec": 10, "rho": 0.5}, TypeError, "IntSFAM spec must be a FixedSpec, not 10"),
+        (
+            {"spec": SPEC_4_2, "rho": 0.5, "capacity": 0},
+            ValueError,
+            "IntSFAM capacity must be a positive integer or None, not 0",
+        ),
+        (
+            {"spec": SPEC_4_2, "rho": 0.5, "capacity": 2.0},
+            TypeError,
+            "IntSFAM capacity must be a positive integer or None, not 2.0",
+        ),
+        (
+            {"spec": SPEC_4_2, "rho": 0.5, "n_classes": True},
+            TypeError,
+            "IntSFAM n_classes must be a positive integer or None, not True",
+        ),
+    ],
+)
+def test_integer_sfam_parameter_errors(kwargs, exc, msg):
+    with pytest.raises(exc) as e:
+        IntSFAM(**kwargs)
+    assert str(e.value) == msg
+
+
+def test_integer_sfam_history_partial_fit_and_epochs():
+    X = np.array([[3, 12], [4, 11], [12, 3], [3, 11]])
+    y = np.array([1, 1, 2, 1])
+    hist = []
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75).fit(X, y, history=hist)
+    # [4, 11] resonates with w0 = [3 12 12 3] (S = 3+11+11+3 = 28 >= theta = ceil(.75 * 30) = 23);
+    # [12, 3] matches w0 at S = 3+3+3+3 = 12 < 23, a new category; [3, 11] is inside w0's box.
+    assert hist == [(0, 0, True), (1, 0, False), (2, 1, True), (3, 0, False)]
+    assert net.n_categories == 2 and net.n_epochs_ == 1
+    np.testing.assert_array_equal(net.weights_, [[3, 11, 11, 3], [12, 3, 3, 12]])
+    # Learning in two calls is learning in one.
+    part = IntSFAM(spec=SPEC_4_2, rho=0.75).fit(X[:2], y[:2]).partial_fit(X[2:], y[2:])
+    np.testing.assert_array_equal(part.weights_, net.weights_)
+    np.testing.assert_array_equal(part.labels_, net.labels_)
+    assert part.n_epochs_ == 2
+    # fit starts again from nothing.
+    again = part.fit(X[2:3], y[2:3])
+    assert again.n_categories == 1 and again.n_epochs_ == 1
+
+
+def test_integer_sfam_until_stable_stops_at_the_first_pass_that_changes_nothing():
+    # The float model's counter-example (tests/model/test_sfam.py), in 7-bit codes: one epoch is not perfect.
+    spec = FixedSpec(n=7, m=2)
+    X = np.rint(np.array([[0.09, 0.75], [0.21, 0.8], [0.34, 0.25], [0.49, 0.91], [0.56, 0.66], [0.56, 0.95]]) * 127)
+    X, y = X.astype(np.int64), np.array([0, 1, 1, 1, 0, 0])
+    once = IntSFAM(spec=spec, rho=0.5).fit(X, y)
+    assert np.mean(once.predict(X) == y) < 1.0
+    hist = []
+    stable = IntSFAM(spec=spec, rho=0.5).fit(X, y, epochs=50, until_stable=True, history=hist)
+    assert np.array_equal(stable.predict(X), y)
+    assert 1 < stable.n_epochs_ < 50
+    assert len(hist) == stable.n_epochs_ * len(X)
+    assert not any(created for _, _, created in hist[-len(X) :])  # the last pass commits nothing
+    # ... and changes nothing: one more pass gives the same weights.
+    more = IntSFAM.from_dict(stable.to_dict(), spec).partial_fit(X, y)
+    np.testing.assert_array_equal(more.weights_, stable.weights_)
+    # Without until_stable every epoch runs.
+    assert IntSFAM(spec=spec, rho=0.5).fit(X, y, epochs=7).n_epochs_ == 7
 
 
 def test_the_two_integer_models_of_the_default_model(model):
@@ -134,8 +263,8 @@ def test_decision_path_is_integer_only(model, trained):
     X = q(data["famnn2"][0])
     xt = q(temperature(np.linspace(0.0, 360.0, len(X), endpoint=False)))
     r = fixed.decide_codes(xt, X, LFSRNoise(seed=5, bits=8).draw_ints(len(X)))
-    for k in ("t_class", "o_class", "A", "action"):
-        assert np.issubdtype(r[k].dtype, np.integer), k
+    for k in ("t_class", "o_class", "A", "noise", "action"):
+        assert np.issubdtype(getattr(r, k).dtype, np.integer), k
     # The training set of FAMNN2, quantised, is still classified perfectly.
     assert np.array_equal(fixed.famnn2.predict(X), data["famnn2"][1])
 
@@ -153,3 +282,50 @@ def test_model_file_keeps_both_integer_models(model, tmp_path):
         np.testing.assert_array_equal(back.fixed[k].famnn1.weights_, model.fixed[k].famnn1.weights_)
         np.testing.assert_array_equal(back.fixed[k].nn3.V, model.fixed[k].nn3.V)
         assert back.fixed[k].spec == model.fixed[k].spec
+
+
+def test_a_full_capacity_refuses_what_no_category_accepts_and_overwrites_nothing():
+    X = np.array([[3, 12], [12, 3], [4, 11], [8, 8], [12, 4], [0, 0]])
+    y = np.array([1, 2, 1, 3, 2, 1])
+    hist = []
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75, capacity=2).fit(X, y, history=hist)
+    # Two categories fill the memory; [4, 11] and [12, 4] resonate with them and learn; [8, 8]
+    # (class 3) and [0, 0] need a new category and are refused.
+    assert hist == [(0, 0, True), (1, 1, True), (2, 0, False), (3, -1, False), (4, 1, False), (5, -1, False)]
+    assert net.n_categories == 2 and net.n_refused_ == 2
+    np.testing.assert_array_equal(net.weights_, [[3, 11, 11, 3], [12, 3, 3, 11]])
+    np.testing.assert_array_equal(net.labels_, [1, 2])
+    # Without the limit the same samples commit two more categories, and the first two are the same.
+    free = IntSFAM(spec=SPEC_4_2, rho=0.75).fit(X, y)
+    assert free.n_categories == 4 and free.n_refused_ == 0
+    np.testing.assert_array_equal(free.weights_[:2], net.weights_)
+    # The count of refusals goes on over partial_fit, and fit starts it again.
+    net.partial_fit(X[3:4], y[3:4])
+    assert net.n_refused_ == 3
+    assert net.fit(X[:1], y[:1]).n_refused_ == 0
+
+
+def test_a_label_outside_the_classes_is_refused_before_any_search():
+    X = np.array([[3, 12], [3, 12], [12, 3], [12, 3]])
+    y = np.array([1, 0, 3, 2])
+    hist = []
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75, n_classes=2).fit(X, y, history=hist)
+    assert hist == [(0, 0, True), (1, -1, False), (2, -1, False), (3, 1, True)]
+    assert net.n_refused_ == 2
+    np.testing.assert_array_equal(net.labels_, [1, 2])
+
+
+def test_capacity_and_classes_survive_the_model_file_and_are_checked_there():
+    net = IntSFAM(spec=SPEC_4_2, rho=0.75, capacity=3, n_classes=2).fit(np.array([[3, 12]]), np.array([1]))
+    back = IntSFAM.from_dict(net.to_dict(), SPEC_4_2)
+    assert (back.capacity, back.n_classes) == (3, 2)
+    # A model without them writes no such keys (model files stay as they were).
+    assert "capacity" not in IntSFAM(spec=SPEC_4_2, rho=0.75).fit(np.array([[3, 12]]), np.array([1])).to_dict()
+    d = net.to_dict() | {"capacity": 0}
+    with pytest.raises(ValueError) as e:
+        IntSFAM.from_dict(d, SPEC_4_2)
+    assert str(e.value) == "IntSFAM capacity must be a positive integer or None, not 0"
+    d = net.to_dict() | {"weights": [[3, 12, 12, 3]] * 4, "labels": [1] * 4}
+    with pytest.raises(ValueError) as e:
+        IntSFAM.from_dict(d, SPEC_4_2)
+    assert str(e.value) == "IntSFAM holds 4 categories, more than its capacity 3"
