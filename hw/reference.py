@@ -16,7 +16,7 @@ import re
 import numpy as np
 
 from famnn.hw.build import layout_fields
-from famnn.hw.famnn import nav_output_layout
+from famnn.hw.top import nav_output_layout
 from famnn.model.controller import NavDecision
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.noise import LFSRNoise

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from famnn.hw.famnn import FamnnNav
 from famnn.hw.reference import expected_rows
+from famnn.hw.top import FamnnNav
 from famnn.model.faults import BitFlips, CategoryLost, flip_bits
 from tests.hw.top import run_top, top_inputs
 

@@ -9,8 +9,8 @@ from amaranth.lib import data
 
 from famnn.hw import reference
 from famnn.hw.build import layout_fields
-from famnn.hw.famnn import nav_output_layout
 from famnn.hw.reference import RowCodec, expected_rows
+from famnn.hw.top import nav_output_layout
 from famnn.model.controller import NavDecision
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.noise import LFSRNoise

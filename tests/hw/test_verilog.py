@@ -4,9 +4,11 @@ import json
 import re
 
 import pytest
+from amaranth.back import verilog
 
-from famnn.hw.build import LINT_WAIVERS, generate, lint, parse_stat, synth
+from famnn.hw.build import LINT_WAIVERS, generate, lint, parse_stat, ports, synth
 from famnn.hw.depth import logic_depth
+from famnn.hw.sfam import FAMNNClassifier
 
 
 @pytest.mark.parametrize("parallel", [1, 7, "all"])
@@ -27,6 +29,38 @@ def test_verilog_is_reproducible_and_lint_clean(fixed, tmp_path, parallel):
     assert names and names <= set(LINT_WAIVERS), names - set(LINT_WAIVERS)
 
 
+# The instances of famnn_nav.v, by the component each is (docs/hardware.md): every module that the
+# docs list is in the Verilog, so that its own tests test logic that ships.
+INSTANCES = {
+    "NavFork": r"fork",
+    "Join": r"join",
+    "NoiseLFSR": r"lfsr",
+    "NN3": r"nn3",
+    "OutputRegister": r"(famnn[12]\.)?result",
+    "BlockIssue": r"famnn[12]\.issue",
+    "ComplementCoder": r"famnn[12]\.coder",
+    "MinSum": r"famnn[12]\.minsum\d+",
+    "CrossProducts": r"famnn[12]\.(cross\d+|fold_cross|combine_cross)",
+    "ChoiceCompare": r"famnn[12]\.(choice\d+|fold_choice|combine_choice)",
+    "VigilanceTest": r"famnn[12]\.vigilance",
+}
+
+
+@pytest.mark.parametrize("parallel", [1, 4, "all"])
+def test_every_documented_component_is_in_the_verilog(fixed, tmp_path, parallel):
+    generate(fixed, tmp_path, parallel=parallel)
+    modules = re.findall(r"^module \\famnn_nav\.(\S+) ", (tmp_path / "famnn_nav.v").read_text(), re.M)
+    for component, pattern in INSTANCES.items():
+        found = [name for name in modules if re.fullmatch(pattern, name)]
+        assert found, f"no instance of {component} in famnn_nav.v at P={parallel}"
+    lanes = {"famnn1": 6 if parallel == "all" else min(parallel, 6), "famnn2": 31 if parallel == "all" else parallel}
+    for net, P in lanes.items():
+        assert sum(re.fullmatch(rf"{net}\.minsum\d+", name) is not None for name in modules) == P
+        # P lanes, P - 1 choices in the tree; two more in the fold when there are several blocks
+        fold = 2 if P < {"famnn1": 6, "famnn2": 31}[net] else 0
+        assert sum(re.fullmatch(rf"{net}\.\w*choice\d*", name) is not None for name in modules) == P - 1 + fold
+
+
 def test_description_gives_ports_and_latency(fixed, tmp_path):
     d = generate(fixed, tmp_path, parallel=4)
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())
@@ -37,6 +71,17 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     assert fields["action"] == {"name": "action", "lsb": 0, "width": 3}
     assert sum(f["width"] for f in fields.values()) == d["ports"]["o__payload"]["width"]
     assert d["ports"]["i__payload"]["width"] == 10 * fixed.spec.n
+
+
+def test_ports_come_from_the_signature(fixed):
+    dut = FAMNNClassifier(spec=fixed.spec, net=fixed.famnn2, n_classes=30, parallel=2, tag_width=2)
+    p = ports(dut)
+    assert list(p) == ["i__payload", "i__valid", "i__ready", "o__payload", "o__valid", "o__ready"]
+    header = re.search(r"^module c\((.*)\);", verilog.convert(dut, name="c", emit_src=False), re.M).group(1)
+    assert set(header.replace(" ", "").split(",")) == set(p) | {"clk", "rst"}  # the Verilog's own ports
+    assert [p[k]["direction"] for k in p] == ["in", "in", "out", "out", "out", "in"]
+    assert p["i__payload"]["width"] == 5 * fixed.spec.n + 2 and "fields" not in p["i__valid"]
+    assert [f["name"] for f in p["o__payload"]["fields"]] == ["label", "category", "unfamiliar", "tag"]
 
 
 def test_synthesis_report(fixed, tmp_path):
