@@ -1,0 +1,394 @@
+"""SFAM fast learning in hardware: :class:`SFAMLearner`, weights and labels in RAM.
+
+One sample at a time, the learner does exactly what :func:`famnn.model.sfam.learn_sample` does
+with the arithmetic of :class:`famnn.model.fixed.IntArithmetic` and the capacity and label rules
+of :class:`famnn.model.fixed.IntSFAM` (docs/learning-hw.md):
+
+* candidates in decreasing choice ``S_j / |w_j|`` (cross products, no divider), then decreasing
+  ``S_j``, then increasing index;
+* a candidate resonates when ``S_j >= thr``; ``thr`` starts at ``theta``; one that resonates with
+  another label raises it to ``S_j + step`` (match tracking, MT+) and the search goes on;
+* the first resonating candidate with the sample's label learns, ``w <- min(I, w)``, and its
+  stored norm becomes ``S_J``;
+* none: a new category ``w = I`` (norm ``M Q``) if ``count < capacity``; else the sample is
+  refused and nothing is written. A label outside ``1 .. n_classes`` is refused before any search.
+
+The search is a sequence of passes over the committed categories, one category per clock from a
+single read port. A pass finds the best candidate, in the order above, among those with
+``S_j >= thr``; since ``thr`` rises above every candidate already tried (``step >= 1``), that is
+the next candidate the sequential search would try. With ``step = 0`` a tried candidate could
+resonate again, so the pass also keeps only candidates after the last one tried in the order.
+
+In learning the choice uses ``|w_j|`` summed from the weights read, as ``learn_sample`` does; in
+inference it uses the stored norm, as the classifier and :meth:`IntSFAM.explain` do (they differ
+only after an upset of a norm, :mod:`famnn.model.memory`).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from amaranth import Module, Mux, Signal, unsigned
+from amaranth.lib import data, enum, stream, wiring
+from amaranth.lib.memory import Memory
+from amaranth.lib.wiring import In, Out
+
+from famnn.hw.pipeline import adder_tree, index_width
+from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, MinSum
+from famnn.model.core.fixedpoint import FixedSpec
+
+
+class Outcome(enum.Enum, shape=2):
+    """What the learner did with a command."""
+
+    ACCEPTED = 0  #: an existing category resonated with the label and learnt the sample
+    COMMITTED = 1  #: no category accepted it; a new one was committed, ``w = I``
+    REFUSED = 2  #: no category accepted it and the memory is full, or its label is out of range
+    INFERRED = 3  #: an inference: the winner by choice, no learning
+
+
+class Target(enum.Enum, shape=2):
+    """The memory or register a host access addresses (the words of :mod:`famnn.model.memory`)."""
+
+    W = 0  #: ``c.w``: the 2M weights of a category (n bits each, component k at bit k n), then its norm
+    LABEL = 1  #: ``c.label``: the class of a category
+    THETA = 2  #: ``c.theta``: the vigilance threshold (address ignored)
+    COUNT = 3  #: the committed-category count (address ignored)
+
+
+def _check_int(name, value, *, low, high=None):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"SFAMLearner {name} must be an integer, not {value!r}")
+    if value < low or (high is not None and value > high):
+        rng = f"[{low}, {high}]" if high is not None else f"an integer >= {low}"
+        raise ValueError(f"SFAMLearner {name} must lie in {rng}, not {value!r}")
+    return int(value)
+
+
+class SFAMLearner(wiring.Component):
+    """An SFAM classifier that learns: weights, norms and labels in memories, a command stream in.
+
+    Parameters
+    ----------
+    spec : FixedSpec
+        Widths: ``M`` inputs of ``n`` bits, ``sum_width``, ``product_width``.
+    capacity : int >= 1
+        ``C``, the categories the memories hold.
+    n_classes : int >= 1
+        ``K``: labels ``1 .. K`` learn; the label field is ``bits(K)`` wide.
+    theta : int in [0, sum_max]
+        The vigilance threshold at reset, ``spec.vigilance_threshold(rho)``; a host write changes it.
+    step : int >= 0
+        The match-tracking step ``spec.tracking_step(epsilon)``, fixed at generation.
+    weights, labels : optional
+        The categories the core boots with (``count`` of them, at most ``C``): ``(count, 2M)`` codes
+        and ``(count,)`` classes. Default: none (an empty memory, ``count = 0``).
+    norms : optional
+        Their stored norms; default the sums of the weights.
+
+    Ports
+    -----
+    i : In(stream) ``{x: M x n, label, learn}`` - a sample to learn (``learn = 1``) or to classify
+    o : Out(stream) ``{category, label, outcome: Outcome, unfamiliar}`` - one result per command:
+        the category that learnt or won (0 when refused), its class (the sample's when refused),
+        and, for an inference, whether the winner fails the vigilance ``S < theta`` (an inference
+        on an empty memory answers category 0, label 0, unfamiliar)
+    wr : In(stream) ``{target: Target, addr, data}`` - a host write of a raw memory word, taken
+        only between commands (it takes effect before the next command)
+    rd : In(stream) ``{target: Target, addr}`` and rdata : Out(stream) ``{data}`` - a host read
+    count : Out - the committed categories; refused : Out(32) - the refused samples since reset
+    """
+
+    def __init__(
+        self,
+        *,
+        spec: FixedSpec,
+        capacity: int,
+        n_classes: int,
+        theta: int,
+        step: int,
+        weights=None,
+        labels=None,
+        norms=None,
+    ):
+        if not isinstance(spec, FixedSpec):
+            raise TypeError(f"SFAMLearner spec must be a FixedSpec, not {spec!r}")
+        self.spec = spec
+        self.capacity = _check_int("capacity", capacity, low=1)
+        self.n_classes = _check_int("n_classes", n_classes, low=1)
+        self.theta = _check_int("theta", theta, low=0, high=spec.sum_max)
+        self.step = _check_int("step", step, low=0)
+        M2, n, sw = 2 * spec.m, spec.n, spec.sum_width
+        W = np.zeros((0, M2), dtype=np.int64) if weights is None else np.asarray(weights, dtype=np.int64)
+        L = np.zeros(0, dtype=np.int64) if labels is None else np.asarray(labels, dtype=np.int64)
+        if W.ndim != 2 or W.shape[1] != M2 or L.shape != (len(W),):
+            raise ValueError(
+                f"SFAMLearner weights must be (count, {M2}) with one label each; got {W.shape} and {L.shape}"
+            )
+        if len(W) > self.capacity:
+            raise ValueError(f"SFAMLearner holds {len(W)} categories, more than its capacity {self.capacity}")
+        N = W.sum(axis=1) if norms is None else np.asarray(norms, dtype=np.int64)
+        self.label_width = max(1, self.n_classes.bit_length())
+        self.index_width = index_width(self.capacity)
+        self.word_width = M2 * n + sw
+        self.init_count = len(W)
+        self.init_words = [
+            sum(int(v) << (k * n) for k, v in enumerate(row)) | (int(nm) << (M2 * n)) for row, nm in zip(W, N)
+        ] + [0] * (self.capacity - len(W))
+        self.init_labels = [int(v) for v in L] + [0] * (self.capacity - len(W))
+        word = data.StructLayout({"w": data.ArrayLayout(unsigned(n), M2), "norm": unsigned(sw)})
+        self.wmem = Memory(
+            shape=word,
+            depth=self.capacity,
+            init=[
+                {"w": [(v >> (k * n)) & ((1 << n) - 1) for k in range(M2)], "norm": v >> (M2 * n)}
+                for v in self.init_words
+            ],
+        )
+        self.lmem = Memory(shape=unsigned(self.label_width), depth=self.capacity, init=self.init_labels)
+        data_width = max(self.word_width, self.label_width, sw, self.index_width + 1)
+        self.data_width = data_width
+        cmd = data.StructLayout(
+            {"x": data.ArrayLayout(unsigned(n), spec.m), "label": unsigned(self.label_width), "learn": 1}
+        )
+        res = data.StructLayout(
+            {
+                "category": unsigned(self.index_width),
+                "label": unsigned(self.label_width),
+                "outcome": Outcome,
+                "unfamiliar": 1,
+            }
+        )
+        super().__init__(
+            {
+                "i": In(stream.Signature(cmd)),
+                "o": Out(stream.Signature(res)),
+                "wr": In(
+                    stream.Signature(
+                        data.StructLayout(
+                            {"target": Target, "addr": unsigned(self.index_width), "data": unsigned(data_width)}
+                        )
+                    )
+                ),
+                "rd": In(stream.Signature(data.StructLayout({"target": Target, "addr": unsigned(self.index_width)}))),
+                "rdata": Out(stream.Signature(unsigned(data_width))),
+                "count": Out(unsigned(index_width(self.capacity + 1))),
+                "refused": Out(32),
+            }
+        )
+
+    def elaborate(self, platform):
+        m = Module()
+        spec, C, M2, n, sw = self.spec, self.capacity, 2 * self.spec.m, self.spec.n, self.spec.sum_width
+        iw = self.index_width
+
+        m.submodules.wmem = wmem = self.wmem
+        m.submodules.lmem = lmem = self.lmem
+        wr_w, rd_w = wmem.write_port(), wmem.read_port()
+        wr_l, rd_l = lmem.write_port(), lmem.read_port()
+
+        count = Signal(index_width(C + 1), init=self.init_count)
+        refused = Signal(32)
+        theta = Signal(sw, init=self.theta)
+        m.d.comb += [self.count.eq(count), self.refused.eq(refused)]
+
+        # -- the sample
+        m.submodules.coder = coder = ComplementCoder(spec=spec)
+        x = Signal(data.ArrayLayout(unsigned(n), spec.m))
+        label = Signal(self.label_width)
+        learn = Signal()
+        m.d.comb += coder.x.eq(x)
+        I = coder.i  # noqa: E741
+
+        # -- one category per clock: its match, its size (summed in learning, stored in inference), its label
+        m.submodules.minsum = minsum = MinSum(spec=spec)
+        m.d.comb += [minsum.i.eq(I), minsum.w.eq(rd_w.data.w)]
+        S = minsum.s
+        W = Signal(sw)
+        m.d.comb += W.eq(Mux(learn, adder_tree(rd_w.data.w[k] for k in range(M2)), rd_w.data.norm))
+        thr = Signal(range(spec.sum_max + self.step + 2))
+
+        cand = data.StructLayout({"S": unsigned(sw), "W": unsigned(sw), "j": unsigned(iw)})
+        best = Signal(cand)
+        best_label = Signal(self.label_width)
+        found = Signal()
+        last = Signal(cand)
+        have_last = Signal()
+
+        # the read candidate against the best so far: strictly better choice replaces it (ties keep
+        # the lower index, read earlier)
+        m.submodules.x_best = x_best = CrossProducts(spec=spec)
+        m.submodules.c_best = c_best = ChoiceCompare(spec=spec)
+        m.d.comb += [
+            x_best.s_a.eq(S),
+            x_best.w_a.eq(W),
+            x_best.s_b.eq(best.S),
+            x_best.w_b.eq(best.W),
+            c_best.x_a.eq(x_best.x_a),
+            c_best.x_b.eq(x_best.x_b),
+            c_best.s_a.eq(S),
+            c_best.s_b.eq(best.S),
+        ]
+        jd = Signal(iw)  # the index whose word the read ports deliver
+        after_last = Signal()
+        if self.step == 0:
+            # with step 0, a tried candidate keeps S >= thr: keep only those after it in the order
+            m.submodules.x_last = x_last = CrossProducts(spec=spec)
+            m.submodules.c_last = c_last = ChoiceCompare(spec=spec)
+            m.d.comb += [
+                x_last.s_a.eq(last.S),
+                x_last.w_a.eq(last.W),
+                x_last.s_b.eq(S),
+                x_last.w_b.eq(W),
+                c_last.x_a.eq(x_last.x_a),
+                c_last.x_b.eq(x_last.x_b),
+                c_last.s_a.eq(last.S),
+                c_last.s_b.eq(S),
+                after_last.eq(~have_last | c_last.a_beats_b | (c_last.tie & (last.j < jd))),
+            ]
+        else:
+            m.d.comb += after_last.eq(1)
+        eligible = Signal()
+        m.d.comb += eligible.eq((S >= thr) & after_last)
+
+        j = Signal(range(C + 1))
+        vd = Signal()
+        raddr = Signal(iw)
+        haddr = Signal(iw)  # a host read's address, held while its word waits on rdata
+        m.d.comb += [rd_w.addr.eq(raddr), rd_l.addr.eq(raddr), raddr.eq(haddr)]
+
+        res = Signal(self.o.payload.shape())
+
+        def result(**fields):
+            return [getattr(res, k).eq(v) for k, v in fields.items()]
+
+        m.d.comb += self.o.payload.eq(res)
+        rtarget = Signal(Target)
+        m.d.comb += self.rdata.payload.eq(
+            Mux(
+                rtarget == Target.W,
+                rd_w.data.as_value(),
+                Mux(rtarget == Target.LABEL, rd_l.data, Mux(rtarget == Target.THETA, theta, count)),
+            )
+        )
+
+        full = count == C
+        with m.FSM():
+            with m.State("IDLE"):
+                m.d.sync += vd.eq(0)
+                with m.If(self.wr.valid):
+                    m.d.comb += self.wr.ready.eq(1)
+                    p = self.wr.payload
+                    with m.Switch(p.target):
+                        with m.Case(Target.W):
+                            m.d.comb += [wr_w.addr.eq(p.addr), wr_w.data.eq(p.data[: self.word_width]), wr_w.en.eq(1)]
+                        with m.Case(Target.LABEL):
+                            m.d.comb += [wr_l.addr.eq(p.addr), wr_l.data.eq(p.data[: self.label_width]), wr_l.en.eq(1)]
+                        with m.Case(Target.THETA):
+                            m.d.sync += theta.eq(p.data[:sw])
+                        with m.Case(Target.COUNT):
+                            m.d.sync += count.eq(Mux(p.data > C, C, p.data))
+                with m.Elif(self.rd.valid):
+                    m.d.comb += self.rd.ready.eq(1)
+                    m.d.comb += raddr.eq(self.rd.payload.addr)
+                    m.d.sync += [haddr.eq(self.rd.payload.addr), rtarget.eq(self.rd.payload.target)]
+                    m.next = "RDATA"
+                with m.Elif(self.i.valid):
+                    m.d.comb += self.i.ready.eq(1)
+                    p = self.i.payload
+                    m.d.sync += [
+                        x.eq(p.x),
+                        label.eq(p.label),
+                        learn.eq(p.learn),
+                        found.eq(0),
+                        have_last.eq(0),
+                        j.eq(0),
+                        thr.eq(Mux(p.learn, theta, 0)),
+                    ]
+                    bad = (p.label == 0) | (p.label > self.n_classes)
+                    with m.If(p.learn & bad):
+                        m.d.sync += [
+                            result(category=0, label=p.label, outcome=Outcome.REFUSED, unfamiliar=0),
+                            refused.eq(refused + 1),
+                        ]
+                        m.next = "OUT"
+                    with m.Elif(count == 0):
+                        with m.If(p.learn):
+                            m.next = "DECIDE"  # nothing found: commit
+                        with m.Else():
+                            m.d.sync += result(category=0, label=0, outcome=Outcome.INFERRED, unfamiliar=1)
+                            m.next = "OUT"
+                    with m.Else():
+                        m.next = "SCAN"
+            with m.State("RDATA"):
+                m.d.comb += self.rdata.valid.eq(1)
+                with m.If(self.rdata.ready):
+                    m.next = "IDLE"
+            with m.State("SCAN"):
+                issuing = j < count
+                m.d.comb += raddr.eq(j)
+                m.d.sync += [vd.eq(issuing), jd.eq(j)]
+                with m.If(issuing):
+                    m.d.sync += j.eq(j + 1)
+                with m.If(vd & eligible & (~found | c_best.a_beats_b)):
+                    m.d.sync += [best.S.eq(S), best.W.eq(W), best.j.eq(jd), best_label.eq(rd_l.data), found.eq(1)]
+                with m.If(~issuing & ~vd):
+                    m.next = "DECIDE"
+            with m.State("DECIDE"):
+                m.d.comb += raddr.eq(best.j)  # the winner's word, for the update
+                with m.If(~learn):
+                    m.d.sync += result(
+                        category=best.j,
+                        label=best_label,
+                        outcome=Outcome.INFERRED,
+                        unfamiliar=best.S < theta,
+                    )
+                    m.next = "OUT"
+                with m.Elif(~found):
+                    with m.If(full):
+                        m.d.sync += [
+                            result(category=0, label=label, outcome=Outcome.REFUSED, unfamiliar=0),
+                            refused.eq(refused + 1),
+                        ]
+                    with m.Else():
+                        m.d.comb += [
+                            wr_w.addr.eq(count),
+                            wr_w.data.w.eq(I),
+                            wr_w.data.norm.eq(spec.norm_I),
+                            wr_w.en.eq(1),
+                            wr_l.addr.eq(count),
+                            wr_l.data.eq(label),
+                            wr_l.en.eq(1),
+                        ]
+                        m.d.sync += [
+                            result(category=count, label=label, outcome=Outcome.COMMITTED, unfamiliar=0),
+                            count.eq(count + 1),
+                        ]
+                    m.next = "OUT"
+                with m.Elif(best_label == label):
+                    m.d.sync += result(category=best.j, label=label, outcome=Outcome.ACCEPTED, unfamiliar=0)
+                    m.next = "UPDATE"
+                with m.Else():  # match tracking: the threshold just above this match, and search again
+                    m.d.sync += [
+                        thr.eq(best.S + self.step),
+                        last.eq(best),
+                        have_last.eq(1),
+                        found.eq(0),
+                        j.eq(0),
+                    ]
+                    m.next = "SCAN"
+            with m.State("UPDATE"):
+                m.d.comb += [
+                    raddr.eq(best.j),
+                    wr_w.addr.eq(best.j),
+                    wr_w.data.norm.eq(best.S),
+                    wr_w.en.eq(1),
+                ]
+                m.d.comb += [wr_w.data.w[k].eq(Mux(I[k] < rd_w.data.w[k], I[k], rd_w.data.w[k])) for k in range(M2)]
+                m.next = "OUT"
+            with m.State("OUT"):
+                m.d.comb += self.o.valid.eq(1)
+                with m.If(self.o.ready):
+                    m.next = "IDLE"
+        return m

@@ -1,0 +1,318 @@
+# amaranth: UnusedElaboratable=no
+"""The hardware SFAM learner against IntSFAM, sample by sample and memory word by memory word."""
+
+import numpy as np
+import pytest
+from amaranth.sim import Simulator
+
+from famnn.hw import streams
+from famnn.hw.learner import Outcome, SFAMLearner, Target
+from famnn.model import memory
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.fixed import IntSFAM
+
+SPEC = FixedSpec()
+
+TRAFFIC = [
+    pytest.param(0.0, 0.0, id="full-rate"),
+    pytest.param(0.3, 0.0, id="idle"),
+    pytest.param(0.0, 0.4, id="backpressure"),
+    pytest.param(0.3, 0.4, id="idle+backpressure"),
+]
+
+
+def learner_for(net: IntSFAM, *, capacity: int, n_classes: int, boot: bool = False) -> SFAMLearner:
+    kw = dict(weights=net.weights_, labels=net.labels_) if boot else {}
+    return SFAMLearner(spec=net.spec, capacity=capacity, n_classes=n_classes, theta=net.theta, step=net.step, **kw)
+
+
+def simulate(dut, X, y, *, learn=1, idle=0.0, backpressure=0.0, seed=5, host=None):
+    """Stream ``(X, y)`` through ``dut``; the results, the memories, the count and the refusals.
+
+    ``host``: an async function of ``(ctx, dut)`` run before the samples (host writes and reads).
+    """
+    items = [{"x": [int(v) for v in X[k]], "label": int(y[k]), "learn": learn} for k in range(len(X))]
+    p = dut.o.payload
+    out = {}
+
+    async def testbench(ctx):
+        if host is not None:
+            out["host"] = await host(ctx, dut)
+        t = await streams.transfer(
+            ctx,
+            dut,
+            items,
+            fields=[p.category, p.label, p.outcome, p.unfamiliar],
+            idle=streams.bernoulli(idle, seed),
+            backpressure=streams.bernoulli(backpressure, seed + 1),
+        )
+        out["rows"] = [(int(c), int(lab), Outcome(o), int(u)) for c, lab, o, u in t.rows]
+        out["cycles"] = [d - a + 1 for a, d in zip(t.accepted, t.delivered)]
+        out["words"] = [ctx.get(dut.wmem.data[k]).as_value().value for k in range(dut.capacity)]
+        out["labels"] = [int(ctx.get(dut.lmem.data[k])) for k in range(dut.capacity)]
+        out["count"] = ctx.get(dut.count)
+        out["refused"] = ctx.get(dut.refused)
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(testbench)
+    # a watchdog: every search ends within C + 1 passes of C + 3 cycles, so a hang fails the test
+    budget = (len(X) + 1) * (dut.capacity + 1) * (dut.capacity + 4) * 4 + 20_000
+
+    async def watchdog(ctx):
+        for _ in range(budget):
+            if "rows" in out:
+                return
+            await ctx.tick()
+        raise AssertionError(f"the learner did not answer every command within {budget} cycles")
+
+    sim.add_testbench(watchdog)
+    sim.run()
+    return out
+
+
+def expected_rows(history, y):
+    """IntSFAM's history as the learner's results: (category, label, outcome, unfamiliar)."""
+    out = []
+    for k, J, created in history:
+        if J < 0:
+            out.append((0, int(y[k]), Outcome.REFUSED, 0))
+        else:
+            out.append((J, int(y[k]), Outcome.COMMITTED if created else Outcome.ACCEPTED, 0))
+    return out
+
+
+def expected_words(net: IntSFAM, capacity: int):
+    """The words of ``famnn.model.memory``'s weight memory that ``net`` fills, and its labels (a
+    label word is the label alone, at bit 0)."""
+    lw = memory.layouts(net.spec, capacity=(capacity, capacity))["famnn1.w"]
+    words = [lw.pack(**{f"w{i}": int(v) for i, v in enumerate(row)}, norm=int(row.sum())) for row in net.weights_]
+    labels = [int(v) for v in net.labels_]
+    pad = [0] * (capacity - net.n_categories)
+    return words + pad, labels + pad
+
+
+def check_against(net: IntSFAM, out, history, X, y, capacity):
+    assert out["rows"] == expected_rows(history, y)
+    words, labels = expected_words(net, capacity)
+    assert out["words"] == words
+    assert out["labels"] == labels
+    assert out["count"] == net.n_categories
+    assert out["refused"] == net.n_refused_
+
+
+def random_stream(seed, n, *, n_classes, bad_labels=True):
+    rng = np.random.default_rng(seed)
+    X = rng.integers(0, SPEC.q_max + 1, size=(n, SPEC.m))
+    # a few near-duplicates, so that existing categories accept and the weights move
+    X[n // 2 :] = np.clip(X[: n - n // 2] + rng.integers(-40, 41, size=(n - n // 2, SPEC.m)), 0, SPEC.q_max)
+    hi = (1 << max(1, n_classes.bit_length())) - 1 if bad_labels else n_classes
+    lo = 0 if bad_labels else 1
+    y = rng.integers(lo, hi + 1, size=n)
+    return X, y
+
+
+# -- against IntSFAM, sample by sample -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("idle, backpressure", TRAFFIC)
+def test_random_stream_bit_exact(idle, backpressure):
+    """Seeded random codes and labels (some out of range), a capacity that fills up: every result
+    and the final memories equal IntSFAM's."""
+    X, y = random_stream(3, 60, n_classes=5)
+    net = IntSFAM(spec=SPEC, rho=0.55, epsilon=1e-4, capacity=12, n_classes=5)
+    history = []
+    net.fit(X, y, history=history)
+    assert net.n_refused_ > 0 and net.n_categories == 12  # the stream exercises refusal and a full memory
+    out = simulate(learner_for(net, capacity=12, n_classes=5), X, y, idle=idle, backpressure=backpressure)
+    check_against(net, out, history, X, y, 12)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.3, 0.8])
+def test_match_tracking_chains(rho):
+    """Many classes on overlapping inputs: searches that track through several wrong-label categories."""
+    X, y = random_stream(11, 50, n_classes=8, bad_labels=False)
+    net = IntSFAM(spec=SPEC, rho=rho, epsilon=1e-4, capacity=40, n_classes=8)
+    history = []
+    net.fit(X, y, history=history)
+    out = simulate(learner_for(net, capacity=40, n_classes=8), X, y)
+    check_against(net, out, history, X, y, 40)
+
+
+def test_step_zero():
+    """epsilon = 0: match tracking leaves the threshold at the match, so the pass keeps only the
+    candidates after the last one tried."""
+    X, y = random_stream(5, 50, n_classes=4, bad_labels=False)
+    net = IntSFAM(spec=SPEC, rho=0.3, epsilon=0.0, capacity=30, n_classes=4)
+    assert net.step == 0
+    history = []
+    net.fit(X, y, history=history)
+    out = simulate(learner_for(net, capacity=30, n_classes=4), X, y)
+    check_against(net, out, history, X, y, 30)
+
+
+def test_famnn1_training_set(trained):
+    """The paper's FAMNN1 training set, quantised, learnt in hardware from an empty memory: the
+    model ``famnn train`` writes as ``fixed.trained.famnn1``, result by result."""
+    model, data = trained
+    X1, y1 = data["famnn1"]
+    Xq = Quantiser(SPEC)(X1)
+    net = IntSFAM(spec=SPEC, rho=model.famnn1.rho, epsilon=model.famnn1.epsilon, capacity=16, n_classes=6)
+    history = []
+    net.fit(Xq, y1, history=history)
+    out = simulate(learner_for(net, capacity=16, n_classes=6), Xq, y1)
+    check_against(net, out, history, Xq, y1, 16)
+    ref = model.fixed["trained"].famnn1
+    assert np.array_equal(net.weights_, ref.weights_) and np.array_equal(net.labels_, ref.labels_)
+
+
+# -- corner cases by name --------------------------------------------------------------------------
+
+
+def test_capacity_full_refuses_and_writes_nothing():
+    net = IntSFAM(spec=SPEC, rho=0.9, capacity=1, n_classes=2)
+    X = np.array([[0] * SPEC.m, [SPEC.q_max] * SPEC.m, [0] * SPEC.m])
+    y = np.array([1, 2, 1])
+    history = []
+    net.fit(X, y, history=history)
+    out = simulate(learner_for(net, capacity=1, n_classes=2), X, y)
+    check_against(net, out, history, X, y, 1)
+    assert [r[2] for r in out["rows"]] == [Outcome.COMMITTED, Outcome.REFUSED, Outcome.ACCEPTED]
+    assert out["refused"] == 1
+
+
+@pytest.mark.parametrize("bad", [0, 3])
+def test_label_out_of_range_refused(bad):
+    """n_classes = 2: labels 0 and 3 fit the 2-bit label field but name no class."""
+    net = IntSFAM(spec=SPEC, rho=0.5, capacity=4, n_classes=2)
+    X = np.array([[100] * SPEC.m, [100] * SPEC.m, [900] * SPEC.m])
+    y = np.array([bad, 1, bad])
+    history = []
+    net.fit(X, y, history=history)
+    out = simulate(learner_for(net, capacity=4, n_classes=2), X, y)
+    check_against(net, out, history, X, y, 4)
+    assert out["refused"] == 2 and out["count"] == 1
+
+
+@pytest.mark.parametrize("label", [1, 2])
+def test_tie_goes_to_the_lower_index(label):
+    """Two identical categories with different classes: the lower index is tried first; after a
+    wrong label there, match tracking lifts the threshold above its twin's equal match."""
+    w = np.concatenate([np.full(SPEC.m, 200), np.full(SPEC.m, SPEC.q_max - 600)])
+    net = IntSFAM(spec=SPEC, rho=0.2, capacity=4, n_classes=2)
+    net.weights_, net.labels_ = np.array([w, w]), np.array([1, 2])
+    dut = learner_for(net, capacity=4, n_classes=2, boot=True)
+    X, y = np.array([[400] * SPEC.m]), np.array([label])
+    history = []
+    net.partial_fit(X, y, history=history)
+    out = simulate(dut, X, y)
+    check_against(net, out, history, X, y, 4)
+    assert out["rows"][0][2] == (Outcome.ACCEPTED if label == 1 else Outcome.COMMITTED)
+
+
+def test_duplicate_inputs():
+    X = np.array([[512, 3, 1000, 0, 77]] * 4)
+    y = np.array([1, 1, 2, 1])
+    net = IntSFAM(spec=SPEC, rho=0.4, capacity=4, n_classes=2)
+    history = []
+    net.fit(X, y, history=history)
+    check_against(net, simulate(learner_for(net, capacity=4, n_classes=2), X, y), history, X, y, 4)
+
+
+def test_vigilance_boundary():
+    """A sample whose match equals theta resonates; one below it does not."""
+    net = IntSFAM(spec=SPEC, rho=0.5, capacity=4, n_classes=1)
+    theta = net.theta
+    base = np.zeros(SPEC.m, dtype=np.int64)
+    # I = [x, Q - x] against w = [0.., Q..]: S = sum(Q - x) = M Q - sum(x)
+    at, rest = base.copy(), SPEC.norm_I - theta  # spread sum(x) = M Q - theta over the components
+    for k in range(SPEC.m):
+        at[k], rest = min(rest, SPEC.q_max), rest - min(rest, SPEC.q_max)
+    assert rest == 0 and at[-1] < SPEC.q_max
+    X, y = np.array([base, at]), np.array([1, 1])
+    history = []
+    net.fit(X, y, history=history)
+    assert [h[2] for h in history] == [True, False]
+    check_against(net, simulate(learner_for(net, capacity=4, n_classes=1), X, y), history, X, y, 4)
+    net2 = IntSFAM(spec=SPEC, rho=0.5, capacity=4, n_classes=1)
+    X2 = np.array([base, at + np.eye(SPEC.m, dtype=np.int64)[-1]])
+    h2 = []
+    net2.fit(X2, y[:2], history=h2)
+    assert [h[2] for h in h2] == [True, True]
+    check_against(net2, simulate(learner_for(net2, capacity=4, n_classes=1), X2, y[:2]), h2, X2, y[:2], 4)
+
+
+# -- inference and the host port ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("idle, backpressure", TRAFFIC[::3])
+def test_inference_matches_explain(idle, backpressure):
+    X, y = random_stream(7, 40, n_classes=5, bad_labels=False)
+    net = IntSFAM(spec=SPEC, rho=0.5, capacity=16, n_classes=5).fit(X, y)
+    Xi = np.random.default_rng(8).integers(0, SPEC.q_max + 1, size=(30, SPEC.m))
+    out = simulate(
+        learner_for(net, capacity=16, n_classes=5, boot=True),
+        Xi,
+        np.zeros(30),
+        learn=0,
+        idle=idle,
+        backpressure=backpressure,
+    )
+    e = net.explain(Xi)
+    assert out["rows"] == [
+        (int(c), int(lab), Outcome.INFERRED, int(u)) for c, lab, u in zip(e.category, e.labels, e.unfamiliar)
+    ]
+
+
+def test_boot_image_written_and_read_back(trained):
+    """The famnn1 words of ``famnn.model.memory.image`` written through the host port into an empty
+    learner, read back word for word, then inference equals the model's."""
+    model, _ = trained
+    fixed = model.fixed["trained"]
+    img = memory.image(fixed)
+    net = fixed.famnn1
+    C = img.layouts["famnn1.w"].depth
+    dut = SFAMLearner(spec=SPEC, capacity=C, n_classes=6, theta=0, step=net.step)
+    writes = [(Target.W, a, w) for a, w in enumerate(img.words["famnn1.w"])]
+    writes += [(Target.LABEL, a, w) for a, w in enumerate(img.words["famnn1.label"])]
+    writes += [(Target.THETA, 0, img.words["famnn1.theta"][0]), (Target.COUNT, 0, img.count["famnn1"])]
+
+    async def host(ctx, dut):
+        for t, a, w in writes:
+            ctx.set(dut.wr.payload, {"target": t, "addr": a, "data": w})
+            ctx.set(dut.wr.valid, 1)
+            await ctx.tick().until(dut.wr.ready)
+        ctx.set(dut.wr.valid, 0)
+        back = []
+        ctx.set(dut.rdata.ready, 1)
+        for t, a, _ in writes:
+            ctx.set(dut.rd.payload, {"target": t, "addr": a})
+            ctx.set(dut.rd.valid, 1)
+            await ctx.tick().until(dut.rd.ready)
+            ctx.set(dut.rd.valid, 0)
+            (word,) = await ctx.tick().sample(dut.rdata.payload).until(dut.rdata.valid)
+            back.append(int(word))
+        ctx.set(dut.rdata.ready, 0)
+        return back
+
+    Xi = np.random.default_rng(2).integers(0, SPEC.q_max + 1, size=(20, SPEC.m))
+    out = simulate(dut, Xi, np.zeros(20), learn=0, host=host)
+    assert out["host"] == [w for _, _, w in writes]
+    assert out["count"] == net.n_categories
+    e = net.explain(Xi)
+    assert [r[:2] for r in out["rows"]] == [(int(c), int(lab)) for c, lab in zip(e.category, e.labels)]
+    assert [r[3] for r in out["rows"]] == [int(u) for u in e.unfamiliar]
+
+
+# -- parameters ------------------------------------------------------------------------------------
+
+
+def test_parameters_are_checked():
+    with pytest.raises(ValueError, match=r"^SFAMLearner capacity must lie in an integer >= 1, not 0$"):
+        SFAMLearner(spec=SPEC, capacity=0, n_classes=2, theta=0, step=1)
+    with pytest.raises(TypeError, match=r"^SFAMLearner n_classes must be an integer, not 2.0$"):
+        SFAMLearner(spec=SPEC, capacity=2, n_classes=2.0, theta=0, step=1)
+    with pytest.raises(ValueError, match=r"^SFAMLearner theta must lie in \[0, 10230\], not 10231$"):
+        SFAMLearner(spec=SPEC, capacity=2, n_classes=2, theta=10231, step=1)
+    with pytest.raises(ValueError, match=r"^SFAMLearner holds 3 categories, more than its capacity 2$"):
+        SFAMLearner(spec=SPEC, capacity=2, n_classes=2, theta=0, step=1, weights=np.zeros((3, 10)), labels=np.ones(3))
