@@ -26,6 +26,7 @@ only after an upset of a norm, :mod:`famnn.model.memory`).
 
 from __future__ import annotations
 
+import json
 import numbers
 
 import numpy as np
@@ -33,10 +34,14 @@ from amaranth import Module, Mux, Signal, unsigned
 from amaranth.lib import data, enum, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
+from amaranth.sim import Simulator
 
+from famnn.hw import streams
 from famnn.hw.pipeline import adder_tree, index_width
 from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, MinSum
-from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.fixed import IntSFAM
+from famnn.model.training import train
 
 
 class Outcome(enum.Enum, shape=2):
@@ -333,7 +338,7 @@ class SFAMLearner(wiring.Component):
                     m.d.sync += j.eq(j + 1)
                 with m.If(vd & eligible & (~found | c_best.a_beats_b)):
                     m.d.sync += [best.S.eq(S), best.W.eq(W), best.j.eq(jd), best_label.eq(rd_l.data), found.eq(1)]
-                with m.If(~issuing & ~vd):
+                with m.If(~issuing):  # the last word is compared in this cycle
                     m.next = "DECIDE"
             with m.State("DECIDE"):
                 m.d.comb += raddr.eq(best.j)  # the winner's word, for the update
@@ -392,3 +397,91 @@ class SFAMLearner(wiring.Component):
                 with m.If(self.o.ready):
                     m.next = "IDLE"
         return m
+
+
+def learn_latency(*, count: int, passes: int, outcome: Outcome) -> int:
+    """Cycles from the one that accepts a command to the one that delivers its result, both
+    included, at full rate (the design's figure; the tests measure it).
+
+    ``count``: the categories committed before the command; ``passes``: the scans of the search
+    (1 + the match-tracking steps, and one more when the search is exhausted). A refused label or
+    a sample into an empty memory is not searched (``passes = 0``). The next command is accepted
+    the cycle after the result is delivered.
+    """
+    if outcome == Outcome.REFUSED and passes == 0:
+        return 2  # accept, result
+    if count == 0:
+        return 3  # accept, commit, result
+    return 1 + passes * (count + 2) + (outcome == Outcome.ACCEPTED) + 1
+
+
+def learning_cycles(learner: SFAMLearner, X, y, *, learn: int = 1) -> dict:
+    """Stream the samples ``(X, y)`` through ``learner`` in the Amaranth simulator, at full rate.
+
+    Returns ``{"cycles": [...], "outcome": [...], "count": [...]}``: per sample, the cycles from its
+    acceptance to its result (both included), what the learner did, and the categories committed
+    before it.
+    """
+    items = [{"x": [int(v) for v in X[k]], "label": int(y[k]), "learn": learn} for k in range(len(X))]
+    out = {}
+
+    async def testbench(ctx):
+        t = await streams.transfer(ctx, learner, items, fields=[learner.o.payload.outcome])
+        out["cycles"] = [d - a + 1 for a, d in zip(t.accepted, t.delivered)]
+        out["outcome"] = [Outcome(o).name.lower() for (o,) in t.rows]
+
+    sim = Simulator(learner)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(testbench)
+    sim.run()
+    counts, c = [], learner.init_count
+    for o in out["outcome"]:
+        counts.append(c)
+        c += o == "committed"
+    out["count"] = counts
+    return out
+
+
+def training_set_cycles(*, seed: int = 0, capacity=(16, 64)) -> dict:
+    """The learn cycles of FAMNN1 and FAMNN2 on the paper's training sets (the model of ``seed``,
+    quantised), learnt from an empty memory in the simulated learner, with the outcomes checked
+    against IntSFAM's. The figures of docs/learning-hw.md: ``python -m famnn.hw.learner``."""
+    model, data = train(seed=seed)
+    spec = FixedSpec()
+    report = {}
+    for (name, n_classes), C in zip((("famnn1", 6), ("famnn2", 30)), capacity):
+        X, y = data[name]
+        Xq = Quantiser(spec)(X)
+        f = getattr(model, name)
+        net = IntSFAM(spec=spec, rho=f.rho, epsilon=f.epsilon, capacity=C, n_classes=n_classes)
+        history = []
+        net.fit(Xq, y, history=history)
+        r = learning_cycles(
+            SFAMLearner(spec=spec, capacity=C, n_classes=n_classes, theta=net.theta, step=net.step), Xq, y
+        )
+        expected = ["refused" if J < 0 else "committed" if new else "accepted" for _, J, new in history]
+        cyc = np.asarray(r["cycles"])
+        acc = cyc[[o == "accepted" for o in r["outcome"]]]
+        report[name] = {
+            "samples": len(y),
+            "capacity": C,
+            "categories": net.n_categories,
+            "outcomes_match_intsfam": r["outcome"] == expected,
+            "cycles_total": int(cyc.sum()),
+            "cycles_per_sample": {"mean": float(cyc.mean()), "median": float(np.median(cyc)), "max": int(cyc.max())},
+            "cycles_accepted": {"median": float(np.median(acc)), "max": int(acc.max())},
+            "cycles_per_sample_bound_first_candidate": C + 5,
+        }
+    return report
+
+
+if __name__ == "__main__":
+    rep = training_set_cycles()
+    for name, r in rep.items():
+        c = r["cycles_per_sample"]
+        print(
+            f"{name}: {r['samples']} samples -> {r['categories']} categories (capacity {r['capacity']}), "
+            f"{r['cycles_total']} cycles: {c['mean']:.2f} per sample (median {c['median']:g}, max {c['max']}); "
+            f"outcomes equal IntSFAM's: {r['outcomes_match_intsfam']}"
+        )
+    print(json.dumps(rep, indent=1))

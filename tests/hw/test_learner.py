@@ -4,12 +4,14 @@
 import numpy as np
 import pytest
 from amaranth.sim import Simulator
+from hypothesis import given, settings
 
 from famnn.hw import streams
-from famnn.hw.learner import Outcome, SFAMLearner, Target
+from famnn.hw.learner import Outcome, SFAMLearner, Target, learn_latency, learning_cycles
 from famnn.model import memory
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.fixed import IntSFAM
+from tests.strategies import labelled_codes
 
 SPEC = FixedSpec()
 
@@ -151,19 +153,71 @@ def test_step_zero():
     check_against(net, out, history, X, y, 30)
 
 
-def test_famnn1_training_set(trained):
-    """The paper's FAMNN1 training set, quantised, learnt in hardware from an empty memory: the
-    model ``famnn train`` writes as ``fixed.trained.famnn1``, result by result."""
+@pytest.mark.parametrize("name, capacity, n_classes", [("famnn1", 16, 6), ("famnn2", 64, 30)])
+def test_paper_training_sets(trained, name, capacity, n_classes):
+    """The paper's FAMNN1 and FAMNN2 training sets, quantised, learnt in hardware from an empty
+    memory: the models ``famnn train`` writes as ``fixed.trained``, result by result."""
     model, data = trained
-    X1, y1 = data["famnn1"]
-    Xq = Quantiser(SPEC)(X1)
-    net = IntSFAM(spec=SPEC, rho=model.famnn1.rho, epsilon=model.famnn1.epsilon, capacity=16, n_classes=6)
+    X, y = data[name]
+    Xq = Quantiser(SPEC)(X)
+    f = getattr(model, name)
+    net = IntSFAM(spec=SPEC, rho=f.rho, epsilon=f.epsilon, capacity=capacity, n_classes=n_classes)
     history = []
-    net.fit(Xq, y1, history=history)
-    out = simulate(learner_for(net, capacity=16, n_classes=6), Xq, y1)
-    check_against(net, out, history, Xq, y1, 16)
-    ref = model.fixed["trained"].famnn1
+    net.fit(Xq, y, history=history)
+    out = simulate(learner_for(net, capacity=capacity, n_classes=n_classes), Xq, y)
+    check_against(net, out, history, Xq, y, capacity)
+    ref = getattr(model.fixed["trained"], name)
     assert np.array_equal(net.weights_, ref.weights_) and np.array_equal(net.labels_, ref.labels_)
+
+
+@settings(max_examples=25, deadline=None)
+@given(labelled_codes(q_max=15, max_m=4, max_n=14))
+def test_hypothesis_streams(case):
+    """Random codes (n = 4 bits, M = 1..4) and labels 0..3, label 0 out of range, a small capacity."""
+    X, y, rho = case
+    spec = FixedSpec(n=4, m=X.shape[1])
+    net = IntSFAM(spec=spec, rho=rho, epsilon=1e-4, capacity=4, n_classes=3)
+    history = []
+    net.fit(X, y, history=history)
+    out = simulate(learner_for(net, capacity=4, n_classes=3), X, y)
+    check_against(net, out, history, X, y, 4)
+
+
+def search_passes(net: IntSFAM, I, label) -> int:
+    """The scans the learner makes for one sample: 1 + the match-tracking steps of IntSFAM's
+    search, and 1 more when it ends without a category."""
+    W = net.weights_
+    S = np.minimum(W, I).sum(axis=1)
+    a = net.arithmetic()
+    thr, passes = a.baseline, 1
+    for J in a.order(S, W.sum(axis=1)):
+        if S[J] < thr:
+            continue
+        if net.labels_[J] == label:
+            return passes
+        thr, passes = S[J] + a.step, passes + 1
+    return passes
+
+
+def test_latency_is_the_design_figure():
+    """Measured cycles per sample equal :func:`learn_latency` for every sample of a stream with
+    refusals, commits, acceptances and match tracking."""
+    X, y = random_stream(3, 60, n_classes=5)
+    C = 12
+    net = IntSFAM(spec=SPEC, rho=0.55, epsilon=1e-4, capacity=C, n_classes=5)
+    expected = []
+    for k in range(len(X)):
+        count = net.n_categories
+        bad = not 1 <= y[k] <= 5
+        passes = 0 if bad or count == 0 else search_passes(net, net.complement(X[k : k + 1])[0], y[k])
+        h = []
+        net.partial_fit(X[k : k + 1], y[k : k + 1], history=h)
+        (_, J, created) = h[0]
+        outcome = Outcome.REFUSED if J < 0 else Outcome.COMMITTED if created else Outcome.ACCEPTED
+        expected.append(learn_latency(count=count, passes=passes, outcome=outcome))
+    r = learning_cycles(SFAMLearner(spec=SPEC, capacity=C, n_classes=5, theta=net.theta, step=net.step), X, y)
+    assert r["cycles"] == expected
+    assert max(expected) > C + 5  # some samples track through more than one pass
 
 
 # -- corner cases by name --------------------------------------------------------------------------
