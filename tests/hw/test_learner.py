@@ -370,3 +370,46 @@ def test_parameters_are_checked():
         SFAMLearner(spec=SPEC, capacity=2, n_classes=2, theta=10231, step=1)
     with pytest.raises(ValueError, match=r"^SFAMLearner holds 3 categories, more than its capacity 2$"):
         SFAMLearner(spec=SPEC, capacity=2, n_classes=2, theta=0, step=1, weights=np.zeros((3, 10)), labels=np.ones(3))
+
+
+def test_host_write_waits_for_the_command_in_flight():
+    """A write offered during a search is taken only after that command's result: the search
+    runs on the old contents, the next command on the new (here: a label rewritten)."""
+    net = IntSFAM(spec=SPEC, rho=0.3, capacity=8, n_classes=3)
+    X, y = random_stream(9, 6, n_classes=3, bad_labels=False)
+    net.fit(X, y)
+    dut = learner_for(net, capacity=8, n_classes=3, boot=True)
+    probe = X[:1]
+    J = int(net.explain(probe).category[0])
+    new_label = 1 + int(net.labels_[J]) % 3
+    seen = {}
+
+    async def testbench(ctx):
+        ctx.set(dut.o.ready, 1)
+        ctx.set(dut.i.payload, {"x": [int(v) for v in probe[0]], "label": 0, "learn": 0})
+        ctx.set(dut.i.valid, 1)
+        await ctx.tick().until(dut.i.ready)
+        ctx.set(dut.i.valid, 0)
+        ctx.set(dut.wr.payload, {"target": Target.LABEL, "addr": J, "data": new_label})
+        ctx.set(dut.wr.valid, 1)
+        taken_before_result = False
+        while True:
+            _, _, o_valid, wr_ready, lab = await ctx.tick().sample(dut.o.valid, dut.wr.ready, dut.o.payload.label)
+            if wr_ready:
+                taken_before_result = "first" not in seen
+                break
+            if o_valid:
+                seen["first"] = int(lab)
+        ctx.set(dut.wr.valid, 0)
+        seen["taken_before_result"] = taken_before_result
+        ctx.set(dut.i.valid, 1)
+        await ctx.tick().until(dut.i.ready)
+        ctx.set(dut.i.valid, 0)
+        (lab,) = await ctx.tick().sample(dut.o.payload.label).until(dut.o.valid)
+        seen["second"] = int(lab)
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(testbench)
+    sim.run()
+    assert seen == {"first": int(net.labels_[J]), "taken_before_result": False, "second": new_label}
