@@ -3,6 +3,7 @@
 
 import numpy as np
 import pytest
+from amaranth.back import verilog
 from amaranth.sim import Simulator
 from hypothesis import given, settings
 
@@ -413,3 +414,14 @@ def test_host_write_waits_for_the_command_in_flight():
     sim.add_testbench(testbench)
     sim.run()
     assert seen == {"first": int(net.labels_[J]), "taken_before_result": False, "second": new_label}
+
+
+def test_verilog_generates():
+    """The learner converts to Verilog with its two memories (what a top will instantiate)."""
+    v = verilog.convert(
+        SFAMLearner(spec=SPEC, capacity=16, n_classes=6, theta=SPEC.vigilance_threshold(0.4), step=1),
+        name="sfam_learner",
+    )
+    assert "module sfam_learner" in v
+    width = 2 * SPEC.m * SPEC.n + SPEC.sum_width  # 114 bits: the weights, then the norm
+    assert f"reg [{width - 1}:0] wmem [15:0];" in v and "reg [2:0] lmem [15:0];" in v
