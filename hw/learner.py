@@ -103,6 +103,14 @@ class SFAMLearner(wiring.Component):
         only between commands (it takes effect before the next command)
     rd : In(stream) ``{target: Target, addr}`` and rdata : Out(stream) ``{data}`` - a host read
     count : Out - the committed categories; refused : Out(32) - the refused samples since reset
+
+    Reset
+    -----
+    A reset aborts the command in flight (its result is never delivered) and clears ``refused``.
+    The memories, ``count`` and ``theta`` keep their contents: the learner holds exactly the
+    categories of the commands completed before the reset. A command's writes and its count
+    update happen on one clock edge, so a reset never leaves half a sample learnt; if it comes
+    after that edge but before the result is delivered, the sample is learnt unannounced.
     """
 
     def __init__(
@@ -193,9 +201,11 @@ class SFAMLearner(wiring.Component):
         wr_w, rd_w = wmem.write_port(), wmem.read_port()
         wr_l, rd_l = lmem.write_port(), lmem.read_port()
 
-        count = Signal(index_width(C + 1), init=self.init_count)
+        # The count and the threshold describe the memories, which a reset does not clear: they are
+        # reset-less, so that a reset aborts the command in flight and keeps what was learnt.
+        count = Signal(index_width(C + 1), init=self.init_count, reset_less=True)
         refused = Signal(32)
-        theta = Signal(sw, init=self.theta)
+        theta = Signal(sw, init=self.theta, reset_less=True)
         m.d.comb += [self.count.eq(count), self.refused.eq(refused)]
 
         # -- the sample

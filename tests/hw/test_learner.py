@@ -3,6 +3,7 @@
 
 import numpy as np
 import pytest
+from amaranth import ClockDomain, Module
 from amaranth.back import verilog
 from amaranth.sim import Simulator
 from hypothesis import given, settings
@@ -425,3 +426,48 @@ def test_verilog_generates():
     assert "module sfam_learner" in v
     width = 2 * SPEC.m * SPEC.n + SPEC.sum_width  # 114 bits: the weights, then the norm
     assert f"reg [{width - 1}:0] wmem [15:0];" in v and "reg [2:0] lmem [15:0];" in v
+
+
+def test_reset_in_the_middle_of_learning():
+    """A reset during a search aborts that sample and keeps every category learnt before it; the
+    samples after the reset learn on top, as IntSFAM does without the aborted sample."""
+    X, y = random_stream(13, 30, n_classes=4, bad_labels=False)
+    k = 20
+    net = IntSFAM(spec=SPEC, rho=0.5, capacity=24, n_classes=4)
+    keep = np.r_[0:k, k + 1 : len(X)]
+    history = []
+    net.fit(X[keep], y[keep], history=history)
+    assert IntSFAM(spec=SPEC, rho=0.5, capacity=24, n_classes=4).fit(X[: k + 1], y[: k + 1]).n_categories >= 3
+    dut = learner_for(net, capacity=24, n_classes=4)
+    top = Module()
+    top.domains.sync = cd = ClockDomain("sync")
+    top.submodules.dut = dut
+    items = [{"x": [int(v) for v in X[j]], "label": int(y[j]), "learn": 1} for j in range(len(X))]
+    p = dut.o.payload
+    out = {}
+
+    async def testbench(ctx):
+        first = await streams.transfer(ctx, dut, items[:k], fields=[p.category, p.outcome])
+        ctx.set(dut.i.payload, items[k])
+        ctx.set(dut.i.valid, 1)
+        await ctx.tick().until(dut.i.ready)
+        ctx.set(dut.i.valid, 0)
+        await ctx.tick()  # in the middle of the first pass
+        ctx.set(cd.rst, 1)
+        await ctx.tick()
+        ctx.set(cd.rst, 0)
+        out["refused_after_reset"] = ctx.get(dut.refused)
+        rest = await streams.transfer(ctx, dut, items[k + 1 :], fields=[p.category, p.outcome])
+        out["rows"] = [(int(c), Outcome(o)) for c, o in first.rows + rest.rows]
+        out["words"] = [ctx.get(dut.wmem.data[j]).as_value().value for j in range(dut.capacity)]
+        out["labels"] = [int(ctx.get(dut.lmem.data[j])) for j in range(dut.capacity)]
+        out["count"] = ctx.get(dut.count)
+
+    sim = Simulator(top)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(testbench)
+    sim.run()
+    assert out["rows"] == [(J, Outcome.COMMITTED if new else Outcome.ACCEPTED) for _, J, new in history]
+    words, labels = expected_words(net, 24)
+    assert (out["words"], out["labels"], out["count"]) == (words, labels, net.n_categories)
+    assert out["refused_after_reset"] == 0
