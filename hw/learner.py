@@ -30,7 +30,7 @@ import json
 import numbers
 
 import numpy as np
-from amaranth import Module, Mux, Signal, unsigned
+from amaranth import Const, Module, Mux, Signal, unsigned
 from amaranth.lib import data, enum, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
@@ -121,6 +121,7 @@ class SFAMLearner(wiring.Component):
         n_classes: int,
         theta: int,
         step: int,
+        parallel: int = 1,
         weights=None,
         labels=None,
         norms=None,
@@ -132,6 +133,8 @@ class SFAMLearner(wiring.Component):
         self.n_classes = _check_int("n_classes", n_classes, low=1)
         self.theta = _check_int("theta", theta, low=0, high=spec.sum_max)
         self.step = _check_int("step", step, low=0)
+        self.parallel = _check_int("parallel", parallel, low=1, high=self.capacity)
+        self.blocks = -(-self.capacity // self.parallel)
         M2, n, sw = 2 * spec.m, spec.n, spec.sum_width
         W = np.zeros((0, M2), dtype=np.int64) if weights is None else np.asarray(weights, dtype=np.int64)
         L = np.zeros(0, dtype=np.int64) if labels is None else np.asarray(labels, dtype=np.int64)
@@ -150,16 +153,26 @@ class SFAMLearner(wiring.Component):
             sum(int(v) << (k * n) for k, v in enumerate(row)) | (int(nm) << (M2 * n)) for row, nm in zip(W, N)
         ] + [0] * (self.capacity - len(W))
         self.init_labels = [int(v) for v in L] + [0] * (self.capacity - len(W))
+        P, pad = self.parallel, self.blocks * self.parallel - self.capacity
         word = data.StructLayout({"w": data.ArrayLayout(unsigned(n), M2), "norm": unsigned(sw)})
+        words = self.init_words + [0] * pad
+        labs = self.init_labels + [0] * pad
         self.wmem = Memory(
-            shape=word,
-            depth=self.capacity,
+            shape=data.ArrayLayout(word, P),
+            depth=self.blocks,
             init=[
-                {"w": [(v >> (k * n)) & ((1 << n) - 1) for k in range(M2)], "norm": v >> (M2 * n)}
-                for v in self.init_words
+                [
+                    {"w": [(v >> (k * n)) & ((1 << n) - 1) for k in range(M2)], "norm": v >> (M2 * n)}
+                    for v in words[b * P : (b + 1) * P]
+                ]
+                for b in range(self.blocks)
             ],
         )
-        self.lmem = Memory(shape=unsigned(self.label_width), depth=self.capacity, init=self.init_labels)
+        self.lmem = Memory(
+            shape=data.ArrayLayout(unsigned(self.label_width), P),
+            depth=self.blocks,
+            init=[labs[b * P : (b + 1) * P] for b in range(self.blocks)],
+        )
         data_width = max(self.word_width, self.label_width, sw, self.index_width + 1)
         self.data_width = data_width
         cmd = data.StructLayout(
@@ -191,15 +204,25 @@ class SFAMLearner(wiring.Component):
             }
         )
 
+    def contents(self, ctx) -> tuple[list[int], list[int]]:
+        """In a simulation testbench: every category's raw weight word and its label, as ints."""
+        P = self.parallel
+        blocks = [ctx.get(self.wmem.data[b]) for b in range(self.blocks)]
+        labels = [ctx.get(self.lmem.data[b]) for b in range(self.blocks)]
+        words = [blocks[j // P][j % P].as_value().value for j in range(self.capacity)]
+        return words, [int(labels[j // P][j % P]) for j in range(self.capacity)]
+
     def elaborate(self, platform):
         m = Module()
         spec, C, M2, n, sw = self.spec, self.capacity, 2 * self.spec.m, self.spec.n, self.spec.sum_width
         iw = self.index_width
 
+        P = self.parallel
         m.submodules.wmem = wmem = self.wmem
         m.submodules.lmem = lmem = self.lmem
-        wr_w, rd_w = wmem.write_port(), wmem.read_port()
-        wr_l, rd_l = lmem.write_port(), lmem.read_port()
+        wr_w, rd_w = wmem.write_port(granularity=1), wmem.read_port()
+        wr_l, rd_l = lmem.write_port(granularity=1), lmem.read_port()
+        word = wmem.shape.elem_shape
 
         # The count and the threshold describe the memories, which a reset does not clear: they are
         # reset-less, so that a reset aborts the command in flight and keeps what was learnt.
@@ -216,62 +239,77 @@ class SFAMLearner(wiring.Component):
         m.d.comb += coder.x.eq(x)
         I = coder.i  # noqa: E741
 
-        # -- one category per clock: its match, its size (summed in learning, stored in inference), its label
-        m.submodules.minsum = minsum = MinSum(spec=spec)
-        m.d.comb += [minsum.i.eq(I), minsum.w.eq(rd_w.data.w)]
-        S = minsum.s
-        W = Signal(sw)
-        m.d.comb += W.eq(Mux(learn, adder_tree(rd_w.data.w[k] for k in range(M2)), rd_w.data.norm))
         thr = Signal(range(spec.sum_max + self.step + 2))
-
-        cand = data.StructLayout({"S": unsigned(sw), "W": unsigned(sw), "j": unsigned(iw)})
+        cand = data.StructLayout(
+            {"S": unsigned(sw), "W": unsigned(sw), "j": unsigned(iw), "label": unsigned(self.label_width)}
+        )
         best = Signal(cand)
-        best_label = Signal(self.label_width)
         found = Signal()
         last = Signal(cand)
         have_last = Signal()
+        bd = Signal(range(self.blocks))  # the block whose words the read ports deliver
+        vd = Signal()  # ... and they are a block of the scan
 
-        # the read candidate against the best so far: strictly better choice replaces it (ties keep
-        # the lower index, read earlier)
-        m.submodules.x_best = x_best = CrossProducts(spec=spec)
-        m.submodules.c_best = c_best = ChoiceCompare(spec=spec)
-        m.d.comb += [
-            x_best.s_a.eq(S),
-            x_best.w_a.eq(W),
-            x_best.s_b.eq(best.S),
-            x_best.w_b.eq(best.W),
-            c_best.x_a.eq(x_best.x_a),
-            c_best.x_b.eq(x_best.x_b),
-            c_best.s_a.eq(S),
-            c_best.s_b.eq(best.S),
-        ]
-        jd = Signal(iw)  # the index whose word the read ports deliver
-        after_last = Signal()
-        if self.step == 0:
-            # with step 0, a tried candidate keeps S >= thr: keep only those after it in the order
-            m.submodules.x_last = x_last = CrossProducts(spec=spec)
-            m.submodules.c_last = c_last = ChoiceCompare(spec=spec)
+        def better(name, s_a, w_a, s_b, w_b):
+            """Does a's choice beat b's (ChoiceCompare's a_beats_b and tie)."""
+            m.submodules[f"x_{name}"] = xp = CrossProducts(spec=spec)
+            m.submodules[f"c_{name}"] = cc = ChoiceCompare(spec=spec)
             m.d.comb += [
-                x_last.s_a.eq(last.S),
-                x_last.w_a.eq(last.W),
-                x_last.s_b.eq(S),
-                x_last.w_b.eq(W),
-                c_last.x_a.eq(x_last.x_a),
-                c_last.x_b.eq(x_last.x_b),
-                c_last.s_a.eq(last.S),
-                c_last.s_b.eq(S),
-                after_last.eq(~have_last | c_last.a_beats_b | (c_last.tie & (last.j < jd))),
+                xp.s_a.eq(s_a),
+                xp.w_a.eq(w_a),
+                xp.s_b.eq(s_b),
+                xp.w_b.eq(w_b),
+                cc.x_a.eq(xp.x_a),
+                cc.x_b.eq(xp.x_b),
+                cc.s_a.eq(s_a),
+                cc.s_b.eq(s_b),
             ]
-        else:
-            m.d.comb += after_last.eq(1)
-        eligible = Signal()
-        m.d.comb += eligible.eq((S >= thr) & after_last)
+            return cc
 
-        j = Signal(range(C + 1))
-        vd = Signal()
-        raddr = Signal(iw)
+        # -- P categories per clock: their match, size (summed in learning, stored in inference) and
+        # label, folded lane by lane into the best so far: a strictly better choice replaces it, so
+        # ties keep the lower index (an earlier block, a lower lane)
+        cur, cur_found = best, found
+        for p in range(P):
+            m.submodules[f"minsum{p}"] = minsum = MinSum(spec=spec)
+            w_p = rd_w.data[p]
+            m.d.comb += [minsum.i.eq(I), minsum.w.eq(w_p.w)]
+            lane = Signal(cand, name=f"lane{p}")
+            m.d.comb += [
+                lane.S.eq(minsum.s),
+                lane.W.eq(Mux(learn, adder_tree(w_p.w[k] for k in range(M2)), w_p.norm)),
+                lane.j.eq(bd * P + p),
+                lane.label.eq(rd_l.data[p]),
+            ]
+            eligible = vd & (lane.j < count) & (lane.S >= thr)
+            if self.step == 0:
+                # with step 0 a tried candidate keeps S >= thr: keep only those after it in the order
+                c = better(f"last{p}", last.S, last.W, lane.S, lane.W)
+                eligible = eligible & (~have_last | c.a_beats_b | (c.tie & (last.j < lane.j)))
+            c = better(f"best{p}", lane.S, lane.W, cur.S, cur.W)
+            take = Signal(name=f"take{p}")
+            m.d.comb += take.eq(eligible & (~cur_found | c.a_beats_b))
+            nxt, nxt_found = Signal(cand, name=f"best{p}"), Signal(name=f"found{p}")
+            m.d.comb += [nxt.eq(Mux(take, lane, cur)), nxt_found.eq(cur_found | take)]
+            cur, cur_found = nxt, nxt_found
+
+        blk = Signal(range(self.blocks + 1))  # the next block to read
+        raddr = Signal(range(self.blocks))
         haddr = Signal(iw)  # a host read's address, held while its word waits on rdata
-        m.d.comb += [rd_w.addr.eq(raddr), rd_l.addr.eq(raddr), raddr.eq(haddr)]
+        m.d.comb += [rd_w.addr.eq(raddr), rd_l.addr.eq(raddr), raddr.eq(haddr // P)]
+
+        def lane_of(array, index, shape):
+            """``array[index]`` for a lane index that is a signal."""
+            out = Signal(shape)
+            with m.Switch(index):
+                for q in range(P):
+                    with m.Case(q):
+                        m.d.comb += out.eq(array[q])
+            return out
+
+        best_word = lane_of(rd_w.data, best.j % P, word)
+        host_word = lane_of(rd_w.data, haddr % P, word)
+        host_label = lane_of(rd_l.data, haddr % P, unsigned(self.label_width))
 
         res = Signal(self.o.payload.shape())
 
@@ -283,8 +321,8 @@ class SFAMLearner(wiring.Component):
         m.d.comb += self.rdata.payload.eq(
             Mux(
                 rtarget == Target.W,
-                rd_w.data.as_value(),
-                Mux(rtarget == Target.LABEL, rd_l.data, Mux(rtarget == Target.THETA, theta, count)),
+                host_word.as_value(),
+                Mux(rtarget == Target.LABEL, host_label, Mux(rtarget == Target.THETA, theta, count)),
             )
         )
 
@@ -297,16 +335,18 @@ class SFAMLearner(wiring.Component):
                     p = self.wr.payload
                     with m.Switch(p.target):
                         with m.Case(Target.W):
-                            m.d.comb += [wr_w.addr.eq(p.addr), wr_w.data.eq(p.data[: self.word_width]), wr_w.en.eq(1)]
+                            m.d.comb += [wr_w.addr.eq(p.addr // P), wr_w.en.eq(Const(1, P) << (p.addr % P))]
+                            m.d.comb += [wr_w.data[q].eq(p.data[: self.word_width]) for q in range(P)]
                         with m.Case(Target.LABEL):
-                            m.d.comb += [wr_l.addr.eq(p.addr), wr_l.data.eq(p.data[: self.label_width]), wr_l.en.eq(1)]
+                            m.d.comb += [wr_l.addr.eq(p.addr // P), wr_l.en.eq(Const(1, P) << (p.addr % P))]
+                            m.d.comb += [wr_l.data[q].eq(p.data[: self.label_width]) for q in range(P)]
                         with m.Case(Target.THETA):
                             m.d.sync += theta.eq(p.data[:sw])
                         with m.Case(Target.COUNT):
                             m.d.sync += count.eq(Mux(p.data > C, C, p.data))
                 with m.Elif(self.rd.valid):
                     m.d.comb += self.rd.ready.eq(1)
-                    m.d.comb += raddr.eq(self.rd.payload.addr)
+                    m.d.comb += raddr.eq(self.rd.payload.addr // P)
                     m.d.sync += [haddr.eq(self.rd.payload.addr), rtarget.eq(self.rd.payload.target)]
                     m.next = "RDATA"
                 with m.Elif(self.i.valid):
@@ -318,7 +358,7 @@ class SFAMLearner(wiring.Component):
                         learn.eq(p.learn),
                         found.eq(0),
                         have_last.eq(0),
-                        j.eq(0),
+                        blk.eq(0),
                         thr.eq(Mux(p.learn, theta, 0)),
                     ]
                     bad = (p.label == 0) | (p.label > self.n_classes)
@@ -341,21 +381,19 @@ class SFAMLearner(wiring.Component):
                 with m.If(self.rdata.ready):
                     m.next = "IDLE"
             with m.State("SCAN"):
-                issuing = j < count
-                m.d.comb += raddr.eq(j)
-                m.d.sync += [vd.eq(issuing), jd.eq(j)]
+                issuing = blk * P < count
+                m.d.comb += raddr.eq(blk)
+                m.d.sync += [vd.eq(issuing), bd.eq(blk), best.eq(cur), found.eq(cur_found)]
                 with m.If(issuing):
-                    m.d.sync += j.eq(j + 1)
-                with m.If(vd & eligible & (~found | c_best.a_beats_b)):
-                    m.d.sync += [best.S.eq(S), best.W.eq(W), best.j.eq(jd), best_label.eq(rd_l.data), found.eq(1)]
-                with m.If(~issuing):  # the last word is compared in this cycle
+                    m.d.sync += blk.eq(blk + 1)
+                with m.If(~issuing):  # the last block is compared in this cycle
                     m.next = "DECIDE"
             with m.State("DECIDE"):
-                m.d.comb += raddr.eq(best.j)  # the winner's word, for the update
+                m.d.comb += raddr.eq(best.j // P)  # the winner's block, for the update
                 with m.If(~learn):
                     m.d.sync += result(
                         category=best.j,
-                        label=best_label,
+                        label=best.label,
                         outcome=Outcome.INFERRED,
                         unfamiliar=best.S < theta,
                     )
@@ -367,21 +405,21 @@ class SFAMLearner(wiring.Component):
                             refused.eq(refused + 1),
                         ]
                     with m.Else():
-                        m.d.comb += [
-                            wr_w.addr.eq(count),
-                            wr_w.data.w.eq(I),
-                            wr_w.data.norm.eq(spec.norm_I),
-                            wr_w.en.eq(1),
-                            wr_l.addr.eq(count),
-                            wr_l.data.eq(label),
-                            wr_l.en.eq(1),
-                        ]
+                        lane_en = Const(1, P) << (count % P)
+                        m.d.comb += [wr_w.addr.eq(count // P), wr_w.en.eq(lane_en), wr_l.addr.eq(count // P)]
+                        m.d.comb += [wr_l.en.eq(lane_en)]
+                        for q in range(P):
+                            m.d.comb += [
+                                wr_w.data[q].w.eq(I),
+                                wr_w.data[q].norm.eq(spec.norm_I),
+                                wr_l.data[q].eq(label),
+                            ]
                         m.d.sync += [
                             result(category=count, label=label, outcome=Outcome.COMMITTED, unfamiliar=0),
                             count.eq(count + 1),
                         ]
                     m.next = "OUT"
-                with m.Elif(best_label == label):
+                with m.Elif(best.label == label):
                     m.d.sync += result(category=best.j, label=label, outcome=Outcome.ACCEPTED, unfamiliar=0)
                     m.next = "UPDATE"
                 with m.Else():  # match tracking: the threshold just above this match, and search again
@@ -390,17 +428,20 @@ class SFAMLearner(wiring.Component):
                         last.eq(best),
                         have_last.eq(1),
                         found.eq(0),
-                        j.eq(0),
+                        blk.eq(0),
                     ]
                     m.next = "SCAN"
             with m.State("UPDATE"):
                 m.d.comb += [
-                    raddr.eq(best.j),
-                    wr_w.addr.eq(best.j),
-                    wr_w.data.norm.eq(best.S),
-                    wr_w.en.eq(1),
+                    raddr.eq(best.j // P),
+                    wr_w.addr.eq(best.j // P),
+                    wr_w.en.eq(Const(1, P) << (best.j % P)),
                 ]
-                m.d.comb += [wr_w.data.w[k].eq(Mux(I[k] < rd_w.data.w[k], I[k], rd_w.data.w[k])) for k in range(M2)]
+                for q in range(P):
+                    m.d.comb += wr_w.data[q].norm.eq(best.S)
+                    m.d.comb += [
+                        wr_w.data[q].w[k].eq(Mux(I[k] < best_word.w[k], I[k], best_word.w[k])) for k in range(M2)
+                    ]
                 m.next = "OUT"
             with m.State("OUT"):
                 m.d.comb += self.o.valid.eq(1)
@@ -409,11 +450,12 @@ class SFAMLearner(wiring.Component):
         return m
 
 
-def learn_latency(*, count: int, passes: int, outcome: Outcome) -> int:
+def learn_latency(*, count: int, passes: int, outcome: Outcome, parallel: int = 1) -> int:
     """Cycles from the one that accepts a command to the one that delivers its result, both
     included, at full rate (the design's figure; the tests measure it).
 
-    ``count``: the categories committed before the command; ``passes``: the scans of the search
+    ``count``: the categories committed before the command, read in ``ceil(count / parallel)``
+    blocks per scan; ``passes``: the scans of the search
     (1 + the match-tracking steps, and one more when the search is exhausted). A refused label or
     a sample into an empty memory is not searched (``passes = 0``). The next command is accepted
     the cycle after the result is delivered.
@@ -422,7 +464,7 @@ def learn_latency(*, count: int, passes: int, outcome: Outcome) -> int:
         return 2  # accept, result
     if count == 0:
         return 3  # accept, commit, result
-    return 1 + passes * (count + 2) + (outcome == Outcome.ACCEPTED) + 1
+    return 1 + passes * (-(-count // parallel) + 2) + (outcome == Outcome.ACCEPTED) + 1
 
 
 def learning_cycles(learner: SFAMLearner, X, y, *, learn: int = 1) -> dict:
@@ -452,7 +494,7 @@ def learning_cycles(learner: SFAMLearner, X, y, *, learn: int = 1) -> dict:
     return out
 
 
-def training_set_cycles(*, seed: int = 0, capacity=(16, 64)) -> dict:
+def training_set_cycles(*, seed: int = 0, capacity=(16, 64), parallel: int = 1) -> dict:
     """The learn cycles of FAMNN1 and FAMNN2 on the paper's training sets (the model of ``seed``,
     quantised), learnt from an empty memory in the simulated learner, with the outcomes checked
     against IntSFAM's. The figures of docs/learning-hw.md: ``python -m famnn.hw.learner``."""
@@ -467,7 +509,9 @@ def training_set_cycles(*, seed: int = 0, capacity=(16, 64)) -> dict:
         history = []
         net.fit(Xq, y, history=history)
         r = learning_cycles(
-            SFAMLearner(spec=spec, capacity=C, n_classes=n_classes, theta=net.theta, step=net.step), Xq, y
+            SFAMLearner(spec=spec, capacity=C, n_classes=n_classes, theta=net.theta, step=net.step, parallel=parallel),
+            Xq,
+            y,
         )
         expected = ["refused" if J < 0 else "committed" if new else "accepted" for _, J, new in history]
         cyc = np.asarray(r["cycles"])
@@ -475,19 +519,20 @@ def training_set_cycles(*, seed: int = 0, capacity=(16, 64)) -> dict:
         report[name] = {
             "samples": len(y),
             "capacity": C,
+            "parallel": parallel,
             "categories": net.n_categories,
             "outcomes_match_intsfam": r["outcome"] == expected,
             "cycles_total": int(cyc.sum()),
             "cycles_per_sample": {"mean": float(cyc.mean()), "median": float(np.median(cyc)), "max": int(cyc.max())},
             "cycles_accepted": {"median": float(np.median(acc)), "max": int(acc.max())},
-            "cycles_per_sample_bound_first_candidate": C + 5,
+            "cycles_per_sample_bound_first_candidate": -(-C // parallel) + 5,
         }
     return report
 
 
 if __name__ == "__main__":
-    rep = training_set_cycles()
-    for name, r in rep.items():
+    rep = {f"P={P}": training_set_cycles(parallel=P) for P in (1, 4, 16)}
+    for name, r in ((f"{k} {c}", v) for k, p in rep.items() for c, v in p.items()):
         c = r["cycles_per_sample"]
         print(
             f"{name}: {r['samples']} samples -> {r['categories']} categories (capacity {r['capacity']}), "

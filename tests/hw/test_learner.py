@@ -7,6 +7,7 @@ from amaranth import ClockDomain, Module
 from amaranth.back import verilog
 from amaranth.sim import Simulator
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from famnn.hw import streams
 from famnn.hw.learner import Outcome, SFAMLearner, Target, learn_latency, learning_cycles
@@ -25,9 +26,11 @@ TRAFFIC = [
 ]
 
 
-def learner_for(net: IntSFAM, *, capacity: int, n_classes: int, boot: bool = False) -> SFAMLearner:
+def learner_for(net: IntSFAM, *, capacity: int, n_classes: int, boot: bool = False, parallel: int = 1) -> SFAMLearner:
     kw = dict(weights=net.weights_, labels=net.labels_) if boot else {}
-    return SFAMLearner(spec=net.spec, capacity=capacity, n_classes=n_classes, theta=net.theta, step=net.step, **kw)
+    return SFAMLearner(
+        spec=net.spec, capacity=capacity, n_classes=n_classes, theta=net.theta, step=net.step, parallel=parallel, **kw
+    )
 
 
 def simulate(dut, X, y, *, learn=1, idle=0.0, backpressure=0.0, seed=5, host=None):
@@ -52,8 +55,7 @@ def simulate(dut, X, y, *, learn=1, idle=0.0, backpressure=0.0, seed=5, host=Non
         )
         out["rows"] = [(int(c), int(lab), Outcome(o), int(u)) for c, lab, o, u in t.rows]
         out["cycles"] = [d - a + 1 for a, d in zip(t.accepted, t.delivered)]
-        out["words"] = [ctx.get(dut.wmem.data[k]).as_value().value for k in range(dut.capacity)]
-        out["labels"] = [int(ctx.get(dut.lmem.data[k])) for k in range(dut.capacity)]
+        out["words"], out["labels"] = dut.contents(ctx)
         out["count"] = ctx.get(dut.count)
         out["refused"] = ctx.get(dut.refused)
 
@@ -119,8 +121,9 @@ def random_stream(seed, n, *, n_classes, bad_labels=True):
 # -- against IntSFAM, sample by sample -------------------------------------------------------------
 
 
+@pytest.mark.parametrize("parallel", [1, 5])
 @pytest.mark.parametrize("idle, backpressure", TRAFFIC)
-def test_random_stream_bit_exact(idle, backpressure):
+def test_random_stream_bit_exact(idle, backpressure, parallel):
     """Seeded random codes and labels (some out of range), a capacity that fills up: every result
     and the final memories equal IntSFAM's."""
     X, y = random_stream(3, 60, n_classes=5)
@@ -128,22 +131,26 @@ def test_random_stream_bit_exact(idle, backpressure):
     history = []
     net.fit(X, y, history=history)
     assert net.n_refused_ > 0 and net.n_categories == 12  # the stream exercises refusal and a full memory
-    out = simulate(learner_for(net, capacity=12, n_classes=5), X, y, idle=idle, backpressure=backpressure)
+    out = simulate(
+        learner_for(net, capacity=12, n_classes=5, parallel=parallel), X, y, idle=idle, backpressure=backpressure
+    )
     check_against(net, out, history, X, y, 12)
 
 
+@pytest.mark.parametrize("parallel", [1, 4])
 @pytest.mark.parametrize("rho", [0.0, 0.3, 0.8])
-def test_match_tracking_chains(rho):
+def test_match_tracking_chains(rho, parallel):
     """Many classes on overlapping inputs: searches that track through several wrong-label categories."""
     X, y = random_stream(11, 50, n_classes=8, bad_labels=False)
     net = IntSFAM(spec=SPEC, rho=rho, epsilon=1e-4, capacity=40, n_classes=8)
     history = []
     net.fit(X, y, history=history)
-    out = simulate(learner_for(net, capacity=40, n_classes=8), X, y)
+    out = simulate(learner_for(net, capacity=40, n_classes=8, parallel=parallel), X, y)
     check_against(net, out, history, X, y, 40)
 
 
-def test_step_zero():
+@pytest.mark.parametrize("parallel", [1, 3])
+def test_step_zero(parallel):
     """epsilon = 0: match tracking leaves the threshold at the match, so the pass keeps only the
     candidates after the last one tried."""
     X, y = random_stream(5, 50, n_classes=4, bad_labels=False)
@@ -151,12 +158,13 @@ def test_step_zero():
     assert net.step == 0
     history = []
     net.fit(X, y, history=history)
-    out = simulate(learner_for(net, capacity=30, n_classes=4), X, y)
+    out = simulate(learner_for(net, capacity=30, n_classes=4, parallel=parallel), X, y)
     check_against(net, out, history, X, y, 30)
 
 
+@pytest.mark.parametrize("parallel", [1, 4])
 @pytest.mark.parametrize("name, capacity, n_classes", [("famnn1", 16, 6), ("famnn2", 64, 30)])
-def test_paper_training_sets(trained, name, capacity, n_classes):
+def test_paper_training_sets(trained, name, capacity, n_classes, parallel):
     """The paper's FAMNN1 and FAMNN2 training sets, quantised, learnt in hardware from an empty
     memory: the models ``famnn train`` writes as ``fixed.trained``, result by result."""
     model, data = trained
@@ -166,22 +174,22 @@ def test_paper_training_sets(trained, name, capacity, n_classes):
     net = IntSFAM(spec=SPEC, rho=f.rho, epsilon=f.epsilon, capacity=capacity, n_classes=n_classes)
     history = []
     net.fit(Xq, y, history=history)
-    out = simulate(learner_for(net, capacity=capacity, n_classes=n_classes), Xq, y)
+    out = simulate(learner_for(net, capacity=capacity, n_classes=n_classes, parallel=parallel), Xq, y)
     check_against(net, out, history, Xq, y, capacity)
     ref = getattr(model.fixed["trained"], name)
     assert np.array_equal(net.weights_, ref.weights_) and np.array_equal(net.labels_, ref.labels_)
 
 
 @settings(max_examples=25, deadline=None)
-@given(labelled_codes(q_max=15, max_m=4, max_n=14))
-def test_hypothesis_streams(case):
+@given(labelled_codes(q_max=15, max_m=4, max_n=14), st.integers(1, 4))
+def test_hypothesis_streams(case, parallel):
     """Random codes (n = 4 bits, M = 1..4) and labels 0..3, label 0 out of range, a small capacity."""
     X, y, rho = case
     spec = FixedSpec(n=4, m=X.shape[1])
     net = IntSFAM(spec=spec, rho=rho, epsilon=1e-4, capacity=4, n_classes=3)
     history = []
     net.fit(X, y, history=history)
-    out = simulate(learner_for(net, capacity=4, n_classes=3), X, y)
+    out = simulate(learner_for(net, capacity=4, n_classes=3, parallel=parallel), X, y)
     check_against(net, out, history, X, y, 4)
 
 
@@ -201,7 +209,8 @@ def search_passes(net: IntSFAM, I, label) -> int:
     return passes
 
 
-def test_latency_is_the_design_figure():
+@pytest.mark.parametrize("parallel", [1, 3])
+def test_latency_is_the_design_figure(parallel):
     """Measured cycles per sample equal :func:`learn_latency` for every sample of a stream with
     refusals, commits, acceptances and match tracking."""
     X, y = random_stream(3, 60, n_classes=5)
@@ -216,10 +225,11 @@ def test_latency_is_the_design_figure():
         net.partial_fit(X[k : k + 1], y[k : k + 1], history=h)
         (_, J, created) = h[0]
         outcome = Outcome.REFUSED if J < 0 else Outcome.COMMITTED if created else Outcome.ACCEPTED
-        expected.append(learn_latency(count=count, passes=passes, outcome=outcome))
-    r = learning_cycles(SFAMLearner(spec=SPEC, capacity=C, n_classes=5, theta=net.theta, step=net.step), X, y)
+        expected.append(learn_latency(count=count, passes=passes, outcome=outcome, parallel=parallel))
+    dut = SFAMLearner(spec=SPEC, capacity=C, n_classes=5, theta=net.theta, step=net.step, parallel=parallel)
+    r = learning_cycles(dut, X, y)
     assert r["cycles"] == expected
-    assert max(expected) > C + 5  # some samples track through more than one pass
+    assert max(expected) > -(-C // parallel) + 5  # some samples track through more than one pass
 
 
 # -- corner cases by name --------------------------------------------------------------------------
@@ -250,14 +260,15 @@ def test_label_out_of_range_refused(bad):
     assert out["refused"] == 2 and out["count"] == 1
 
 
+@pytest.mark.parametrize("parallel", [1, 2])
 @pytest.mark.parametrize("label", [1, 2])
-def test_tie_goes_to_the_lower_index(label):
+def test_tie_goes_to_the_lower_index(label, parallel):
     """Two identical categories with different classes: the lower index is tried first; after a
     wrong label there, match tracking lifts the threshold above its twin's equal match."""
     w = np.concatenate([np.full(SPEC.m, 200), np.full(SPEC.m, SPEC.q_max - 600)])
     net = IntSFAM(spec=SPEC, rho=0.2, capacity=4, n_classes=2)
     net.weights_, net.labels_ = np.array([w, w]), np.array([1, 2])
-    dut = learner_for(net, capacity=4, n_classes=2, boot=True)
+    dut = learner_for(net, capacity=4, n_classes=2, boot=True, parallel=parallel)
     X, y = np.array([[400] * SPEC.m]), np.array([label])
     history = []
     net.partial_fit(X, y, history=history)
@@ -266,13 +277,14 @@ def test_tie_goes_to_the_lower_index(label):
     assert out["rows"][0][2] == (Outcome.ACCEPTED if label == 1 else Outcome.COMMITTED)
 
 
-def test_duplicate_inputs():
+@pytest.mark.parametrize("parallel", [1, 3])
+def test_duplicate_inputs(parallel):
     X = np.array([[512, 3, 1000, 0, 77]] * 4)
     y = np.array([1, 1, 2, 1])
     net = IntSFAM(spec=SPEC, rho=0.4, capacity=4, n_classes=2)
     history = []
     net.fit(X, y, history=history)
-    check_against(net, simulate(learner_for(net, capacity=4, n_classes=2), X, y), history, X, y, 4)
+    check_against(net, simulate(learner_for(net, capacity=4, n_classes=2, parallel=parallel), X, y), history, X, y, 4)
 
 
 def test_vigilance_boundary():
@@ -320,7 +332,8 @@ def test_inference_matches_explain(idle, backpressure):
     ]
 
 
-def test_boot_image_written_and_read_back(trained):
+@pytest.mark.parametrize("parallel", [1, 3])
+def test_boot_image_written_and_read_back(trained, parallel):
     """The famnn1 words of ``famnn.model.memory.image`` written through the host port into an empty
     learner, read back word for word, then inference equals the model's."""
     model, _ = trained
@@ -328,7 +341,7 @@ def test_boot_image_written_and_read_back(trained):
     img = memory.image(fixed)
     net = fixed.famnn1
     C = img.layouts["famnn1.w"].depth
-    dut = SFAMLearner(spec=SPEC, capacity=C, n_classes=6, theta=0, step=net.step)
+    dut = SFAMLearner(spec=SPEC, capacity=C, n_classes=6, theta=0, step=net.step, parallel=parallel)
     writes = [(Target.W, a, w) for a, w in enumerate(img.words["famnn1.w"])]
     writes += [(Target.LABEL, a, w) for a, w in enumerate(img.words["famnn1.label"])]
     writes += [(Target.THETA, 0, img.words["famnn1.theta"][0]), (Target.COUNT, 0, img.count["famnn1"])]
@@ -370,6 +383,8 @@ def test_parameters_are_checked():
         SFAMLearner(spec=SPEC, capacity=2, n_classes=2.0, theta=0, step=1)
     with pytest.raises(ValueError, match=r"^SFAMLearner theta must lie in \[0, 10230\], not 10231$"):
         SFAMLearner(spec=SPEC, capacity=2, n_classes=2, theta=10231, step=1)
+    with pytest.raises(ValueError, match=r"^SFAMLearner parallel must lie in \[1, 2\], not 3$"):
+        SFAMLearner(spec=SPEC, capacity=2, n_classes=2, theta=0, step=1, parallel=3)
     with pytest.raises(ValueError, match=r"^SFAMLearner holds 3 categories, more than its capacity 2$"):
         SFAMLearner(spec=SPEC, capacity=2, n_classes=2, theta=0, step=1, weights=np.zeros((3, 10)), labels=np.ones(3))
 
@@ -417,18 +432,24 @@ def test_host_write_waits_for_the_command_in_flight():
     assert seen == {"first": int(net.labels_[J]), "taken_before_result": False, "second": new_label}
 
 
-def test_verilog_generates():
-    """The learner converts to Verilog with its two memories (what a top will instantiate)."""
-    v = verilog.convert(
-        SFAMLearner(spec=SPEC, capacity=16, n_classes=6, theta=SPEC.vigilance_threshold(0.4), step=1),
-        name="sfam_learner",
+@pytest.mark.parametrize("parallel", [1, 4])
+def test_verilog_generates(parallel):
+    """The learner converts to Verilog with its two memories (what a top will instantiate): 16 / P
+    words of P categories each."""
+    dut = SFAMLearner(
+        spec=SPEC, capacity=16, n_classes=6, theta=SPEC.vigilance_threshold(0.4), step=1, parallel=parallel
     )
+    v = verilog.convert(dut, name="sfam_learner")
     assert "module sfam_learner" in v
-    width = 2 * SPEC.m * SPEC.n + SPEC.sum_width  # 114 bits: the weights, then the norm
-    assert f"reg [{width - 1}:0] wmem [15:0];" in v and "reg [2:0] lmem [15:0];" in v
+    width = parallel * (2 * SPEC.m * SPEC.n + SPEC.sum_width)  # 114 bits a category: the weights, then the norm
+    depth = 16 // parallel
+    assert (
+        f"reg [{width - 1}:0] wmem [{depth - 1}:0];" in v and f"reg [{3 * parallel - 1}:0] lmem [{depth - 1}:0];" in v
+    )
 
 
-def test_reset_in_the_middle_of_learning():
+@pytest.mark.parametrize("parallel", [1, 2])
+def test_reset_in_the_middle_of_learning(parallel):
     """A reset during a search aborts that sample and keeps every category learnt before it; the
     samples after the reset learn on top, as IntSFAM does without the aborted sample."""
     X, y = random_stream(13, 30, n_classes=4, bad_labels=False)
@@ -438,7 +459,7 @@ def test_reset_in_the_middle_of_learning():
     history = []
     net.fit(X[keep], y[keep], history=history)
     assert IntSFAM(spec=SPEC, rho=0.5, capacity=24, n_classes=4).fit(X[: k + 1], y[: k + 1]).n_categories >= 3
-    dut = learner_for(net, capacity=24, n_classes=4)
+    dut = learner_for(net, capacity=24, n_classes=4, parallel=parallel)
     top = Module()
     top.domains.sync = cd = ClockDomain("sync")
     top.submodules.dut = dut
@@ -459,8 +480,7 @@ def test_reset_in_the_middle_of_learning():
         out["refused_after_reset"] = ctx.get(dut.refused)
         rest = await streams.transfer(ctx, dut, items[k + 1 :], fields=[p.category, p.outcome])
         out["rows"] = [(int(c), Outcome(o)) for c, o in first.rows + rest.rows]
-        out["words"] = [ctx.get(dut.wmem.data[j]).as_value().value for j in range(dut.capacity)]
-        out["labels"] = [int(ctx.get(dut.lmem.data[j])) for j in range(dut.capacity)]
+        out["words"], out["labels"] = dut.contents(ctx)
         out["count"] = ctx.get(dut.count)
 
     sim = Simulator(top)
