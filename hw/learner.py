@@ -13,8 +13,8 @@ of :class:`famnn.model.fixed.IntSFAM` (docs/learning-hw.md):
 * none: a new category ``w = I`` (norm ``M Q``) if ``count < capacity``; else the sample is
   refused and nothing is written. A label outside ``1 .. n_classes`` is refused before any search.
 
-The search is a sequence of passes over the committed categories, one category per clock from a
-single read port. A pass finds the best candidate, in the order above, among those with
+The search is a sequence of passes over the committed categories, ``P`` categories (one memory
+word) per clock from a single read port. A pass finds the best candidate, in the order above, among those with
 ``S_j >= thr``; since ``thr`` rises above every candidate already tried (``step >= 1``), that is
 the next candidate the sequential search would try. With ``step = 0`` a tried candidate could
 resonate again, so the pass also keeps only candidates after the last one tried in the order.
@@ -86,6 +86,9 @@ class SFAMLearner(wiring.Component):
         The vigilance threshold at reset, ``spec.vigilance_threshold(rho)``; a host write changes it.
     step : int >= 0
         The match-tracking step ``spec.tracking_step(epsilon)``, fixed at generation.
+    parallel : int in [1, capacity]
+        ``P``, the categories compared per clock: each memory word holds ``P`` categories
+        (category ``j`` in word ``j // P``, lane ``j % P``), ``ceil(C / P)`` words.
     weights, labels : optional
         The categories the core boots with (``count`` of them, at most ``C``): ``(count, 2M)`` codes
         and ``(count,)`` classes. Default: none (an empty memory, ``count = 0``).
