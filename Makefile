@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 DEMO   ?= build/demo
 JOBS   ?= 2
 
-.PHONY: demo test test-slow lint clean venv sweep bench
+.PHONY: demo test test-slow lint clean venv sweep bench formal
 
 venv: $(STAMP)
 
@@ -46,6 +46,12 @@ bench: $(STAMP)
 	$(BIN)/famnn bench --model $(DEMO)/model --out $(DEMO)/bench-speed --repeats 3
 	$(BIN)/famnn sweep-hw --model $(DEMO)/model --out $(DEMO)/sweep-hw
 	$(BIN)/famnn fpga-claim --model $(DEMO)/model --out $(DEMO)/fpga-claim
+
+# Formal proofs (docs/formal.md): the quick set of make test plus the shipped widths, classifiers and
+# famnn_nav at P=1 and P=all; each with its mutations. Writes formal_report.json and .md.
+formal: $(STAMP)
+	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
+	$(BIN)/famnn formal --model $(DEMO)/model --out $(DEMO)/formal --full
 
 # The layers of docs/architecture.md: lint-imports checks the contract in pyproject.toml.
 test: $(STAMP)

@@ -757,6 +757,34 @@ def bench_cmd(model_dir: Path, out: Path, repeats: int, quick: bool):
     click.echo(f"report: {out / 'bench_report.json'}")
 
 
+@main.command("formal")
+@OUT
+@click.option(
+    "--model",
+    "model_dir",
+    default=None,
+    type=click.Path(path_type=Path),
+    help="A trained model: adds famnn_nav's stream contracts, and with --full its widths and classifiers.",
+)
+@click.option("--full", is_flag=True, help="The whole set of make formal (the shipped widths and classifiers).")
+@click.option("--solver", default="boolector", show_default=True, type=click.Choice(["boolector", "z3"]))
+@click.option("--timeout", default=600, show_default=True, type=click.IntRange(min=1), help="Seconds per slow proof.")
+@click.option("--no-mutations", is_flag=True, help="Skip the mutation runs (each proof's check that it can fail).")
+def formal_cmd(out: Path, model_dir: Path | None, full: bool, solver: str, timeout: int, no_mutations: bool):
+    """Prove the hardware's properties with yowasp-sby; write formal_report.json and formal_report.md."""
+    from famnn.sim.studies.formal import checks, formal_table, run_checks, write_formal  # see the note at the top
+
+    fixed = None if model_dir is None else _load_model(model_dir).fixed["quantised"]
+    report = run_checks(
+        checks(full=full, fixed=fixed, timeout=timeout), out=out, solver=solver, mutations=not no_mutations
+    )
+    write_formal(report, out)
+    click.echo(formal_table(report))
+    click.echo(f"report: {out / 'formal_report.json'}")
+    if report["summary"]["unexpected"]:
+        raise click.ClickException(f"{report['summary']['unexpected']} properties did not have their expected status")
+
+
 def bench_table(r: dict) -> str:
     def f(x):
         return f"{x['per_s']:>12,.0f}/s  [{x['min_per_s']:,.0f} .. {x['max_per_s']:,.0f}]"

@@ -1,0 +1,413 @@
+"""The formal specs of famnn's hardware: what :mod:`famnn.hw.formal` proves (docs/formal.md).
+
+Three kinds, each a function that returns an Amaranth spec (a design with named asserts) and
+takes ``mutation``, a known bug to inject, so that a test can check that the proof then fails:
+
+* **against a naive reference** - :func:`complement_coder_spec`, :func:`min_sum_spec`,
+  :func:`choice_spec`, :func:`vigilance_spec`: the component and a combinational description
+  written straight from the paper's equations, on free inputs (every input value), one assert
+  that the two agree. Checked by BMC of depth 1 (combinational: complete).
+* **equivalence across P** - :func:`p_equivalence_spec`: the classifier at ``P = 1`` and at
+  ``P = k`` take the same free input stream in lockstep, with no back-pressure; the faster one's
+  output is delayed by the difference in latency, and then in every cycle the valids agree and,
+  when valid, the whole result (label, category, unfamiliar flag, tag). Checked by k-induction
+  (every input sequence, every reachable state, any reset).
+* **stream contracts** - :func:`stream_contract_spec`: on a design with one stream in and one
+  out (``famnn_nav``, a classifier), with free input valid/payload, output ready and reset:
+  ``valid_held`` (valid, once high, stays high until ready), ``payload_stable`` (the payload is
+  unchanged while valid and not ready), ``no_accept_in_reset`` (no input transfer while reset is
+  high) and ``no_duplicate`` (never more outputs delivered than inputs accepted since reset).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from fractions import Fraction
+
+import numpy as np
+from amaranth import Module, Mux, ResetSignal, Signal, unsigned
+from amaranth.hdl import Assert, Assume
+from amaranth.lib import data, wiring
+from amaranth.lib.wiring import In
+
+from famnn.hw import pipeline as hw_pipeline
+from famnn.hw import sfam as hw_sfam
+from famnn.hw import top as hw_top
+from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, FAMNNClassifier, MinSum, VigilanceTest
+from famnn.model.core.fixedpoint import FixedSpec, exact_fraction
+from famnn.model.fixed import IntSFAM
+
+RESULT_FIELDS = ("label", "category", "unfamiliar", "tag")
+
+
+class Harness(wiring.Component):
+    """Free inputs of the given shapes; ``build(m, harness)`` adds the designs and the asserts."""
+
+    def __init__(self, inputs: dict, build):
+        self._build = build
+        super().__init__({k: In(v) for k, v in inputs.items()})
+
+    def elaborate(self, platform):
+        m = Module()
+        self._build(m, self)
+        return m
+
+
+def _check_mutation(mutation, allowed, owner):
+    if mutation is not None and mutation not in allowed:
+        raise ValueError(f"{owner} mutation must be None or one of {tuple(allowed)}, not {mutation!r}")
+
+
+# -- mutants: each a known bug that some proof must catch ----------------------------------------
+
+
+class _CoderOffByOne(ComplementCoder):
+    """Complement coding with ``Q + 1 - x`` (an off-by-one complement)."""
+
+    def elaborate(self, platform):
+        m = Module()
+        M = self.spec.m
+        for k in range(M):
+            m.d.comb += [self.i[k].eq(self.x[k]), self.i[M + k].eq(self.spec.q_max + 1 - self.x[k])]
+        return m
+
+
+class _MinSumFlipped(MinSum):
+    """``min`` written with the comparison flipped (a max in the last component)."""
+
+    def elaborate(self, platform):
+        m = Module()
+        M2 = 2 * self.spec.m
+        terms = [Mux(self.i[k] < self.w[k], self.i[k], self.w[k]) for k in range(M2 - 1)]
+        terms.append(Mux(self.i[M2 - 1] > self.w[M2 - 1], self.i[M2 - 1], self.w[M2 - 1]))
+        m.d.comb += self.s.eq(hw_pipeline.adder_tree(terms))
+        return m
+
+
+class _ChoiceTieWins(ChoiceCompare):
+    """Equal choices and equal matches counted as a win (``>=`` for ``>`` on the match)."""
+
+    def elaborate(self, platform):
+        m = Module()
+        same = self.x_a == self.x_b
+        m.d.comb += [
+            self.a_beats_b.eq((self.x_a > self.x_b) | (same & (self.s_a >= self.s_b))),
+            self.tie.eq(same & (self.s_a == self.s_b)),
+        ]
+        return m
+
+
+class _OutputRegisterNoStall(hw_pipeline.OutputRegister):
+    """An output register that ignores ``o.ready`` (the dropped stall): it loads every result."""
+
+    def elaborate(self, platform):
+        m = Module()
+        m.d.comb += self.i.ready.eq(1)
+        with m.If(self.o.valid & self.o.ready):
+            m.d.sync += self.o.valid.eq(0)
+        with m.If(self.i.valid):
+            m.d.sync += [self.o.valid.eq(1), self.o.payload.eq(self.i.payload)]
+        return m
+
+
+class _OutputRegisterValidDrop(hw_pipeline.OutputRegister):
+    """An output register that withdraws valid after one cycle, taken or not."""
+
+    def elaborate(self, platform):
+        m = Module()
+        m.d.comb += self.i.ready.eq(~self.o.valid | self.o.ready)
+        m.d.sync += self.o.valid.eq(0)
+        with m.If(self.i.valid & self.i.ready):
+            m.d.sync += [self.o.valid.eq(1), self.o.payload.eq(self.i.payload)]
+        return m
+
+
+class _OutputRegisterRepeat(hw_pipeline.OutputRegister):
+    """An output register that keeps valid after a transfer (each result delivered twice)."""
+
+    def elaborate(self, platform):
+        m = Module()
+        m.d.comb += self.i.ready.eq(~self.o.valid | self.o.ready)
+        repeat = Signal()
+        with m.If(self.o.valid & self.o.ready):
+            m.d.sync += [self.o.valid.eq(~repeat), repeat.eq(~repeat)]
+        with m.If(self.i.valid & self.i.ready):
+            m.d.sync += [self.o.valid.eq(1), self.o.payload.eq(self.i.payload), repeat.eq(0)]
+        return m
+
+
+@contextlib.contextmanager
+def _patched(module, name, value):
+    old = getattr(module, name)
+    setattr(module, name, value)
+    try:
+        yield
+    finally:
+        setattr(module, name, old)
+
+
+def _mutated(dut, patches):
+    """``dut``, elaborated with each ``(module, name, value)`` of ``patches`` in place.
+
+    A design builds its components inside ``elaborate``, so a component class replaced there
+    (``famnn.hw.sfam.ChoiceCompare``, ``famnn.hw.top.OutputRegister``) becomes the mutant in it.
+    """
+    elaborate = dut.elaborate
+
+    def patched_elaborate(platform):
+        with contextlib.ExitStack() as stack:
+            for p in patches:
+                stack.enter_context(_patched(*p))
+            return elaborate(platform)
+
+    dut.elaborate = patched_elaborate
+    return dut
+
+
+# -- 1. against a naive reference ----------------------------------------------------------------
+
+
+def complement_coder_spec(spec: FixedSpec, *, mutation: str | None = None) -> Harness:
+    """``ComplementCoder`` against ``I = [x, 1 - x]``: in codes, ``I_{M+k} = Q - x_k`` (all x)."""
+    _check_mutation(mutation, ("off_by_one",), "complement_coder_spec")
+    M, Q = spec.m, spec.q_max
+
+    def build(m, h):
+        m.submodules.dut = dut = (_CoderOffByOne if mutation else ComplementCoder)(spec=spec)
+        m.d.comb += dut.x.eq(h.x)
+        ok = []
+        for k in range(M):
+            # 1 - x in codes: the integer Q - x, in an unbounded (wide) expression.
+            ok += [dut.i[k] == h.x[k], dut.i[M + k] == Q - h.x[k]]
+        m.d.comb += Assert(_all(ok), "complement_coder")
+
+    return Harness({"x": data.ArrayLayout(unsigned(spec.n), M)}, build)
+
+
+def _all(terms):
+    out = terms[0]
+    for t in terms[1:]:
+        out = out & t
+    return out
+
+
+def min_sum_spec(spec: FixedSpec, *, mutation: str | None = None) -> Harness:
+    """``MinSum`` against ``|I ^ w| = sum_k min(I_k, w_k)``: a running sum of minima (all I, w)."""
+    _check_mutation(mutation, ("flipped_compare",), "min_sum_spec")
+    M2 = 2 * spec.m
+    row = data.ArrayLayout(unsigned(spec.n), M2)
+
+    def build(m, h):
+        m.submodules.dut = dut = (_MinSumFlipped if mutation else MinSum)(spec=spec)
+        m.d.comb += [dut.i.eq(h.i), dut.w.eq(h.w)]
+        total = 0
+        for k in range(M2):
+            a, b = h.i[k], h.w[k]
+            total = total + Mux(a <= b, a, b)  # min(a, b), written the other way round from the DUT
+        m.d.comb += Assert(dut.s == total, "min_sum")
+
+    return Harness({"i": row, "w": row}, build)
+
+
+CHOICE_FORMS = ("direct", "expanded")
+
+
+def choice_spec(spec: FixedSpec, *, form: str = "expanded", mutation: str | None = None) -> Harness:
+    """``CrossProducts`` then ``ChoiceCompare`` against the paper's choice ``T = S / (alpha + W)``.
+
+    For every ``S_a, W_a, S_b, W_b`` in ``[0, sum_max]`` (the values a match and a size can
+    take): a beats b iff ``T_a > T_b`` for a small ``alpha > 0``, and ``tie`` iff ``T_a = T_b``.
+    With ``alpha = 1 / K``, ``T_a > T_b`` is ``S_a (1 + K W_b) > S_b (1 + K W_a)``; any
+    ``K > sum_max`` gives the order of every smaller ``alpha`` (a difference of cross products
+    is at least 1 and outweighs ``|S_a - S_b| / K < 1``).
+
+    ``form="direct"``: that inequality as written, ``K = sum_max + 1``; the solver then proves
+    two multipliers equal to the design's and is practical only at small widths (n = 2, M = 2:
+    seconds; n = 4, M = 2: over 300 s). ``form="expanded"``: ``S_a + 2^sw (S_a W_b) >
+    S_b + 2^sw (S_b W_a)``, ``K = 2^sw`` (``sw`` = ``sum_width``), with the products in
+    ``product_width`` bits, which hold ``sum_max^2``; yosys merges them with the design's own
+    multipliers, so the proof checks everything but the multipliers (yosys's ``$mul``, trusted).
+    """
+    _check_mutation(mutation, ("tie_wins",), "choice_spec")
+    if form not in CHOICE_FORMS:
+        raise ValueError(f"choice_spec form must be one of {CHOICE_FORMS}, not {form!r}")
+    sw, smax, pw = unsigned(spec.sum_width), spec.sum_max, spec.product_width
+
+    def build(m, h):
+        m.submodules.cross = cross = CrossProducts(spec=spec)
+        m.submodules.dut = dut = (_ChoiceTieWins if mutation else ChoiceCompare)(spec=spec)
+        m.d.comb += [cross.s_a.eq(h.s_a), cross.w_a.eq(h.w_a), cross.s_b.eq(h.s_b), cross.w_b.eq(h.w_b)]
+        m.d.comb += [dut.x_a.eq(cross.x_a), dut.x_b.eq(cross.x_b), dut.s_a.eq(h.s_a), dut.s_b.eq(h.s_b)]
+        m.d.comb += Assume((h.s_a <= smax) & (h.w_a <= smax) & (h.s_b <= smax) & (h.w_b <= smax))
+        if form == "direct":
+            K = smax + 1
+            t_a, t_b = h.s_a * (1 + K * h.w_b), h.s_b * (1 + K * h.w_a)
+        else:
+            x_a, x_b = Signal(pw, name="ref_x_a"), Signal(pw, name="ref_x_b")
+            m.d.comb += [x_a.eq(h.s_a * h.w_b), x_b.eq(h.s_b * h.w_a)]
+            t_a, t_b = h.s_a + (x_a << spec.sum_width), h.s_b + (x_b << spec.sum_width)
+        m.d.comb += Assert((dut.a_beats_b == (t_a > t_b)) & (dut.tie == (t_a == t_b)), "choice")
+
+    return Harness({"s_a": sw, "w_a": sw, "s_b": sw, "w_b": sw}, build)
+
+
+def vigilance_spec(spec: FixedSpec, *, rho: float, mutation: str | None = None) -> Harness:
+    """``VigilanceTest(theta = spec.vigilance_threshold(rho))`` against ``|I ^ w| / |I| >= rho``.
+
+    ``|I| = M Q``, ``rho = p / q`` (the decimal written): ``q S >= p M Q``, for every ``S``.
+    """
+    _check_mutation(mutation, ("off_by_one",), "vigilance_spec")
+    theta = spec.vigilance_threshold(rho) + (1 if mutation else 0)
+    fr: Fraction = exact_fraction(rho)
+
+    def build(m, h):
+        m.submodules.dut = dut = VigilanceTest(spec=spec, theta=min(theta, spec.sum_max))
+        m.d.comb += dut.s.eq(h.s)
+        m.d.comb += Assert(dut.resonant == (h.s * fr.denominator >= fr.numerator * spec.norm_I), "vigilance")
+
+    return Harness({"s": unsigned(spec.sum_width)}, build)
+
+
+# -- 2. equivalence across P -----------------------------------------------------------------------
+
+
+def random_net(spec: FixedSpec, *, n_categories: int, n_classes: int, seed: int, rho: float = 0.5) -> IntSFAM:
+    """A classifier's weights as fast learning leaves them (``w_k + w_{M+k} <= Q``), drawn at random.
+
+    The last category repeats the first one's weights under another label, so that full ties of
+    the choice occur (a tie-break bug is then visible for the inputs that category wins).
+    """
+    rng = np.random.default_rng(seed)
+    Q, M = spec.q_max, spec.m
+    lo, hi = rng.integers(0, Q + 1, size=(2, n_categories, M))
+    u, v = np.minimum(lo, hi), np.maximum(lo, hi)
+    net = IntSFAM(spec=spec, rho=rho)
+    net.weights_ = np.concatenate([u, Q - v], axis=1).astype(np.int64)
+    net.labels_ = rng.integers(1, n_classes + 1, size=n_categories).astype(np.int64)
+    if n_categories > 1:
+        net.weights_[-1] = net.weights_[0]
+        net.labels_[-1] = net.labels_[0] % n_classes + 1
+    return net
+
+
+def p_equivalence_spec(
+    spec: FixedSpec, net: IntSFAM, *, n_classes: int, parallel: int, tag_width: int = 1, mutation: str | None = None
+) -> Harness:
+    """The classifier at ``P = 1`` and at ``P = parallel`` on one input stream, in lockstep.
+
+    Both take each input in the same cycle (a fork: valid to each only when the other is ready),
+    neither sees back-pressure, so each has its fixed latency; the faster one's output is delayed
+    by the difference. Asserts: ``eq_valid`` (the valids agree in every cycle), and ``eq_label``,
+    ``eq_category``, ``eq_unfamiliar``, ``eq_tag`` (the results agree whenever valid).
+    ``mutation="tie_wins"``: the ``P = parallel`` classifier breaks full ties to the later category.
+    """
+    _check_mutation(mutation, ("tie_wins",), "p_equivalence_spec")
+    kw = dict(spec=spec, net=net, n_classes=n_classes, tag_width=tag_width)
+    a = FAMNNClassifier(parallel=1, **kw)
+    b = FAMNNClassifier(parallel=parallel, **kw)
+    if mutation:
+        b = _mutated(b, [(hw_sfam, "ChoiceCompare", _ChoiceTieWins)])
+    tw = max(1, tag_width)
+
+    def build(m, h):
+        m.submodules.a, m.submodules.b = a, b
+        m.d.comb += [
+            a.i.payload.x.eq(h.x),
+            b.i.payload.x.eq(h.x),
+            a.i.payload.tag.eq(h.tag),
+            b.i.payload.tag.eq(h.tag),
+            a.i.valid.eq(h.i_valid & b.i.ready),
+            b.i.valid.eq(h.i_valid & a.i.ready),
+            a.o.ready.eq(1),
+            b.o.ready.eq(1),
+        ]
+        slow, fast = (a, b) if a.latency >= b.latency else (b, a)
+        v, p = fast.o.valid, fast.o.payload
+        for k in range(slow.latency - fast.latency):
+            v_, p_ = Signal(name=f"dly{k}_valid"), Signal.like(fast.o.payload, name=f"dly{k}_payload")
+            m.d.sync += [v_.eq(v), p_.eq(p)]
+            v, p = v_, p_
+        m.d.comb += Assert(slow.o.valid == v, "eq_valid")
+        with m.If(slow.o.valid):
+            for f in RESULT_FIELDS:
+                m.d.comb += Assert(getattr(slow.o.payload, f) == getattr(p, f), f"eq_{f}")
+
+    h = Harness({"i_valid": 1, "x": data.ArrayLayout(unsigned(spec.n), spec.m), "tag": unsigned(tw)}, build)
+    h.latency = max(a.latency, b.latency)
+    return h
+
+
+# -- 3. stream contracts ---------------------------------------------------------------------------
+
+STREAM_PROPERTIES = ("valid_held", "payload_stable", "no_accept_in_reset", "no_duplicate")
+STREAM_MUTATIONS = {
+    # mutation: (the output register that replaces the design's last one, the property it breaks)
+    "dropped_stall": (_OutputRegisterNoStall, "payload_stable"),
+    "valid_drop": (_OutputRegisterValidDrop, "valid_held"),
+    "repeat": (_OutputRegisterRepeat, "no_duplicate"),
+}
+
+
+class _ResetGated(wiring.Component):
+    """``dut`` with its input ready forced low during reset (the fix issue 14 asks for)."""
+
+    def __init__(self, dut):
+        self.dut = dut
+        super().__init__(dut.signature)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.dut = dut = self.dut
+        wiring.connect(m, dut.o, wiring.flipped(self.o))
+        m.d.comb += [
+            dut.i.payload.eq(self.i.payload),
+            dut.i.valid.eq(self.i.valid & ~ResetSignal()),
+            self.i.ready.eq(dut.i.ready & ~ResetSignal()),
+        ]
+        return m
+
+
+def stream_contract_spec(make_dut, *, count_width: int = 4, mutation: str | None = None, reset_gated=False):
+    """The stream contracts on ``make_dut()``, a design with a stream ``i`` in and ``o`` out.
+
+    ``mutation`` (one of :data:`STREAM_MUTATIONS`) replaces the design's last output register
+    (the one of :mod:`famnn.hw.top` for famnn_nav, of :mod:`famnn.hw.sfam` for a classifier)
+    while it elaborates. ``reset_gated`` wraps it in :class:`_ResetGated`.
+    ``no_duplicate`` counts transfers modulo ``2 ** count_width`` since the last reset, so it is
+    exact for the first ``2 ** count_width - 1`` inputs of a BMC run.
+    """
+    _check_mutation(mutation, STREAM_MUTATIONS, "stream_contract_spec")
+    if mutation is None:
+        dut = make_dut()
+    else:
+        reg = STREAM_MUTATIONS[mutation][0]
+        dut = make_dut()
+        # Only the top's own output register: famnn_nav's is famnn.hw.top's, a classifier's
+        # famnn.hw.sfam's (the classifiers inside famnn_nav elaborate later, unpatched).
+        dut = _mutated(dut, [(hw_top if isinstance(dut, hw_top.FamnnNav) else hw_sfam, "OutputRegister", reg)])
+    if reset_gated:
+        dut = _ResetGated(dut)
+    width = len(dut.i.payload.as_value())
+
+    def build(m, h):
+        m.submodules.dut = dut
+        m.d.comb += [dut.i.valid.eq(h.i_valid), dut.i.payload.eq(h.i_payload), dut.o.ready.eq(h.o_ready)]
+        rst = ResetSignal()
+        # One cycle of history, in the same domain: cleared by a reset, so after one the checks
+        # of a held output are vacuous for a cycle.
+        was_stalled = Signal(name="was_stalled")
+        was_payload = Signal.like(dut.o.payload, name="was_payload")
+        m.d.sync += [was_stalled.eq(dut.o.valid & ~dut.o.ready), was_payload.eq(dut.o.payload)]
+        with m.If(was_stalled):
+            m.d.comb += Assert(dut.o.valid, "valid_held")
+            m.d.comb += Assert(dut.o.payload.as_value() == was_payload.as_value(), "payload_stable")
+        with m.If(rst):
+            m.d.comb += Assert(~(dut.i.valid & dut.i.ready), "no_accept_in_reset")
+        accepted = Signal(count_width, name="accepted")
+        delivered = Signal(count_width, name="delivered")
+        took, gave = dut.i.valid & dut.i.ready, dut.o.valid & dut.o.ready
+        m.d.sync += [accepted.eq(accepted + took), delivered.eq(delivered + gave)]
+        with m.If(~rst):
+            m.d.comb += Assert((delivered + gave) <= (accepted + took), "no_duplicate")
+
+    return Harness({"i_valid": 1, "i_payload": unsigned(width), "o_ready": 1}, build)

@@ -1,0 +1,316 @@
+"""The formal proofs of the hardware, run and reported (``famnn formal``, docs/formal.md).
+
+:func:`checks` lists what is proved: each :class:`Check` is one spec of :mod:`famnn.hw.proofs`
+at one configuration, with the mutations that must make it fail. :func:`run_checks` proves each
+property with :func:`famnn.hw.formal.prove`, then each mutation, and returns the report that
+:func:`write_formal` writes as ``formal_report.json`` and ``formal_report.md``.
+
+Two sets: ``quick`` (small widths and categories; what ``make test`` runs, a few minutes) and
+the full set of ``make formal`` (adds the shipped spec's widths, the shipped classifiers and
+famnn_nav at every ``P``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from tqdm import tqdm
+
+from famnn.hw import formal, proofs
+from famnn.hw.sfam import FAMNNClassifier
+from famnn.hw.top import FamnnNav
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.core.io import atomic_write_text
+from famnn.model.fixed import FixedModel
+
+# Properties that fail on the current design, each with the issue that will fix it. Their
+# expected status is FAIL: a counterexample is recorded, and a pass would be reported as a change.
+KNOWN_FAILING = {
+    "no_accept_in_reset": "issue 14: i.ready is high during reset (an input offered then is taken and lost)",
+}
+
+
+@dataclasses.dataclass
+class Check:
+    """One spec at one configuration.
+
+    ``build(mutation)`` returns the spec; ``mutations`` maps each mutation to the property it must
+    break; ``known_failing`` the properties that fail on the current design, with the reason.
+    """
+
+    name: str
+    group: str
+    config: str
+    build: Callable
+    mode: str
+    depth: int
+    mutations: dict = dataclasses.field(default_factory=dict)
+    known_failing: dict = dataclasses.field(default_factory=dict)
+    timeout: int | None = None
+
+
+SMALL = dict(n=4, m=2, n_categories=8, n_classes=6, seed=1)
+
+
+def small_net():
+    spec = FixedSpec(n=SMALL["n"], m=SMALL["m"])
+    return spec, proofs.random_net(
+        spec, n_categories=SMALL["n_categories"], n_classes=SMALL["n_classes"], seed=SMALL["seed"]
+    )
+
+
+def _reference_checks(spec: FixedSpec, rhos, *, direct: FixedSpec | None) -> list[Check]:
+    cfg = f"n={spec.n} M={spec.m}"
+    out = [
+        Check(
+            "complement_coder",
+            "reference",
+            cfg,
+            lambda mu: proofs.complement_coder_spec(spec, mutation=mu),
+            "bmc",
+            1,
+            {"off_by_one": "complement_coder"},
+        ),
+        Check(
+            "min_sum",
+            "reference",
+            cfg,
+            lambda mu: proofs.min_sum_spec(spec, mutation=mu),
+            "bmc",
+            1,
+            {"flipped_compare": "min_sum"},
+        ),
+        Check(
+            "choice",
+            "reference",
+            cfg + " expanded",
+            lambda mu: proofs.choice_spec(spec, form="expanded", mutation=mu),
+            "bmc",
+            1,
+            {"tie_wins": "choice"},
+        ),
+    ]
+    if direct is not None:
+        out.append(
+            Check(
+                "choice",
+                "reference",
+                f"n={direct.n} M={direct.m} direct",
+                lambda mu: proofs.choice_spec(direct, form="direct", mutation=mu),
+                "bmc",
+                1,
+                {"tie_wins": "choice"},
+            )
+        )
+    for rho in rhos:
+        out.append(
+            Check(
+                "vigilance",
+                "reference",
+                f"{cfg} rho={rho}",
+                lambda mu, rho=rho: proofs.vigilance_spec(spec, rho=rho, mutation=mu),
+                "bmc",
+                1,
+                {"off_by_one": "vigilance"},
+            )
+        )
+    return out
+
+
+def _p_checks(spec, net, n_classes, parallels, *, label, tag_width=1, mutate_at=None, timeout=None) -> list[Check]:
+    out = []
+    for P in parallels:
+        lat = max(
+            FAMNNClassifier(spec=spec, net=net, n_classes=n_classes, parallel=p, tag_width=tag_width).latency
+            for p in (1, P)
+        )
+        out.append(
+            Check(
+                "p_equivalence",
+                "p_equivalence",
+                f"{label} C={net.n_categories} P={P} vs P=1",
+                lambda mu, P=P: proofs.p_equivalence_spec(
+                    spec, net, n_classes=n_classes, parallel=P, tag_width=tag_width, mutation=mu
+                ),
+                "prove",
+                lat + 2,
+                {"tie_wins": "eq_category"} if P == mutate_at else {},
+                timeout=timeout,
+            )
+        )
+    return out
+
+
+def _stream_checks(make_dut, *, name, config, depth=3) -> list[Check]:
+    return [
+        Check(
+            name,
+            "stream",
+            config,
+            lambda mu: proofs.stream_contract_spec(make_dut, mutation=mu),
+            "prove",
+            depth,
+            {mu: prop for mu, (_, prop) in proofs.STREAM_MUTATIONS.items()},
+            known_failing=dict(KNOWN_FAILING),
+        )
+    ]
+
+
+def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -> list[Check]:
+    """The checks of the quick set, or with ``full`` the set of ``make formal``.
+
+    ``fixed``: the shipped integer model (famnn_nav's stream contracts, and in the full set the
+    reference proofs at its widths and the P-equivalence of its classifiers); without it, those
+    are left out.
+    """
+    spec, net = small_net()
+    nc = SMALL["n_classes"]
+    out = _reference_checks(spec, [0.5, 0.7], direct=FixedSpec(n=2, m=2))
+    out += _p_checks(spec, net, nc, [2, 4, 8], label=f"n={spec.n} M={spec.m}", mutate_at=4)
+    out += _stream_checks(
+        lambda: FAMNNClassifier(spec=spec, net=net, n_classes=nc, parallel=2),
+        name="classifier",
+        config=f"n={spec.n} M={spec.m} C={net.n_categories} P=2",
+    )
+    if fixed is not None:
+        out += _stream_checks(
+            lambda: FamnnNav(fixed=fixed, parallel="all"), name="famnn_nav", config=f"shipped n={fixed.spec.n} P=all"
+        )
+    if not full:
+        return out
+    if fixed is not None:
+        fs = fixed.spec
+        out += _reference_checks(fs, sorted({fixed.famnn1.rho, fixed.famnn2.rho}), direct=FixedSpec(n=3, m=2))
+        out += _stream_checks(
+            lambda: FamnnNav(fixed=fixed, parallel=1), name="famnn_nav", config=f"shipped n={fs.n} P=1"
+        )
+        c1 = fixed.famnn1.n_categories
+        out += _p_checks(fs, fixed.famnn1, S.N_TARGET_CLASSES, [c1], label=f"shipped FAMNN1 n={fs.n}", timeout=timeout)
+        c2 = fixed.famnn2.n_categories
+        out += _p_checks(
+            fs,
+            fixed.famnn2,
+            S.N_OBSTACLE_CLASSES,
+            [math.ceil(c2 / 4)],
+            label=f"shipped FAMNN2 n={fs.n}",
+            tag_width=2,
+            timeout=timeout,
+        )
+    return out
+
+
+def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason: str | None, out: Path) -> dict:
+    vcd = None
+    if res.vcd:
+        try:
+            vcd = str(Path(res.vcd).relative_to(out.resolve()))
+        except ValueError:
+            vcd = res.vcd
+    return {
+        "check": check.name,
+        "group": check.group,
+        "config": check.config,
+        "mutation": mutation,
+        "property": res.prop,
+        "mode": res.mode,
+        "depth": res.depth,
+        "solver": res.solver,
+        "expected": expected,
+        "status": res.status,
+        "ok": res.status == expected,
+        "cex_depth": res.cex_depth,
+        "vcd": vcd,
+        "induction_only": res.induction_only,
+        "shared_run": res.shared,
+        "time_s": res.time_s,
+        "note": reason,
+    }
+
+
+def run_checks(
+    items: list[Check], *, out, solver: str = "boolector", mutations: bool = True, progress: bool = True
+) -> dict:
+    """Prove every property of every check, then each mutation (only its target property).
+
+    Returns ``{"rows": [...], "summary": {...}}``; a row is one property of one run, with the
+    status it is expected to have (``PASS``; ``FAIL`` for a known failing property and for the
+    target of a mutation) and ``ok`` when it has it.
+    """
+    out = Path(out)
+    work = out / "work"
+    rows = []
+    jobs = [(c, None) for c in items] + ([(c, mu) for c in items for mu in c.mutations] if mutations else [])
+    seen = {}
+    for check, mu in tqdm(jobs, desc="formal", unit="proof", disable=not progress):
+        key = f"{check.group}_{check.name}_{check.config}".replace(" ", "_").replace("=", "")
+        key = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in key)
+        seen[key] = seen.get(key, 0) + 1
+        job = key + (f"__{mu}" if mu else "")
+        props = [check.mutations[mu]] if mu else None
+        results = formal.prove(
+            check.build(mu),
+            name=job,
+            workdir=work,
+            mode=check.mode,
+            depth=check.depth,
+            solver=solver,
+            timeout=check.timeout,
+            props=props,
+        )
+        for r in results:
+            if mu:
+                expected, reason = "FAIL", f"mutation {mu} must break {r.prop}"
+            elif r.prop in check.known_failing:
+                expected, reason = "FAIL", check.known_failing[r.prop]
+            else:
+                expected, reason = "PASS", None
+            rows.append(_row(check, mu, r, expected, reason, out))
+    summary = {
+        "properties": sum(1 for r in rows if r["mutation"] is None),
+        "proved": sum(1 for r in rows if r["mutation"] is None and r["status"] == "PASS"),
+        "known_failing": sum(1 for r in rows if r["mutation"] is None and r["expected"] == "FAIL" and r["ok"]),
+        "mutations": sum(1 for r in rows if r["mutation"] is not None),
+        "mutations_caught": sum(1 for r in rows if r["mutation"] is not None and r["ok"]),
+        "unexpected": sum(1 for r in rows if not r["ok"]),
+        "time_s": round(sum(r["time_s"] for r in rows), 1),
+        "solver": solver,
+    }
+    return {"rows": rows, "summary": summary}
+
+
+def formal_table(report: dict) -> str:
+    """The report as a Markdown table, one row per property and run."""
+    s = report["summary"]
+    lines = [
+        "# Formal proofs (famnn formal)",
+        "",
+        f"{s['proved']} of {s['properties']} properties proved, {s['known_failing']} known to fail "
+        f"(expected), {s['mutations_caught']} of {s['mutations']} mutations caught, "
+        f"{s['unexpected']} unexpected; {s['time_s']} s of solver time ({s['solver']}).",
+        "",
+        "| group | check | configuration | mutation | property | mode | depth | status | expected | cex step"
+        " | time (s) | counterexample |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in report["rows"]:
+        cex = "" if r["cex_depth"] is None else str(r["cex_depth"])
+        mark = "" if r["ok"] else " **(unexpected)**"
+        lines.append(
+            f"| {r['group']} | {r['check']} | {r['config']} | {r['mutation'] or ''} | {r['property']} | {r['mode']}"
+            f" | {r['depth']} | {r['status']}{mark} | {r['expected']} | {cex} | {r['time_s']} | {r['vcd'] or ''} |"
+        )
+    notes = sorted({r["note"] for r in report["rows"] if r["note"] and r["mutation"] is None})
+    if notes:
+        lines += ["", "Known failing:", ""] + [f"- {n}" for n in notes]
+    return "\n".join(lines)
+
+
+def write_formal(report: dict, out) -> None:
+    out = Path(out)
+    atomic_write_text(out / "formal_report.json", json.dumps(report, indent=2) + "\n")
+    atomic_write_text(out / "formal_report.md", formal_table(report) + "\n")

@@ -1,0 +1,196 @@
+"""Formal proofs (famnn.hw.formal, famnn.hw.proofs): each proved, and each made to fail by a mutation.
+
+Small configurations (n = 4, M = 2, 8 categories) and the shipped famnn_nav's stream contracts;
+the shipped widths and classifiers are proved by ``make formal`` (docs/formal.md).
+"""
+
+from pathlib import Path
+
+import pytest
+from amaranth import Module, Signal
+from amaranth.hdl import Assert
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In
+
+from famnn.hw import formal, proofs
+from famnn.hw.sfam import FAMNNClassifier
+from famnn.hw.top import FamnnNav
+from famnn.model.core.fixedpoint import FixedSpec
+
+SPEC = FixedSpec(n=4, m=2)
+N_CLASSES = 6
+
+
+@pytest.fixture(scope="module")
+def net():
+    return proofs.random_net(SPEC, n_categories=8, n_classes=N_CLASSES, seed=1)
+
+
+def only(results, prop):
+    (r,) = [r for r in results if r.prop == prop]
+    return r
+
+
+def assert_fails_with_trace(r: formal.ProofResult):
+    """A failed proof with a counterexample that starts from reset, as a readable VCD."""
+    assert r.status == "FAIL", r
+    assert r.cex_depth is not None and not r.induction_only
+    text = Path(r.vcd).read_text()
+    assert "$enddefinitions" in text and "$var" in text
+
+
+class _Bad(wiring.Component):
+    """A toy spec with one true and one false property."""
+
+    def __init__(self):
+        super().__init__({"a": In(4)})
+
+    def elaborate(self, platform):
+        m = Module()
+        b = Signal(5)
+        m.d.comb += b.eq(self.a + 1)
+        m.d.comb += [Assert(b > self.a, "holds"), Assert(b < 16, "breaks")]
+        return m
+
+
+# -- the runner --------------------------------------------------------------------------------
+
+
+def test_runner_reports_each_property_and_a_trace(tmp_path):
+    res = formal.prove(_Bad(), name="bad", workdir=tmp_path, mode="bmc", depth=1)
+    assert [r.prop for r in res] == ["holds", "breaks"]
+    assert only(res, "holds").status == "PASS"
+    assert_fails_with_trace(only(res, "breaks"))
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"mode": "cover"}, "prove mode must be one of ('prove', 'bmc'), not 'cover'"),
+        ({"solver": "yices"}, "prove solver must be one of ('boolector', 'z3'), not 'yices'"),
+        ({"depth": 0}, "prove depth must be a positive integer, not 0"),
+        ({"props": ["nope"]}, "prove bad: no assert named ['nope'] in the spec (asserts: ['holds', 'breaks'])"),
+    ],
+    ids=["mode", "solver", "depth", "props"],
+)
+def test_runner_rejects_bad_arguments(tmp_path, kw, message):
+    with pytest.raises(ValueError) as e:
+        formal.prove(_Bad(), name="bad", workdir=tmp_path, **kw)
+    assert str(e.value) == message
+
+
+def test_name_checks_renames_asserts_to_their_messages():
+    from amaranth.back import rtlil
+
+    il = formal.name_checks(rtlil.convert(_Bad()))
+    assert formal.check_names(il) == ["holds", "breaks"]
+
+
+# -- 1. against a naive reference: every input ---------------------------------------------------
+
+REFERENCES = {
+    "complement_coder": (lambda mu: proofs.complement_coder_spec(SPEC, mutation=mu), "off_by_one"),
+    "min_sum": (lambda mu: proofs.min_sum_spec(SPEC, mutation=mu), "flipped_compare"),
+    "choice_expanded": (lambda mu: proofs.choice_spec(SPEC, form="expanded", mutation=mu), "tie_wins"),
+    "choice_direct_n2": (lambda mu: proofs.choice_spec(FixedSpec(n=2, m=2), form="direct", mutation=mu), "tie_wins"),
+    "vigilance_rho0.7": (lambda mu: proofs.vigilance_spec(SPEC, rho=0.7, mutation=mu), "off_by_one"),
+    "vigilance_rho0.5": (lambda mu: proofs.vigilance_spec(SPEC, rho=0.5, mutation=mu), "off_by_one"),
+}
+
+
+@pytest.mark.parametrize("case", REFERENCES)
+def test_component_equals_reference(tmp_path, case):
+    (r,) = formal.prove(REFERENCES[case][0](None), name=case, workdir=tmp_path, mode="bmc", depth=1)
+    assert r.status == "PASS", r
+
+
+@pytest.mark.parametrize("case", REFERENCES)
+def test_mutated_component_fails_reference(tmp_path, case):
+    build, mutation = REFERENCES[case]
+    (r,) = formal.prove(build(mutation), name=case, workdir=tmp_path, mode="bmc", depth=1)
+    assert_fails_with_trace(r)
+
+
+def test_choice_spec_rejects_a_bad_form():
+    with pytest.raises(ValueError) as e:
+        proofs.choice_spec(SPEC, form="naive")
+    assert str(e.value) == "choice_spec form must be one of ('direct', 'expanded'), not 'naive'"
+
+
+def test_specs_reject_an_unknown_mutation():
+    with pytest.raises(ValueError) as e:
+        proofs.min_sum_spec(SPEC, mutation="off_by_one")
+    assert str(e.value) == "min_sum_spec mutation must be None or one of ('flipped_compare',), not 'off_by_one'"
+
+
+# -- 2. equivalence across P --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("parallel", [2, 4, pytest.param(8, marks=pytest.mark.slow)])
+def test_classifier_at_p_equals_p1(tmp_path, net, parallel):
+    h = proofs.p_equivalence_spec(SPEC, net, n_classes=N_CLASSES, parallel=parallel)
+    res = formal.prove(h, name=f"p{parallel}", workdir=tmp_path, mode="prove", depth=h.latency + 2)
+    assert {r.prop: r.status for r in res} == {
+        p: "PASS" for p in ("eq_valid", *(f"eq_{f}" for f in proofs.RESULT_FIELDS))
+    }
+
+
+def test_tie_break_mutation_breaks_p_equivalence(tmp_path, net):
+    h = proofs.p_equivalence_spec(SPEC, net, n_classes=N_CLASSES, parallel=4, mutation="tie_wins")
+    (r,) = formal.prove(h, name="p4_mut", workdir=tmp_path, mode="prove", depth=h.latency + 2, props=["eq_category"])
+    assert_fails_with_trace(r)
+
+
+# -- 3. stream contracts ----------------------------------------------------------------------------
+
+HOLDING = ("valid_held", "payload_stable", "no_duplicate")
+
+
+@pytest.fixture(scope="module")
+def duts(net, fixed):
+    return {
+        "classifier": lambda: FAMNNClassifier(spec=SPEC, net=net, n_classes=N_CLASSES, parallel=2),
+        "famnn_nav": lambda: FamnnNav(fixed=fixed, parallel="all"),
+    }
+
+
+@pytest.mark.parametrize("design", ["classifier", "famnn_nav"])
+def test_stream_contracts_hold(tmp_path, duts, design):
+    h = proofs.stream_contract_spec(duts[design])
+    res = formal.prove(h, name=design, workdir=tmp_path, mode="prove", depth=3, props=HOLDING)
+    assert {r.prop: r.status for r in res} == dict.fromkeys(HOLDING, "PASS")
+
+
+@pytest.mark.parametrize("mutation", proofs.STREAM_MUTATIONS)
+@pytest.mark.parametrize("design", ["classifier", "famnn_nav"])
+def test_stream_mutation_breaks_its_contract(tmp_path, duts, design, mutation):
+    prop = proofs.STREAM_MUTATIONS[mutation][1]
+    h = proofs.stream_contract_spec(duts[design], mutation=mutation)
+    (r,) = formal.prove(h, name=f"{design}_{mutation}", workdir=tmp_path, mode="prove", depth=3, props=[prop])
+    assert_fails_with_trace(r)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14: i.ready is high during reset, so an input offered in a reset cycle is accepted "
+    "(the proof fails with a counterexample at step 0); this test passes once issue 14 gates ready",
+)
+@pytest.mark.parametrize("design", ["classifier", "famnn_nav"])
+def test_no_transfer_accepted_during_reset(tmp_path, duts, design):
+    h = proofs.stream_contract_spec(duts[design])
+    (r,) = formal.prove(h, name=f"{design}_rst", workdir=tmp_path, mode="prove", depth=3, props=["no_accept_in_reset"])
+    assert r.status == "PASS", r
+
+
+def test_no_accept_in_reset_fails_today_with_a_trace(tmp_path, duts):
+    """The counterexample of the known failure (issue 14) is recorded, not hidden."""
+    h = proofs.stream_contract_spec(duts["classifier"])
+    (r,) = formal.prove(h, name="rst_cex", workdir=tmp_path, mode="prove", depth=3, props=["no_accept_in_reset"])
+    assert_fails_with_trace(r)
+
+
+def test_no_accept_in_reset_holds_once_ready_is_gated(tmp_path, duts):
+    """The property can pass: with ready gated by reset (the fix of issue 14) it is proved."""
+    h = proofs.stream_contract_spec(duts["classifier"], reset_gated=True)
+    (r,) = formal.prove(h, name="rst_gated", workdir=tmp_path, mode="prove", depth=3, props=["no_accept_in_reset"])
+    assert r.status == "PASS", r
