@@ -346,6 +346,7 @@ STREAM_MUTATIONS = {
     "valid_drop": (_OutputRegisterValidDrop, "valid_held"),
     "repeat": (_OutputRegisterRepeat, "no_duplicate"),
 }
+STREAM_MUTATION_TARGETS = tuple(sorted({prop for _, prop in STREAM_MUTATIONS.values()}))
 
 
 class _ResetGated(wiring.Component):

@@ -39,8 +39,10 @@ KNOWN_FAILING = {
 class Check:
     """One spec at one configuration.
 
-    ``build(mutation)`` returns the spec; ``mutations`` maps each mutation to the property it must
-    break; ``known_failing`` the properties that fail on the current design, with the reason.
+    ``build(mutation)`` returns the spec; ``props`` selects its asserts (default all);
+    ``mutations`` maps each mutation to the property it must break, checked in
+    ``mutation_mode`` to ``mutation_depth`` (default: ``mode``, ``depth``); ``known_failing`` the
+    properties that fail on the current design, with the reason.
     """
 
     name: str
@@ -52,6 +54,9 @@ class Check:
     mutations: dict = dataclasses.field(default_factory=dict)
     known_failing: dict = dataclasses.field(default_factory=dict)
     timeout: int | None = None
+    props: tuple | None = None
+    mutation_mode: str | None = None
+    mutation_depth: int | None = None
 
 
 SMALL = dict(n=4, m=2, n_categories=8, n_classes=6, seed=1)
@@ -146,19 +151,28 @@ def _p_checks(spec, net, n_classes, parallels, *, label, tag_width=1, mutate_at=
     return out
 
 
-def _stream_checks(make_dut, *, name, config, depth=3) -> list[Check]:
+def _stream_checks(make_dut, *, name, config, timeout=None) -> list[Check]:
+    """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
+    counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
+    back, and one cycle more."""
+    dut = make_dut()
+    dut._MustUse__silence = True  # only asked for its latency
+    bound = dut.latency + 2 * dut.interval + 2
+    build = lambda mu: proofs.stream_contract_spec(make_dut, mutation=mu)  # noqa: E731
+    muts = {mu: prop for mu, (_, prop) in proofs.STREAM_MUTATIONS.items()}
+    inductive = ("valid_held", "payload_stable", "no_accept_in_reset")
     return [
         Check(
-            name,
-            "stream",
-            config,
-            lambda mu: proofs.stream_contract_spec(make_dut, mutation=mu),
-            "prove",
-            depth,
-            {mu: prop for mu, (_, prop) in proofs.STREAM_MUTATIONS.items()},
-            known_failing=dict(KNOWN_FAILING),
-        )
-    ]
+            name, "stream", config, build, "prove", 3,
+            {mu: p for mu, p in muts.items() if p in inductive},
+            known_failing=dict(KNOWN_FAILING), props=inductive, mutation_mode="bmc", mutation_depth=bound,
+            timeout=timeout,
+        ),
+        Check(
+            name, "stream", config, build, "bmc", bound,
+            {mu: p for mu, p in muts.items() if p == "no_duplicate"}, props=("no_duplicate",), timeout=timeout,
+        ),
+    ]  # fmt: skip
 
 
 def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -> list[Check]:
@@ -187,7 +201,10 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
         fs = fixed.spec
         out += _reference_checks(fs, sorted({fixed.famnn1.rho, fixed.famnn2.rho}), direct=FixedSpec(n=3, m=2))
         out += _stream_checks(
-            lambda: FamnnNav(fixed=fixed, parallel=1), name="famnn_nav", config=f"shipped n={fs.n} P=1"
+            lambda: FamnnNav(fixed=fixed, parallel=1),
+            name="famnn_nav",
+            config=f"shipped n={fs.n} P=1",
+            timeout=timeout,
         )
         c1 = fixed.famnn1.n_categories
         out += _p_checks(fs, fixed.famnn1, S.N_TARGET_CLASSES, [c1], label=f"shipped FAMNN1 n={fs.n}", timeout=timeout)
@@ -245,19 +262,21 @@ def run_checks(
     work = out / "work"
     rows = []
     jobs = [(c, None) for c in items] + ([(c, mu) for c in items for mu in c.mutations] if mutations else [])
-    seen = {}
     for check, mu in tqdm(jobs, desc="formal", unit="proof", disable=not progress):
-        key = f"{check.group}_{check.name}_{check.config}".replace(" ", "_").replace("=", "")
+        key = f"{check.group}_{check.name}_{check.config}_{'_'.join(check.props or ())}"
+        key = key.replace(" ", "_").replace("=", "")
         key = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in key)
-        seen[key] = seen.get(key, 0) + 1
         job = key + (f"__{mu}" if mu else "")
-        props = [check.mutations[mu]] if mu else None
+        props = [check.mutations[mu]] if mu else check.props
+        mode, depth = check.mode, check.depth
+        if mu:
+            mode, depth = check.mutation_mode or mode, check.mutation_depth or depth
         results = formal.prove(
             check.build(mu),
             name=job,
             workdir=work,
-            mode=check.mode,
-            depth=check.depth,
+            mode=mode,
+            depth=depth,
             solver=solver,
             timeout=check.timeout,
             props=props,

@@ -143,7 +143,10 @@ def test_tie_break_mutation_breaks_p_equivalence(tmp_path, net):
 
 # -- 3. stream contracts ----------------------------------------------------------------------------
 
-HOLDING = ("valid_held", "payload_stable", "no_duplicate")
+# Proved by k-induction; no_duplicate (two counters) does not close by induction, so it is checked
+# by BMC, as are the mutations (a wrong result needs the latency to reach the output register).
+INDUCTIVE = ("valid_held", "payload_stable")
+DESIGNS = ["classifier", pytest.param("famnn_nav", marks=pytest.mark.slow)]
 
 
 @pytest.fixture(scope="module")
@@ -154,19 +157,35 @@ def duts(net, fixed):
     }
 
 
+def bmc_depth(make_dut) -> int:
+    """Enough cycles for two inputs to come out back to back, and one more: latency + 2 interval + 2."""
+    dut = make_dut()
+    dut._MustUse__silence = True  # only asked for its latency
+    return dut.latency + 2 * dut.interval + 2
+
+
 @pytest.mark.parametrize("design", ["classifier", "famnn_nav"])
 def test_stream_contracts_hold(tmp_path, duts, design):
     h = proofs.stream_contract_spec(duts[design])
-    res = formal.prove(h, name=design, workdir=tmp_path, mode="prove", depth=3, props=HOLDING)
-    assert {r.prop: r.status for r in res} == dict.fromkeys(HOLDING, "PASS")
+    res = formal.prove(h, name=design, workdir=tmp_path, mode="prove", depth=3, props=INDUCTIVE)
+    assert {r.prop: r.status for r in res} == dict.fromkeys(INDUCTIVE, "PASS")
+
+
+@pytest.mark.parametrize("design", DESIGNS)
+def test_nothing_duplicated_within_bound(tmp_path, duts, design):
+    h = proofs.stream_contract_spec(duts[design])
+    depth = bmc_depth(duts[design])
+    (r,) = formal.prove(h, name=design, workdir=tmp_path, mode="bmc", depth=depth, props=["no_duplicate"])
+    assert r.status == "PASS", r
 
 
 @pytest.mark.parametrize("mutation", proofs.STREAM_MUTATIONS)
-@pytest.mark.parametrize("design", ["classifier", "famnn_nav"])
+@pytest.mark.parametrize("design", DESIGNS)
 def test_stream_mutation_breaks_its_contract(tmp_path, duts, design, mutation):
     prop = proofs.STREAM_MUTATIONS[mutation][1]
     h = proofs.stream_contract_spec(duts[design], mutation=mutation)
-    (r,) = formal.prove(h, name=f"{design}_{mutation}", workdir=tmp_path, mode="prove", depth=3, props=[prop])
+    depth = bmc_depth(duts[design])
+    (r,) = formal.prove(h, name=f"{design}_{mutation}", workdir=tmp_path, mode="bmc", depth=depth, props=[prop])
     assert_fails_with_trace(r)
 
 

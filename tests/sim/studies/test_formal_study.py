@@ -1,0 +1,79 @@
+"""famnn formal: the report of the proofs (famnn.sim.studies.formal), and the command."""
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from famnn.hw import proofs
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.sim import cli
+from famnn.sim.studies import formal as study
+
+SPEC = FixedSpec(n=4, m=2)
+
+
+def vigilance_check(*, broken=False, known_failing=None):
+    """A cheap check: the vigilance test against its reference, or (``broken``) its off-by-one mutant."""
+    return study.Check(
+        "vigilance",
+        "reference",
+        "n=4 M=2 rho=0.5",
+        lambda mu: proofs.vigilance_spec(SPEC, rho=0.5, mutation="off_by_one" if broken else mu),
+        "bmc",
+        1,
+        {} if broken else {"off_by_one": "vigilance"},
+        known_failing=known_failing or {},
+    )
+
+
+def test_report_has_each_property_and_each_mutation(tmp_path):
+    rep = study.run_checks([vigilance_check()], out=tmp_path, progress=False)
+    proof, mutant = rep["rows"]
+    assert (proof["mutation"], proof["status"], proof["expected"], proof["ok"]) == (None, "PASS", "PASS", True)
+    assert (mutant["mutation"], mutant["status"], mutant["expected"], mutant["ok"]) == (
+        "off_by_one",
+        "FAIL",
+        "FAIL",
+        True,
+    )
+    assert mutant["cex_depth"] == 0 and (tmp_path / mutant["vcd"]).is_file()
+    s = rep["summary"]
+    assert (s["properties"], s["proved"], s["mutations"], s["mutations_caught"], s["unexpected"]) == (1, 1, 1, 1, 0)
+
+
+def test_known_failing_property_is_expected_to_fail(tmp_path):
+    rep = study.run_checks(
+        [vigilance_check(broken=True, known_failing={"vigilance": "a reason"})], out=tmp_path, progress=False
+    )
+    (row,) = rep["rows"]
+    assert (row["status"], row["expected"], row["ok"], row["note"]) == ("FAIL", "FAIL", True, "a reason")
+    assert rep["summary"]["known_failing"] == 1
+
+
+def test_quick_set_covers_every_kind_and_every_mutation():
+    items = study.checks(full=False)
+    assert {c.group for c in items} == {"reference", "p_equivalence", "stream"}
+    assert {c.name for c in items if c.group == "reference"} == {"complement_coder", "min_sum", "choice", "vigilance"}
+    targets = {p for c in items for p in c.mutations.values()}
+    assert targets >= {
+        "complement_coder",
+        "min_sum",
+        "choice",
+        "vigilance",
+        "eq_category",
+        *proofs.STREAM_MUTATION_TARGETS,
+    }
+
+
+@pytest.mark.parametrize("broken, code", [(False, 0), (True, 1)], ids=["expected", "unexpected"])
+def test_cli_writes_report_and_fails_on_an_unexpected_status(tmp_path, monkeypatch, broken, code):
+    monkeypatch.setattr(study, "checks", lambda **kw: [vigilance_check(broken=broken)])
+    res = CliRunner().invoke(cli.main, ["formal", "--out", str(tmp_path)])
+    assert res.exit_code == code, res.output
+    rep = json.loads(Path(tmp_path / "formal_report.json").read_text())
+    assert rep["rows"][0]["property"] == "vigilance"
+    assert "| reference | vigilance |" in (tmp_path / "formal_report.md").read_text()
+    if broken:
+        assert "1 properties did not have their expected status" in res.output
