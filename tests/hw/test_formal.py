@@ -126,7 +126,9 @@ def test_specs_reject_an_unknown_mutation():
 # -- 2. equivalence across P --------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("parallel", [2, 4, pytest.param(8, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "parallel", [2, pytest.param(4, marks=pytest.mark.slow), pytest.param(8, marks=pytest.mark.slow)]
+)
 def test_classifier_at_p_equals_p1(tmp_path, net, parallel):
     h = proofs.p_equivalence_spec(SPEC, net, n_classes=N_CLASSES, parallel=parallel)
     res = formal.prove(h, name=f"p{parallel}", workdir=tmp_path, mode="prove", depth=h.latency + 2)
@@ -146,6 +148,7 @@ def test_tie_break_mutation_breaks_p_equivalence(tmp_path, net):
 # Proved by k-induction; no_duplicate (two counters) does not close by induction, so it is checked
 # by BMC, as are the mutations (a wrong result needs the latency to reach the output register).
 INDUCTIVE = ("valid_held", "payload_stable")
+# famnn_nav is the shipped model's (n = 10, 6 + 31 categories): its proofs take minutes, so slow.
 DESIGNS = ["classifier", pytest.param("famnn_nav", marks=pytest.mark.slow)]
 
 
@@ -164,7 +167,7 @@ def bmc_depth(make_dut) -> int:
     return dut.latency + 2 * dut.interval + 2
 
 
-@pytest.mark.parametrize("design", ["classifier", "famnn_nav"])
+@pytest.mark.parametrize("design", DESIGNS)
 def test_stream_contracts_hold(tmp_path, duts, design):
     h = proofs.stream_contract_spec(duts[design])
     res = formal.prove(h, name=design, workdir=tmp_path, mode="prove", depth=3, props=INDUCTIVE)
@@ -194,7 +197,7 @@ def test_stream_mutation_breaks_its_contract(tmp_path, duts, design, mutation):
     reason="issue 14: i.ready is high during reset, so an input offered in a reset cycle is accepted "
     "(the proof fails with a counterexample at step 0); this test passes once issue 14 gates ready",
 )
-@pytest.mark.parametrize("design", ["classifier", "famnn_nav"])
+@pytest.mark.parametrize("design", DESIGNS)
 def test_no_transfer_accepted_during_reset(tmp_path, duts, design):
     h = proofs.stream_contract_spec(duts[design])
     (r,) = formal.prove(h, name=f"{design}_rst", workdir=tmp_path, mode="prove", depth=3, props=["no_accept_in_reset"])
