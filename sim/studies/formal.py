@@ -18,6 +18,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from amaranth.lib import wiring
 from tqdm import tqdm
 
 from famnn.hw import formal, proofs
@@ -130,10 +131,7 @@ def _reference_checks(spec: FixedSpec, rhos, *, direct: FixedSpec | None) -> lis
 def _p_checks(spec, net, n_classes, parallels, *, label, tag_width=1, mutate_at=None, timeout=None) -> list[Check]:
     out = []
     for P in parallels:
-        lat = max(
-            FAMNNClassifier(spec=spec, net=net, n_classes=n_classes, parallel=p, tag_width=tag_width).latency
-            for p in (1, P)
-        )
+        lat = max(_latency(FAMNNClassifier(spec=spec, net=net, n_classes=n_classes, parallel=p)) for p in (1, P))
         out.append(
             Check(
                 "p_equivalence",
@@ -151,13 +149,20 @@ def _p_checks(spec, net, n_classes, parallels, *, label, tag_width=1, mutate_at=
     return out
 
 
+def _latency(dut) -> int:
+    """A design's latency; it is not elaborated, so its unused-elaboratable warnings are silenced."""
+    for obj in (dut, *vars(dut).values()):
+        if isinstance(obj, wiring.Component):
+            obj._MustUse__silence = True
+    return dut.latency
+
+
 def _stream_checks(make_dut, *, name, config, timeout=None) -> list[Check]:
     """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
     counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
     back, and one cycle more."""
     dut = make_dut()
-    dut._MustUse__silence = True  # only asked for its latency
-    bound = dut.latency + 2 * dut.interval + 2
+    bound = _latency(dut) + 2 * dut.interval + 2
     build = lambda mu: proofs.stream_contract_spec(make_dut, mutation=mu)  # noqa: E731
     muts = {mu: prop for mu, (_, prop) in proofs.STREAM_MUTATIONS.items()}
     inductive = ("valid_held", "payload_stable", "no_accept_in_reset")
