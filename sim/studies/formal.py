@@ -181,7 +181,8 @@ def _stream_checks(make_dut, *, name, config, timeout=None) -> list[Check]:
 
 
 def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -> list[Check]:
-    """The checks of the quick set, or with ``full`` the set of ``make formal``.
+    """The checks of the quick set, or with ``full`` the set of ``make formal``; each stops after
+    ``timeout`` seconds.
 
     ``fixed``: the shipped integer model (famnn_nav's stream contracts, and in the full set the
     reference proofs at its widths and the P-equivalence of its classifiers); without it, those
@@ -201,7 +202,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             lambda: FamnnNav(fixed=fixed, parallel="all"), name="famnn_nav", config=f"shipped n={fixed.spec.n} P=all"
         )
     if not full:
-        return out
+        return _with_timeout(out, timeout)
     if fixed is not None:
         fs = fixed.spec
         out += _reference_checks(fs, sorted({fixed.famnn1.rho, fixed.famnn2.rho}), direct=FixedSpec(n=3, m=2))
@@ -223,7 +224,12 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             tag_width=2,
             timeout=timeout,
         )
-    return out
+    return _with_timeout(out, timeout)
+
+
+def _with_timeout(items: list[Check], timeout: int) -> list[Check]:
+    """Every check stops after ``timeout`` seconds (a TIMEOUT row, reported as unexpected)."""
+    return [c if c.timeout else dataclasses.replace(c, timeout=timeout) for c in items]
 
 
 def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason: str | None, out: Path) -> dict:
