@@ -74,8 +74,10 @@ def test_runner_reports_each_property_and_a_trace(tmp_path):
     ids=["mode", "solver", "depth", "props"],
 )
 def test_runner_rejects_bad_arguments(tmp_path, kw, message):
+    spec = _Bad()
+    spec._MustUse__silence = True  # rejected before it is elaborated
     with pytest.raises(ValueError) as e:
-        formal.prove(_Bad(), name="bad", workdir=tmp_path, **kw)
+        formal.prove(spec, name="bad", workdir=tmp_path, **kw)
     assert str(e.value) == message
 
 
@@ -163,7 +165,9 @@ def duts(net, fixed):
 def bmc_depth(make_dut) -> int:
     """Enough cycles for two inputs to come out back to back, and one more: latency + 2 interval + 2."""
     dut = make_dut()
-    dut._MustUse__silence = True  # only asked for its latency
+    for obj in (dut, *vars(dut).values()):  # only asked for its latency: not elaborated
+        if isinstance(obj, wiring.Component):
+            obj._MustUse__silence = True
     return dut.latency + 2 * dut.interval + 2
 
 
