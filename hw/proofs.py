@@ -368,7 +368,7 @@ class _ResetGated(wiring.Component):
         return m
 
 
-def stream_contract_spec(make_dut, *, count_width: int = 4, mutation: str | None = None, reset_gated=False):
+def stream_contract_spec(make_dut, *, count_width: int = 8, mutation: str | None = None, reset_gated=False):
     """The stream contracts on ``make_dut()``, a design with a stream ``i`` in and ``o`` out.
 
     ``mutation`` (one of :data:`STREAM_MUTATIONS`) replaces the design's last output register
