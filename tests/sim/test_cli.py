@@ -287,7 +287,7 @@ def test_every_command_maps_the_errors():
     "name,commands",
     [
         ("--model", 14),
-        ("--out", 16),
+        ("--out", 17),
         ("--source", 6),
         ("--noise", 2),
         ("--n-test", 3),
@@ -298,7 +298,8 @@ def test_every_command_maps_the_errors():
     ],
 )
 def test_a_shared_option_is_the_same_everywhere(name, commands):
-    found = _params(name)
+    # famnn formal's --model is optional (it adds famnn_nav's contracts): a different option by design
+    found = {cmd: p for cmd, p in _params(name).items() if (cmd, name) != ("formal", "--model")}
     assert len(found) == commands
     shape = {
         (p.name, p.default, p.help, p.required, p.multiple, p.type.__class__, repr(p.type)) for p in found.values()
