@@ -8,7 +8,7 @@ back-propagation baselines) is written in these words:
   Where a lane layout has a 1-bit field ``ok``, it says whether the lane holds a candidate
   at all (the padding lanes of a last block do not; a vigilance test can take a category out);
 * a **stage** is the registers between two steps of a pipeline: a view of a ``StructLayout``
-  over one register per field (:func:`signals`), loaded in every cycle the pipeline advances
+  over one register (:func:`signals`), loaded in every cycle the pipeline advances
   (:class:`Pipeline`);
 * :func:`reduce_tree` chooses the best lane by a balanced tree of pairwise choices, ties to
   the earlier lane; the classifier's comparator tree, NN3's argmax and the baselines' argmax
@@ -102,27 +102,14 @@ def pack(layout: data.StructLayout, **fields) -> data.View:
 
 
 def signals(layout, *, name: str):
-    """A view of ``layout`` over one ``Signal`` per leaf field (``name__field__index``).
+    """One register of ``layout``: a ``Signal`` of it (a view when ``layout`` is a layout), named ``name``.
 
-    A shape that is not a layout gives one ``Signal`` of it, named ``name``.
-
-    A stage is a view like any signal of a layout, but each of its fields is a register of its
-    own, as a hand-written pipeline would have it: the simulator wakes only what reads a field
-    that changed, and the synthesis tools see (and merge, or drop when constant) each field on
-    its own.
+    A stage is one signal whose fields are read as views (``sum.lanes[k].S``), not a view over a
+    concatenation of one signal per field: Amaranth's simulator evaluates a field of such a
+    concatenation by evaluating the whole of it, which made the NN2 testbench at P = all 40 times
+    slower and 10 GB large. Yosys splits the register per bit either way.
     """
-
-    def leaves(shape, path):
-        if isinstance(shape, data.StructLayout):
-            fields = sorted(shape, key=lambda f: f[1].offset)
-            return [leaf for n, f in fields for leaf in leaves(f.shape, f"{path}__{n}")]
-        if isinstance(shape, data.ArrayLayout):
-            return [leaf for k in range(shape.length) for leaf in leaves(shape.elem_shape, f"{path}__{k}")]
-        return [Value.cast(Signal(shape, name=path))]
-
-    if not isinstance(layout, data.Layout):
-        return Signal(layout, name=name)
-    return data.View(layout, Cat(*leaves(layout, name)))
+    return Signal(layout, name=name)
 
 
 class Pipeline:
@@ -139,7 +126,7 @@ class Pipeline:
         as its first field ``ctl``, and :attr:`ctl` is the latest stage's.
 
     A stage is a view of a ``StructLayout`` (:meth:`stage`, :meth:`register`) over one register
-    per field (:func:`signals`), so a stage reads like a datasheet row: ``sum.lanes[k].S``.
+    (:func:`signals`), so a stage reads like a datasheet row: ``sum.lanes[k].S``.
     """
 
     def __init__(self, m: Module, *, en=None, ctl: data.View | None = None):
