@@ -52,7 +52,7 @@ from famnn.model.memory import image
 from famnn.model.training import fixed_model_for
 from famnn.sim.batch import BatchWorld, LFSRBank, fixed_batch
 from famnn.sim.motion import COLLISION, OUTCOMES
-from famnn.sim.run import lfsr_sources
+from famnn.sim.run import first_vehicle_lfsr_states
 from famnn.sim.studies.evaluate import OUTCOME_NAMES, random_worlds
 from famnn.sim.studies.jobs import Campaign
 
@@ -70,7 +70,7 @@ class SelectingBank(LFSRBank):
 
 def lfsr_bank(spec, seeds) -> SelectingBank:
     """One LFSR per world, world ``i`` starting where a single fixed run with seed ``seeds[i]`` starts."""
-    states = [lfsr_sources(1, int(s), bits=spec.noise_bits)[0].lfsr.state for s in seeds]
+    states = first_vehicle_lfsr_states(np.asarray(list(seeds), dtype=np.int64))
     return SelectingBank(states, bits=spec.noise_bits)
 
 
