@@ -25,7 +25,7 @@ from __future__ import annotations
 import numbers
 from types import SimpleNamespace
 
-from amaranth import Cat, Module, Mux, Signal, Value
+from amaranth import Cat, Module, Mux, Shape, Signal, Value
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -112,6 +112,19 @@ def signals(layout, *, name: str):
     return Signal(layout, name=name)
 
 
+def _leaves(layout, path: str, offset: int = 0) -> list:
+    """``(name, offset, width)`` of every leaf field of ``layout``, in bit order."""
+    if isinstance(layout, data.StructLayout):
+        fields = sorted(layout, key=lambda f: f[1].offset)
+        return [leaf for n, f in fields for leaf in _leaves(f.shape, f"{path}__{n}", offset + f.offset)]
+    if isinstance(layout, data.ArrayLayout):
+        step = Shape.cast(layout.elem_shape).width
+        elem = layout.elem_shape
+        return [leaf for k in range(layout.length) for leaf in _leaves(elem, f"{path}__{k}", offset + k * step)]
+    width = Shape.cast(layout).width
+    return [(path, offset, width)] if width else []
+
+
 class Pipeline:
     """The stages of a pipeline that advances as one.
 
@@ -133,13 +146,31 @@ class Pipeline:
         self.m, self.en, self.ctl = m, en, ctl
 
     def register(self, name: str, layout, value) -> data.View:
-        """One stage register of ``layout`` (:func:`signals`), loaded from ``value`` (see :func:`load`)."""
+        """One stage register of ``layout``, loaded from ``value`` (see :func:`load`).
+
+        The register is one flip-flop group per leaf field (``name__field__index``), so that the
+        synthesis tools see, merge or drop each field on its own (a product register next to its
+        multiplier is absorbed into the DSP48E1); it is read through one signal of ``layout``
+        (:func:`signals`) that concatenates them, so that the simulator reads a field as a slice of
+        one signal, not of a concatenation it would evaluate whole.
+        """
         reg = signals(layout, name=name)
         if self.en is None:
             self.m.d.comb += load(reg, value)
-        else:
+            return reg
+        if not isinstance(layout, data.Layout):
             with self.m.If(self.en):
                 self.m.d.sync += load(reg, value)
+            return reg
+        nxt = signals(layout, name=f"{name}_next")
+        self.m.d.comb += load(nxt, value)
+        flops = []
+        for path, offset, width in _leaves(layout, name):
+            q = Signal(width, name=path)
+            with self.m.If(self.en):
+                self.m.d.sync += q.eq(nxt.as_value()[offset : offset + width])
+            flops.append(q)
+        self.m.d.comb += reg.as_value().eq(Cat(*flops))
         return reg
 
     def stage(self, name: str, **fields) -> data.View:
