@@ -21,7 +21,7 @@ from pathlib import Path
 from amaranth.lib import wiring
 from tqdm import tqdm
 
-from famnn.hw import formal, proofs
+from famnn.hw import formal, proofs, proofs_learner
 from famnn.hw.sfam import FAMNNClassifier
 from famnn.hw.top import FamnnNav
 from famnn.model.core import situations as S
@@ -186,6 +186,65 @@ def _stream_checks(make_dut, *, name, config, timeout=None, probe=False, mutatio
     ]  # fmt: skip
 
 
+# The learner's small configurations (n, M, capacity, P, epsilon), as in tests/hw/test_formal_learner.py:
+# P = 1 and 2, a P that does not divide the capacity (an unused lane) and step 0 (the extra
+# comparator); the mutations run on the second.
+LEARNER_SMALL = ((2, 2, 2, 1, 0.01), (2, 2, 4, 2, 0.01), (4, 2, 3, 2, 0.0))
+LEARNER_INDUCTION_DEPTH = 2  # one clock of history: 2-induction closes
+
+
+def _learner_check(spec, *, capacity, n_classes, rho, epsilon, parallel, mutations, timeout=None, probe=False):
+    kw = dict(
+        spec=spec,
+        capacity=capacity,
+        n_classes=n_classes,
+        theta=spec.vigilance_threshold(rho),
+        step=spec.tracking_step(epsilon),
+        parallel=parallel,
+    )
+    muts = {mu: prop for mu, (*_, prop) in proofs_learner.LEARNER_MUTATIONS.items()} if mutations else {}
+    return Check(
+        "learner",
+        "learner",
+        f"n={spec.n} M={spec.m} C={capacity} K={n_classes} P={parallel} theta={kw['theta']} step={kw['step']}",
+        lambda mu: proofs_learner.learner_spec(mutation=mu, **kw),
+        "prove",
+        LEARNER_INDUCTION_DEPTH,
+        muts,
+        mutation_mode="bmc",
+        mutation_depth=proofs_learner.learner_bmc_depth(capacity=capacity, parallel=parallel),
+        timeout=timeout,
+        probe=probe,
+    )
+
+
+def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> list[Check]:
+    """The learner invariants: the small configurations; with ``full`` and ``fixed``, the shipped
+    widths with FAMNN1's vigilance and capacity 16 (P = 1, 4, 16) and FAMNN2's with capacity 64
+    (P = 16, 64), the capacities of docs/learning-hw.md."""
+    out = [
+        _learner_check(FixedSpec(n=n, m=m), capacity=c, n_classes=3, rho=0.5, epsilon=e, parallel=p, mutations=k == 1)
+        for k, (n, m, c, p, e) in enumerate(LEARNER_SMALL)
+    ]
+    if full and fixed is not None:
+        fs, f1, f2 = fixed.spec, fixed.famnn1, fixed.famnn2
+        for P in (1, 4, 16):
+            out.append(
+                _learner_check(
+                    fs, capacity=16, n_classes=S.N_TARGET_CLASSES, rho=f1.rho, epsilon=f1.epsilon, parallel=P,
+                    mutations=P == 4, timeout=timeout,
+                )
+            )  # fmt: skip
+        for P in (16, 64):
+            out.append(
+                _learner_check(
+                    fs, capacity=64, n_classes=S.N_OBSTACLE_CLASSES, rho=f2.rho, epsilon=f2.epsilon, parallel=P,
+                    mutations=False, timeout=timeout, probe=True,
+                )
+            )  # fmt: skip
+    return out
+
+
 def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -> list[Check]:
     """The checks of the quick set, or with ``full`` the set of ``make formal``; each stops after
     ``timeout`` seconds.
@@ -207,6 +266,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
         out += _stream_checks(
             lambda: FamnnNav(fixed=fixed, parallel="all"), name="famnn_nav", config=f"shipped n={fixed.spec.n} P=all"
         )
+    out += _learner_checks(fixed=fixed, full=full, timeout=timeout)
     if not full:
         return _with_timeout(out, timeout)
     if fixed is not None:
