@@ -21,8 +21,11 @@ edge and before the result leaves the sample learnt unannounced: the learner's d
 reset behaviour). Host writes stay free inputs: the proofs cover every memory image a host can
 write, then every learning sequence from it.
 
-The spec reads the memories through comb read ports it adds to ``dut.wmem`` and ``dut.lmem``
-(one per word, observation only); the learner itself is unchanged.
+Each property is stated for one category ``j``, a free constant (``AnyConst``): the solver
+proves it for every ``j`` at once, and the spec keeps the history of one word, not of the whole
+memory (what Amaranth's and SymbiYosys's own memory and FIFO proofs do). The spec reads that word
+through a comb read port it adds to ``dut.wmem`` and one to ``dut.lmem`` (observation only); the
+learner itself is unchanged.
 
 Mutations (:data:`LEARNER_MUTATIONS`) are made in the learner's own source: one textual edit
 of ``SFAMLearner.elaborate``, compiled into a subclass (what mutation-testing tools do). An
@@ -36,7 +39,8 @@ import inspect
 import textwrap
 
 from amaranth import Cat, ResetSignal, Signal
-from amaranth.hdl import Assert
+from amaranth.asserts import AnyConst
+from amaranth.hdl import Assert, Assume
 
 from famnn.hw import learner as hw_learner
 from famnn.hw.learner import Outcome, SFAMLearner
@@ -136,9 +140,9 @@ def learner_spec(*, mutation: str | None = None, **learner_kw) -> Harness:
     cls = SFAMLearner if mutation is None else mutant_learner_class(mutation)
     dut = cls(**learner_kw)
     C, P, B = dut.capacity, dut.parallel, dut.blocks
-    # observation: every word of both memories, combinationally
-    w_ports = [dut.wmem.read_port(domain="comb") for _ in range(B)]
-    l_ports = [dut.lmem.read_port(domain="comb") for _ in range(B)]
+    # observation: the word and the label of one category, any one (a free constant)
+    w_port = dut.wmem.read_port(domain="comb")
+    l_port = dut.lmem.read_port(domain="comb")
     inputs = {
         "i_valid": 1,
         "i_payload": dut.i.payload.shape(),
@@ -162,11 +166,13 @@ def learner_spec(*, mutation: str | None = None, **learner_kw) -> Harness:
             dut.rd.payload.eq(h.rd_payload),
             dut.rdata.ready.eq(h.rdata_ready),
         ]
-        for b in range(B):
-            m.d.comb += [w_ports[b].addr.eq(b), l_ports[b].addr.eq(b)]
-        lanes = range(B * P)  # every lane, the unused ones of the last word included
-        word = [w_ports[j // P].data[j % P] for j in lanes]
-        lab = [l_ports[j // P].data[j % P] for j in lanes]
+        # ``j``: any lane of the memories, the unused ones of the last word included
+        j = Signal(range(B * P), name="tracked")
+        m.d.comb += [j.eq(AnyConst(j.shape())), Assume(j < B * P)]
+        m.d.comb += [w_port.addr.eq(j // P), l_port.addr.eq(j // P)]
+        word = Signal.like(w_port.data[0], name="tracked_word")
+        lab = Signal.like(l_port.data[0], name="tracked_label")
+        m.d.comb += [word.eq(w_port.data[j % P]), lab.eq(l_port.data[j % P])]
 
         # One clock of history, reset-less (a reset clears neither the memories nor the count);
         # ``started`` marks that it holds a real cycle (not the initial values at step 0).
@@ -177,31 +183,22 @@ def learner_spec(*, mutation: str | None = None, **learner_kw) -> Harness:
 
         started = Signal(name="started", reset_less=True)
         m.d.sync += started.eq(1)
-        was_word = [hist(w, f"was_word{j}") for j, w in enumerate(word)]
-        was_lab = [hist(v, f"was_label{j}") for j, v in enumerate(lab)]
+        was_word = hist(word, "was_word")
+        was_lab = hist(lab, "was_label")
         was_count = hist(dut.count, "was_count")
         was_host = hist(dut.wr.valid & dut.wr.ready, "was_host_write")
         was_rst = hist(ResetSignal(), "was_reset")
         learning = started & ~was_host  # the edge into this cycle was not a host write
-
-        def committed(j):
-            return j < was_count
+        committed = (j < C) & (j < was_count)
 
         M2 = 2 * dut.spec.m
         m.d.comb += Assert(
-            ~learning | _all(~committed(j) | (word[j].w[k] <= was_word[j].w[k]) for j in range(C) for k in range(M2)),
-            "weight_never_increases",
+            ~learning | ~committed | _all([word.w[k] <= was_word.w[k] for k in range(M2)]), "weight_never_increases"
         )
         m.d.comb += Assert(dut.count <= C, "count_within_capacity")
         m.d.comb += Assert(~learning | (dut.count >= was_count), "count_never_decreases")
-        m.d.comb += Assert(
-            ~learning | _all(~committed(j) | (lab[j] == was_lab[j]) for j in range(C)), "label_never_changes"
-        )
-        changed = ~_all(
-            [word[j].as_value() == was_word[j].as_value() for j in lanes]
-            + [lab[j] == was_lab[j] for j in lanes]
-            + [dut.count == was_count]
-        )
+        m.d.comb += Assert(~learning | ~committed | (lab == was_lab), "label_never_changes")
+        changed = (word.as_value() != was_word.as_value()) | (lab != was_lab) | (dut.count != was_count)
         # a learning write, not yet answered by its command's result
         pending = Signal(name="write_pending")
         wrote = Signal(name="wrote")
