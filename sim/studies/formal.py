@@ -221,7 +221,8 @@ def _learner_check(spec, *, capacity, n_classes, rho, epsilon, parallel, mutatio
 def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> list[Check]:
     """The learner invariants: the small configurations; with ``full`` and ``fixed``, the shipped
     widths with FAMNN1's vigilance and capacity 16 (P = 1, 4, 16) and FAMNN2's with capacity 64
-    (P = 16, 64), the capacities of docs/learning-hw.md."""
+    (P = 1, 16), the capacities of docs/learning-hw.md; the mutations at P = 4 and P = 16. The
+    largest (capacity 64, P = 16: minutes) is a probe, a TIMEOUT there is an outcome."""
     out = [
         _learner_check(FixedSpec(n=n, m=m), capacity=c, n_classes=3, rho=0.5, epsilon=e, parallel=p, mutations=k == 1)
         for k, (n, m, c, p, e) in enumerate(LEARNER_SMALL)
@@ -235,11 +236,11 @@ def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> li
                     mutations=P == 4, timeout=timeout,
                 )
             )  # fmt: skip
-        for P in (16, 64):
+        for P in (1, 16):
             out.append(
                 _learner_check(
                     fs, capacity=64, n_classes=S.N_OBSTACLE_CLASSES, rho=f2.rho, epsilon=f2.epsilon, parallel=P,
-                    mutations=False, timeout=timeout, probe=True,
+                    mutations=P == 16, timeout=timeout, probe=P == 16,
                 )
             )  # fmt: skip
     return out
