@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from famnn.hw import proofs
+from famnn.hw import proofs, proofs_learner
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.sim import cli
 from famnn.sim.studies import formal as study
@@ -54,7 +54,7 @@ def test_known_failing_property_is_expected_to_fail(tmp_path):
 
 def test_quick_set_covers_every_kind_and_every_mutation():
     items = study.checks(full=False)
-    assert {c.group for c in items} == {"reference", "p_equivalence", "stream"}
+    assert {c.group for c in items} == {"reference", "p_equivalence", "stream", "learner"}
     assert {c.name for c in items if c.group == "reference"} == {"complement_coder", "min_sum", "choice", "vigilance"}
     targets = {p for c in items for p in c.mutations.values()}
     assert targets >= {
@@ -64,7 +64,25 @@ def test_quick_set_covers_every_kind_and_every_mutation():
         "vigilance",
         "eq_category",
         *proofs.STREAM_MUTATION_TARGETS,
+        *proofs_learner.LEARNER_PROPERTIES,
     }
+
+
+def test_full_set_proves_the_learner_at_the_shipped_widths(model):
+    fixed = model.fixed["quantised"]
+    learner = [c for c in study.checks(full=True, fixed=fixed) if c.group == "learner"]
+    shipped = [c.config.split(" theta")[0] for c in learner if c.config.startswith(f"n={fixed.spec.n} ")]
+    assert shipped == [
+        f"n={fixed.spec.n} M={fixed.spec.m} C=16 K=6 P=1",
+        f"n={fixed.spec.n} M={fixed.spec.m} C=16 K=6 P=4",
+        f"n={fixed.spec.n} M={fixed.spec.m} C=16 K=6 P=16",
+        f"n={fixed.spec.n} M={fixed.spec.m} C=64 K=30 P=1",
+        f"n={fixed.spec.n} M={fixed.spec.m} C=64 K=30 P=16",
+    ]
+    assert all((c.mode, c.depth, c.mutation_mode) == ("prove", 2, "bmc") for c in learner)
+    with_mutations = [c for c in learner if c.mutations]
+    assert len(with_mutations) == 3
+    assert all(set(c.mutations.values()) == set(proofs_learner.LEARNER_PROPERTIES) for c in with_mutations)
 
 
 @pytest.mark.parametrize("broken, code", [(False, 0), (True, 1)], ids=["expected", "unexpected"])
