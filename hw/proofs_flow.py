@@ -36,6 +36,7 @@ from famnn.hw import sfam as hw_sfam
 from famnn.hw import top as hw_top
 from famnn.hw.proofs import Harness, _all
 
+FLOW_PROPERTIES = ("conserved", "issue_block_in_range")
 FLOW_MUTATIONS = tuple(proofs.STREAM_MUTATIONS)  # each breaks the law: see conservation_spec
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 from amaranth.lib import wiring
 from tqdm import tqdm
 
-from famnn.hw import formal, proofs, proofs_learner
+from famnn.hw import formal, proofs, proofs_flow, proofs_learner
 from famnn.hw.sfam import FAMNNClassifier
 from famnn.hw.top import FamnnNav
 from famnn.model.core import situations as S
@@ -61,6 +61,8 @@ class Check:
     mutation_depth: int | None = None
     probe: bool = False
 
+
+CONSERVATION_DEPTH = 2  # the law and its lemma close by 2-induction (docs/formal.md)
 
 SMALL = dict(n=4, m=2, n_categories=8, n_classes=6, seed=1)
 
@@ -162,10 +164,14 @@ def _latency(dut) -> int:
     return dut.latency
 
 
-def _stream_checks(make_dut, *, name, config, timeout=None, probe=False, mutations=True) -> list[Check]:
+def _stream_checks(
+    make_dut, *, name, config, timeout=None, probe=False, mutations=True, conservation_mutations=None
+) -> list[Check]:
     """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
     counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
-    back, and one cycle more."""
+    back, and one cycle more. Exact conservation (``conserved``, with the lemma
+    ``issue_block_in_range``) by 2-induction against the design's occupancy; its mutations
+    (``conservation_mutations``, default ``mutations``) by BMC to the same bound."""
     dut = make_dut()
     bound = _latency(dut) + 2 * dut.interval + 2
     build = lambda mu: proofs.stream_contract_spec(make_dut, mutation=mu)  # noqa: E731
@@ -182,6 +188,13 @@ def _stream_checks(make_dut, *, name, config, timeout=None, probe=False, mutatio
             name, "stream", config, build, "bmc", bound,
             {mu: p for mu, p in muts.items() if p == "no_duplicate"}, props=("no_duplicate",), timeout=timeout,
             probe=probe,
+        ),
+        Check(
+            name, "stream", config, lambda mu: proofs_flow.conservation_spec(make_dut, mutation=mu), "prove",
+            CONSERVATION_DEPTH,
+            {mu: "conserved" for mu in proofs_flow.FLOW_MUTATIONS}
+            if (mutations if conservation_mutations is None else conservation_mutations) else {},
+            props=proofs_flow.FLOW_PROPERTIES, mutation_mode="bmc", mutation_depth=bound, timeout=timeout,
         ),
     ]  # fmt: skip
 
@@ -221,8 +234,9 @@ def _learner_check(spec, *, capacity, n_classes, rho, epsilon, parallel, mutatio
 def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> list[Check]:
     """The learner invariants: the small configurations; with ``full`` and ``fixed``, the shipped
     widths with FAMNN1's vigilance and capacity 16 (P = 1, 4, 16) and FAMNN2's with capacity 64
-    (P = 1, 16), the capacities of docs/learning-hw.md; the mutations at P = 4 and P = 16. The
-    largest (capacity 64, P = 16: minutes) is a probe, a TIMEOUT there is an outcome."""
+    (P = 1, 16), the capacities of docs/learning-hw.md; the mutations at P = 1 (at P = 4 a BMC
+    run takes minutes: the search's lanes, not the invariants, are what costs). The largest
+    (capacity 64, P = 16: minutes) is a probe, a TIMEOUT there is an outcome."""
     out = [
         _learner_check(FixedSpec(n=n, m=m), capacity=c, n_classes=3, rho=0.5, epsilon=e, parallel=p, mutations=k == 1)
         for k, (n, m, c, p, e) in enumerate(LEARNER_SMALL)
@@ -233,14 +247,14 @@ def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> li
             out.append(
                 _learner_check(
                     fs, capacity=16, n_classes=S.N_TARGET_CLASSES, rho=f1.rho, epsilon=f1.epsilon, parallel=P,
-                    mutations=P == 4, timeout=timeout,
+                    mutations=P == 1, timeout=timeout,
                 )
             )  # fmt: skip
         for P in (1, 16):
             out.append(
                 _learner_check(
                     fs, capacity=64, n_classes=S.N_OBSTACLE_CLASSES, rho=f2.rho, epsilon=f2.epsilon, parallel=P,
-                    mutations=P == 16, timeout=timeout, probe=P == 16,
+                    mutations=P == 1, timeout=timeout, probe=P == 16,
                 )
             )  # fmt: skip
     return out
@@ -265,7 +279,10 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
     )
     if fixed is not None:
         out += _stream_checks(
-            lambda: FamnnNav(fixed=fixed, parallel="all"), name="famnn_nav", config=f"shipped n={fixed.spec.n} P=all"
+            lambda: FamnnNav(fixed=fixed, parallel="all"),
+            name="famnn_nav",
+            config=f"shipped n={fixed.spec.n} P=all",
+            conservation_mutations=False,  # minutes each; the classifier's run in the quick set
         )
     out += _learner_checks(fixed=fixed, full=full, timeout=timeout)
     if not full:

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from famnn.hw import proofs, proofs_learner
+from famnn.hw import proofs, proofs_flow, proofs_learner
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.sim import cli
 from famnn.sim.studies import formal as study
@@ -65,7 +65,12 @@ def test_quick_set_covers_every_kind_and_every_mutation():
         "eq_category",
         *proofs.STREAM_MUTATION_TARGETS,
         *proofs_learner.LEARNER_PROPERTIES,
+        "conserved",
     }
+    conservation = [c for c in items if c.props == proofs_flow.FLOW_PROPERTIES]
+    assert [(c.name, c.mode, bool(c.mutations)) for c in conservation] == [
+        ("classifier", "prove", True),
+    ]
 
 
 def test_full_set_proves_the_learner_at_the_shipped_widths(model):
@@ -82,6 +87,7 @@ def test_full_set_proves_the_learner_at_the_shipped_widths(model):
     assert all((c.mode, c.depth, c.mutation_mode) == ("prove", 2, "bmc") for c in learner)
     with_mutations = [c for c in learner if c.mutations]
     assert len(with_mutations) == 3
+    assert [c.config.split(" theta")[0].split(" ")[-1] for c in with_mutations] == ["P=2", "P=1", "P=1"]
     assert all(set(c.mutations.values()) == set(proofs_learner.LEARNER_PROPERTIES) for c in with_mutations)
 
 
