@@ -48,8 +48,9 @@ bench: $(STAMP)
 	$(BIN)/famnn sweep-hw --model $(DEMO)/model --out $(DEMO)/sweep-hw
 	$(BIN)/famnn fpga-claim --model $(DEMO)/model --out $(DEMO)/fpga-claim
 
-# Formal proofs (docs/formal.md): the quick set of make test plus the shipped widths, classifiers and
-# famnn_nav at P=1 and P=all; each with its mutations. Writes formal_report.json and .md.
+# Formal proofs (docs/formal.md): the quick set of make test plus the shipped widths, classifiers,
+# famnn_nav at P=1 and P=all and the learner at the shipped widths; each with its mutations.
+# Writes formal_report.json and .md.
 formal: $(STAMP)
 	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
 	$(BIN)/famnn formal --model $(DEMO)/model --out $(DEMO)/formal --full
