@@ -45,7 +45,9 @@ class OccupancyError(RuntimeError):
 
 
 def _assigned(fragment) -> dict:
-    """The signals that ``fragment`` itself assigns, by name (its subfragments left out)."""
+    """The signals that ``fragment`` itself assigns, by name (its subfragments left out).
+
+    ``Statement._lhs_signals`` is Amaranth's own (0.5) helper, the one its back-ends use."""
     out = {}
     for stmts in fragment.statements.values():
         for s in stmts:
@@ -58,8 +60,8 @@ def _sub(fragment, name):
     for sub, n, _ in fragment.subfragments:
         if n == name:
             return sub
-    raise OccupancyError(f"occupancy: no submodule {name!r} in the design (submodules: "
-                         f"{[n for _, n, _ in fragment.subfragments]})")  # fmt: skip
+    names = [n for _, n, _ in fragment.subfragments]
+    raise OccupancyError(f"occupancy: no submodule {name!r} in the design (submodules: {names})")
 
 
 def _need(signals: dict, name: str, where: str):
