@@ -87,3 +87,11 @@ def test_conservation_spec_rejects_an_unknown_mutation(net):
     assert str(e.value) == (
         "conservation_spec mutation must be None or one of ('dropped_stall', 'valid_drop', 'repeat'), not 'tie_wins'"
     )
+
+
+def test_a_missing_stage_register_is_an_error():
+    from amaranth import Module
+
+    with pytest.raises(proofs_flow.OccupancyError) as e:
+        proofs_flow.classifier_occupancy(Fragment.get(Module(), None), 1)
+    assert str(e.value) == "occupancy: no submodule 'issue' in the design (submodules: [])"
