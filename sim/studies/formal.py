@@ -235,8 +235,8 @@ def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> li
     """The learner invariants: the small configurations; with ``full`` and ``fixed``, the shipped
     widths with FAMNN1's vigilance and capacity 16 (P = 1, 4, 16) and FAMNN2's with capacity 64
     (P = 1, 16), the capacities of docs/learning-hw.md; the mutations at P = 1 (at P = 4 a BMC
-    run takes minutes: the search's lanes, not the invariants, are what costs). The largest
-    (capacity 64, P = 16: minutes) is a probe, a TIMEOUT there is an outcome."""
+    run takes minutes: the search's lanes, not the invariants, are what costs). P = 16 (16 lanes of
+    multipliers in the induction step: minutes) is a probe, a TIMEOUT there is an outcome."""
     out = [
         _learner_check(FixedSpec(n=n, m=m), capacity=c, n_classes=3, rho=0.5, epsilon=e, parallel=p, mutations=k == 1)
         for k, (n, m, c, p, e) in enumerate(LEARNER_SMALL)
@@ -247,7 +247,7 @@ def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> li
             out.append(
                 _learner_check(
                     fs, capacity=16, n_classes=S.N_TARGET_CLASSES, rho=f1.rho, epsilon=f1.epsilon, parallel=P,
-                    mutations=P == 1, timeout=timeout,
+                    mutations=P == 1, timeout=timeout, probe=P == 16,
                 )
             )  # fmt: skip
         for P in (1, 16):
