@@ -204,6 +204,10 @@ def _stream_checks(
 # comparator); the mutations run on the second.
 LEARNER_SMALL = ((2, 2, 2, 1, 0.01), (2, 2, 4, 2, 0.01), (4, 2, 3, 2, 0.0))
 LEARNER_INDUCTION_DEPTH = 2  # one clock of history: 2-induction closes
+# At the shipped widths, the mutations whose counterexample needs a full memory (a scan of
+# capacity / P blocks from reset) time out at P = 1 (no_capacity_check: over 300 s at capacity
+# 16); they run on the small configurations only.
+LEARNER_SHIPPED_MUTATIONS = ("max_update", "count_reset", "relabel_on_mismatch")
 
 
 def _learner_check(spec, *, capacity, n_classes, rho, epsilon, parallel, mutations, timeout=None, probe=False):
@@ -215,7 +219,7 @@ def _learner_check(spec, *, capacity, n_classes, rho, epsilon, parallel, mutatio
         step=spec.tracking_step(epsilon),
         parallel=parallel,
     )
-    muts = {mu: prop for mu, (*_, prop) in proofs_learner.LEARNER_MUTATIONS.items()} if mutations else {}
+    muts = {mu: prop for mu, (*_, prop) in proofs_learner.LEARNER_MUTATIONS.items() if mu in mutations}
     return Check(
         "learner",
         "learner",
@@ -234,11 +238,20 @@ def _learner_check(spec, *, capacity, n_classes, rho, epsilon, parallel, mutatio
 def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> list[Check]:
     """The learner invariants: the small configurations; with ``full`` and ``fixed``, the shipped
     widths with FAMNN1's vigilance and capacity 16 (P = 1, 4, 16) and FAMNN2's with capacity 64
-    (P = 1, 16), the capacities of docs/learning-hw.md; the mutations at P = 1 (at P = 4 a BMC
-    run takes minutes: the search's lanes, not the invariants, are what costs). P = 16 (16 lanes of
+    (P = 1, 16), the capacities of docs/learning-hw.md; the mutations of
+    :data:`LEARNER_SHIPPED_MUTATIONS` at P = 1 (at P = 4 a BMC run takes minutes: the search's
+    lanes, not the invariants, are what costs). P = 16 (16 lanes of
     multipliers in the induction step: minutes) is a probe, a TIMEOUT there is an outcome."""
     out = [
-        _learner_check(FixedSpec(n=n, m=m), capacity=c, n_classes=3, rho=0.5, epsilon=e, parallel=p, mutations=k == 1)
+        _learner_check(
+            FixedSpec(n=n, m=m),
+            capacity=c,
+            n_classes=3,
+            rho=0.5,
+            epsilon=e,
+            parallel=p,
+            mutations=proofs_learner.LEARNER_MUTATIONS if k == 1 else (),
+        )
         for k, (n, m, c, p, e) in enumerate(LEARNER_SMALL)
     ]
     if full and fixed is not None:
@@ -247,14 +260,14 @@ def _learner_checks(*, fixed: FixedModel | None, full: bool, timeout=None) -> li
             out.append(
                 _learner_check(
                     fs, capacity=16, n_classes=S.N_TARGET_CLASSES, rho=f1.rho, epsilon=f1.epsilon, parallel=P,
-                    mutations=P == 1, timeout=timeout, probe=P == 16,
+                    mutations=LEARNER_SHIPPED_MUTATIONS if P == 1 else (), timeout=timeout, probe=P == 16,
                 )
             )  # fmt: skip
         for P in (1, 16):
             out.append(
                 _learner_check(
                     fs, capacity=64, n_classes=S.N_OBSTACLE_CLASSES, rho=f2.rho, epsilon=f2.epsilon, parallel=P,
-                    mutations=P == 1, timeout=timeout, probe=P == 16,
+                    mutations=LEARNER_SHIPPED_MUTATIONS if P == 1 else (), timeout=timeout, probe=P == 16,
                 )
             )  # fmt: skip
     return out

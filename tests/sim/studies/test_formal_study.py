@@ -88,7 +88,9 @@ def test_full_set_proves_the_learner_at_the_shipped_widths(model):
     with_mutations = [c for c in learner if c.mutations]
     assert len(with_mutations) == 3
     assert [c.config.split(" theta")[0].split(" ")[-1] for c in with_mutations] == ["P=2", "P=1", "P=1"]
-    assert all(set(c.mutations.values()) == set(proofs_learner.LEARNER_PROPERTIES) for c in with_mutations)
+    small, *shipped_muts = with_mutations
+    assert set(small.mutations.values()) == set(proofs_learner.LEARNER_PROPERTIES)
+    assert all(set(c.mutations) == set(study.LEARNER_SHIPPED_MUTATIONS) for c in shipped_muts)
 
 
 @pytest.mark.parametrize("broken, code", [(False, 0), (True, 1)], ids=["expected", "unexpected"])
