@@ -93,13 +93,15 @@ class StreamDriver:
 
 
 class StreamMonitor:
-    """Drives ``ready`` of an output stream and records each transfer's unpacked payload.
+    """Drives ``ready`` of an output stream and records each transfer's unpacked payload (and, with
+    ``extra``, the values of those signals in the same cycle).
 
     ``received_at`` lists, per transfer, the cycle whose closing rising edge completed it.
     """
 
-    def __init__(self, clk, valid, ready, payload, codec: PayloadCodec):
+    def __init__(self, clk, valid, ready, payload, codec: PayloadCodec, *, extra=None):
         self.clk, self.valid, self.ready, self.payload, self.codec = clk, valid, ready, payload, codec
+        self.extra = dict(extra or {})  # name -> handle: signals recorded beside each transfer's payload
         self.ready.value = 0
         self.received_at = []
 
@@ -113,7 +115,9 @@ class StreamMonitor:
             self.ready.value = int(take)
             await ReadOnly()
             if take and int(self.valid.value):
-                out.append(self.codec.unpack(int(self.payload.value)))
+                got = self.codec.unpack(int(self.payload.value))
+                got.update({name: int(h.value) for name, h in self.extra.items()})
+                out.append(got)
                 self.received_at.append(sim_cycle())
         await FallingEdge(self.clk)
         self.ready.value = 0
@@ -200,3 +204,82 @@ class FamnnNavTB:
     def row(self, g: dict) -> list[int]:
         """One unpacked output payload as a row, by field name."""
         return [g[c] for c in self.rows.columns]
+
+
+class LearnerTB:
+    """Clock, reset and the five streams of an ``sfam_learner`` (:class:`famnn.hw.learner.SFAMLearner`).
+
+    ``desc`` is the parsed ``sfam_learner.json`` (:func:`famnn.hw.learning.describe_learner`): the ports'
+    bit fields. Commands go through ``i``/``o`` (:meth:`commands`), host accesses through ``wr`` and
+    ``rd``/``rdata`` (:meth:`write`, :meth:`read`), with the same timing discipline as :class:`FamnnNavTB`.
+    """
+
+    def __init__(self, dut, desc: dict):
+        self.dut, self.desc = dut, desc
+        p = desc["ports"]
+        self.m = desc["config"]["spec"]["m"]
+        codec = {k: PayloadCodec(p[f"{k}__payload"]["fields"]) for k in ("i", "o", "wr", "rd")}
+        codec["rdata"] = PayloadCodec([{"name": "data", "lsb": 0, "width": p["rdata__payload"]["width"]}])
+        self.driver = StreamDriver(dut.clk, dut.i__valid, dut.i__ready, dut.i__payload, codec["i"])
+        self.monitor = StreamMonitor(
+            dut.clk, dut.o__valid, dut.o__ready, dut.o__payload, codec["o"], extra={"count": dut.count}
+        )
+        self.wdriver = StreamDriver(dut.clk, dut.wr__valid, dut.wr__ready, dut.wr__payload, codec["wr"])
+        self.rdriver = StreamDriver(dut.clk, dut.rd__valid, dut.rd__ready, dut.rd__payload, codec["rd"])
+        self.rmonitor = StreamMonitor(dut.clk, dut.rdata__valid, dut.rdata__ready, dut.rdata__payload, codec["rdata"])
+        self.clock = None
+
+    async def start(self):
+        """Start the clock and reset the design."""
+        if self.clock is None:
+            self.clock = Clock(self.dut.clk, CLOCK_NS, unit="ns")
+            self.clock.start(start_high=False)
+        await self.reset()
+
+    async def reset(self, cycles: int = 2):
+        """Hold ``rst`` for ``cycles`` rising edges (synchronous: it aborts the command in flight)."""
+        await FallingEdge(self.dut.clk)
+        self.dut.rst.value = 1
+        for _ in range(cycles):
+            await RisingEdge(self.dut.clk)
+        await FallingEdge(self.dut.clk)
+        self.dut.rst.value = 0
+
+    def item(self, x, label, learn) -> dict:
+        d = {f"x[{k}]": int(x[k]) for k in range(self.m)}
+        d.update({"label": int(label), "learn": int(learn)})
+        return d
+
+    async def commands(self, items, *, idle=None, backpressure=None):
+        """Send ``(x, label, learn)`` commands and collect their results.
+
+        Returns ``(rows, cycles)``: per command ``(category, label, outcome, unfamiliar, count)``, ``count``
+        the committed categories in the cycle its result is delivered, and the cycles from its acceptance
+        to its result, both included.
+        """
+        self.driver.accepted_at, self.monitor.received_at = [], []
+        sender = cocotb.start_soon(self.driver.send([self.item(*it) for it in items], idle))
+        got = await self.monitor.receive(len(items), backpressure)
+        await sender
+        rows = [(g["category"], g["label"], g["outcome"], g["unfamiliar"], g["count"]) for g in got]
+        cycles = [d - a + 1 for a, d in zip(self.driver.accepted_at, self.monitor.received_at)]
+        return rows, cycles
+
+    async def write(self, words):
+        """Host writes ``(target, addr, data)``."""
+        await self.wdriver.send([{"target": t, "addr": a, "data": d} for t, a, d in words])
+
+    async def read(self, addresses) -> list[int]:
+        """Host reads ``(target, addr)``: one word each, in order."""
+        out = []
+        for t, a in addresses:
+            await self.rdriver.send([{"target": t, "addr": a}])
+            (got,) = await self.rmonitor.receive(1)
+            out.append(got["data"])
+        return out
+
+    async def status(self) -> tuple[int, int]:
+        """``count`` and ``refused`` now."""
+        await FallingEdge(self.dut.clk)
+        await ReadOnly()
+        return int(self.dut.count.value), int(self.dut.refused.value)

@@ -10,6 +10,7 @@ from famnn.model.fixed import FixedModel
 
 ENV_DESC = "FAMNN_DESC"
 ENV_FIXED = "FAMNN_FIXED"
+ENV_LEARNER_DESC = "FAMNN_LEARNER_DESC"
 
 
 def _path(var: str) -> Path:
@@ -25,3 +26,8 @@ def load_desc() -> dict:
 
 def load_fixed() -> FixedModel:
     return FixedModel.from_dict(json.loads(_path(ENV_FIXED).read_text()))
+
+
+def load_learner_desc() -> dict:
+    """The parsed sfam_learner.json (famnn.hw.learning.describe_learner)."""
+    return json.loads(_path(ENV_LEARNER_DESC).read_text())
