@@ -31,6 +31,8 @@ import json
 import tempfile
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass
 from multiprocessing.connection import Client
 from pathlib import Path
@@ -48,7 +50,7 @@ from famnn.hw.streams import CLOCK_PERIOD_S, bernoulli, transfer
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.core.io import write_if_changed
 from famnn.model.fixed import FixedModel, IntNN3, IntSFAM
-from famnn.model.learning import CLASSIFIERS, N_CLASSES, Learnt
+from famnn.model.learning import CLASSIFIERS, N_CLASSES
 from famnn.model.memory import layouts
 
 LEARNER_TOP = "sfam_learner"
@@ -513,31 +515,45 @@ def train_fixed_on_hardware(
         f = getattr(model, c)
         X, y = data[c]
         ref = IntSFAM(spec=spec, rho=f.rho, epsilon=f.epsilon)
-        sets.append((c, f, q(X), np.asarray(y, dtype=np.int64), LearnerConfig.for_net(
-            ref, capacity=cap[c], n_classes=N_CLASSES[c], parallel=parallel)))
+        sets.append(
+            (
+                c,
+                f,
+                q(X),
+                np.asarray(y, dtype=np.int64),
+                LearnerConfig.for_net(ref, capacity=cap[c], n_classes=N_CLASSES[c], parallel=parallel),
+            )
+        )
     total = sum(len(X) * f.n_epochs_ for _, f, X, _, _ in sets)
     nets, report = {}, {"simulator": simulator, "parallel": parallel, "capacity": cap, "classifiers": {}}
-    bar = tqdm(total=total, desc=f"train on {simulator}", unit="sample", disable=not progress, leave=False)
-    try:
-        for c, f, Xq, y, config in sets:
-            t0 = time.perf_counter()
-            with open_learner(config, simulator=simulator, root=root) as s:
-                build = getattr(s, "build_seconds", 0.0)
-                results, cycles = [], []
-                for _ in range(f.n_epochs_):
-                    for k in range(len(Xq)):  # one command at a time: the bar moves with the hardware
-                        results += s.commands(Xq[k : k + 1], y[k : k + 1])
-                        cycles += s.last_cycles
-                        bar.update(1)
-                _, refused = s.status()
-                if refused:
-                    raise HardwareTrainingError(
-                        f"the hardware learner of {c} (capacity {config.capacity}) refused {refused} of its "
-                        f"{len(results)} training samples: its memory is full, so its model would not be SFAM's; "
-                        f"give a larger --capacity"
-                    )
-                nets[c] = s.read_model(rho=f.rho, epsilon=f.epsilon, epochs=f.n_epochs_)
-                stats = s.stats()
+    with ExitStack() as stack:
+        # Both learners open (and build) at once: two simulator processes start side by side.
+        t0 = time.perf_counter()
+        with ThreadPoolExecutor(len(sets)) as pool:
+            futures = [pool.submit(open_learner, config, simulator=simulator, root=root) for *_, config in sets]
+        for fut in futures:  # every session that opened is closed, even when another failed
+            if fut.exception() is None:
+                stack.enter_context(fut.result())
+        sessions = [fut.result() for fut in futures]
+        open_seconds = time.perf_counter() - t0
+        bar = stack.enter_context(
+            tqdm(total=total, desc=f"train on {simulator}", unit="sample", disable=not progress, leave=False)
+        )
+        for (c, f, Xq, y, config), s in zip(sets, sessions):
+            results, cycles = [], []
+            for _ in range(f.n_epochs_):
+                for k in range(len(Xq)):  # one command at a time: the bar moves with the hardware
+                    results += s.commands(Xq[k : k + 1], y[k : k + 1])
+                    cycles += s.last_cycles
+                    bar.update(1)
+            _, refused = s.status()
+            if refused:
+                raise HardwareTrainingError(
+                    f"the hardware learner of {c} (capacity {config.capacity}) refused {refused} of its "
+                    f"{len(results)} training samples: its memory is full, so its model would not be SFAM's; "
+                    f"give a larger --capacity"
+                )
+            nets[c] = s.read_model(rho=f.rho, epsilon=f.epsilon, epochs=f.n_epochs_)
             cyc = np.asarray(cycles)
             report["classifiers"][c] = {
                 "config": config.to_dict(),
@@ -545,15 +561,20 @@ def train_fixed_on_hardware(
                 "categories": nets[c].n_categories,
                 "outcomes": {o.name.lower(): sum(r.outcome == o for r in results) for o in Outcome},
                 "cycles_total": int(cyc.sum()),
-                "cycles_per_sample": {"mean": float(cyc.mean()), "median": float(np.median(cyc)), "max": int(cyc.max())},
-                "build_seconds": build,
-                "simulate_seconds": stats["seconds"],
-                "wall_seconds": time.perf_counter() - t0,
+                "cycles_per_sample": {
+                    "mean": float(cyc.mean()),
+                    "median": float(np.median(cyc)),
+                    "max": int(cyc.max()),
+                },
+                "build_seconds": getattr(s, "build_seconds", 0.0),
+                "simulate_seconds": s.stats()["seconds"],
             }
-    finally:
-        bar.close()
+        report["open_seconds"] = open_seconds
     fixed = FixedModel(
-        spec=spec, famnn1=nets["famnn1"], famnn2=nets["famnn2"], nn3=IntNN3.from_float(model.nn3, spec), source="trained"
+        spec=spec,
+        famnn1=nets["famnn1"],
+        famnn2=nets["famnn2"],
+        nn3=IntNN3.from_float(model.nn3, spec),
+        source="trained",
     )
     return fixed, report
-

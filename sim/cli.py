@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
@@ -388,6 +389,22 @@ class HdlOptions:
             )
 
 
+HDL_SIM = click.option(
+    "--hdl-sim",
+    type=click.Choice(["amaranth", "verilator", "icarus"]),
+    default="amaranth",
+    show_default=True,
+    help="Simulator of the hdl backend: Amaranth's, or the generated Verilog under cocotb.",
+)
+HDL_BUILD = click.option(
+    "--hdl-build",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("build/hil"),
+    show_default=True,
+    help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
+)
+
+
 def hdl_options(f):
     """The options of the hdl backend; the command receives them as one ``hdl``: :class:`HdlOptions`."""
 
@@ -396,25 +413,13 @@ def hdl_options(f):
         return f(*args, hdl=HdlOptions(hdl_sim, parallel, vcd, fst, hdl_build), **kwargs)
 
     return options(
-        click.option(
-            "--hdl-sim",
-            type=click.Choice(["amaranth", "verilator", "icarus"]),
-            default="amaranth",
-            show_default=True,
-            help="Simulator of the hdl backend: Amaranth's, or the generated Verilog under cocotb.",
-        ),
+        HDL_SIM,
         parallel_option(default="1", help="hdl backend: categories compared per clock (a positive integer or 'all')."),
         click.option("--vcd", type=click.Path(dir_okay=False, path_type=Path), default=None, help="hdl: write a VCD."),
         click.option(
             "--fst", type=click.Path(dir_okay=False, path_type=Path), default=None, help="hdl: write an FST (cocotb)."
         ),
-        click.option(
-            "--hdl-build",
-            type=click.Path(file_okay=False, path_type=Path),
-            default=Path("build/hil"),
-            show_default=True,
-            help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
-        ),
+        HDL_BUILD,
     )(command)
 
 
@@ -482,30 +487,96 @@ def main():
     """famnn: Fuzzy ARTMAP navigation, from the float model to the FPGA."""
 
 
+HDL_TRAINING = ("hdl_sim", "parallel", "capacity", "hdl_build")
+
+
 @main.command()
 @OUT
 @seed_option("Seed of the training sets.")
 @N_TEST
 @click.option("--figures/--no-figures", default=True, show_default=True)
 @WORLD
-def train(out: Path, seed: int, n_test: int, figures: bool, world: dict):
+@backend_option(
+    "fixed",
+    "hdl",
+    default="fixed",
+    help="Who learns the integer 'trained' model: IntSFAM (fixed), or the simulated hardware learner (hdl).",
+)
+@HDL_SIM
+@parallel_option(default="1", help="hdl: categories the learner compares per clock (an integer, or 'all').")
+@CAPACITY
+@HDL_BUILD
+def train(out: Path, seed: int, n_test: int, figures: bool, world: dict, backend: str, **hdl):
     """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1 and write DIR/model.json.
 
     The world parameters (sensor range, normalisation...) are saved with the
     model: 'famnn run' uses them, under each scenario's own [params].
+
+    With --backend hdl the integer 'trained' model is learnt by streaming the quantised training
+    sets through the simulated hardware learner (docs/learning-hw.md) and reading its memories
+    back; it must equal IntSFAM's, bit for bit.
     """
     from famnn.sim.studies.evaluate import train_report, train_table  # see the note at the top
 
+    ctx = click.get_current_context()
+    if backend != "hdl":
+        for name in HDL_TRAINING:
+            if ctx.get_parameter_source(name) != click.core.ParameterSource.DEFAULT:
+                flag = "--" + name.replace("_", "-")
+                raise click.UsageError(f"{flag} says how --backend hdl trains: use it with --backend hdl")
     model, data = training.train(seed=seed, world_params=WorldParams(**world))
+    hw, same = None, True
+    if backend == "hdl":
+        hw, same = _train_on_hardware(model, data, **hdl)
     path = model.save(out)
     report = train_report(model, data, n_test=n_test, seed=seed, progress=True)
+    if hw is not None:
+        report["hdl_training"] = hw
     _write_json(out / "train_report.json", report)
     if figures:
         from famnn.sim.studies.plots import plot_model  # see the note at the top
 
         plot_model(model, out)
     click.echo(train_table(report))
+    if hw is not None:
+        click.echo(_hdl_training_line(hw))
     click.echo(f"model: {path}")
+    if not same:
+        raise click.ClickException(
+            f"the hardware learner's integer model differs from IntSFAM's (written to {path} for inspection): "
+            "the learner and the model disagree"
+        )
+
+
+def _train_on_hardware(model, data, *, hdl_sim, parallel, capacity, hdl_build) -> tuple[dict, bool]:
+    """Replace ``model.fixed["trained"]`` by the one the simulated learner learns: (report, equal to IntSFAM's)."""
+    from famnn.hw.learning import train_fixed_on_hardware  # see the note at the top
+
+    t = time.perf_counter()
+    with user_errors(usage=ValueError, failure=RuntimeError):  # a simulator that is missing, a memory too small
+        fixed, hw = train_fixed_on_hardware(
+            model, data, simulator=hdl_sim, parallel=parallel, capacity=capacity, root=hdl_build, progress=True
+        )
+    hw["wall_seconds"] = time.perf_counter() - t
+    hw["equal_to_fixed"] = same = fixed.to_dict() == model.fixed["trained"].to_dict()
+    model.fixed = {**model.fixed, "trained": fixed}
+    model.meta = {
+        **model.meta,
+        "hdl_training": {k: hw[k] for k in ("simulator", "parallel", "capacity")},
+    }
+    return hw, same
+
+
+def _hdl_training_line(hw: dict) -> str:
+    parts = [
+        f"{c} {r['samples']} samples -> {r['categories']} categories in {r['cycles_total']} cycles"
+        for c, r in hw["classifiers"].items()
+    ]
+    return (
+        f"hdl training on {hw['simulator']} (P={hw['parallel']}): {', '.join(parts)}; "
+        f"{hw['wall_seconds']:.1f} s wall ({hw['open_seconds']:.1f} s to build and start); "
+        f"equal to IntSFAM's: {'yes' if hw['equal_to_fixed'] else 'NO'}"
+    )
 
 
 @main.command()
