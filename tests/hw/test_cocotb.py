@@ -10,7 +10,10 @@ import numpy as np
 import pytest
 
 from famnn.hw import cosim
+from famnn.hw.learning import DEFAULT_CAPACITY, LEARNER_TOP, LearnerConfig, generate_learner, learner_build_dir
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.fixed import IntSFAM
+from famnn.model.learning import N_CLASSES
 from famnn.model.training import fixed_model_for
 from famnn.sim.studies.evaluate import navigation_observations
 from tests.hw.conftest import corner_inputs
@@ -68,3 +71,45 @@ def test_cocotb_famnn_nav(model, sim, parallel, n):
     log = (d / "sim_build" / "test_famnn_nav.log").read_text()
     assert tests == 6 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
     assert log.count("bit-exact") == 5, log[-3000:]
+
+
+# -- the SFAM learner's Verilog (famnn.hw.learner.SFAMLearner) against IntSFAM -----------------------
+
+LEARNER_CASES = [
+    pytest.param("verilator", "famnn1", 1, id="verilator-famnn1-P1"),
+    pytest.param("verilator", "famnn2", 1, id="verilator-famnn2-P1"),
+    pytest.param("verilator", "famnn1", 5, id="verilator-famnn1-P5"),
+    pytest.param("icarus", "famnn1", 1, id="icarus-famnn1-P1"),
+]
+LEARNER_TESTS = 7  # the cocotb tests of famnn.hw.cocotb_tests.test_sfam_learner
+
+
+@pytest.mark.parametrize("sim,name,parallel", LEARNER_CASES)
+def test_cocotb_sfam_learner(trained, sim, name, parallel):
+    """The learner's Verilog, sample by sample against IntSFAM: the paper's training set of ``name``,
+    random streams that fill the memory (with out-of-range labels) under idle cycles and back-pressure,
+    a host load read back and used for inference, and a reset in the middle of learning. The
+    configuration is the one ``famnn train --backend hdl`` builds for ``name`` (the same build folder)."""
+    reason = cosim.unavailable(sim)
+    if reason:
+        pytest.skip(f"{sim} testbench skipped: {reason}")
+    model, data = trained
+    f = getattr(model, name)
+    spec = FixedSpec()
+    net = IntSFAM(spec=spec, rho=f.rho, epsilon=f.epsilon)
+    config = LearnerConfig.for_net(net, capacity=DEFAULT_CAPACITY[name], n_classes=N_CLASSES[name], parallel=parallel)
+    d = learner_build_dir(ROOT, config, sim=sim)
+    generate_learner(config, d)
+    X, y = data[name]
+    np.savez(d / "vectors.npz", paper_x=Quantiser(spec)(X), paper_y=y)
+    runner = cosim.build(sim, [d / f"{LEARNER_TOP}.v"], d / "sim_build", top=LEARNER_TOP)
+    env = {
+        "FAMNN_LEARNER_DESC": (d / f"{LEARNER_TOP}.json").resolve(),
+        "FAMNN_LEARNER_VECTORS": (d / "vectors.npz").resolve(),
+    }
+    tests, failed, xml = cosim.run(
+        runner, top=LEARNER_TOP, module="test_sfam_learner", build_dir=d / "sim_build", extra_env=env
+    )
+    log = (d / "sim_build" / "test_sfam_learner.log").read_text()
+    assert tests == LEARNER_TESTS and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    assert log.count("bit-exact") == LEARNER_TESTS, log[-3000:]

@@ -5,6 +5,7 @@ import click
 import pytest
 from click.testing import CliRunner
 
+from famnn.hw import cosim
 from famnn.model.bundle import TrainedModel
 from famnn.sim.cli import Command, CommaSeparated, HdlOptions, OptionError, Parallel, Width, main, user_errors
 from famnn.sim.scenario import ScenarioError
@@ -294,7 +295,7 @@ def test_every_command_maps_the_errors():
         ("--world", 2),
         ("--workers", 11),
         ("--scheduler", 11),
-        ("--hdl-sim", 2),
+        ("--hdl-sim", 3),
     ],
 )
 def test_a_shared_option_is_the_same_everywhere(name, commands):
@@ -312,7 +313,7 @@ def test_bits_and_parallel_are_checked_alike_everywhere():
     assert sorted(bits) == ["compare", "fpga-claim", "learn-study", "run", "sweep-hw", "verilog"]
     assert {p.help for cmd, p in bits.items() if cmd != "sweep-hw"} == {bits["run"].help}
     parallel = _params("--parallel")
-    assert sorted(parallel) == ["compare", "fpga-claim", "run", "sweep-hw", "verilog"]
+    assert sorted(parallel) == ["compare", "fpga-claim", "run", "sweep-hw", "train", "verilog"]
     for cmd, p in [*bits.items(), *parallel.items()]:
         item = p.type.item if isinstance(p.type, CommaSeparated) else p.type
         assert type(item) is (Width if p.name == "bits" else Parallel), cmd
@@ -364,3 +365,72 @@ def test_run_learn_writes_the_learned_model_and_the_learning_columns(model_dir, 
     assert section["learn_on"] == "errors" and section["capacity"] == {"famnn1": 16, "famnn2": 64}
     learned = TrainedModel.load(out)
     assert learned.meta["learning"][-1]["learn_on"] == "errors"
+
+
+# -- famnn train --backend hdl: the integer model learnt by the simulated hardware learner --------------
+
+TRAIN = ["train", "--no-figures", "--n-test", "100"]
+COCOTB_BUILD = Path(__file__).resolve().parents[2] / "build" / "cocotb"  # shared with tests/hw/test_cocotb.py
+
+
+@pytest.mark.parametrize(
+    "sim,parallel",
+    [
+        pytest.param("amaranth", "1", id="amaranth-P1"),
+        pytest.param("amaranth", "5", id="amaranth-P5"),
+        pytest.param("verilator", "1", id="verilator-P1"),
+    ],
+)
+def test_train_on_the_hardware_learner_writes_the_model_famnn_train_writes(model, tmp_path, sim, parallel):
+    """The trained integer model that the simulated learner learns (and the host port reads back) is
+    ``famnn train``'s, key for key; the float part is the same float training; meta records the hardware."""
+    if sim != "amaranth" and cosim.unavailable(sim):
+        pytest.skip(f"{sim}: {cosim.unavailable(sim)}")
+    out = tmp_path / "m"
+    args = [*TRAIN, "--out", str(out), "--backend", "hdl", "--hdl-sim", sim, "--parallel", parallel]
+    r = CliRunner().invoke(main, [*args, "--hdl-build", str(COCOTB_BUILD)])
+    assert r.exit_code == 0, r.output
+    got = json.loads((out / "model.json").read_text())["payload"]
+    want = json.loads(json.dumps(model.to_payload()))
+    assert got["fixed"]["trained"] == want["fixed"]["trained"]
+    assert {k: v for k, v in got.items() if k != "meta"} == {k: v for k, v in want.items() if k != "meta"}
+    hw = got["meta"].pop("hdl_training")
+    assert got["meta"] == want["meta"]
+    P = int(parallel)
+    assert hw == {"simulator": sim, "parallel": P, "capacity": {"famnn1": 16, "famnn2": 64}}
+    rep = json.loads((out / "train_report.json").read_text())["hdl_training"]
+    assert rep["equal_to_fixed"] is True
+    c1, c2 = rep["classifiers"]["famnn1"], rep["classifiers"]["famnn2"]
+    assert (c1["samples"], c1["categories"], c2["samples"], c2["categories"]) == (24, 6, 150, 31)
+    assert c1["outcomes"]["refused"] == c2["outcomes"]["refused"] == 0
+    if P == 1:  # the cycles of docs/learning-hw.md (python -m famnn.hw.learner)
+        assert (c1["cycles_total"], c2["cycles_total"]) == (247, 5132)
+    line = next(ln for ln in r.output.splitlines() if ln.startswith("hdl training on"))
+    assert line.startswith(f"hdl training on {sim} (P={P}): famnn1 24 samples -> 6 categories in ")
+    assert line.endswith("equal to IntSFAM's: yes")
+
+
+@pytest.mark.parametrize(
+    "flag,value", [("--hdl-sim", "verilator"), ("--parallel", "4"), ("--capacity", "16,64"), ("--hdl-build", "b")]
+)
+def test_train_refuses_hardware_options_without_the_hdl_backend(tmp_path, flag, value):
+    r = CliRunner().invoke(main, [*TRAIN, "--out", str(tmp_path / "o"), flag, value])
+    assert r.exit_code == 2, r.output
+    assert r.output.endswith(f"\nError: {flag} says how --backend hdl trains: use it with --backend hdl\n")
+    assert not (tmp_path / "o").exists()
+
+
+def test_train_on_hardware_refuses_a_memory_too_small(tmp_path):
+    """FAMNN1's 24 samples need 6 categories: a learner of 4 refuses 5 of them, and nothing is written."""
+    r = CliRunner().invoke(main, [*TRAIN, "--out", str(tmp_path / "o"), "--backend", "hdl", "--capacity", "4,64"])
+    assert r.exit_code == 1, r.output
+    assert r.output.endswith(
+        "Error: the hardware learner of famnn1 (capacity 4) refused 5 of its 24 training samples: its memory is "
+        "full, so its model would not be SFAM's; give a larger --capacity\n"
+    )
+    assert not (tmp_path / "o").exists()
+
+
+def test_train_on_hardware_refuses_a_bad_parallel(tmp_path):
+    r = CliRunner().invoke(main, [*TRAIN, "--out", str(tmp_path / "o"), "--backend", "hdl", "--parallel", "0"])
+    assert r.exit_code == 2 and r.output.endswith("Error: --parallel must be a positive integer or 'all', not '0'\n")
