@@ -27,6 +27,7 @@ On top of them:
 
 from __future__ import annotations
 
+import copy
 import json
 import tempfile
 import threading
@@ -50,7 +51,7 @@ from famnn.hw.streams import CLOCK_PERIOD_S, bernoulli, transfer
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.core.io import write_if_changed
 from famnn.model.fixed import FixedModel, IntNN3, IntSFAM
-from famnn.model.learning import CLASSIFIERS, N_CLASSES
+from famnn.model.learning import CLASSIFIERS, N_CLASSES, Learnt
 from famnn.model.memory import layouts
 
 LEARNER_TOP = "sfam_learner"
@@ -297,6 +298,7 @@ class AmaranthLearnerSession(LearnerSession):
             Path(vcd).parent.mkdir(parents=True, exist_ok=True)
             self._vcd = self._sim.write_vcd(str(vcd))
             self._vcd.__enter__()
+        self._status()  # start the simulation: the testbench runs up to its first request
 
     async def _testbench(self, ctx):
         dut = self.dut
@@ -578,3 +580,114 @@ def train_fixed_on_hardware(
         source="trained",
     )
     return fixed, report
+
+
+class HardwareLearner:
+    """The :class:`famnn.model.learning.Learner` of the simulated hardware: one SFAMLearner per classifier.
+
+    Parameters
+    ----------
+    fixed : famnn.model.fixed.FixedModel
+        The starting integer model. Each classifier's learner is generated empty (one build per
+        :class:`LearnerConfig`, whatever the model) and booted with the model's categories through the
+        host port (weights, stored norms, labels, theta, count).
+    capacity : (C1, C2), {"famnn1": C1, "famnn2": C2} or None
+        The learners' memories (default 16 and 64, :data:`famnn.model.memory.DEFAULT_CAPACITY`).
+    simulator : "amaranth", "verilator" or "icarus"
+    parallel : int or "all"
+        The categories each learner compares per clock (clamped to its capacity).
+    root : folder of the cocotb build folders.
+
+    Notes
+    -----
+    :meth:`learn` sends one learn command and answers from the learner's result and its count. The
+    learner then reads back, through the host port, the word and label of the category that learnt
+    (nothing for a refused sample), and keeps them in :attr:`fixed`: a copy of the starting model
+    whose FAMNN1 and FAMNN2 hold exactly the words of the hardware's memories. :meth:`state` returns
+    it; a controller that decides with it decides with what the hardware learnt. The copy's
+    ``capacity``, ``n_classes``, ``n_epochs_`` and ``n_refused_`` follow :class:`~famnn.model.learning.FixedLearner`'s,
+    so a learnt model written by either is the same file.
+    """
+
+    def __init__(self, fixed, *, capacity=None, simulator: str = "amaranth", parallel=1, root="build/hil"):
+        lay = layouts(fixed.spec, capacity=capacity)
+        self.capacity = {c: lay[f"{c}.w"].depth for c in CLASSIFIERS}
+        self.fixed = copy.deepcopy(fixed)
+        self.sessions = {}
+        for c in CLASSIFIERS:
+            net = getattr(self.fixed, c)
+            if net.n_categories > self.capacity[c]:
+                raise ValueError(
+                    f"HardwareLearner capacity of {c} is {self.capacity[c]}, "
+                    f"below the {net.n_categories} categories the model holds"
+                )
+            net.capacity, net.n_classes = self.capacity[c], N_CLASSES[c]
+        try:
+            for c in CLASSIFIERS:
+                net = getattr(self.fixed, c)
+                config = LearnerConfig.for_net(
+                    net, capacity=self.capacity[c], n_classes=N_CLASSES[c], parallel=parallel
+                )
+                self.sessions[c] = open_learner(config, simulator=simulator, root=root)
+                self.sessions[c].load(net)
+        except BaseException:
+            self.close()
+            raise
+
+    def _session(self, classifier):
+        if classifier not in CLASSIFIERS:
+            raise ValueError(f"HardwareLearner classifier must be 'famnn1' or 'famnn2', not {classifier!r}")
+        return self.sessions[classifier]
+
+    def learn(self, classifier: str, x, label: int) -> Learnt:
+        s = self._session(classifier)
+        net = getattr(self.fixed, classifier)
+        x = np.asarray(x, dtype=np.int64).reshape(1, -1)
+        (r,) = s.commands(x, np.array([label], dtype=np.int64))
+        refused, created = r.outcome == Outcome.REFUSED, r.outcome == Outcome.COMMITTED
+        net.n_epochs_ += 1  # as IntSFAM.partial_fit counts one epoch per call
+        if refused:
+            net.n_refused_ += 1
+        else:
+            J = r.category
+            word, lab = s.read([(Target.W, J), (Target.LABEL, J)])
+            f = s.layout_w.unpack(word)
+            w = np.array([f[f"w{i}"] for i in range(2 * net.spec.m)], dtype=np.int64)
+            if f["norm"] != int(w.sum()):
+                raise RuntimeError(
+                    f"the {classifier} learner stored the norm {f['norm']} for category {J}, "
+                    f"not the sum {int(w.sum())} of its weights"
+                )
+            if created:
+                if J != net.n_categories:
+                    raise RuntimeError(f"the {classifier} learner committed category {J}, not {net.n_categories}")
+                net.weights_ = np.vstack([net.weights_, w[None]])
+                net.labels_ = np.append(net.labels_, np.int64(lab))
+            else:
+                net.weights_ = net.weights_.copy()
+                net.weights_[J] = w
+            net.norms_ = None
+        if r.count != net.n_categories:
+            raise RuntimeError(f"the {classifier} learner counts {r.count} categories, its memories {net.n_categories}")
+        return Learnt(category=-1 if refused else r.category, created=created, refused=refused, committed=r.count)
+
+    def categories(self, classifier: str) -> int:
+        self._session(classifier)  # checks the name
+        return getattr(self.fixed, classifier).n_categories
+
+    def state(self):
+        return self.fixed
+
+    def stats(self) -> dict:
+        return {c: s.stats() for c, s in self.sessions.items()}
+
+    def close(self):
+        for s in self.sessions.values():
+            s.close()
+        self.sessions = {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
