@@ -233,3 +233,32 @@ async def reset_in_the_middle_of_learning(dut):
     words, labels, count = await read_memories(tb, case)
     assert (words, labels, count) == (*case.memories(net), net.n_categories), "memories after the reset"
     dut._log.info(f"reset mid-learning: sample {k} aborted, the other {len(keep)} bit-exact")
+
+
+@cocotb.test()
+async def vigilance_boundary(dut):
+    """A category and a second sample whose match is S: with a run-time theta of S the sample resonates
+    (S >= theta) and is learnt; with S + 1 it is not, and a new category is committed. A duplicate of the
+    first sample is then learnt by its own category."""
+    case = Case()
+    tb = LearnerTB(dut, case.desc)
+    await tb.start()
+    Q = case.spec.q_max
+    a = np.array([Q // 4, Q // 2, Q // 3, 3 * Q // 4, Q // 5][: case.spec.m])
+    b = np.clip(a + np.array([Q // 10, -Q // 9, Q // 8, -Q // 7, Q // 6][: case.spec.m]), 0, Q)
+    I = lambda x: np.concatenate([x, Q - x])  # noqa: E731
+    S = int(np.minimum(I(a), I(b)).sum())
+    X, y = np.stack([a, b, a]), np.array([1, 1, 1])
+    outcomes = []
+    for theta in (S, S + 1):
+        await clear(tb, case)
+        await tb.write([(THETA, 0, theta)])
+        rows, _ = await tb.commands([([int(v) for v in x], int(lab), 1) for x, lab in zip(X, y)])
+        net = case.net()
+        net.theta = theta
+        msg = first_difference(rows, expected(net, X, y))
+        assert msg is None, f"vigilance boundary, theta = S {'+ 1' if theta > S else ''}: {msg}"
+        outcomes.append([r[2] for r in rows])
+    assert outcomes == [[COMMITTED, ACCEPTED, ACCEPTED], [COMMITTED, COMMITTED, ACCEPTED]], outcomes
+    await tb.write([(THETA, 0, case.theta)])
+    dut._log.info(f"vigilance boundary at S = {S}: theta = S accepts, theta = S + 1 commits; bit-exact")

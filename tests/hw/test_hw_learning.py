@@ -34,12 +34,11 @@ def test_the_hardware_learner_equals_the_fixed_learner_sample_by_sample(fixed, s
     """Random samples, out-of-range labels among them, into a memory that fills: every Learnt, every
     count and the learnt model equal FixedLearner's."""
     available(sim)
-    cap = (8, 34)  # FAMNN1 holds 6 and FAMNN2 31 categories: both fill
-    ref = FixedLearner(fixed, capacity=cap)
-    with HardwareLearner(fixed, capacity=cap, simulator=sim, root=ROOT) as hw:
-        assert hw.capacity == ref.capacity == {"famnn1": 8, "famnn2": 34}
+    ref = FixedLearner(fixed)  # the default capacity, 16 and 64: the learners of famnn train --backend hdl
+    with HardwareLearner(fixed, simulator=sim, root=ROOT) as hw:
+        assert hw.capacity == ref.capacity == {"famnn1": 16, "famnn2": 64}
         got, want = [], []
-        for c, x, label in random_samples(fixed.spec, 4, 120):
+        for c, x, label in random_samples(fixed.spec, 4, 200):
             got.append((c, hw.learn(c, x, label), hw.categories(c)))
             want.append((c, ref.learn(c, x, label), ref.categories(c)))
         assert got == want
