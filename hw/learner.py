@@ -138,6 +138,9 @@ class SFAMLearner(wiring.Component):
         self.step = _check_int("step", step, low=0)
         self.parallel = _check_int("parallel", parallel, low=1, high=self.capacity)
         self.blocks = -(-self.capacity // self.parallel)
+        # At P = C there is one word; a memory of depth 1 has a zero-width address, which Amaranth writes
+        # as [-1:0] and Verilator refuses. The memories keep a second, never-addressed word then.
+        self.depth = max(2, self.blocks)
         M2, n, sw = 2 * spec.m, spec.n, spec.sum_width
         W = np.zeros((0, M2), dtype=np.int64) if weights is None else np.asarray(weights, dtype=np.int64)
         L = np.zeros(0, dtype=np.int64) if labels is None else np.asarray(labels, dtype=np.int64)
@@ -162,7 +165,7 @@ class SFAMLearner(wiring.Component):
         labs = self.init_labels + [0] * pad
         self.wmem = Memory(
             shape=data.ArrayLayout(word, P),
-            depth=self.blocks,
+            depth=self.depth,
             init=[
                 [
                     {"w": [(v >> (k * n)) & ((1 << n) - 1) for k in range(M2)], "norm": v >> (M2 * n)}
@@ -173,7 +176,7 @@ class SFAMLearner(wiring.Component):
         )
         self.lmem = Memory(
             shape=data.ArrayLayout(unsigned(self.label_width), P),
-            depth=self.blocks,
+            depth=self.depth,
             init=[labs[b * P : (b + 1) * P] for b in range(self.blocks)],
         )
         data_width = max(self.word_width, self.label_width, sw, self.index_width + 1)
@@ -250,7 +253,7 @@ class SFAMLearner(wiring.Component):
         found = Signal()
         last = Signal(cand)
         have_last = Signal()
-        bd = Signal(range(self.blocks))  # the block whose words the read ports deliver
+        bd = Signal(range(self.depth))  # the block whose words the read ports deliver
         vd = Signal()  # ... and they are a block of the scan
 
         def better(name, s_a, w_a, s_b, w_b):
@@ -297,7 +300,7 @@ class SFAMLearner(wiring.Component):
             cur, cur_found = nxt, nxt_found
 
         blk = Signal(range(self.blocks + 1))  # the next block to read
-        raddr = Signal(range(self.blocks))
+        raddr = Signal(range(self.depth))
         haddr = Signal(iw)  # a host read's address, held while its word waits on rdata
         m.d.comb += [rd_w.addr.eq(raddr), rd_l.addr.eq(raddr), raddr.eq(haddr // P)]
 

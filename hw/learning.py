@@ -77,7 +77,7 @@ class LearnerConfig:
     parallel: int = 1
 
     @classmethod
-    def for_net(cls, net: IntSFAM, *, capacity: int, n_classes: int, parallel="all") -> LearnerConfig:
+    def for_net(cls, net: IntSFAM, *, capacity: int, n_classes: int, parallel=1) -> LearnerConfig:
         """The learner that learns like ``net``: its threshold and step, ``capacity`` categories, ``parallel``
         of them per clock (``"all"``, or a number clamped to the capacity)."""
         P = capacity if parallel == "all" else min(int(parallel), int(capacity))

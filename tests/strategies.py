@@ -81,3 +81,15 @@ def scenario_documents(draw):
     if draw(st.integers(0, 9)) == 0:
         doc[draw(st.text(min_size=1, max_size=6))] = draw(_junk)
     return doc
+
+
+@st.composite
+def learner_streams(draw, *, m: int = 5, q_max: int = 1023, max_n: int = 40, label_max: int = 7):
+    """Learning streams for a hardware learner: (X, y, rho). Codes on 12 levels of [0, q_max], so that
+    duplicates and ties are common; labels over a whole label field, 0..``label_max``."""
+    n = draw(st.integers(1, max_n))
+    levels = np.linspace(0, q_max, 12).round().astype(np.int64)
+    X = levels[np.array(draw(st.lists(st.lists(st.integers(0, 11), min_size=m, max_size=m), min_size=n, max_size=n)))]
+    y = np.array(draw(st.lists(st.integers(0, label_max), min_size=n, max_size=n)), dtype=np.int64)
+    rho = draw(st.sampled_from([0.0, 0.4, 0.75, 0.9]))
+    return X.astype(np.int64), y, rho

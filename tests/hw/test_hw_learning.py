@@ -2,13 +2,18 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from famnn.hw import cosim
-from famnn.hw.learning import HardwareLearner, LearnerConfig, open_learner
+from famnn.hw.learner import Outcome, Target
+from famnn.hw.learning import HardwareLearner, LearnerConfig, Result, open_learner
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.fixed import IntSFAM
 from famnn.model.learning import FixedLearner, OnlineLearning
 from famnn.sim.run import make_controllers, run_world, trace_csv
 from famnn.sim.scenario import load
 from tests.hw.test_cocotb import ROOT
+from tests.strategies import learner_streams
 
 SIMS = [pytest.param("amaranth", id="amaranth"), pytest.param("verilator", id="verilator")]
 
@@ -93,3 +98,44 @@ def test_open_learner_refuses_an_unknown_simulator(fixed):
     config = LearnerConfig.for_net(fixed.famnn1, capacity=16, n_classes=6)
     with pytest.raises(ValueError, match=r"^learner simulator must be one of amaranth, verilator, icarus, not 'xsim'$"):
         open_learner(config, simulator="xsim")
+
+
+@pytest.fixture(scope="module")
+def verilator_session(trained):
+    """One Verilator session of FAMNN1's learner (C = 16, K = 6, P = 1: famnn train's build) for many examples."""
+    available("verilator")
+    model, _ = trained
+    config = LearnerConfig.for_net(
+        IntSFAM(spec=FixedSpec(), rho=model.famnn1.rho, epsilon=model.famnn1.epsilon), capacity=16, n_classes=6
+    )
+    with open_learner(config, simulator="verilator", root=ROOT) as s:
+        yield s
+
+
+@settings(max_examples=40, deadline=None)
+@given(learner_streams())
+def test_hypothesis_streams_on_verilator(verilator_session, case):
+    """Hypothesis streams (duplicates, ties, labels 0 and 7 out of range, memories that fill) with a
+    run-time theta written through the host port, under idle cycles and back-pressure: every result and
+    count, the memories and the refusal counter equal IntSFAM's."""
+    s = verilator_session
+    X, y, rho = case
+    C, theta = s.config.capacity, s.config.spec.vigilance_threshold(rho)
+    s.reset()  # clears the refusal counter; the memories are cleared through the host port
+    s.write([(Target.W, j, 0) for j in range(C)] + [(Target.LABEL, j, 0) for j in range(C)])
+    s.write([(Target.THETA, 0, theta), (Target.COUNT, 0, 0)])
+    got = s.commands(X, y, idle=0.2, backpressure=0.3)
+    net = IntSFAM(spec=s.config.spec, rho=0.0, capacity=C, n_classes=6)
+    net.theta, net.step = theta, s.config.step
+    want = []
+    for k in range(len(X)):
+        h = []
+        net.partial_fit(X[k : k + 1], y[k : k + 1], history=h)
+        (_, J, created) = h[0]
+        outcome = Outcome.REFUSED if J < 0 else Outcome.COMMITTED if created else Outcome.ACCEPTED
+        want.append(Result(max(J, 0), int(y[k]), outcome, 0, net.n_categories))
+    assert got == want
+    W, L, norms = s.read_memories()
+    assert np.array_equal(W, net.weights_) and np.array_equal(L, net.labels_)
+    assert np.array_equal(norms, net.weights_.sum(axis=1))
+    assert s.status() == (net.n_categories, net.n_refused_)
