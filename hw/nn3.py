@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from amaranth import Array, Const, Module, Mux, Signal, signed, unsigned
+from amaranth import Array, Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -19,9 +19,11 @@ class NN3(wiring.Component):
     spec : FixedSpec
     U, V : integer tables (5 x 6, 5 x 30) in the ``weight_frac`` format
     pipelined : bool
-        False: all combinational (latency 0). True: a stage after the sums and a stage after
-        the products, both loaded when ``en`` is high (latency 2 enabled cycles); the argmax
-        stays combinational after the second.
+        False: all combinational (latency 0), the argmax a :func:`~famnn.hw.pipeline.reduce_tree`.
+        True: a stage after the sums, a stage after the products, and a stage of the argmax's
+        ten pairwise compares, all loaded when ``en`` is high (latency 3 enabled cycles); a
+        one-hot encode of the compares follows the third (issue 14: the tree's three 25-bit
+        compares in series were the critical path on ECP5).
 
     Ports
     -----
@@ -34,8 +36,9 @@ class NN3(wiring.Component):
     stop : Out(1)
 
     Logic: two table look-ups, five adders, five ``relu_width`` x ``noise_width``
-    multipliers, and the 5-way argmax as a :func:`~famnn.hw.pipeline.reduce_tree` (ties to
-    the lowest index, as ``numpy.argmax``).
+    multipliers, and the 5-way argmax (ties to the lowest index, as ``numpy.argmax``): a
+    :func:`~famnn.hw.pipeline.reduce_tree`, or, pipelined, ten compares in parallel (action
+    ``i`` wins when ``a_i > a_j`` for every ``j < i`` and ``a_i >= a_j`` for every ``j > i``).
     """
 
     def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False):
@@ -58,7 +61,7 @@ class NN3(wiring.Component):
 
     @property
     def latency(self) -> int:
-        return 2 if self.pipelined else 0
+        return 3 if self.pipelined else 0
 
     def elaborate(self, platform):
         m = Module()
@@ -88,8 +91,25 @@ class NN3(wiring.Component):
             relu = Mux(sums.pre[i] > 0, sums.pre[i][: spec.relu_width], 0)
             prods.append(Mux(sums.stop, 0, relu * sums.n_int[i]))
         acts = pipe.stage("acts", stop=(1, sums.stop), a=(self.a.shape(), prods))
-        m.d.comb += self.a.eq(acts.a)
 
+        if self.pipelined:
+            # The argmax as ten compares in parallel, registered, then a one-hot encode: one
+            # compare between two registers, where the tree had three in series.
+            pairs = [(i, j) for i in range(A) for j in range(i + 1, A)]
+            cmp = pipe.stage(
+                "cmp",
+                stop=(1, acts.stop),
+                a=(self.a.shape(), acts.a),
+                gt=(unsigned(len(pairs)), Cat(*[acts.a[j] > acts.a[i] for i, j in pairs])),
+            )
+            gt = {pair: cmp.gt[k] for k, pair in enumerate(pairs)}
+            code = Const(0, 3)
+            for i in reversed(range(A)):
+                wins = Cat(*[gt[j, i] for j in range(i)], *[~gt[i, j] for j in range(i + 1, A)]).all()
+                code = Mux(wins, i + 1, code)
+            m.d.comb += [self.a.eq(cmp.a), self.stop.eq(cmp.stop), self.action.eq(Mux(cmp.stop, 0, code))]
+            return m
+        m.d.comb += self.a.eq(acts.a)
         # The argmax: a lane per action, the later one winning only when strictly larger.
         choice = data.StructLayout({"A": unsigned(spec.activation_width), "action": unsigned(3)})
         lanes = [pack(choice, A=acts.a[i], action=Const(i + 1, 3)) for i in range(A)]

@@ -16,6 +16,9 @@ back-propagation baselines) is written in these words:
 * :class:`BlockIssue` is the issue stage of a design that works on each input in blocks;
 * :class:`OutputRegister` is the last register of every pipeline: valid/ready, it holds its
   result under back-pressure and stalls the pipeline behind it;
+* :class:`SkidBuffer` is a register slice: a stream in, the same stream out, with every output
+  (``o.valid``, ``o.payload`` and ``i.ready``) from a register, so that no path crosses it
+  combinationally (the input port of famnn_nav);
 * :class:`Join` joins two result streams into one;
 * :func:`parallel_lanes` reads a ``parallel`` argument (an integer or ``"all"``).
 """
@@ -25,7 +28,7 @@ from __future__ import annotations
 import numbers
 from types import SimpleNamespace
 
-from amaranth import Cat, Module, Mux, Shape, Signal, Value
+from amaranth import Cat, Module, Mux, ResetSignal, Shape, Signal, Value
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -415,4 +418,55 @@ class Join(wiring.Component):
             self.a.ready.eq(fire),
             self.b.ready.eq(fire),
         ]
+        return m
+
+
+class SkidBuffer(wiring.Component):
+    """A register slice (a two-entry skid buffer): ``i`` in, the same items out on ``o``, in order.
+
+    Parameters
+    ----------
+    layout : Layout
+        The payload.
+
+    Ports
+    -----
+    i : In(stream.Signature(layout))
+    o : Out(stream.Signature(layout)) - ``o.valid`` and ``o.payload`` from registers
+
+    ``i.ready`` is a register (``~skid``, one entry free) and'ed with ``~rst``: no input is taken
+    while reset is high, nor in the cycle after it. An input that arrives while ``o`` is stalled
+    goes into the skid register, so ``o.ready`` reaches only registers' inputs: no path from
+    ``o.ready`` to ``i.ready`` nor from ``i`` to ``o`` is combinational, and ``o.ready`` loads
+    only this slice's own registers (the fan-out of a stall stops here).
+
+    * latency 1 (:attr:`latency`); one item per clock (:attr:`interval`), also under back-pressure
+      once the skid register drains.
+    """
+
+    latency = 1
+    interval = 1
+
+    def __init__(self, *, layout):
+        super().__init__({"i": In(stream.Signature(layout)), "o": Out(stream.Signature(layout))})
+
+    def elaborate(self, platform):
+        m = Module()
+        ready = Signal(name="ready_q")  # 0 at reset: the slice takes nothing until reset is over
+        skid = Signal.like(self.i.payload, name="skid")
+        skid_valid = Signal(name="skid_valid")
+        m.d.comb += self.i.ready.eq(ready & ~ResetSignal())
+        take = self.i.valid & self.i.ready
+        space = ~self.o.valid | self.o.ready  # the output register may load in this cycle
+        with m.If(space):
+            with m.If(skid_valid):
+                m.d.sync += [self.o.payload.eq(skid), self.o.valid.eq(1), skid_valid.eq(0)]
+            with m.Else():
+                m.d.sync += self.o.valid.eq(take)
+                with m.If(take):
+                    m.d.sync += self.o.payload.eq(self.i.payload)
+        with m.Elif(take):
+            m.d.sync += [skid.eq(self.i.payload), skid_valid.eq(1)]
+        # ready while the skid register will be free after this edge (it is, unless o stalls).
+        m.d.sync += ready.eq(~Mux(space, 0, skid_valid | take))
         return m

@@ -35,7 +35,7 @@ def test_top_latency_and_one_decision_per_clock_at_full_parallelism(fixed, paral
     assert np.all(np.diff(delivered[:6]) == dut.interval)
     if parallel == "all":
         # Both classifiers have 31 and 6 lanes: 5 tree levels, depth 3 + 2 * 5 = 13.
-        assert dut.interval == 1 and dut.latency == 1 + 13 + 1 + 1 + 2 + 1
+        assert dut.interval == 1 and dut.latency == 1 + (1 + 13 + 1) + 1 + 3 + 1 + 1
 
 
 def test_the_fork_gives_each_input_to_both_classifiers_or_to_neither(fixed):
