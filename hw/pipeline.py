@@ -453,7 +453,7 @@ class SkidBuffer(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         ready = Signal(name="ready_q")  # 0 at reset: the slice takes nothing until reset is over
-        skid = Signal.like(self.i.payload, name="skid")
+        skid = Signal.like(self.i.payload, name="skid_data")
         skid_valid = Signal(name="skid_valid")
         m.d.comb += self.i.ready.eq(ready & ~ResetSignal())
         take = self.i.valid & self.i.ready

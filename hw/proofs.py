@@ -26,6 +26,7 @@ from fractions import Fraction
 
 import numpy as np
 from amaranth import Module, Mux, ResetSignal, Signal, unsigned
+from amaranth.asserts import AnyConst
 from amaranth.hdl import Assert, Assume
 from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In
@@ -410,5 +411,98 @@ def stream_contract_spec(make_dut, *, count_width: int = 8, mutation: str | None
         m.d.sync += [accepted.eq(accepted + took), delivered.eq(delivered + gave)]
         with m.If(~rst):
             m.d.comb += Assert((delivered + gave) <= (accepted + took), "no_duplicate")
+
+    return Harness({"i_valid": 1, "i_payload": unsigned(width), "o_ready": 1}, build)
+
+
+# -- 4. the skid buffer of famnn_nav's input (issue 14) --------------------------------------------
+
+
+class _SkidNoSkid(hw_pipeline.SkidBuffer):
+    """A "slice" without its skid register: ready always (but in reset), the output overwritten
+    by a new input while it is stalled."""
+
+    def elaborate(self, platform):
+        m = Module()
+        m.d.comb += self.i.ready.eq(~ResetSignal())
+        with m.If(self.o.valid & self.o.ready):
+            m.d.sync += self.o.valid.eq(0)
+        with m.If(self.i.valid & self.i.ready):
+            m.d.sync += [self.o.valid.eq(1), self.o.payload.eq(self.i.payload)]
+        return m
+
+
+class _SkidReadyInReset(hw_pipeline.SkidBuffer):
+    """The skid buffer with ``i.ready`` not gated by reset (the bug issue 14 reports)."""
+
+    def elaborate(self, platform):
+        m = super().elaborate(platform)
+        ready = Signal(name="ungated_ready")
+        m.d.sync += ready.eq(1)
+        m.d.comb += self.i.ready.eq(ready)
+        return m
+
+
+class _SkidLosesSkid(hw_pipeline.SkidBuffer):
+    """The skid buffer that, when the output frees, loads the newest input, not the one in the skid
+    register (an item lost, another out of order)."""
+
+    def elaborate(self, platform):
+        m = Module()
+        ready = Signal(name="ready_q")
+        skid = Signal.like(self.i.payload, name="skid_data")
+        skid_valid = Signal(name="skid_valid")
+        m.d.comb += self.i.ready.eq(ready & ~ResetSignal())
+        take = self.i.valid & self.i.ready
+        space = ~self.o.valid | self.o.ready
+        with m.If(space):
+            m.d.sync += [self.o.valid.eq(take | skid_valid), skid_valid.eq(0)]
+            with m.If(take):
+                m.d.sync += self.o.payload.eq(self.i.payload)
+            with m.Elif(skid_valid):
+                m.d.sync += self.o.payload.eq(skid)
+        with m.Elif(take):
+            m.d.sync += [skid.eq(self.i.payload), skid_valid.eq(1)]
+        m.d.sync += ready.eq(1)
+        return m
+
+
+SKID_PROPERTIES = (*STREAM_PROPERTIES, "in_order")
+SKID_MUTATIONS = {
+    # mutation: (the skid buffer that replaces SkidBuffer, the property it breaks)
+    "no_skid": (_SkidNoSkid, "payload_stable"),
+    "ready_in_reset": (_SkidReadyInReset, "no_accept_in_reset"),
+    "loses_skid": (_SkidLosesSkid, "in_order"),
+}
+
+
+def skid_buffer_spec(*, width: int = 3, count_width: int = 5, mutation: str | None = None) -> Harness:
+    """famnn_nav's input register slice (:class:`~famnn.hw.pipeline.SkidBuffer`) on free streams.
+
+    The four stream contracts of :func:`stream_contract_spec`, and ``in_order``: the ``k``-th item
+    delivered is the ``k``-th item accepted, for a ``k`` the solver picks (an ``AnyConst``), so
+    no item is lost, duplicated, reordered or changed, up to ``2 ** count_width - 1`` items.
+    ``mutation`` (one of :data:`SKID_MUTATIONS`) builds the known bug in its place.
+    """
+    _check_mutation(mutation, SKID_MUTATIONS, "skid_buffer_spec")
+    cls = hw_pipeline.SkidBuffer if mutation is None else SKID_MUTATIONS[mutation][0]
+    dut = cls(layout=data.StructLayout({"x": unsigned(width)}))
+    streams = stream_contract_spec(lambda: dut, count_width=count_width)
+    streams._MustUse__silence = True  # only its asserts are used, in the harness below
+    inner = streams._build
+
+    def build(m, h):
+        inner(m, h)
+        pick = Signal(count_width, name="pick")
+        m.d.comb += pick.eq(AnyConst(count_width))
+        accepted, delivered = Signal(count_width, name="n_in"), Signal(count_width, name="n_out")
+        took, gave = dut.i.valid & dut.i.ready, dut.o.valid & dut.o.ready
+        m.d.sync += [accepted.eq(accepted + took), delivered.eq(delivered + gave)]
+        seen, item = Signal(name="pick_seen"), Signal(width, name="pick_item")
+        with m.If(took & (accepted == pick) & ~seen):
+            m.d.sync += [seen.eq(1), item.eq(dut.i.payload.x)]
+        with m.If(gave & (delivered == pick) & ~ResetSignal()):
+            # The slice has a latency of 1: the item was taken in an earlier cycle.
+            m.d.comb += Assert(seen & (dut.o.payload.x == item), "in_order")
 
     return Harness({"i_valid": 1, "i_payload": unsigned(width), "o_ready": 1}, build)

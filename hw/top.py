@@ -118,12 +118,16 @@ class FamnnNav(wiring.Component):
         The LFSR's reset state (1..65535).
     user_width : int
         Side-band bits of each input, returned with its decision (default 0: no ``user`` field).
+    seed_port : bool
+        False (the default): reset loads ``seed`` into the LFSR. True: a port ``lfsr_seed``
+        gives the state that reset loads (``seed`` when it is 0), as famnn_axi's SEED register.
 
     Ports
     -----
     i : In(stream.Signature(nav_input_layout)) - ``{xt: 5 x n, xo: 5 x n[, user]}``
     o : Out(stream.Signature(nav_output_layout)) - ``{action, t_class, o_class, stop,
         unfamiliar_t, unfamiliar_o, a: 5 x activation_width, noise: 5 x noise_width[, user]}``
+    lfsr_seed : In(16) - the LFSR's reset state (only with ``seed_port``)
 
     ``noise`` is ``N_int = v + 1``. The LFSR advances once per decision, when both
     classifiers' results are joined.
@@ -158,7 +162,9 @@ class FamnnNav(wiring.Component):
       per clock when ``P`` covers every category.
     """
 
-    def __init__(self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1, user_width: int = 0):
+    def __init__(
+        self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1, user_width: int = 0, seed_port: bool = False
+    ):
         C1, C2 = fixed.famnn1.n_categories, fixed.famnn2.n_categories
         p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
         p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
@@ -176,13 +182,14 @@ class FamnnNav(wiring.Component):
             spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=GATE_WIDTH, depth=depth
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
-        self.lfsr = NoiseLFSR(spec=spec, seed=self.seed)
-        super().__init__(
-            {
-                "i": In(stream.Signature(nav_input_layout(spec, user_width))),
-                "o": Out(stream.Signature(nav_output_layout(spec, user_width))),
-            }
-        )
+        self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)
+        ports = {
+            "i": In(stream.Signature(nav_input_layout(spec, user_width))),
+            "o": Out(stream.Signature(nav_output_layout(spec, user_width))),
+        }
+        if seed_port:
+            ports["lfsr_seed"] = In(L.WIDTH, init=self.seed)
+        super().__init__(ports)
 
     @property
     def interval(self) -> int:
@@ -257,6 +264,8 @@ class FamnnNav(wiring.Component):
 
         # After the join: J (classes, flags, noise) -> NN3's three stages -> the FIFO.
         m.d.comb += [rng.advance.eq(fire), nn3.en.eq(1)]
+        if rng.loadable:
+            m.d.comb += rng.reset_seed.eq(self.lfsr_seed)
         gated_none, gated_all = o.tag[0], o.tag[1]
         o_class = Signal(5)
         m.d.comb += o_class.eq(Mux(gated_none, S.NO_OBSTACLE, Mux(gated_all, S.ALL_BLOCKED, o.label)))

@@ -196,20 +196,17 @@ def test_stream_mutation_breaks_its_contract(tmp_path, duts, design, mutation):
     assert_fails_with_trace(r)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 14: i.ready is high during reset, so an input offered in a reset cycle is accepted "
-    "(the proof fails with a counterexample at step 0); this test passes once issue 14 gates ready",
-)
-@pytest.mark.parametrize("design", DESIGNS)
+@pytest.mark.parametrize("design", [pytest.param("famnn_nav", marks=pytest.mark.slow)])
 def test_no_transfer_accepted_during_reset(tmp_path, duts, design):
+    """famnn_nav's input is its skid buffer's registered ready, gated by reset (issue 14)."""
     h = proofs.stream_contract_spec(duts[design])
     (r,) = formal.prove(h, name=f"{design}_rst", workdir=tmp_path, mode="prove", depth=3, props=["no_accept_in_reset"])
     assert r.status == "PASS", r
 
 
 def test_no_accept_in_reset_fails_today_with_a_trace(tmp_path, duts):
-    """The counterexample of the known failure (issue 14) is recorded, not hidden."""
+    """The classifier alone still takes an input in reset (famnn_nav gates it with its skid
+    buffer): the counterexample is recorded, not hidden."""
     h = proofs.stream_contract_spec(duts["classifier"])
     (r,) = formal.prove(h, name="rst_cex", workdir=tmp_path, mode="prove", depth=3, props=["no_accept_in_reset"])
     assert_fails_with_trace(r)
@@ -220,3 +217,36 @@ def test_no_accept_in_reset_holds_once_ready_is_gated(tmp_path, duts):
     h = proofs.stream_contract_spec(duts["classifier"], reset_gated=True)
     (r,) = formal.prove(h, name="rst_gated", workdir=tmp_path, mode="prove", depth=3, props=["no_accept_in_reset"])
     assert r.status == "PASS", r
+
+
+# -- the skid buffer of famnn_nav's input (issue 14) ------------------------------------------------
+
+SKID_INDUCTIVE = ("valid_held", "payload_stable", "no_accept_in_reset")
+
+
+def test_skid_buffer_keeps_the_stream_contracts(tmp_path):
+    res = formal.prove(proofs.skid_buffer_spec(), name="skid", workdir=tmp_path, mode="prove", depth=3,
+                       props=SKID_INDUCTIVE)  # fmt: skip
+    assert {r.prop: r.status for r in res} == dict.fromkeys(SKID_INDUCTIVE, "PASS")
+
+
+def test_skid_buffer_delivers_every_item_once_in_order(tmp_path):
+    props = ["no_duplicate", "in_order"]
+    res = formal.prove(proofs.skid_buffer_spec(), name="skid_bmc", workdir=tmp_path, mode="bmc", depth=10, props=props)
+    assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
+
+
+@pytest.mark.parametrize("mutation", proofs.SKID_MUTATIONS)
+def test_skid_buffer_mutation_breaks_its_contract(tmp_path, mutation):
+    prop = proofs.SKID_MUTATIONS[mutation][1]
+    h = proofs.skid_buffer_spec(mutation=mutation)
+    (r,) = formal.prove(h, name=f"skid_{mutation}", workdir=tmp_path, mode="bmc", depth=12, props=[prop])
+    assert_fails_with_trace(r)
+
+
+def test_skid_buffer_spec_refuses_an_unknown_mutation():
+    with pytest.raises(ValueError) as e:
+        proofs.skid_buffer_spec(mutation="nope")
+    assert str(e.value) == (
+        "skid_buffer_spec mutation must be None or one of ('no_skid', 'ready_in_reset', 'loses_skid'), not 'nope'"
+    )

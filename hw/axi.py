@@ -1,0 +1,305 @@
+"""``famnn_axi``: famnn_nav as a Xilinx-style IP core, AXI4-Stream in and out, AXI4-Lite control.
+
+Ports (flat, named as Vivado expects, each with its ``X_INTERFACE_INFO`` attribute):
+
+* ``aclk``, ``aresetn`` (active low, synchronous to ``aclk``);
+* ``s_axis_*`` - observations, one beat each (:class:`AxiPacking`, ``tlast`` marks the last
+  observation of an episode and comes out on the decision of that observation);
+* ``m_axis_*`` - decisions, one beat each, fields byte-aligned (:class:`AxiPacking`);
+* ``s_axi_*`` - AXI4-Lite, the registers of ``hw/rdl/famnn_axi.rdl`` (docs/registers.md).
+
+Structure: ``aresetn`` goes through a flip-flop (so the reset net starts at a register, not at a
+port) and resets the register block and the counters; the core (famnn_nav, in its own clock
+domain on ``aclk``) is reset by a second flip-flop, from that one or from CTRL.soft_reset. The
+core's ``i.ready`` is its skid buffer's register, low while the core is in reset; its outputs
+are its output register's, so no path from an input port to an output port is combinational.
+"""
+
+from __future__ import annotations
+
+import binascii
+import dataclasses
+import json
+
+from amaranth import Cat, ClockDomain, ClockSignal, Const, DomainRenamer, Module, Mux, Signal
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In
+
+from famnn.hw.axil import (
+    AXI4LiteSignature,
+    AXI4StreamSignature,
+    AxiLiteRegisters,
+    annotate,
+    connect_flat,
+    flat_members,
+)
+from famnn.hw.regmap import RegMap
+from famnn.hw.top import FamnnNav
+from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.fixed import FixedModel
+
+TOP = "famnn_axi"
+ADDR_WIDTH = 12
+VERSION = (1, 0)
+
+
+def spec_id(spec: FixedSpec) -> int:
+    """The SPEC_ID register: CRC-32 of ``spec.describe()`` as sorted, compact JSON."""
+    return binascii.crc32(json.dumps(spec.describe(), sort_keys=True, separators=(",", ":")).encode())
+
+
+def _pow2_bytes(n: int) -> int:
+    b = 4
+    while b < n:
+        b *= 2
+    return b
+
+
+@dataclasses.dataclass(frozen=True)
+class StreamField:
+    """A field of a stream beat: ``name``, its first ``byte``, ``bytes`` wide, holding ``width`` bits."""
+
+    name: str
+    byte: int
+    bytes: int
+    width: int
+    meaning: str
+
+    @property
+    def lsb(self) -> int:
+        return 8 * self.byte
+
+
+class AxiPacking:
+    """The byte layout of famnn_axi's two streams, from a :class:`FixedSpec`.
+
+    Observation (``s_axis_tdata``, :attr:`obs_bytes` bytes, little-endian fields): ``xt0..xt4``
+    then ``xo0..xo4``, each code in ``code_bytes`` (1 for n <= 8, else 2) bytes; a value above
+    ``Q = 2^n - 1`` is clamped to Q and counted (SATURATED). The bytes after them are ignored.
+
+    Decision (``m_axis_tdata``, :attr:`dec_bytes` bytes): byte 0 action (0 stop, 1..5), byte 1
+    t_class (1..6), byte 2 o_class (0 no obstacle, 1..30, 31 all blocked), byte 3 flags (bit 0
+    stop, bit 1 unfamiliar_t, bit 2 unfamiliar_o), then ``a0..a4`` (the activations, 4 bytes each
+    up to 32 bits), then ``v0..v4``, the LFSR values of the decision (``noise_bits`` bits each,
+    ``N_int = v + 1``); the remaining bytes are 0.
+
+    Both widths are rounded up to a power of two bytes (at least 4), as AXI DMA wants.
+    """
+
+    def __init__(self, spec: FixedSpec):
+        if spec.n > 16:
+            raise ValueError(f"AxiPacking needs n <= 16 (a code in at most 2 bytes), not {spec.n}")
+        self.spec = spec
+        cb = 1 if spec.n <= 8 else 2
+        self.code_bytes = cb
+        M = spec.m
+        self.obs_fields = tuple(
+            StreamField(f"{v}{k}", (j * M + k) * cb, cb, spec.n, f"{'X_T' if v == 'xt' else 'X_O'} code {k}")
+            for j, v in enumerate(("xt", "xo"))
+            for k in range(M)
+        )
+        self.obs_bytes = _pow2_bytes(2 * M * cb)
+        ab = (spec.activation_width + 7) // 8
+        ab = 4 if ab <= 4 else 8
+        nb = (spec.noise_bits + 7) // 8
+        A = spec.n_actions
+        fields = [
+            StreamField("action", 0, 1, 3, "0 stop, 1..5 the action"),
+            StreamField("t_class", 1, 1, 3, "target class 1..6"),
+            StreamField("o_class", 2, 1, 5, "obstacle class: 0 none, 1..30, 31 all blocked"),
+            StreamField("flags", 3, 1, 3, "bit 0 stop, bit 1 unfamiliar_t, bit 2 unfamiliar_o"),
+        ]
+        fields += [
+            StreamField(f"a{k}", 4 + ab * k, ab, spec.activation_width, f"activation A{k + 1}") for k in range(A)
+        ]
+        base = 4 + ab * A
+        fields += [
+            StreamField(f"v{k}", base + nb * k, nb, spec.noise_bits, f"LFSR value of A{k + 1}") for k in range(A)
+        ]
+        self.dec_fields = tuple(fields)
+        self.dec_bytes = _pow2_bytes(base + nb * A)
+
+    def describe(self) -> dict:
+        return {
+            "s_axis_tdata_bytes": self.obs_bytes,
+            "m_axis_tdata_bytes": self.dec_bytes,
+            "observation": [dataclasses.asdict(f) for f in self.obs_fields],
+            "decision": [dataclasses.asdict(f) for f in self.dec_fields],
+        }
+
+    # -- host side: the driver and the testbenches pack and unpack with these --------------------
+
+    def pack_observation(self, xt, xo) -> int:
+        """One ``s_axis_tdata`` word (an int) of the codes ``xt``, ``xo`` (each M values)."""
+        word = 0
+        for f, v in zip(self.obs_fields, [*xt, *xo]):
+            v = int(v)
+            if not 0 <= v < 1 << (8 * f.bytes):
+                raise ValueError(f"AxiPacking {f.name} must lie in [0, {(1 << (8 * f.bytes)) - 1}], not {v}")
+            word |= v << f.lsb
+        return word
+
+    def unpack_decision(self, word: int) -> dict:
+        """The fields of one ``m_axis_tdata`` word, as famnn_nav's output names them (``noise`` is N_int)."""
+        get = {f.name: (int(word) >> f.lsb) & ((1 << (8 * f.bytes)) - 1) for f in self.dec_fields}
+        A = self.spec.n_actions
+        return {
+            "action": get["action"],
+            "t_class": get["t_class"],
+            "o_class": get["o_class"],
+            "stop": get["flags"] & 1,
+            "unfamiliar_t": (get["flags"] >> 1) & 1,
+            "unfamiliar_o": (get["flags"] >> 2) & 1,
+            **{f"a[{k}]": get[f"a{k}"] for k in range(A)},
+            **{f"noise[{k}]": get[f"v{k}"] + 1 for k in range(A)},
+        }
+
+
+def regmap_parameters(seed: int) -> dict:
+    """The parameters of famnn_axi.rdl for a build."""
+    return {"LFSR_SEED": int(seed)}
+
+
+class FamnnAxi(wiring.Component):
+    """famnn_axi: :class:`~famnn.hw.top.FamnnNav` behind AXI4-Stream and AXI4-Lite (module docstring).
+
+    Parameters
+    ----------
+    fixed : FixedModel
+    regmap : RegMap
+        famnn_axi.rdl compiled with :func:`regmap_parameters` of the same ``seed``.
+    parallel : int or "all"
+    seed : int
+        The LFSR seed of a reset until SEED is written.
+    freq_hz : int
+        The ``FREQ_HZ`` of the interface attributes.
+
+    Timing: latency of famnn_nav plus 0 (the stream ports are famnn_nav's, re-packed); one
+    decision every ``interval`` cycles; AXI4-Lite as :class:`~famnn.hw.axil.AxiLiteRegisters`.
+    """
+
+    def __init__(
+        self, *, fixed: FixedModel, regmap: RegMap, parallel="all", seed: int = 0xACE1, freq_hz: int = 100_000_000
+    ):
+        if not isinstance(regmap, RegMap):
+            raise TypeError(f"FamnnAxi regmap must be a RegMap, not {regmap!r}")
+        self.nav = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, user_width=1, seed_port=True)
+        self.fixed, self.regmap, self.parallel, self.seed = fixed, regmap, parallel, self.nav.seed
+        self.packing = AxiPacking(fixed.spec)
+        self._axil = AXI4LiteSignature(addr_width=ADDR_WIDTH, data_width=32)
+        self._s_axis = AXI4StreamSignature(data_width=8 * self.packing.obs_bytes)
+        self._m_axis = AXI4StreamSignature(data_width=8 * self.packing.dec_bytes)
+        members = {"aclk": In(1), "aresetn": In(1)}
+        members |= flat_members("s_axi", In(self._axil))
+        members |= flat_members("s_axis", In(self._s_axis))
+        members |= flat_members("m_axis", wiring.Out(self._m_axis))
+        super().__init__(members)
+        self.attributes = annotate(
+            self,
+            clock="aclk",
+            reset="aresetn",
+            freq_hz=freq_hz,
+            axi_lite={"S_AXI": ("s_axi", self._axil)},
+            axis_slaves={"S_AXIS": ("s_axis", self._s_axis)},
+            axis_masters={"M_AXIS": ("m_axis", self._m_axis)},
+        )
+
+    @property
+    def latency(self) -> int:
+        return self.nav.latency
+
+    @property
+    def interval(self) -> int:
+        return self.nav.interval
+
+    def elaborate(self, platform):
+        m = Module()
+        spec, pk = self.fixed.spec, self.packing
+
+        # Clocks and resets: aresetn through one flip-flop resets the register block and the
+        # counters (sync); a second flip-flop, set by that reset or by CTRL.soft_reset, resets the
+        # core (core). Both flip-flops power up asserted.
+        m.domains.sync = cd_sync = ClockDomain("sync", local=True)
+        m.domains.core = cd_core = ClockDomain("core", local=True)
+        m.domains.por = ClockDomain("por", reset_less=True, local=True)
+        rst_q = Signal(init=1, name="rst_q")
+        core_rst_q = Signal(init=1, name="core_rst_q")
+        m.d.comb += [
+            cd_sync.clk.eq(self.aclk),
+            cd_core.clk.eq(self.aclk),
+            ClockSignal("por").eq(self.aclk),
+            cd_sync.rst.eq(rst_q),
+            cd_core.rst.eq(core_rst_q),
+        ]
+
+        m.submodules.regs = regs = AxiLiteRegisters(self.regmap, addr_width=ADDR_WIDTH)
+        connect_flat(m, self, "s_axi", regs.bus)
+        hw = regs.hw
+        m.d.por += [rst_q.eq(~self.aresetn), core_rst_q.eq(rst_q | hw.ctrl_soft_reset)]
+
+        m.submodules.nav = DomainRenamer({"sync": "core"})(self.nav)
+        nav = self.nav
+
+        # s_axis -> the core: codes clamped to Q, tlast as the core's side-band bit.
+        Q = spec.q_max
+        data = self.s_axis_tdata
+        codes = [data[f.lsb : f.lsb + 8 * f.bytes] for f in pk.obs_fields]
+        over = Cat(*[c > Q for c in codes])
+        clamped = [Mux(c > Q, Q, c[: spec.n]) for c in codes]
+        M = spec.m
+        m.d.comb += [nav.i.payload.xt[k].eq(clamped[k]) for k in range(M)]
+        m.d.comb += [nav.i.payload.xo[k].eq(clamped[M + k]) for k in range(M)]
+        m.d.comb += [
+            nav.i.payload.user.eq(self.s_axis_tlast),
+            nav.i.valid.eq(self.s_axis_tvalid),
+            self.s_axis_tready.eq(nav.i.ready),
+            nav.lfsr_seed.eq(hw.seed_seed),
+        ]
+
+        # The core -> m_axis: the output register's bits, re-packed into bytes.
+        o = nav.o.payload
+        by_name = {f.name: f for f in pk.dec_fields}
+        parts = {
+            "action": o.action,
+            "t_class": o.t_class,
+            "o_class": o.o_class,
+            "flags": Cat(o.stop, o.unfamiliar_t, o.unfamiliar_o),
+            **{f"a{k}": o.a[k] for k in range(spec.n_actions)},
+            **{f"v{k}": (o.noise[k] - 1)[: spec.noise_bits] for k in range(spec.n_actions)},
+        }
+        word = Signal(8 * pk.dec_bytes, name="decision_word")
+        for name, value in parts.items():
+            f = by_name[name]
+            m.d.comb += word[f.lsb : f.lsb + 8 * f.bytes].eq(value)
+        m.d.comb += [
+            self.m_axis_tdata.eq(word),
+            self.m_axis_tlast.eq(o.user[0]),
+            self.m_axis_tvalid.eq(nav.o.valid),
+            nav.o.ready.eq(self.m_axis_tready),
+        ]
+
+        # Identification and counters (cleared by reset and by soft reset).
+        p1, p2 = nav.c1.parallel, nav.c2.parallel
+        m.d.comb += [
+            hw.spec_id_crc.eq(Const(spec_id(spec), 32)),
+            hw.config_n.eq(spec.n),
+            hw.config_p1.eq(min(p1, 255)),
+            hw.config_p2.eq(min(p2, 255)),
+            hw.config_interval.eq(min(nav.interval, 255)),
+        ]
+        took = self.s_axis_tvalid & self.s_axis_tready
+        gave = self.m_axis_tvalid & self.m_axis_tready
+        counters = {
+            "decisions_count": gave,
+            "unfamiliar_t_count": gave & o.unfamiliar_t,
+            "unfamiliar_o_count": gave & o.unfamiliar_o,
+            "saturated_count": took & over.any(),
+        }
+        for name, inc in counters.items():
+            c = Signal(32, name=name)
+            with m.If(hw.ctrl_soft_reset):
+                m.d.sync += c.eq(0)
+            with m.Else():
+                m.d.sync += c.eq(c + inc)
+            m.d.comb += getattr(hw, name).eq(c)
+        return m
