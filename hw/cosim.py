@@ -19,7 +19,8 @@ from pathlib import Path
 from cocotb_tools.check_results import get_results
 from cocotb_tools.runner import get_runner
 
-from famnn.hw.build import LINT_WAIVERS, TOP, generate, verilator_env
+from famnn.hw.axi import TOP as AXI_TOP
+from famnn.hw.build import LINT_WAIVERS, TOP, generate, generate_axi, verilator_env
 from famnn.model.core.io import write_if_changed
 
 SIMULATORS = ("verilator", "icarus")
@@ -225,3 +226,21 @@ def model_env(directory: Path) -> dict:
     """The environment the cocotb modules read (famnn.hw.cocotb_tests.common)."""
     directory = Path(directory).resolve()
     return {"FAMNN_DESC": directory / f"{TOP}.json", "FAMNN_FIXED": directory / "fixed.json"}
+
+
+def prepare_axi(fixed, directory: Path, *, parallel, seed: int = 0xACE1) -> dict:
+    """Write famnn_axi.v with its description and register-map views, and fixed.json; return the description."""
+    directory = Path(directory)
+    desc = generate_axi(fixed, directory, parallel=parallel, seed=seed)
+    write_if_changed(directory / "fixed.json", json.dumps(fixed.to_dict(), sort_keys=True) + "\n")
+    return desc
+
+
+def axi_env(directory: Path) -> dict:
+    """The environment the famnn_axi cocotb module reads (famnn.hw.cocotb_tests.test_famnn_axi)."""
+    directory = Path(directory).resolve()
+    return {
+        "FAMNN_AXI_DESC": directory / f"{AXI_TOP}.json",
+        "FAMNN_AXI_REGS": directory / f"{AXI_TOP}_regs.py",
+        "FAMNN_FIXED": directory / "fixed.json",
+    }

@@ -1,0 +1,161 @@
+"""The host driver of famnn_axi, ``FamnnCore``: one synchronous API over two transports.
+
+* the cocotb simulation (:class:`famnn.hw.cocotb_tests.test_famnn_axi.CocotbTransport`): each call
+  becomes awaited cocotbext-axi operations (``cocotb.task.resume``), the host code runs inside
+  ``cocotb.task.bridge``. Tested (tests/hw/test_axi.py).
+* :class:`PynqTransport`: PYNQ MMIO for the AXI4-Lite registers and an AXI DMA (simple mode) for the
+  two streams, written to PYNQ 3.1's API (``pynq.Overlay``, ``DefaultIP.mmio``, ``pynq.allocate``,
+  ``dma.sendchannel``/``recvchannel``). NOT run here: there is no board and no PYNQ on this machine.
+
+Offsets come from the generated ``famnn_axi_regs.py`` (:mod:`famnn.hw.regmap`), the same file the
+testbench reads; it needs nothing but Python. ``load(model)`` and ``learn(x, label)`` of issue 14
+need the learner's memory window (issue 9), which is not in famnn_nav yet: they are not here.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import types
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from famnn.hw.axi import AxiPacking, spec_id
+from famnn.model.core.fixedpoint import FixedSpec
+
+COUNTERS = ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED")
+
+
+class Transport(Protocol):
+    def read32(self, offset: int) -> int: ...
+
+    def write32(self, offset: int, value: int) -> None: ...
+
+    def stream(self, words: Sequence[int], *, beat_bytes: int) -> list[int]:
+        """Send the observation beats ``words`` as one frame (tlast on the last) and return the
+        frame of decision beats that comes back (as many, tlast on the last)."""
+
+
+class FamnnCore:
+    """famnn_axi seen from the host.
+
+    Parameters
+    ----------
+    transport : Transport
+    regs : module or namespace
+        The generated ``famnn_axi_regs`` (``OFFSETS``, ``FIELDS``).
+    spec : FixedSpec
+        The spec the core was built for; :meth:`check` compares it with SPEC_ID.
+    """
+
+    def __init__(self, transport: Transport, regs, *, spec: FixedSpec):
+        if not isinstance(spec, FixedSpec):
+            raise TypeError(f"FamnnCore spec must be a FixedSpec, not {spec!r}")
+        self.t, self.regs, self.spec = transport, regs, spec
+        self.packing = AxiPacking(spec)
+
+    def _read(self, name: str) -> int:
+        return self.t.read32(self.regs.OFFSETS[name])
+
+    def _field(self, reg: str, field: str, value: int) -> int:
+        lsb, width, _sw, _reset = self.regs.FIELDS[(reg, field)]
+        return (value >> lsb) & ((1 << width) - 1)
+
+    def check(self) -> None:
+        """Raise if the core is not famnn_axi, or was built for another FixedSpec."""
+        ident, want = self._read("ID"), self.regs.FIELDS[("ID", "id")][3]
+        if ident != want:
+            raise RuntimeError(f"FamnnCore: ID reads {ident:#010x}, not famnn_axi's {want:#010x}")
+        got, expected = self._read("SPEC_ID"), spec_id(self.spec)
+        if got != expected:
+            raise RuntimeError(f"FamnnCore: SPEC_ID reads {got:#010x}, but the spec given has {expected:#010x}")
+
+    def status(self) -> dict:
+        """Version, configuration and the counters."""
+        v, c = self._read("VERSION"), self._read("CONFIG")
+        return {
+            "version": (self._field("VERSION", "major", v), self._field("VERSION", "minor", v)),
+            "spec_id": self._read("SPEC_ID"),
+            "n": self._field("CONFIG", "n", c),
+            "parallel": (self._field("CONFIG", "p1", c), self._field("CONFIG", "p2", c)),
+            "interval": self._field("CONFIG", "interval", c),
+            "seed": self._read("SEED"),
+            **{name.lower(): self._read(name) for name in COUNTERS},
+        }
+
+    def soft_reset(self, *, seed: int | None = None) -> None:
+        """Reset the core (decisions in flight are dropped) and clear the counters; with ``seed``, the
+        LFSR restarts from it."""
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, int) or not 1 <= seed <= 0xFFFF:
+                raise ValueError(f"FamnnCore seed must be an integer in [1, 65535], not {seed!r}")
+            self.t.write32(self.regs.OFFSETS["SEED"], seed)
+        self.t.write32(self.regs.OFFSETS["CTRL"], 1 << self.regs.FIELDS[("CTRL", "soft_reset")][0])
+
+    def decide_many(self, XT, XO) -> list[dict]:
+        """The decisions of one episode: rows of codes ``XT``, ``XO`` (k x M), sent as one frame."""
+        XT, XO = np.asarray(XT), np.asarray(XO)
+        if XT.shape != XO.shape or XT.ndim != 2 or XT.shape[1] != self.spec.m or len(XT) == 0:
+            raise ValueError(
+                f"FamnnCore needs XT and XO of one shape (k, {self.spec.m}), k >= 1, not {XT.shape}, {XO.shape}"
+            )
+        words = [self.packing.pack_observation(xt, xo) for xt, xo in zip(XT, XO)]
+        out = self.t.stream(words, beat_bytes=self.packing.obs_bytes)
+        if len(out) != len(words):
+            raise RuntimeError(f"FamnnCore: {len(words)} observations gave {len(out)} decisions")
+        return [self.packing.unpack_decision(w) for w in out]
+
+    def decide(self, xt, xo) -> dict:
+        """The decision for one observation (codes ``xt``, ``xo``), as a frame of one beat."""
+        return self.decide_many([xt], [xo])[0]
+
+
+class PynqTransport:
+    """PYNQ: ``overlay.<core>.mmio`` for the registers, ``overlay.<dma>`` (AXI DMA, simple mode, no
+    scatter-gather) for the streams. UNTESTED here: no board, no PYNQ installed.
+
+    API as in PYNQ 3.1: ``DefaultIP.mmio`` is ``pynq.MMIO`` with ``read(offset=0, length=4) -> int`` and
+    ``write(offset, data)``, offsets 4-aligned; ``pynq.allocate(shape, dtype)`` returns a physically
+    contiguous ``PynqBuffer``; ``dma.sendchannel/recvchannel.transfer(buffer)`` then ``.wait()``. The
+    S2MM (receive) side completes on tlast, which famnn_axi returns with the last decision of a frame;
+    the DMA's buffer-length register (Vivado, "Width of Buffer Length Register", 14 bits by default,
+    so 16 KiB) bounds a frame to 16384 / 32 = 512 beats unless it is widened.
+    """
+
+    def __init__(self, overlay, *, core: str = "famnn_axi_0", dma: str = "axi_dma_0"):
+        self.mmio = getattr(overlay, core).mmio
+        self.dma = getattr(overlay, dma)
+
+    def read32(self, offset: int) -> int:
+        return int(self.mmio.read(offset))
+
+    def write32(self, offset: int, value: int) -> None:
+        self.mmio.write(offset, int(value))
+
+    def stream(self, words: Sequence[int], *, beat_bytes: int) -> list[int]:
+        from pynq import allocate  # only on the board: PYNQ is not a dependency of famnn
+
+        lanes = beat_bytes // 4
+        send = allocate(shape=(len(words), lanes), dtype=np.uint32)
+        recv = allocate(shape=(len(words), lanes), dtype=np.uint32)
+        try:
+            for r, w in enumerate(words):
+                send[r] = [(int(w) >> (32 * k)) & 0xFFFF_FFFF for k in range(lanes)]
+            self.dma.recvchannel.transfer(recv)  # arm S2MM first, so no decision waits on it
+            self.dma.sendchannel.transfer(send)
+            self.dma.sendchannel.wait()
+            self.dma.recvchannel.wait()
+            return [sum(int(x) << (32 * k) for k, x in enumerate(row)) for row in recv]
+        finally:
+            send.freebuffer()
+            recv.freebuffer()
+
+
+def load_regs(path) -> types.ModuleType:
+    """The generated ``famnn_axi_regs.py`` at ``path``, as a module."""
+
+    spec = importlib.util.spec_from_file_location("famnn_axi_regs", str(path))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

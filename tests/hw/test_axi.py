@@ -1,0 +1,108 @@
+"""famnn_axi (famnn.hw.axi): the AXI4-Stream packing, the generated Verilog's interface attributes,
+and the cocotbext-axi testbench on Verilator and Icarus (every decision against the fixed model)."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from famnn.hw import cosim
+from famnn.hw.axi import AxiPacking, spec_id
+from famnn.hw.axil import port_attributes
+from famnn.hw.build import generate_axi, lint
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.training import fixed_model_for
+from famnn.sim.studies.evaluate import navigation_observations
+from tests.hw.test_cocotb import write_vectors
+
+ROOT = Path(__file__).resolve().parents[2] / "build" / "cocotb"
+
+
+def test_packing_is_byte_aligned_and_documented():
+    pk = AxiPacking(FixedSpec(n=10))
+    assert (pk.obs_bytes, pk.dec_bytes, pk.code_bytes) == (32, 32, 2)
+    assert [(f.name, f.byte, f.bytes) for f in pk.obs_fields[:2]] == [("xt0", 0, 2), ("xt1", 2, 2)]
+    assert [(f.name, f.byte) for f in pk.dec_fields[:5]] == [
+        ("action", 0), ("t_class", 1), ("o_class", 2), ("flags", 3), ("a0", 4)
+    ]  # fmt: skip
+    assert {(f.name, f.byte, f.bytes) for f in pk.dec_fields[-5:]} == {(f"v{k}", 24 + k, 1) for k in range(5)}
+    assert AxiPacking(FixedSpec(n=8)).obs_bytes == 16  # 10 one-byte codes, rounded up to 16
+
+
+def test_packing_round_trips_an_observation_and_a_decision():
+    pk = AxiPacking(FixedSpec(n=10))
+    word = pk.pack_observation([1, 2, 3, 4, 1023], [5, 6, 7, 8, 9])
+    assert word & 0xFFFF == 1 and (word >> 64) & 0xFFFF == 1023 and (word >> 144) & 0xFFFF == 9
+    dec = 3 | 2 << 8 | 31 << 16 | 0b101 << 24 | 12345 << 32 | 255 << (8 * 24)
+    d = pk.unpack_decision(dec)
+    assert (d["action"], d["t_class"], d["o_class"], d["stop"], d["unfamiliar_t"], d["unfamiliar_o"]) == (
+        3, 2, 31, 1, 0, 1
+    )  # fmt: skip
+    assert d["a[0]"] == 12345 and d["noise[0]"] == 256
+
+
+def test_packing_refuses_a_code_wider_than_its_field():
+    with pytest.raises(ValueError) as e:
+        AxiPacking(FixedSpec(n=10)).pack_observation([65536, 0, 0, 0, 0], [0] * 5)
+    assert str(e.value) == "AxiPacking xt0 must lie in [0, 65535], not 65536"
+
+
+def test_spec_id_tells_specs_apart():
+    assert spec_id(FixedSpec(n=10)) == spec_id(FixedSpec(n=10))
+    assert spec_id(FixedSpec(n=10)) != spec_id(FixedSpec(n=8))
+
+
+def test_generated_famnn_axi_has_xilinx_ports_and_attributes_and_lints(fixed, tmp_path):
+    d = generate_axi(fixed, tmp_path, parallel=4)
+    text = (tmp_path / "famnn_axi.v").read_text()
+    attrs = port_attributes(text, "famnn_axi")
+    assert attrs["s_axi_awaddr"]["X_INTERFACE_INFO"] == "xilinx.com:interface:aximm:1.0 S_AXI AWADDR"
+    assert attrs["s_axi_bresp"]["X_INTERFACE_INFO"] == "xilinx.com:interface:aximm:1.0 S_AXI BRESP"
+    assert attrs["s_axi_rresp"]["X_INTERFACE_INFO"] == "xilinx.com:interface:aximm:1.0 S_AXI RRESP"
+    assert "TDATA_NUM_BYTES 32" in attrs["m_axis_tdata"]["X_INTERFACE_PARAMETER"]
+    assert attrs["aclk"]["X_INTERFACE_INFO"] == "xilinx.com:signal:clock:1.0 aclk CLK"
+    assert "POLARITY ACTIVE_LOW" in attrs["aresetn"]["X_INTERFACE_PARAMETER"]
+    assert not any(p.startswith(("clk", "rst")) or "__" in p for p in d["ports"])
+    for name in ("famnn_axi.h", "registers.md", "famnn_axi_regs.py", "famnn_axi.regmap.json", "famnn_axi.md"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    r = lint(tmp_path / "famnn_axi.v", top="famnn_axi")
+    assert r.returncode == 0, r.stderr[-3000:]
+
+
+def test_generation_is_reproducible(fixed, tmp_path):
+    generate_axi(fixed, tmp_path / "a", parallel=4)
+    generate_axi(fixed, tmp_path / "b", parallel=4)
+    for f in sorted((tmp_path / "a").iterdir()):
+        assert f.read_bytes() == (tmp_path / "b" / f.name).read_bytes(), f.name
+
+
+# -- cocotbext-axi on both simulators ---------------------------------------------------------------
+
+N_QUICK = {"verilator": 1500, "icarus": 200}
+CASES = [
+    pytest.param("verilator", 4, 8, N_QUICK["verilator"], id="verilator-P4-n8"),
+    pytest.param("icarus", 4, 8, N_QUICK["icarus"], id="icarus-P4-n8"),
+    pytest.param("verilator", "all", 10, 10_000, id="verilator-Pall-n10-10k", marks=pytest.mark.slow),
+    pytest.param("icarus", "all", 10, 10_000, id="icarus-Pall-n10-10k", marks=pytest.mark.slow),
+]
+
+
+@pytest.mark.parametrize("sim,parallel,n,count", CASES)
+def test_cocotb_famnn_axi(model, sim, parallel, n, count):
+    reason = cosim.unavailable(sim)
+    if reason:
+        pytest.skip(f"{sim} testbench skipped: {reason}")
+    fixed = fixed_model_for(model, spec=FixedSpec(n=n))
+    d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_axi", parallel=parallel, n=n)
+    cosim.prepare_axi(fixed, d, parallel=parallel, seed=0x4321)
+    obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
+    q = Quantiser(fixed.spec)
+    write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])))
+    runner = cosim.build(sim, [d / "famnn_axi.v"], d / "sim_build", top="famnn_axi")
+    env = {**cosim.axi_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve(), "FAMNN_AXI_COUNT": count}
+    tests, failed, xml = cosim.run(runner, top="famnn_axi", module="test_famnn_axi", build_dir=d / "sim_build",
+                                   extra_env=env)  # fmt: skip
+    log = (d / "sim_build" / "test_famnn_axi.log").read_text()
+    assert tests == 5 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    decided = sum(int(w) for w in re.findall(r"(\d+) decisions bit-exact", log))
+    assert decided == count, log[-3000:]
