@@ -244,8 +244,11 @@ class FamnnAxi(wiring.Component):
         Q = spec.q_max
         data = self.s_axis_tdata
         codes = [data[f.lsb : f.lsb + 8 * f.bytes] for f in pk.obs_fields]
-        over = Cat(*[c > Q for c in codes])
-        clamped = [Mux(c > Q, Q, c[: spec.n]) for c in codes]
+        if 8 * pk.code_bytes > spec.n or Q < (1 << spec.n) - 1:
+            over = Cat(*[c > Q for c in codes])
+            clamped = [Mux(c > Q, Q, c[: spec.n]) for c in codes]
+        else:  # a field of exactly n bits cannot exceed Q = 2^n - 1
+            over, clamped = Const(0, 1), codes
         M = spec.m
         m.d.comb += [nav.i.payload.xt[k].eq(clamped[k]) for k in range(M)]
         m.d.comb += [nav.i.payload.xo[k].eq(clamped[M + k]) for k in range(M)]

@@ -82,14 +82,19 @@ def describe(top: FamnnNav) -> dict:
     return {
         "top": TOP,
         "clock": "clk, rising edge",
-        "reset": "rst, synchronous, active high; clears the streams and reloads the LFSR seed",
+        "reset": "rst, synchronous, active high; clears the streams and reloads the LFSR seed; "
+        "i__ready is low while rst is high",
         "parallel": {"requested": top.parallel, "famnn1": top.c1.parallel, "famnn2": top.c2.parallel},
         "latency_cycles": top.latency,
         "interval_cycles": top.interval,
-        "timing": "latency = max(B1, B2) + D + 5 cycles from the accepting cycle to the first valid cycle, "
+        "timing": "latency = max(B1, B2) + D + 8 cycles from the accepting cycle to the first valid cycle, "
         "with B = ceil(C/P) blocks and D the classifiers' common pipeline depth "
         "(3 + 2 ceil(log2 P), plus 3 for the fold when B > 1, the larger of the two); "
         "one decision every max(B1, B2) cycles",
+        "streams": "i__ready and o__valid/o__payload come from registers (a skid buffer on the input, an "
+        "output register after a FIFO): no path from an input port to an output port is combinational; "
+        f"the pipeline between them never stalls, inputs are admitted on credit ({top.credits} in flight)",
+        "credits": top.credits,
         "categories": {"famnn1": top.fixed.famnn1.n_categories, "famnn2": top.fixed.famnn2.n_categories},
         "lfsr_seed": top.seed,
         "ports": ports(top),
@@ -110,6 +115,7 @@ def describe_markdown(d: dict) -> str:
         f"FAMNN2 {d['parallel']['famnn2']} of {d['categories']['famnn2']}",
         f"- latency: {d['latency_cycles']} cycles; one decision every {d['interval_cycles']} cycle(s)",
         f"- {d['timing']}",
+        f"- {d['streams']}",
         f"- LFSR seed: 0x{d['lfsr_seed']:04X}",
         "",
         "| port | dir | width | fields (lsb:width) |",

@@ -98,8 +98,11 @@ class AxiTB:
         spec = self.fixed.spec
         sent_xt, sent_xo = XT.astype(np.int64).copy(), XO.astype(np.int64).copy()
         # Saturation: some codes replaced by values above Q, which the core clamps to Q.
+        top = 1 << (8 * self.packing.code_bytes)
+        if top <= spec.q_max + 1:  # a field of n bits: nothing can saturate
+            saturate = 0.0
         hit = rng.random(sent_xt.shape + (2,)) < saturate
-        big = rng.integers(spec.q_max + 1, 1 << (8 * self.packing.code_bytes), sent_xt.shape + (2,))
+        big = rng.integers(spec.q_max + 1, max(top, spec.q_max + 2), sent_xt.shape + (2,))
         sent_xt = np.where(hit[..., 0], big[..., 0], sent_xt)
         sent_xo = np.where(hit[..., 1], big[..., 1], sent_xo)
         n_sat = int(hit.any(axis=(1, 2)).sum())

@@ -32,7 +32,8 @@ from famnn.model.fixed import FixedModel
 # Properties that fail on the current design, each with the issue that will fix it. Their
 # expected status is FAIL: a counterexample is recorded, and a pass would be reported as a change.
 KNOWN_FAILING = {
-    "no_accept_in_reset": "issue 14: i.ready is high during reset (an input offered then is taken and lost)",
+    "no_accept_in_reset": "issue 14: a classifier's i.ready is high during reset (an input offered then is taken "
+    "and lost); famnn_nav gates its input with a skid buffer whose ready is low in reset",
 }
 
 
@@ -162,7 +163,9 @@ def _latency(dut) -> int:
     return dut.latency
 
 
-def _stream_checks(make_dut, *, name, config, timeout=None, probe=False, mutations=True) -> list[Check]:
+def _stream_checks(
+    make_dut, *, name, config, timeout=None, probe=False, mutations=True, known_failing=None
+) -> list[Check]:
     """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
     counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
     back, and one cycle more."""
@@ -175,7 +178,8 @@ def _stream_checks(make_dut, *, name, config, timeout=None, probe=False, mutatio
         Check(
             name, "stream", config, build, "prove", 3,
             {mu: p for mu, p in muts.items() if p in inductive},
-            known_failing=dict(KNOWN_FAILING), props=inductive, mutation_mode="bmc", mutation_depth=bound,
+            known_failing=dict(KNOWN_FAILING if known_failing is None else known_failing), props=inductive,
+            mutation_mode="bmc", mutation_depth=bound,
             timeout=timeout,
         ),
         Check(
@@ -183,6 +187,21 @@ def _stream_checks(make_dut, *, name, config, timeout=None, probe=False, mutatio
             {mu: p for mu, p in muts.items() if p == "no_duplicate"}, props=("no_duplicate",), timeout=timeout,
             probe=probe,
         ),
+    ]  # fmt: skip
+
+
+def _skid_checks() -> list[Check]:
+    """famnn_nav's input skid buffer: the stream contracts by k-induction, ``no_duplicate`` and
+    ``in_order`` (every item once, in order) by BMC, each mutation by BMC."""
+    build = lambda mu: proofs.skid_buffer_spec(mutation=mu)  # noqa: E731
+    muts = {mu: prop for mu, (_, prop) in proofs.SKID_MUTATIONS.items()}
+    inductive = ("valid_held", "payload_stable", "no_accept_in_reset")
+    config = "payload 3 bits"
+    return [
+        Check("skid_buffer", "stream", config, build, "prove", 3, {mu: p for mu, p in muts.items() if p in inductive},
+              props=inductive, mutation_mode="bmc", mutation_depth=12),
+        Check("skid_buffer", "stream", config, build, "bmc", 10, {mu: p for mu, p in muts.items() if p == "in_order"},
+              props=("no_duplicate", "in_order")),
     ]  # fmt: skip
 
 
@@ -203,9 +222,13 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
         name="classifier",
         config=f"n={spec.n} M={spec.m} C={net.n_categories} P=2",
     )
+    out += _skid_checks()
     if fixed is not None:
         out += _stream_checks(
-            lambda: FamnnNav(fixed=fixed, parallel="all"), name="famnn_nav", config=f"shipped n={fixed.spec.n} P=all"
+            lambda: FamnnNav(fixed=fixed, parallel="all"),
+            name="famnn_nav",
+            config=f"shipped n={fixed.spec.n} P=all",
+            known_failing={},
         )
     if not full:
         return _with_timeout(out, timeout)
@@ -219,6 +242,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             timeout=timeout,
             probe=True,
             mutations=False,  # BMC to its bound (106 cycles) does not finish; P=all has them
+            known_failing={},
         )
         c1 = fixed.famnn1.n_categories
         out += _p_checks(

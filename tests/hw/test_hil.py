@@ -42,7 +42,7 @@ def test_amaranth_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_ru
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
         st = s.stats()
     assert st["decisions"] == sum(len(r.rows) for r in fixed_runs.values())
-    assert st["cycles_per_decision"] == 42 + 1  # latency at P=1, plus the accepting cycle
+    assert st["cycles_per_decision"] == 45 + 1  # latency at P=1, plus the accepting cycle
 
 
 def test_amaranth_hil_fully_parallel(model, fixed, fixed_runs):

@@ -32,8 +32,9 @@ def test_verilog_is_reproducible_and_lint_clean(fixed, tmp_path, parallel):
 # The instances of famnn_nav.v, by the component each is (docs/hardware.md): every module that the
 # docs list is in the Verilog, so that its own tests test logic that ships.
 INSTANCES = {
+    "SkidBuffer": r"skid",
     "NavFork": r"fork",
-    "Join": r"join",
+    "SyncFIFO": r"queue",
     "NoiseLFSR": r"lfsr",
     "NN3": r"nn3",
     "OutputRegister": r"(famnn[12]\.)?result",
@@ -66,7 +67,7 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())
     assert on_disk == json.loads(json.dumps(d))
     # B2 = ceil(31 / 4) = 8 blocks, pipeline depth 3 + 2 * 2 + 3 (fold) = 10, then 1 + 4 after it.
-    assert d["latency_cycles"] == 8 + 10 + 1 + 4 and d["interval_cycles"] == 8
+    assert d["latency_cycles"] == 1 + (8 + 10 + 1) + 1 + 3 + 1 + 1 and d["interval_cycles"] == 8
     fields = {f["name"]: f for f in d["ports"]["o__payload"]["fields"]}
     assert fields["action"] == {"name": "action", "lsb": 0, "width": 3}
     assert sum(f["width"] for f in fields.values()) == d["ports"]["o__payload"]["width"]
@@ -91,7 +92,10 @@ def test_synthesis_report(fixed, tmp_path):
     for key in ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "logic_levels"):
         assert isinstance(rep[key], int), key
     assert rep["LUT"] > 100 and rep["FF"] > 100 and rep["logic_levels"] > 5
-    assert json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"] == 31 + 6 + 1 + 4
+    assert (
+        json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"]
+        == 1 + (31 + 6 + 1) + 1 + 3 + 1 + 1
+    )
     assert "LUT" in (tmp_path / "synth_report.txt").read_text()
 
 
