@@ -238,9 +238,9 @@ async def seed_and_soft_reset(dut):
     tb = AxiTB(dut)
     await tb.reset()
     XT, XO = vectors(40)
+    tb.sink.pause = True  # the decisions stay inside the core
     await tb.source.send(AxiStreamFrame([tb.packing.pack_observation(a, b) for a, b in zip(XT[:5], XO[:5])]))
-    tb.sink.pause = True
-    await ClockCycles(dut.aclk, 3)
+    await tb.source.wait()  # all five taken
     await tb.write("SEED", 0x1357)
     await tb.write("CTRL", 1)
     tb.sink.pause = False
