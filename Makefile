@@ -67,6 +67,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
+	# pyslang, a strict SystemVerilog front end, on the generated famnn_nav.v and famnn_axi.v
+	$(BIN)/python -m pytest -q tests/hw/test_slang.py
 
 clean:
 	rm -rf build/demo .pytest_cache

@@ -227,6 +227,46 @@ def lint(vfile: Path, *, waivers=tuple(LINT_WAIVERS), top: str = TOP) -> subproc
     return subprocess.run(cmd, env=verilator_env(), capture_output=True, text=True)
 
 
+# slang's warnings that Yosys's Verilog style gives and that mean nothing here (docs/hardware.md):
+# a casez without default (a default is assigned before it), operands of different widths (Verilog's
+# context sizing is the intended meaning) and unsigned-to-signed copies of equal width (NN3's signed sums).
+SLANG_WAIVERS = ("case-default", "arith-op-mismatch", "sign-conversion")
+
+
+def slang_diagnostics(vfile: Path) -> list[dict]:
+    """pyslang's diagnostics of ``vfile`` after parsing and elaboration (``-Weverything``), in source order:
+    each a dict of severity, option, line and message. pyslang is a strict SystemVerilog front end."""
+    import pyslang  # only the lint step needs it
+
+    tree = pyslang.syntax.SyntaxTree.fromFile(str(vfile))
+    comp = pyslang.ast.Compilation(pyslang.Bag([pyslang.ast.CompilationOptions()]))
+    comp.addSyntaxTree(tree)
+    diags = comp.getAllDiagnostics()
+    sm = comp.sourceManager
+    engine = pyslang.DiagnosticEngine(sm)
+    if len(engine.setWarningOptions(["default", "everything"])):
+        raise ValueError("slang rejected its warning options")
+    out = []
+    for d in diags:
+        severity = engine.getSeverity(d.code, d.location)
+        if severity == pyslang.DiagnosticSeverity.Ignored:
+            continue
+        out.append(
+            {
+                "severity": severity.name.lower(),
+                "option": engine.getOptionName(d.code),
+                "line": sm.getLineNumber(d.location),
+                "message": engine.formatMessage(d),
+            }
+        )
+    return out
+
+
+def slang_lint(vfile: Path) -> list[dict]:
+    """The diagnostics of :func:`slang_diagnostics` that are errors or warnings not in :data:`SLANG_WAIVERS`."""
+    return [d for d in slang_diagnostics(vfile) if d["severity"] != "warning" or d["option"] not in SLANG_WAIVERS]
+
+
 SYNTH_SCRIPT = """\
 read_verilog {vfile}
 synth_xilinx -top {top} -family {family} -flatten{options} -run begin:map_luts

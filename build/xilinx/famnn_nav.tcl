@@ -7,6 +7,7 @@
 # Usage:
 #   vivado -mode batch -source build/xilinx/famnn_nav.tcl -tclargs DIR [PART]
 # DIR holds famnn_nav.v (default build/demo/verilog); PART defaults to an Artix-7 35T.
+# Exit status 1 when setup or hold slack is negative (impl_common.tcl).
 #
 # The design is synthesised out of context: its 290 port bits are a datapath interface to be
 # wrapped by the user's system, not pins of a package.
@@ -16,13 +17,5 @@ if {$vdir eq ""} { set vdir build/demo/verilog }
 set part [lindex $argv 1]
 if {$part eq ""} { set part xc7a35tcsg324-1 }
 set here [file dirname [file normalize [info script]]]
-
-read_verilog [file join $vdir famnn_nav.v]
-read_xdc -mode out_of_context [file join $here famnn_nav.xdc]
-synth_design -top famnn_nav -part $part -mode out_of_context
-opt_design
-place_design
-route_design
-report_utilization -file [file join $vdir vivado_utilization.rpt]
-report_timing_summary -max_paths 10 -file [file join $vdir vivado_timing.rpt]
-write_checkpoint -force [file join $vdir famnn_nav_routed.dcp]
+set top famnn_nav
+source [file join $here impl_common.tcl]

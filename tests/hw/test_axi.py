@@ -106,3 +106,9 @@ def test_cocotb_famnn_axi(model, sim, parallel, n, count):
     assert tests == 5 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
     decided = sum(int(w) for w in re.findall(r"(\d+) decisions bit-exact", log))
     assert decided == count, log[-3000:]
+
+
+def test_generated_files_are_readable_by_other_users(fixed, tmp_path):
+    generate_axi(fixed, tmp_path, parallel=4)
+    modes = {f.name: f.stat().st_mode & 0o777 for f in tmp_path.iterdir()}
+    assert set(modes.values()) == {0o644}, modes
