@@ -205,3 +205,29 @@ def test_logic_depth_cuts_paths_at_block_ram():
     d = logic_depth(net, "top")
     assert d["levels"] == 3
     assert d["path"] == ["RAMB18E1 ram", "LUT1 l2", "LUT1 l3"]
+
+
+# -- famnn timing: nextpnr-ecp5 (slow: minutes per run) ----------------------------------------------
+
+
+def test_timing_wrapper_registers_every_port(fixed, tmp_path):
+    from famnn.hw.timing import wrapper_verilog
+
+    d = generate(fixed, tmp_path, parallel=4)
+    text = wrapper_verilog(d)
+    assert "famnn_nav dut (.clk(clk), .rst(rst_q)" in text
+    for name in d["ports"]:
+        assert f".{name}({name}_q)" in text or f".{name}({name}_d)" in text, name
+    assert text.count("input wire") + text.count("output wire") == 9  # clk, rst, si, load, so, 2 valid, 2 ready
+
+
+@pytest.mark.slow
+def test_timing_report_from_nextpnr(fixed, tmp_path):
+    from famnn.hw.timing import timing
+
+    generate(fixed, tmp_path, parallel="all")
+    rep = timing(tmp_path, seeds=(1,))
+    on_disk = json.loads((tmp_path / "timing_report.json").read_text())
+    assert on_disk["fmax_mhz"] == rep["fmax_mhz"] > 10
+    assert rep["critical_path"]["total_ns"] > 0 and rep["device"].startswith("LFE5U-85F-6")
+    assert "not Xilinx sign-off" in rep["note"]
