@@ -16,6 +16,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import pyslang
 from amaranth import Shape
 from amaranth.back import verilog
 from amaranth.lib import data
@@ -236,8 +237,6 @@ SLANG_WAIVERS = ("case-default", "arith-op-mismatch", "sign-conversion")
 def slang_diagnostics(vfile: Path) -> list[dict]:
     """pyslang's diagnostics of ``vfile`` after parsing and elaboration (``-Weverything``), in source order:
     each a dict of severity, option, line and message. pyslang is a strict SystemVerilog front end."""
-    import pyslang  # only the lint step needs it
-
     tree = pyslang.syntax.SyntaxTree.fromFile(str(vfile))
     comp = pyslang.ast.Compilation(pyslang.Bag([pyslang.ast.CompilationOptions()]))
     comp.addSyntaxTree(tree)

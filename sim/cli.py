@@ -30,6 +30,7 @@ from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import click
+from tqdm import tqdm
 
 from famnn.model import training
 from famnn.model.bundle import ModelFileError, TrainedModel
@@ -863,7 +864,6 @@ def timing_cmd(directory: Path, seeds: tuple, freq: float):
     A cross-check of the register-to-register paths by a real place-and-route tool, not Xilinx sign-off
     (docs/hardware.md). About 1 to 10 CPU-minutes per seed, depending on P.
     """
-    from tqdm import tqdm
 
     from famnn.hw.timing import timing  # see the note at the top
 
