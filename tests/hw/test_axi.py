@@ -80,7 +80,7 @@ def test_generation_is_reproducible(fixed, tmp_path):
 
 N_QUICK = {"verilator": 1500, "icarus": 200}
 CASES = [
-    pytest.param("verilator", 4, 8, N_QUICK["verilator"], id="verilator-P4-n8"),
+    pytest.param("verilator", 4, 10, N_QUICK["verilator"], id="verilator-P4-n10"),
     pytest.param("icarus", 4, 8, N_QUICK["icarus"], id="icarus-P4-n8"),
     pytest.param("verilator", "all", 10, 10_000, id="verilator-Pall-n10-10k", marks=pytest.mark.slow),
     pytest.param("icarus", "all", 10, 10_000, id="icarus-Pall-n10-10k", marks=pytest.mark.slow),

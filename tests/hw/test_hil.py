@@ -58,7 +58,7 @@ def test_verilator_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_r
     with CocotbHil(fixed, parallel=1, simulator="verilator", root=cosim_root()) as s:
         for name in SCENARIOS:
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
-        assert s.stats()["cycles_per_decision"] == 43
+        assert s.stats()["cycles_per_decision"] == 45 + 1  # latency at P=1, plus the accepting cycle
 
 
 def test_icarus_hil(model, fixed, fixed_runs):
