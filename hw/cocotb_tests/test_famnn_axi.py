@@ -92,8 +92,10 @@ class AxiTB:
         assert r.resp == AxiResp.OKAY, f"write {name}: {r.resp}"
 
     async def stream(self, XT, XO, *, seed: int, saturate: float = 0.0, max_episode: int = 40):
-        """Send XT, XO as episodes of random length, collect the decisions, check every one and
-        the episode boundaries (tlast), and return the rows and the codes sent."""
+        """Send XT, XO as episodes of random length (with some codes replaced by values above Q, at the
+        rate ``saturate``), collect the decisions and check the episode boundaries (tlast). Returns the
+        decision rows, the observations with a saturated code, the episodes, and the codes the core
+        decides on (the sent ones clamped to Q)."""
         rng = np.random.default_rng(seed)
         spec = self.fixed.spec
         sent_xt, sent_xo = XT.astype(np.int64).copy(), XO.astype(np.int64).copy()
@@ -127,7 +129,8 @@ class AxiTB:
         await sender
         codec = RowCodec(spec)
         rows = np.array([[d[c] for c in codec.columns] for d in got], dtype=np.int64)
-        return rows, n_sat, len(lengths)
+        Q = spec.q_max
+        return rows, n_sat, len(lengths), np.minimum(sent_xt, Q), np.minimum(sent_xo, Q)
 
 
 def vectors(count: int):
@@ -211,9 +214,10 @@ async def stream_with_gaps(dut):
         await tb.write("CTRL", 1)  # soft reset: counters cleared, LFSR from SEED
         tb.gaps(idle=idle, backpressure=bp, seed=10 + k)
         t0 = cocotb.utils.get_sim_time("ns")
-        rows, n_sat, episodes = await tb.stream(xt, xo, seed=k, saturate=0.05)
+        rows, n_sat, episodes, used_xt, used_xo = await tb.stream(xt, xo, seed=k, saturate=0.05)
         cycles = (cocotb.utils.get_sim_time("ns") - t0) // 10
-        want = expected_rows(tb.fixed, xt, xo, seed)
+        assert n_sat == 0 or (used_xt != xt).any() or (used_xo != xo).any()
+        want = expected_rows(tb.fixed, used_xt, used_xo, seed)
         bad = np.flatnonzero((rows != want).any(axis=1))
         assert not len(bad), f"mix {k}: decision {bad[0]} got {rows[bad[0]].tolist()}, want {want[bad[0]].tolist()}"
         counters = {n: await tb.read(n) for n in ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED")}
@@ -247,7 +251,7 @@ async def seed_and_soft_reset(dut):
     await ClockCycles(dut.aclk, tb.desc["latency_cycles"] + 20)
     assert tb.sink.empty(), "a decision in flight came out after the soft reset"
     assert await tb.read("DECISIONS") == 0
-    rows, _, _ = await tb.stream(XT[5:], XO[5:], seed=3)
+    rows, _, _, _, _ = await tb.stream(XT[5:], XO[5:], seed=3)
     np.testing.assert_array_equal(rows, expected_rows(tb.fixed, XT[5:], XO[5:], 0x1357))
 
 
