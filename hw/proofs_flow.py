@@ -15,10 +15,12 @@ The occupancy of a classifier (:class:`famnn.hw.sfam.FAMNNClassifier`): its bloc
 while it holds an input (``issue.valid``: until the cycle of its last block), each pipeline stage
 holding the input's last block (``X__ctl__valid & X__ctl__last``; after the fold, a stage of
 ``ctl.valid`` alone holds a whole input), and its output register (``result.o.valid``). Of
-famnn_nav (:class:`famnn.hw.top.FamnnNav`): each classifier's, then the stages after the join
-(``j0``, ``j1``, ``j2``) and the output register. The fork takes an input into both classifiers at
-once and the join gives it out of both at once, so the law holds through either classifier:
-``conserved`` asserts both.
+famnn_nav (:class:`famnn.hw.top.FamnnNav`): its input skid buffer's two registers, the later
+classifier's (the join fires on its result; the earlier one's result waits in a register without
+a valid bit), the stages after the join (``j0`` to ``j3``), the FIFO's level and the output
+register. The lemmas add the credit counter's account (``in_flight`` equals what the stages past
+the skid buffer hold, at most the credits, below them while ``credit_q`` admits an input), which
+the induction needs to rule out a full FIFO taking one more.
 
 The spec finds those registers by name in the design, elaborated beforehand
 (:func:`amaranth.hdl.Fragment.get`), and uses that elaborated design; a register it does not
@@ -100,14 +102,24 @@ def occupancy(dut, fragment) -> tuple[list[list], list]:
         return [terms], lemmas
     if isinstance(dut, hw_top.FamnnNav):
         own = _assigned(fragment)
-        after = [_need(own, f"j{k}__valid", "famnn_nav") for k in range(3)]
+        skid = _assigned(_sub(fragment, "skid"))
+        held_in_skid = [_need(skid, "o__valid", "skid"), _need(skid, "skid_valid", "skid")]
+        after = [_need(own, f"j{k}__valid", "famnn_nav") for k in range(dut.nn3.latency + 1)]
+        after.append(_need(_assigned(_sub(fragment, "queue")), "level", "queue"))
         after.append(_need(_assigned(_sub(fragment, "result")), "o__valid", "result"))
-        paths, lemmas = [], []
-        for name, c in (("famnn1", dut.c1), ("famnn2", dut.c2)):
-            terms, lem = classifier_occupancy(_sub(fragment, name), c.blocks)
-            paths.append(terms + after)
-            lemmas += lem
-        return paths, lemmas
+        # The join fires on the later classifier's result (the earlier one's waits in a register
+        # with no valid bit), so an input is counted through the later classifier.
+        late, name = (dut.c1, "famnn1") if dut.c1.latency > dut.c2.latency else (dut.c2, "famnn2")
+        terms, lemmas = classifier_occupancy(_sub(fragment, name), late.blocks)
+        # The credit counter's own account, which keeps the FIFO from overflowing: the count of
+        # decisions past the skid buffer is what the stages and the FIFO hold, at most the
+        # credits, and below them while the credit flag admits an input.
+        count, credit = _need(own, "in_flight", "famnn_nav"), _need(own, "credit_q", "famnn_nav")
+        inner = 0
+        for t in terms + after:
+            inner = inner + t
+        lemmas += [count == inner, count <= dut.credits, ~credit | (count < dut.credits)]
+        return [held_in_skid + terms + after], lemmas
     raise TypeError(f"occupancy is defined for FAMNNClassifier and FamnnNav, not {type(dut).__name__}")
 
 

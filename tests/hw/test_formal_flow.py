@@ -68,11 +68,18 @@ def test_occupancy_counts_each_stage_of_the_classifier(net):
     assert len(terms) == 10 and len(lemmas) == 1
 
 
-def test_occupancy_of_famnn_nav_has_a_path_through_each_classifier(fixed):
-    dut = FamnnNav(fixed=fixed, parallel="all")
-    paths, lemmas = proofs_flow.occupancy(dut, Fragment.get(dut, None))
-    assert len(paths) == 2 and len(lemmas) == 2
-    assert all(len(p) > 4 for p in paths)
+@pytest.mark.parametrize("parallel", [1, "all"])
+def test_occupancy_of_famnn_nav_counts_through_the_later_classifier(fixed, parallel):
+    dut = FamnnNav(fixed=fixed, parallel=parallel)
+    (terms,), lemmas = proofs_flow.occupancy(dut, Fragment.get(dut, None))
+    late = dut.c1 if dut.c1.latency > dut.c2.latency else dut.c2
+    late_terms, _ = proofs_flow.classifier_occupancy(
+        proofs_flow._sub(Fragment.get(dut, None), "famnn1" if late is dut.c1 else "famnn2"), late.blocks
+    )
+    # the skid buffer's two registers, the later classifier's, j0..j3, the FIFO level, the output register
+    assert len(terms) == 2 + len(late_terms) + dut.nn3.latency + 1 + 2
+    # the issue block's range, then the credit counter's three
+    assert len(lemmas) == 4
 
 
 def test_occupancy_of_another_design_is_an_error():
