@@ -7,7 +7,11 @@ and reading the decisions back. Two sessions exist:
 * :class:`AmaranthHil` - the Amaranth simulator, in this process;
 * :class:`CocotbHil` - the generated Verilog under cocotb (Verilator, or
   Icarus when installed), in a simulator process that serves requests over a
-  Unix socket (:mod:`famnn.hw.cocotb_tests.hil_server`).
+  Unix socket (:mod:`famnn.hw.cocotb_tests.hil_server`);
+* :class:`NativeHil` - the generated Verilog verilated into a shared library with
+  a C++ driver (:mod:`famnn.hw.native`), called through ctypes: no Python per
+  clock. It also steps a whole batch of worlds (:meth:`NativeHil.batch`), one
+  decision per vehicle streamed through the one instance.
 
 :class:`HdlController` is the world's controller on top of a session, one per
 vehicle. Every vehicle runs the same controller, so a run with several
@@ -37,14 +41,17 @@ from amaranth import Signal
 from amaranth.sim import Simulator
 
 from famnn.hw import cosim
+from famnn.hw.native import NativeNav, build_native
 from famnn.hw.reference import RowCodec
 from famnn.hw.streams import CLOCK_PERIOD_S, payloads, transfer
 from famnn.hw.top import FamnnNav
 from famnn.model.controller import Decision
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import fixed_decision
+from famnn.sim.batch import BatchWorld
+from famnn.sim.run import first_vehicle_lfsr_states
 
-SIMULATORS = ("amaranth", "verilator", "icarus")
+SIMULATORS = ("amaranth", "verilator", "icarus", "native")
 AUTHKEY = b"famnn-hil"
 
 
@@ -280,12 +287,94 @@ class CocotbHil(HilSession):
             self._tmp = None
 
 
+class NativeHil(HilSession):
+    """famnn_nav's Verilog verilated into a shared library with a C++ driver (:mod:`famnn.hw.native`).
+
+    The library is built once per configuration under ``root`` (minutes at P = all, with a progress
+    bar) and reused. ``decide`` streams a vehicle's rows from its LFSR state; ``decide_vehicles`` and
+    :meth:`batch` stream one decision per vehicle, each from its own state, at full rate.
+    """
+
+    simulator = "native"
+
+    def __init__(self, fixed, *, parallel="all", root="build/hil", progress: bool = True):
+        super().__init__(fixed, parallel)
+        t = time.perf_counter()
+        self.build_dir = build_native(fixed, parallel=parallel, root=root, progress=progress)
+        self.build_seconds = time.perf_counter() - t
+        self.nav = NativeNav(self.build_dir, fixed.spec)
+
+    def _decide(self, XT, XO, state, step, vehicle):
+        return self.nav.decide(XT, XO, state)
+
+    def decide_vehicles(self, xt_q, xo_q, states):
+        """Rows (n, 5) of codes, row ``k`` a vehicle's from LFSR ``states[k]``: (rows, new states, cycles)."""
+        t = time.perf_counter()
+        rows, states, cycles = self.nav.decide_vehicles(xt_q, xo_q, states)
+        self.seconds += time.perf_counter() - t
+        self.decisions += len(rows)
+        self.cycles += cycles
+        return rows, states, cycles
+
+    def batch(self, scenarios, seeds) -> BatchWorld:
+        """A BatchWorld of single-vehicle ``scenarios`` decided by this instance, world ``k`` seeded ``seeds[k]``.
+
+        World ``k`` starts from the LFSR state ``make_controllers(..., n=1, seed=seeds[k], backend="hdl")``
+        gives its single run, so it follows the fixed backend's trajectory (tests/hw/test_native.py).
+        """
+        states = VehicleStates(first_vehicle_lfsr_states(np.asarray(list(seeds), dtype=np.int64)))
+        return BatchWorld(list(scenarios), HdlBatchController(self, states), noise=states)
+
+    def close(self):
+        if getattr(self, "nav", None) is not None:
+            self.nav.close()
+            self.nav = None
+
+
+class VehicleStates:
+    """Every world's LFSR state for :class:`HdlBatchController`; ``select(idx)`` names the worlds deciding next.
+
+    The batch calls ``select`` with its active worlds before each step's decisions (as it does a noise bank).
+    """
+
+    def __init__(self, states):
+        self.state = np.array(states, dtype=np.int64)
+        self.idx = np.arange(len(self.state))
+
+    def select(self, idx):
+        self.idx = np.asarray(idx, dtype=np.int64)
+
+
+class HdlBatchController:
+    """The hdl backend over a batch: quantise every active vehicle's readings, stream them through a
+    :class:`NativeHil` in one call, each from its world's LFSR state. The Decision matches
+    FixedController's; ``raw`` adds ``cycles`` (of the whole step's stream)."""
+
+    def __init__(self, session: NativeHil, states: VehicleStates):
+        self.session, self.states = session, states
+        self.quantiser = Quantiser(session.fixed.spec)
+
+    def decide(self, obs) -> Decision:
+        xt_q, xo_q = self.quantiser(obs.x_t), self.quantiser(obs.x_o)
+        idx = self.states.idx
+        if len(idx) != len(xt_q):
+            raise ValueError(f"decide for {len(xt_q)} vehicles, but {len(idx)} are selected")
+        rows, new, cycles = self.session.decide_vehicles(xt_q, xo_q, self.states.state[idx])
+        self.states.state[idx] = new
+        spec = self.session.fixed.spec
+        return fixed_decision(self.session.codec.decision(rows), spec, xt_q=xt_q, xo_q=xo_q, cycles=cycles)
+
+
 def open_session(fixed, *, simulator="amaranth", parallel="all", vcd=None, fst=None, root="build/hil") -> HilSession:
     """A session on ``simulator`` with optional waveforms (``vcd`` / ``fst``: output paths)."""
     if simulator not in SIMULATORS:
         raise ValueError(f"HDL simulator must be one of {', '.join(SIMULATORS)}, not {simulator!r}")
     if vcd and fst:
         raise ValueError("ask for one waveform format: --vcd or --fst")
+    if simulator == "native":
+        if vcd or fst:
+            raise ValueError("the native harness writes no waveforms: use --hdl-sim verilator (or amaranth) for them")
+        return NativeHil(fixed, parallel=parallel, root=root)
     if simulator == "amaranth":
         if fst:
             raise ValueError("the Amaranth simulator writes VCD only: use --vcd, or --hdl-sim verilator for FST")

@@ -398,10 +398,11 @@ def hdl_options(f):
     return options(
         click.option(
             "--hdl-sim",
-            type=click.Choice(["amaranth", "verilator", "icarus"]),
+            type=click.Choice(["amaranth", "verilator", "icarus", "native"]),
             default="amaranth",
             show_default=True,
-            help="Simulator of the hdl backend: Amaranth's, or the generated Verilog under cocotb.",
+            help="Simulator of the hdl backend: Amaranth's, the generated Verilog under cocotb, or native "
+            "(verilated into a library with a C++ driver, no Python per clock; built once, minutes at P=all).",
         ),
         parallel_option(default="1", help="hdl backend: categories compared per clock (a positive integer or 'all')."),
         click.option("--vcd", type=click.Path(dir_okay=False, path_type=Path), default=None, help="hdl: write a VCD."),
@@ -413,7 +414,7 @@ def hdl_options(f):
             type=click.Path(file_okay=False, path_type=Path),
             default=Path("build/hil"),
             show_default=True,
-            help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
+            help="hdl backend under cocotb or native: the folder of build folders, one per parametrisation.",
         ),
     )(command)
 
