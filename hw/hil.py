@@ -300,9 +300,10 @@ class NativeHil(HilSession):
     def __init__(self, fixed, *, parallel="all", root="build/hil", progress: bool = True):
         super().__init__(fixed, parallel)
         t = time.perf_counter()
-        self.build_dir = build_native(fixed, parallel=parallel, root=root, progress=progress)
+        self.library = build_native(fixed, parallel=parallel, root=root, progress=progress)
+        self.build_dir = self.library.parent
         self.build_seconds = time.perf_counter() - t
-        self.nav = NativeNav(self.build_dir, fixed.spec)
+        self.nav = NativeNav(self.library, fixed.spec)
 
     def _decide(self, XT, XO, state, step, vehicle):
         return self.nav.decide(XT, XO, state)

@@ -89,6 +89,9 @@ void* famnn_create() {
 
 void famnn_destroy(void* p) {
     auto* h = static_cast<Handle*>(p);
+    // The calling thread's current context must be this instance's when it is torn down (with two
+    // instances in a process, tearing one down under the other's context deadlocks or aborts).
+    Verilated::threadContextp(h->ctx);
     h->top->final();
     delete h->top;
     delete h->ctx;
