@@ -600,13 +600,28 @@ def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits, source: 
 @OUT
 @count_option("--n", 200, help="Number of random worlds.")
 @seed_option("Seed of the random worlds.")
+@backend_option(
+    "float",
+    "fixed",
+    "hdl",
+    default="float",
+    help="FAMNN's backend; hdl runs every world in one batch on the native harness (--hdl-sim native).",
+)
+@hdl_options
 @cluster_options
-def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, cluster):
+def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, backend: str, hdl, cluster):
     """Run FAMNN and a potential-field baseline on N seeded random worlds."""
     from famnn.sim.studies.evaluate import bench_worlds, bench_worlds_table  # see the note at the top
     from famnn.sim.studies.plots import plot_bench
 
-    report = bench_worlds(TrainedModel.load(model_dir), n=n, seed=seed, cluster=cluster)
+    hdl.check(backend)
+    if backend == "hdl" and hdl.simulator != "native":
+        raise click.UsageError(
+            f"bench-worlds runs the hdl backend as one batch of worlds on --hdl-sim native, not {hdl.simulator}"
+        )
+    model = TrainedModel.load(model_dir)
+    with hdl.session(backend, model, bits=None, source="quantised") as session:
+        report = bench_worlds(model, n=n, seed=seed, cluster=cluster, backend=backend, hdl=session)
     _write_report(out, "bench_worlds", report, bench_worlds_table(report), plot=plot_bench)
 
 

@@ -14,9 +14,10 @@ from collections import Counter
 import numpy as np
 from tqdm import tqdm
 
-from famnn.hw import cosim
-from famnn.hw.hil import AmaranthHil, CocotbHil
+from famnn.hw import cosim, native
+from famnn.hw.hil import AmaranthHil, CocotbHil, NativeHil
 from famnn.hw.pipeline import parallel_lanes
+from famnn.hw.reference import expected_rows
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.sim.baseline import PotentialFieldController
@@ -24,19 +25,22 @@ from famnn.sim.batch import BatchWorld, famnn_batch
 from famnn.sim.run import make_controllers, run_world
 from famnn.sim.studies.evaluate import labelled_vectors, navigation_observations, random_worlds
 from famnn.sim.studies.jobs import Campaign
+from famnn.sim.studies.sfam_speed import bench_sfam
 
 
 def timed(fn, repeats: int) -> dict:
     """Run ``fn() -> work units`` ``repeats`` times: median, min and max of units per second."""
-    rates, secs = [], []
+    rates, secs, cpu = [], [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         units = fn()
         dt = time.perf_counter() - t
+        cpu.append(units / max(time.process_time() - c, 1e-9))
         rates.append(units / dt)
         secs.append(dt)
     return {
         "per_s": float(np.median(rates)),
+        "per_cpu_s": float(np.median(cpu)),
         "min_per_s": float(np.min(rates)),
         "max_per_s": float(np.max(rates)),
         "median_s": float(np.median(secs)),
@@ -129,10 +133,13 @@ def navigation_speed(
     }
 
 
-def random_world_benchmark(model, *, n: int, campaign: Campaign) -> dict:
+def random_world_benchmark(model, *, n: int, campaign: Campaign, hdl: NativeHil | None = None) -> dict:
     """The random-world benchmark (FAMNN and the potential field) over ``n`` worlds, batched; timed parts.
 
     The worlds are generated on the open ``campaign``'s cluster (``generate_worlds`` times that).
+    With ``hdl`` (a :class:`~famnn.hw.hil.NativeHil`), FAMNN also runs on the native HDL, batched
+    (``hdl_native``): its seconds, the benchmark's total with it in FAMNN's place, and whether every
+    world's outcome, steps and path length equal the fixed backend's batch (run too, untimed).
     """
     params = model.world_params()
     t0 = time.perf_counter()
@@ -145,12 +152,43 @@ def random_world_benchmark(model, *, n: int, campaign: Campaign) -> dict:
     apf = BatchWorld(scs, PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor))
     apf_steps = apf.run()
     t3 = time.perf_counter()
-    return {
+    out = {
         "worlds": n,
         "seconds": {"generate_worlds": t1 - t0, "famnn": t2 - t1, "potential_field": t3 - t2, "total": t3 - t0},
         "vehicle_steps": {"famnn": fam_steps, "potential_field": apf_steps},
         "outcomes": {"famnn": dict(Counter(fam.outcomes())), "potential_field": dict(Counter(apf.outcomes()))},
         "noise": "lfsr (batched worlds give each world the LFSR stream a single run with noise='lfsr' gives it)",
+    }
+    if hdl is not None:
+        h = out["hdl_native"] = hdl_world_benchmark(model, scs, hdl)
+        h["total_s"] = (t1 - t0) + h["seconds"] + (t3 - t2)  # generation + FAMNN on the HDL + potential field
+    return out
+
+
+def hdl_world_benchmark(model, scenarios, hdl: NativeHil) -> dict:
+    """FAMNN on the native HDL over the batch of ``scenarios`` (world ``k`` seeded ``k``), timed, and checked
+    world by world against the fixed backend's batch (outcome, steps, path length: equal, not close)."""
+    n = len(scenarios)
+    d0, c0 = hdl.decisions, hdl.cycles
+    t = time.perf_counter()
+    b = hdl.batch(scenarios, range(n))
+    steps = b.run()
+    secs = time.perf_counter() - t
+    f = famnn_batch(model, scenarios, range(n), backend="fixed")
+    f.run()
+    same = (
+        b.outcomes() == f.outcomes()
+        and np.array_equal(b.steps_taken, f.steps_taken)
+        and np.array_equal(b.path_length, f.path_length)
+    )
+    return {
+        "parallel": hdl.parallel,
+        "seconds": secs,
+        "vehicle_steps": steps,
+        "decisions": hdl.decisions - d0,
+        "cycles": hdl.cycles - c0,
+        "outcomes": dict(Counter(b.outcomes())),
+        "identical_to_fixed": bool(same),
     }
 
 
@@ -202,6 +240,78 @@ def hardware_simulation(model, *, decisions: int, repeats: int, parallel=(1, 4),
     return {"runs": out, "decisions": decisions}
 
 
+def native_speed(model, *, decisions: int, repeats: int, parallel=("all", 1), root="build/hil") -> dict:
+    """The native harness: streamed decisions per second (wall and per CPU second) at each P, medians.
+
+    ``decisions`` recorded navigation observations are streamed in one call, from one LFSR state
+    (``streamed``), and as one decision per vehicle, each from its own state (``vehicles``, the batch's
+    pattern); one at a time (``one_at_a_time``, the single world's pattern, 1/20 of them). The rows are
+    checked against the fixed model (``equal_to_fixed``). The library is built first if need be (not timed).
+    """
+    fixed = model.fixed["quantised"]
+    q = Quantiser(fixed.spec)
+    obs = navigation_observations(model, n_steps=decisions, seed=3, params=model.world_params())
+    XT, XO = q(obs["X_T"][:decisions]), q(obs["X_O"][:decisions])
+    states = np.random.default_rng(5).integers(1, 1 << 16, len(XT))
+    few = max(len(XT) // 20, 1)
+    out = {}
+    for P in parallel:
+        t = time.perf_counter()
+        with NativeHil(fixed, parallel=P, root=root) as s:
+            setup = time.perf_counter() - t
+            rows, _, cycles = s.decide(XT, XO, 0xACE1)
+
+            def one_at_a_time(s=s):
+                state = 0xACE1
+                for k in range(few):
+                    _, state, _ = s.decide(XT[k : k + 1], XO[k : k + 1], state)
+                return few
+
+            stream = timed(lambda s=s: len(s.decide(XT, XO, 0xACE1)[0]), repeats)
+            out[f"P{P}"] = {
+                "parallel": P,
+                "setup_s": setup,
+                "streamed": stream | {"cycles": cycles, "cycles_per_s": cycles * stream["per_s"] / len(XT)},
+                "vehicles": timed(lambda s=s: len(s.decide_vehicles(XT, XO, states)[0]), repeats),
+                "one_at_a_time": timed(one_at_a_time, repeats),
+                "equal_to_fixed": bool(np.array_equal(rows, expected_rows(fixed, XT, XO, 0xACE1))),
+            }
+    first = out[f"P{parallel[0]}"]
+    return {
+        "decisions_per_s": first["streamed"]["per_s"],
+        "decisions_per_cpu_s": first["streamed"]["per_cpu_s"],
+        "parallel": parallel[0],
+        "decisions": len(XT),
+        "by_parallel": out,
+    }
+
+
+def sfam_vs_artlib(model, data, *, vectors: int, repeats: int) -> dict | None:
+    """famnn's SFAM throughput over artlib's, per net, from :func:`famnn.sim.studies.sfam_speed.bench_sfam`
+    run here: ``fit_ratio`` and ``predict_ratio`` are the smallest over the paper set and the ``vectors``
+    navigation vectors and over famnn's float and integer SFAM (every cell is in ``cells``). None without artlib.
+    """
+    r = bench_sfam(model, data, vectors=vectors, repeats=repeats, progress=False)
+    if "artlib" not in r["methods"]:
+        return None
+    out = {}
+    for key in ("famnn1", "famnn2"):
+        cells = {
+            f"{name}.{kind}.{op}": e["vs_artlib"][kind][op]
+            for name, e in r["sets"].items()
+            if e["net"] == key
+            for kind in ("float", "int")
+            for op in ("fit", "predict")
+        }
+        out[key] = {
+            "fit_ratio": min(v for k, v in cells.items() if k.endswith(".fit")),
+            "predict_ratio": min(v for k, v in cells.items() if k.endswith(".predict")),
+            "cells": cells,
+        }
+    out["versions"], out["repeats"], out["vectors"] = r["versions"], repeats, vectors
+    return out
+
+
 def _interval(fixed, P):
     """One decision every max(B1, B2) cycles (famnn.hw.top.FamnnNav.interval), without building a design."""
     C = (fixed.famnn1.n_categories, fixed.famnn2.n_categories)
@@ -215,8 +325,11 @@ def bench(model, data, *, repeats: int = 3, quick: bool = False, cluster=None, p
 
 
 def _bench(model, data, *, repeats: int, quick: bool, campaign: Campaign, progress: bool) -> dict:
+    # The native harness (minutes to build at P = all, then cached): not in --quick, nor without Verilator.
+    use_native = not quick and native.unavailable() is None
     parts = {
         "sfam": lambda: sfam_throughput(model, data, n_vectors=10_000 if quick else 100_000, repeats=repeats),
+        "sfam_vs_artlib": lambda: sfam_vs_artlib(model, data, vectors=0 if quick else 100_000, repeats=repeats),
         "vehicle_steps_per_s": lambda: navigation_speed(
             model,
             single_worlds=3 if quick else 20,
@@ -225,7 +338,6 @@ def _bench(model, data, *, repeats: int, quick: bool, campaign: Campaign, progre
             repeats=repeats,
             campaign=campaign,
         ),
-        "random_world_benchmark": lambda: random_world_benchmark(model, n=50 if quick else 1000, campaign=campaign),
         "hardware_simulation": lambda: hardware_simulation(
             model, decisions=30 if quick else 300, repeats=repeats, verilator=not quick
         ),
@@ -233,6 +345,20 @@ def _bench(model, data, *, repeats: int, quick: bool, campaign: Campaign, progre
     report = {"repeats": repeats, "quick": quick}
     for name, fn in tqdm(parts.items(), desc="bench", disable=not progress):
         report[name] = fn()
+    report["hardware_simulation"]["native"] = (
+        native_speed(model, decisions=50_000, repeats=repeats) if use_native else None
+    )
+    n = 50 if quick else 1000
+    if use_native:
+        with NativeHil(model.fixed["quantised"], parallel="all") as hdl:
+            report["random_world_benchmark"] = random_world_benchmark(model, n=n, campaign=campaign, hdl=hdl)
+    else:
+        report["random_world_benchmark"] = random_world_benchmark(model, n=n, campaign=campaign)
+    report["command"] = (
+        "famnn bench --model M --out D"
+        + (f" --repeats {repeats}" if repeats != 3 else "")
+        + (" --quick" if quick else "")
+    )
     return report
 
 
@@ -279,6 +405,13 @@ def bench_table(r: dict) -> str:
         f"{s['potential_field']:.1f} s)",
         f"  outcomes: {b['outcomes']}",
     ]
+    h = b.get("hdl_native")
+    if h is not None:
+        lines += [
+            f"  FAMNN on the native HDL (P={h['parallel']}): {h['seconds']:.1f} s for {h['decisions']:,} decisions "
+            f"({h['decisions'] / h['seconds']:,.0f}/s), benchmark total {h['total_s']:.1f} s; "
+            f"world by world identical to the fixed backend: {h['identical_to_fixed']}",
+        ]
     lines += ["", "hardware in the loop"]
     for h in r["hardware_simulation"]["runs"]:
         lines.append(
@@ -287,4 +420,20 @@ def bench_table(r: dict) -> str:
             f"(interval {h['interval_cycles']}, {h['streamed_decisions']['cycles_per_s']:,.0f} cycles/s); "
             f"setup {h['setup_s']:.1f} s"
         )
+    nat = r["hardware_simulation"].get("native")
+    if nat is not None:
+        for v in nat["by_parallel"].values():
+            lines.append(
+                f"  native     P={v['parallel']:<4} streamed {f(v['streamed'])} ({v['streamed']['per_cpu_s']:,.0f} per "
+                f"CPU s, {v['streamed']['cycles_per_s']:,.0f} cycles/s); vehicles {v['vehicles']['per_s']:,.0f}/s; "
+                f"one at a time {v['one_at_a_time']['per_s']:,.0f}/s; equal to fixed: {v['equal_to_fixed']}"
+            )
+    a = r.get("sfam_vs_artlib")
+    lines += ["", "SFAM against artlib (throughput over artlib's; the smallest over sets and float/int)"]
+    if a is None:
+        lines.append("  artlib is not installed (pip install 'famnn[bench]')")
+    else:
+        for key in ("famnn1", "famnn2"):
+            lines.append(f"  {key}: fit {a[key]['fit_ratio']:.2f}x, predict {a[key]['predict_ratio']:.2f}x")
+    lines += ["", f"command: {r['command']}"]
     return "\n".join(lines)

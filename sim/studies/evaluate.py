@@ -280,24 +280,29 @@ OUTCOME_NAMES = ("reached", "collision", "stopped", "timeout")
 
 
 def _bench_world(shared, k) -> dict:
-    model, seed, spec, params = shared
+    model, seed, spec, params, backend = shared
     world = seed * 100_000 + k
     sc, L = random_world(world, spec=spec, params=params)
     ctrls = {
-        "famnn": make_controllers(model, n=1, seed=world),
-        "potential_field": [PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor)],
+        "potential_field": [PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor)]
     }
-    out = {}
+    if backend != "hdl":  # the hdl backend drives every world in one batch, in the main process
+        ctrls = {"famnn": make_controllers(model, n=1, seed=world, backend=backend)} | ctrls
+    out = {"scenario": sc} if backend == "hdl" else {}
     for name, c in ctrls.items():
         r = run_world(sc.world(c), record=False)
-        out[name] = {
-            "world": world,
-            "outcome": r.outcomes[0],
-            "steps": int(r.steps[0]),
-            "path_length_m": float(r.path_length[0]),
-            "shortest_m": L,
-        }
+        out[name] = _world_row(world, r.outcomes[0], r.steps[0], r.path_length[0], L)
     return out
+
+
+def _world_row(world, outcome, steps, path_length, shortest) -> dict:
+    return {
+        "world": world,
+        "outcome": outcome,
+        "steps": int(steps),
+        "path_length_m": float(path_length),
+        "shortest_m": shortest,
+    }
 
 
 def bench_worlds(
@@ -309,11 +314,23 @@ def bench_worlds(
     params=None,
     cluster=None,
     progress: bool = True,
+    backend: str = "float",
+    hdl=None,
 ):
-    """Run FAMNN (float) and the potential-field baseline on the same ``n`` random worlds.
+    """Run FAMNN (on ``backend``) and the potential-field baseline on the same ``n`` random worlds.
 
-    One job per world on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`).
+    One job per world on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`). The "hdl" backend
+    needs ``hdl``, a session that steps a batch (:meth:`famnn.hw.hil.NativeHil.batch`): the jobs
+    generate the worlds and run the baseline, then every world's FAMNN runs in one batch through
+    the simulated hardware, world ``k`` with the noise its single run would have.
     """
+    if backend not in ("float", "fixed", "hdl"):
+        raise ValueError(f"bench_worlds backend must be one of float, fixed, hdl, not {backend!r}")
+    if backend == "hdl" and not callable(getattr(hdl, "batch", None)):
+        raise ValueError(
+            f"bench_worlds runs the hdl backend as a batch of worlds: it needs a native session "
+            f"(famnn.hw.hil.NativeHil, --hdl-sim native), not {type(hdl).__name__}"
+        )
     spec = spec or RandomWorldSpec()
     params = params or model.world_params()
     runs = run_jobs(
@@ -321,12 +338,25 @@ def bench_worlds(
         range(n),
         cluster=cluster,
         desc="random worlds",
-        shared=(model, seed, spec, params),
+        shared=(model, seed, spec, params, backend),
         name=lambda k: f"world {seed * 100_000 + k}",
         progress=progress,
     )
+    if backend == "hdl":
+        seeds = [r["potential_field"]["world"] for r in runs]
+        b = hdl.batch([r.pop("scenario") for r in runs], seeds)
+        b.run()
+        for r, o, st, pl in zip(runs, b.outcomes(), b.steps_taken, b.path_length):
+            r["famnn"] = _world_row(r["potential_field"]["world"], o, st, pl, r["potential_field"]["shortest_m"])
     per = {name: [r[name] for r in runs] for name in ("famnn", "potential_field")}
-    report = {"n_worlds": n, "seed": seed, "spec": {k: getattr(spec, k) for k in spec.__dataclass_fields__}}
+    report = {
+        "n_worlds": n,
+        "seed": seed,
+        "backend": backend,
+        "spec": {k: getattr(spec, k) for k in spec.__dataclass_fields__},
+    }
+    if backend == "hdl":
+        report["hdl"] = hdl.stats()
     for name, rows in per.items():
         c = Counter(r["outcome"] for r in rows)
         ratios = [r["path_length_m"] / r["shortest_m"] for r in rows if r["outcome"] == "reached"]

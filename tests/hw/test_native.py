@@ -196,3 +196,25 @@ def test_cli_run_on_the_native_hdl_writes_the_fixed_trace(p1, model_dir, tmp_pat
     assert r.exit_code == 0, r.output
     assert "hdl (native, P=1)" in r.output
     assert (tmp_path / "h" / "trace.csv").read_text() == (tmp_path / "f" / "trace.csv").read_text()
+
+
+def test_bench_worlds_on_the_native_hdl_equals_the_fixed_backend_world_by_world(p1, model_dir, tmp_path):
+    cli = CliRunner()
+    base = ["bench-worlds", "--model", str(model_dir), "--n", "5", "--seed", "1", "--workers", "1"]
+    r = cli.invoke(main, [*base, "--out", str(tmp_path / "f"), "--backend", "fixed"])
+    assert r.exit_code == 0, r.output
+    hdl = ["--backend", "hdl", "--hdl-sim", "native", "--parallel", "1", "--hdl-build", str(ROOT)]
+    r = cli.invoke(main, [*base, "--out", str(tmp_path / "h"), *hdl])
+    assert r.exit_code == 0, r.output
+    f, h = (json.loads((tmp_path / d / "bench_worlds.json").read_text()) for d in ("f", "h"))
+    assert h["backend"] == "hdl" and h["hdl"]["simulator"] == "native" and h["hdl"]["decisions"] > 0
+    assert h["famnn"]["worlds"] == f["famnn"]["worlds"] and h["potential_field"] == f["potential_field"]
+
+
+def test_bench_worlds_refuses_the_hdl_backend_off_the_native_harness(model_dir, tmp_path):
+    args = ["bench-worlds", "--model", str(model_dir), "--out", str(tmp_path), "--backend", "hdl"]
+    r = CliRunner().invoke(main, [*args, "--hdl-sim", "amaranth"])
+    assert r.exit_code == 2
+    assert r.output.endswith(
+        "\nError: bench-worlds runs the hdl backend as one batch of worlds on --hdl-sim native, not amaranth\n"
+    )

@@ -66,6 +66,14 @@ def test_bench_quick_writes_a_report(model, tmp_path):
     assert 0 < v["batched"]["units"] <= 100 * 20  # vehicle-steps of the worlds still active
     assert rep["random_world_benchmark"]["worlds"] == 50
     assert {h["simulator"] for h in rep["hardware_simulation"]["runs"]} == {"amaranth"}
+    assert rep["hardware_simulation"]["native"] is None  # built and timed only by the full bench
+    for key in ("famnn1", "famnn2"):  # artlib, the [bench] extra, is installed by make venv
+        ratios = rep["sfam_vs_artlib"][key]
+        assert ratios["fit_ratio"] == min(v for k, v in ratios["cells"].items() if k.endswith(".fit")) > 0
+        assert set(ratios["cells"]) == {
+            f"{key}_paper.{kind}.{op}" for kind in ("float", "int") for op in ("fit", "predict")
+        }
+    assert rep["command"] == "famnn bench --model M --out D --repeats 1 --quick"
     assert "batched / single" in (tmp_path / "b" / "bench_report.txt").read_text()
 
 

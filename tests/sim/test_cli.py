@@ -294,7 +294,7 @@ def test_every_command_maps_the_errors():
         ("--world", 2),
         ("--workers", 11),
         ("--scheduler", 11),
-        ("--hdl-sim", 2),
+        ("--hdl-sim", 3),
     ],
 )
 def test_a_shared_option_is_the_same_everywhere(name, commands):
@@ -312,7 +312,7 @@ def test_bits_and_parallel_are_checked_alike_everywhere():
     assert sorted(bits) == ["compare", "fpga-claim", "learn-study", "run", "sweep-hw", "verilog"]
     assert {p.help for cmd, p in bits.items() if cmd != "sweep-hw"} == {bits["run"].help}
     parallel = _params("--parallel")
-    assert sorted(parallel) == ["compare", "fpga-claim", "run", "sweep-hw", "verilog"]
+    assert sorted(parallel) == ["bench-worlds", "compare", "fpga-claim", "run", "sweep-hw", "verilog"]
     for cmd, p in [*bits.items(), *parallel.items()]:
         item = p.type.item if isinstance(p.type, CommaSeparated) else p.type
         assert type(item) is (Width if p.name == "bits" else Parallel), cmd
