@@ -23,10 +23,11 @@ def test_the_namespace_imports_outside_the_checkout(tmp_path):
         tmp_path,
         "import famnn.model, famnn.sim, famnn.hw, famnn.sim.cli, famnn.hw.cocotb_tests\n"
         "from importlib.resources import files\n"
-        "print(files('famnn.sim').joinpath('scenarios', 'static.toml').is_file())",
+        "print(files('famnn.sim').joinpath('scenarios', 'static.toml').is_file())\n"
+        "print(files('famnn.hw').joinpath('native_driver.cpp').is_file())",
     )
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == "True"  # the scenario files ship as package data
+    assert r.stdout.split() == ["True", "True"]  # the scenario files and the native driver ship as package data
 
 
 @pytest.mark.parametrize("name", ["model", "sim", "hw", "famnn.model.situations", "famnn.hw.sweep"])
