@@ -282,6 +282,12 @@ class NativeNav:
 
     def pack(self, XT, XO) -> np.ndarray:
         """(n, in_words) uint32: the input payloads of the codes (n, 5) and (n, 5)."""
+        if len(XT) == 1:  # one vehicle's decision (the world's pattern): Python integers beat numpy's per-call cost
+            codes = [int(v) for v in XT[0]] + [int(v) for v in XO[0]]
+            v = 0
+            for c, lsb, width in self._in:
+                v |= (codes[c] & ((1 << width) - 1)) << lsb
+            return np.frombuffer(v.to_bytes(4 * self.in_words, "little"), dtype="<u4").reshape(1, -1).astype(np.uint32)
         X = np.concatenate([np.asarray(XT, dtype=np.uint64), np.asarray(XO, dtype=np.uint64)], axis=1)
         w = np.zeros((len(X), self.in_words + 1), dtype=np.uint64)
         for c, lsb, width in self._in:
@@ -294,6 +300,9 @@ class NativeNav:
 
     def unpack(self, words: np.ndarray) -> np.ndarray:
         """(n, len(codec.columns)) int64 rows from (n, out_words) uint32 output payloads."""
+        if len(words) == 1:
+            v = int.from_bytes(words.astype("<u4").tobytes(), "little")
+            return np.array([[(v >> lsb) & ((1 << width) - 1) for lsb, width in self._out]], dtype=np.int64)
         w = np.concatenate([words.astype(np.uint64), np.zeros((len(words), 1), dtype=np.uint64)], axis=1)
         out = np.empty((len(words), len(self._out)), dtype=np.int64)
         for c, (lsb, width) in enumerate(self._out):

@@ -49,7 +49,7 @@ def timed(fn, repeats: int) -> dict:
     }
 
 
-def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0) -> dict:
+def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0, big=None) -> dict:
     """Training and prediction, on the paper's sets and on ``n_vectors`` labelled navigation vectors.
 
     The navigation vectors carry the classes of the training rules (T from the target bearing,
@@ -58,7 +58,7 @@ def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0)
     """
     fixed = model.fixed["quantised"]
     q = Quantiser(fixed.spec)
-    big = labelled_vectors(model, n=n_vectors, seed=seed)
+    big = big if big is not None else labelled_vectors(model, n=n_vectors, seed=seed)
     out = {}
     for key in ("famnn1", "famnn2"):
         net, X, y = getattr(model, key), *data[key]
@@ -286,12 +286,12 @@ def native_speed(model, *, decisions: int, repeats: int, parallel=("all", 1), ro
     }
 
 
-def sfam_vs_artlib(model, data, *, vectors: int, repeats: int) -> dict | None:
+def sfam_vs_artlib(model, data, *, vectors: int, repeats: int, big=None) -> dict | None:
     """famnn's SFAM throughput over artlib's, per net, from :func:`famnn.sim.studies.sfam_speed.bench_sfam`
     run here: ``fit_ratio`` and ``predict_ratio`` are the smallest over the paper set and the ``vectors``
     navigation vectors and over famnn's float and integer SFAM (every cell is in ``cells``). None without artlib.
     """
-    r = bench_sfam(model, data, vectors=vectors, repeats=repeats, progress=False)
+    r = bench_sfam(model, data, vectors=vectors, repeats=repeats, progress=False, big=big)
     if "artlib" not in r["methods"]:
         return None
     out = {}
@@ -327,9 +327,14 @@ def bench(model, data, *, repeats: int = 3, quick: bool = False, cluster=None, p
 def _bench(model, data, *, repeats: int, quick: bool, campaign: Campaign, progress: bool) -> dict:
     # The native harness (minutes to build at P = all, then cached): not in --quick, nor without Verilator.
     use_native = not quick and native.unavailable() is None
+    nv = 10_000 if quick else 100_000
+    big = labelled_vectors(model, n=nv, seed=0)  # drawn once, for both SFAM parts
     parts = {
-        "sfam": lambda: sfam_throughput(model, data, n_vectors=10_000 if quick else 100_000, repeats=repeats),
-        "sfam_vs_artlib": lambda: sfam_vs_artlib(model, data, vectors=0 if quick else 100_000, repeats=repeats),
+        "sfam": lambda: sfam_throughput(model, data, n_vectors=nv, repeats=repeats, big=big),
+        # the peer on the same 100,000 vectors (--quick: the paper's sets only)
+        "sfam_vs_artlib": lambda: sfam_vs_artlib(
+            model, data, vectors=0 if quick else nv, repeats=repeats, big=None if quick else big
+        ),
         "vehicle_steps_per_s": lambda: navigation_speed(
             model,
             single_worlds=3 if quick else 20,

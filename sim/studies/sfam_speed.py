@@ -95,11 +95,14 @@ def artlib_agrees(net, X, y) -> dict:
     }
 
 
-def data_sets(model, data, *, vectors: int, seed: int) -> dict:
-    """The timed sets: ``{name: (net_name, X, y)}``, the paper's training sets and ``vectors`` navigation vectors."""
+def data_sets(model, data, *, vectors: int, seed: int, big=None) -> dict:
+    """The timed sets: ``{name: (net_name, X, y)}``, the paper's training sets and ``vectors`` navigation vectors.
+
+    ``big``: ``labelled_vectors(model, n=vectors, seed=seed)`` when the caller has drawn them already.
+    """
     sets = {f"{k}_paper": (k, *data[k]) for k in ("famnn1", "famnn2")}
     if vectors:
-        big = labelled_vectors(model, n=vectors, seed=seed)
+        big = big if big is not None else labelled_vectors(model, n=vectors, seed=seed)
         sets.update({f"{k}_vectors": (k, *big[k]) for k in ("famnn1", "famnn2")})
     return sets
 
@@ -115,11 +118,16 @@ def _summary(secs: list[float], units: int) -> dict:
     }
 
 
-def bench_sfam(model, data, *, vectors: int = 100_000, repeats: int = 5, seed: int = 0, progress: bool = True) -> dict:
-    """Fit and predict times of every method of :data:`METHODS` on every set, side by side: the module's report."""
+def bench_sfam(
+    model, data, *, vectors: int = 100_000, repeats: int = 5, seed: int = 0, progress: bool = True, big=None
+) -> dict:
+    """Fit and predict times of every method of :data:`METHODS` on every set, side by side: the module's report.
+
+    ``big``: the navigation vectors, when drawn already (:func:`data_sets`).
+    """
     spec = model.fixed["quantised"].spec
     q = Quantiser(spec)
-    sets = data_sets(model, data, vectors=vectors, seed=seed)
+    sets = data_sets(model, data, vectors=vectors, seed=seed, big=big)
     methods = METHODS if FuzzyARTMAP is not None else METHODS[:-1]
     runs, report_sets = {}, {}
     for name, (key, X, y) in tqdm(sets.items(), desc="bench-sfam: warm up", disable=not progress):
