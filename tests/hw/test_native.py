@@ -15,6 +15,7 @@ from click.testing import CliRunner
 from famnn.hw import cosim, native
 from famnn.hw.hil import NativeHil, open_session
 from famnn.hw.reference import expected_rows
+from famnn.model.faults import flip_bits
 from famnn.model.noise import LFSRNoise
 from famnn.sim import scenario as SC
 from famnn.sim.batch import famnn_batch
@@ -218,3 +219,15 @@ def test_bench_worlds_refuses_the_hdl_backend_off_the_native_harness(model_dir, 
     assert r.output.endswith(
         "\nError: bench-worlds runs the hdl backend as one batch of worlds on --hdl-sim native, not amaranth\n"
     )
+
+
+def test_a_faulty_design_is_caught(fixed, nav_codes):
+    """The comparison can fail: a library built from a damaged model (every NN3 U sign bit flipped) differs."""
+    needs_verilator()
+    w = fixed.spec.weight_width
+    bad = flip_bits(fixed, [("U", idx, w - 1) for idx in np.ndindex(fixed.nn3.U.shape)])
+    XT, XO = nav_codes
+    with NativeHil(bad, parallel=1, root=ROOT, progress=False) as s:
+        rows, _, _ = s.decide(XT, XO, 0xACE1)
+    assert not np.array_equal(rows, expected_rows(fixed, XT, XO, 0xACE1))
+    np.testing.assert_array_equal(rows, expected_rows(bad, XT, XO, 0xACE1))  # the damaged model's own decisions
