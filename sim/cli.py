@@ -407,17 +407,19 @@ class HdlOptions:
 
 HDL_SIM = click.option(
     "--hdl-sim",
-    type=click.Choice(["amaranth", "verilator", "icarus"]),
+    type=click.Choice(["amaranth", "verilator", "icarus", "native"]),
     default="amaranth",
     show_default=True,
-    help="Simulator of the hdl backend: Amaranth's, or the generated Verilog under cocotb.",
+    help="Simulator of the hdl backend: Amaranth's, the generated Verilog under cocotb, or native "
+    "(verilated into a library with a C++ driver, no Python per clock; built once, minutes at P=all; "
+    "famnn_nav only, not the learner of train).",
 )
 HDL_BUILD = click.option(
     "--hdl-build",
     type=click.Path(file_okay=False, path_type=Path),
     default=Path("build/hil"),
     show_default=True,
-    help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
+    help="hdl backend under cocotb or native: the folder of build folders, one per parametrisation.",
 )
 
 
@@ -540,6 +542,10 @@ def train(out: Path, seed: int, n_test: int, figures: bool, world: dict, backend
             if ctx.get_parameter_source(name) != click.core.ParameterSource.DEFAULT:
                 flag = "--" + name.replace("_", "-")
                 raise click.UsageError(f"{flag} says how --backend hdl trains: use it with --backend hdl")
+    elif hdl["hdl_sim"] == "native":
+        raise click.UsageError(
+            "--hdl-sim native runs famnn_nav only; train on the learner with amaranth, verilator or icarus"
+        )
     model, data = training.train(seed=seed, world_params=WorldParams(**world))
     hw, same = None, True
     if backend == "hdl":
@@ -686,13 +692,28 @@ def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits, source: 
 @OUT
 @count_option("--n", 200, help="Number of random worlds.")
 @seed_option("Seed of the random worlds.")
+@backend_option(
+    "float",
+    "fixed",
+    "hdl",
+    default="float",
+    help="FAMNN's backend; hdl runs every world in one batch on the native harness (--hdl-sim native).",
+)
+@hdl_options
 @cluster_options
-def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, cluster):
+def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, backend: str, hdl, cluster):
     """Run FAMNN and a potential-field baseline on N seeded random worlds."""
     from famnn.sim.studies.evaluate import bench_worlds, bench_worlds_table  # see the note at the top
     from famnn.sim.studies.plots import plot_bench
 
-    report = bench_worlds(TrainedModel.load(model_dir), n=n, seed=seed, cluster=cluster)
+    hdl.check(backend)
+    if backend == "hdl" and hdl.simulator != "native":
+        raise click.UsageError(
+            f"bench-worlds runs the hdl backend as one batch of worlds on --hdl-sim native, not {hdl.simulator}"
+        )
+    model = TrainedModel.load(model_dir)
+    with hdl.session(backend, model, bits=None, source="quantised") as session:
+        report = bench_worlds(model, n=n, seed=seed, cluster=cluster, backend=backend, hdl=session)
     _write_report(out, "bench_worlds", report, bench_worlds_table(report), plot=plot_bench)
 
 

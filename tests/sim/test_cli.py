@@ -295,7 +295,7 @@ def test_every_command_maps_the_errors():
         ("--world", 2),
         ("--workers", 11),
         ("--scheduler", 11),
-        ("--hdl-sim", 3),
+        ("--hdl-sim", 4),
     ],
 )
 def test_a_shared_option_is_the_same_everywhere(name, commands):
@@ -313,7 +313,7 @@ def test_bits_and_parallel_are_checked_alike_everywhere():
     assert sorted(bits) == ["compare", "fpga-claim", "learn-study", "run", "sweep-hw", "verilog"]
     assert {p.help for cmd, p in bits.items() if cmd != "sweep-hw"} == {bits["run"].help}
     parallel = _params("--parallel")
-    assert sorted(parallel) == ["compare", "fpga-claim", "run", "sweep-hw", "train", "verilog"]
+    assert sorted(parallel) == ["bench-worlds", "compare", "fpga-claim", "run", "sweep-hw", "train", "verilog"]
     for cmd, p in [*bits.items(), *parallel.items()]:
         item = p.type.item if isinstance(p.type, CommaSeparated) else p.type
         assert type(item) is (Width if p.name == "bits" else Parallel), cmd
@@ -434,3 +434,10 @@ def test_train_on_hardware_refuses_a_memory_too_small(tmp_path):
 def test_train_on_hardware_refuses_a_bad_parallel(tmp_path):
     r = CliRunner().invoke(main, [*TRAIN, "--out", str(tmp_path / "o"), "--backend", "hdl", "--parallel", "0"])
     assert r.exit_code == 2 and r.output.endswith("Error: --parallel must be a positive integer or 'all', not '0'\n")
+
+
+def test_train_refuses_the_native_simulator(tmp_path):
+    r = CliRunner().invoke(main, [*TRAIN, "--out", str(tmp_path / "m"), "--backend", "hdl", "--hdl-sim", "native"])
+    assert r.exit_code == 2
+    assert "--hdl-sim native runs famnn_nav only; train on the learner with amaranth, verilator or icarus" in r.output
+    assert not (tmp_path / "m").exists()
