@@ -14,6 +14,8 @@ import json
 import os
 import shutil
 import subprocess
+import time
+from multiprocessing.connection import Client
 from pathlib import Path
 
 from cocotb_tools.check_results import get_results
@@ -244,3 +246,26 @@ def axi_env(directory: Path) -> dict:
         "FAMNN_AXI_REGS": directory / f"{AXI_TOP}_regs.py",
         "FAMNN_FIXED": directory / "fixed.json",
     }
+
+
+def connect_server(address, *, authkey: bytes, thread, simulator: str, name: str, timeout_s: float, failure):
+    """The client end of a cocotb server (the HIL's, the learner's) that ``thread`` is starting.
+
+    Waits until the server listens at ``address``; ``name`` ("simulator", "learner simulator") words
+    the errors, and ``failure(what)`` adds the server's log when the simulator exits first."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return Client(address, family="AF_UNIX", authkey=authkey)
+        except (FileNotFoundError, ConnectionRefusedError):
+            if not thread.is_alive():
+                raise RuntimeError(failure(f"the {name} exited before it served")) from None
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the {simulator} {name} did not start within {timeout_s:.0f} s") from None
+            time.sleep(0.05)
+
+
+def server_failure(log: Path, error, what: str) -> str:
+    """``what``, the server's error and the tail of its ``log``: the message of a failed session."""
+    tail = log.read_text()[-3000:] if log.exists() else "(no log)"
+    return f"{what}: {error}\n{log}:\n{tail}"

@@ -35,7 +35,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import asdict, dataclass
-from multiprocessing.connection import Client
 from pathlib import Path
 
 import numpy as np
@@ -414,23 +413,18 @@ class CocotbLearnerSession(LearnerSession):
             self._result["error"] = e
 
     def _connect(self, timeout_s):
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                return Client(self.address, family="AF_UNIX", authkey=AUTHKEY)
-            except (FileNotFoundError, ConnectionRefusedError):
-                if not self._thread.is_alive():
-                    raise RuntimeError(self._failure("the learner simulator exited before it served")) from None
-                if time.monotonic() > deadline:
-                    raise RuntimeError(
-                        f"the {self.simulator} learner simulator did not start within {timeout_s:.0f} s"
-                    ) from None
-                time.sleep(0.05)
+        return cosim.connect_server(
+            self.address,
+            authkey=AUTHKEY,
+            thread=self._thread,
+            simulator=self.simulator,
+            name="learner simulator",
+            timeout_s=timeout_s,
+            failure=self._failure,
+        )
 
     def _failure(self, what: str) -> str:
-        log = self.build_dir / "learner_server.log"
-        tail = log.read_text()[-3000:] if log.exists() else "(no log)"
-        return f"{what}: {self._result.get('error', '')}\n{log}:\n{tail}"
+        return cosim.server_failure(self.build_dir / "learner_server.log", self._result.get("error", ""), what)
 
     def _call(self, *msg):
         try:
