@@ -124,7 +124,31 @@ class StreamMonitor:
         return out
 
 
-class FamnnNavTB:
+class ClockedTB:
+    """What every testbench here does to a design with ``clk`` and a synchronous ``rst``: start
+    the clock once and reset (FamnnNavTB: it reloads the LFSR seed; LearnerTB: it aborts the
+    command in flight)."""
+
+    clock = None
+
+    async def start(self):
+        """Start the clock and reset the design."""
+        if self.clock is None:
+            self.clock = Clock(self.dut.clk, CLOCK_NS, unit="ns")
+            self.clock.start(start_high=False)
+        await self.reset()
+
+    async def reset(self, cycles: int = 2):
+        """Hold ``rst`` for ``cycles`` rising edges."""
+        await FallingEdge(self.dut.clk)
+        self.dut.rst.value = 1
+        for _ in range(cycles):
+            await RisingEdge(self.dut.clk)
+        await FallingEdge(self.dut.clk)
+        self.dut.rst.value = 0
+
+
+class FamnnNavTB(ClockedTB):
     """Clock, reset, a driver on ``i`` and a monitor on ``o`` of a famnn_nav instance.
 
     ``dut`` is the simulator's top-level handle (``famnn_nav`` itself, or the
@@ -148,22 +172,6 @@ class FamnnNavTB:
         self.driver = StreamDriver(dut.clk, dut.i__valid, dut.i__ready, dut.i__payload, self.icodec)
         self.monitor = StreamMonitor(dut.clk, dut.o__valid, dut.o__ready, dut.o__payload, self.ocodec)
         self.clock = None
-
-    async def start(self):
-        """Start the clock and reset the design."""
-        if self.clock is None:
-            self.clock = Clock(self.dut.clk, CLOCK_NS, unit="ns")
-            self.clock.start(start_high=False)
-        await self.reset()
-
-    async def reset(self, cycles: int = 2):
-        """Hold ``rst`` for ``cycles`` rising edges (synchronous reset; it reloads the LFSR seed)."""
-        await FallingEdge(self.dut.clk)
-        self.dut.rst.value = 1
-        for _ in range(cycles):
-            await RisingEdge(self.dut.clk)
-        await FallingEdge(self.dut.clk)
-        self.dut.rst.value = 0
 
     @property
     def cycle(self) -> int:
@@ -206,7 +214,7 @@ class FamnnNavTB:
         return [g[c] for c in self.rows.columns]
 
 
-class LearnerTB:
+class LearnerTB(ClockedTB):
     """Clock, reset and the five streams of an ``sfam_learner`` (:class:`famnn.hw.learner.SFAMLearner`).
 
     ``desc`` is the parsed ``sfam_learner.json`` (:func:`famnn.hw.learning.describe_learner`): the ports'
@@ -228,22 +236,6 @@ class LearnerTB:
         self.rdriver = StreamDriver(dut.clk, dut.rd__valid, dut.rd__ready, dut.rd__payload, codec["rd"])
         self.rmonitor = StreamMonitor(dut.clk, dut.rdata__valid, dut.rdata__ready, dut.rdata__payload, codec["rdata"])
         self.clock = None
-
-    async def start(self):
-        """Start the clock and reset the design."""
-        if self.clock is None:
-            self.clock = Clock(self.dut.clk, CLOCK_NS, unit="ns")
-            self.clock.start(start_high=False)
-        await self.reset()
-
-    async def reset(self, cycles: int = 2):
-        """Hold ``rst`` for ``cycles`` rising edges (synchronous: it aborts the command in flight)."""
-        await FallingEdge(self.dut.clk)
-        self.dut.rst.value = 1
-        for _ in range(cycles):
-            await RisingEdge(self.dut.clk)
-        await FallingEdge(self.dut.clk)
-        self.dut.rst.value = 0
 
     def item(self, x, label, learn) -> dict:
         d = {f"x[{k}]": int(x[k]) for k in range(self.m)}
