@@ -20,6 +20,10 @@ from tests.hw.conftest import corner_inputs
 
 ROOT = Path(__file__).resolve().parents[2] / "build" / "cocotb"
 N_RANDOM = 10_000
+# Icarus runs cocotb's Python through VPI on every clock, about ten times slower than Verilator: in
+# `make test` it gets a tenth of the random vectors (the idle and back-pressure tests take their
+# first 2,000 of them, so 1,000 each); the full 10,000 run on Icarus is the `slow` case.
+N_RANDOM_QUICK = 1_000
 
 
 def corner_vectors(spec):
@@ -32,28 +36,29 @@ def corner_vectors(spec):
     return np.concatenate([XT, extra_t]), np.concatenate([XO, extra_o])
 
 
-def write_vectors(path, spec, nav, seed=2026):
+def write_vectors(path, spec, nav, seed=2026, n_random=N_RANDOM):
     rng = np.random.default_rng(seed)
     cxt, cxo = corner_vectors(spec)
-    rxt = rng.integers(0, spec.q_max + 1, (N_RANDOM, 5))
-    rxo = rng.integers(0, spec.q_max + 1, (N_RANDOM, 5))
+    rxt = rng.integers(0, spec.q_max + 1, (n_random, 5))
+    rxo = rng.integers(0, spec.q_max + 1, (n_random, 5))
     # A quarter of the obstacle vectors snap lanes to "free" (Q), as the sensors do.
-    snap = rng.random((N_RANDOM, 5)) < 0.25
-    rxo[: N_RANDOM // 4][snap[: N_RANDOM // 4]] = spec.q_max
+    snap = rng.random((n_random, 5)) < 0.25
+    rxo[: n_random // 4][snap[: n_random // 4]] = spec.q_max
     np.savez(path, corners_xt=cxt, corners_xo=cxo, random_xt=rxt, random_xo=rxo, nav_xt=nav[0], nav_xo=nav[1])
 
 
 CASES = [
-    pytest.param("verilator", 1, 10, id="verilator-P1-n10"),
-    pytest.param("verilator", 4, 8, id="verilator-P4-n8"),
-    pytest.param("verilator", "all", 10, id="verilator-Pall-n10", marks=pytest.mark.slow),
-    pytest.param("icarus", 1, 10, id="icarus-P1-n10"),
-    pytest.param("icarus", "all", 10, id="icarus-Pall-n10", marks=pytest.mark.slow),
+    pytest.param("verilator", 1, 10, N_RANDOM, id="verilator-P1-n10"),
+    pytest.param("verilator", 4, 8, N_RANDOM, id="verilator-P4-n8"),
+    pytest.param("verilator", "all", 10, N_RANDOM, id="verilator-Pall-n10", marks=pytest.mark.slow),
+    pytest.param("icarus", 1, 10, N_RANDOM_QUICK, id="icarus-P1-n10"),
+    pytest.param("icarus", 1, 10, N_RANDOM, id="icarus-P1-n10-full", marks=pytest.mark.slow),
+    pytest.param("icarus", "all", 10, N_RANDOM, id="icarus-Pall-n10", marks=pytest.mark.slow),
 ]
 
 
-@pytest.mark.parametrize("sim,parallel,n", CASES)
-def test_cocotb_famnn_nav(model, sim, parallel, n):
+@pytest.mark.parametrize("sim,parallel,n,n_random", CASES)
+def test_cocotb_famnn_nav(model, sim, parallel, n, n_random):
     reason = cosim.unavailable(sim)
     if reason:
         pytest.skip(f"{sim} testbench skipped: {reason}")
@@ -62,7 +67,7 @@ def test_cocotb_famnn_nav(model, sim, parallel, n):
     cosim.prepare(fixed, d, parallel=parallel)
     obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
-    write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])))
+    write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])), n_random=n_random)
     runner = cosim.build(sim, cosim.sources(d, hil=False), d / "sim_build", top="famnn_nav")
     env = {**cosim.model_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve()}
     tests, failed, xml = cosim.run(
