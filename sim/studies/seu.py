@@ -55,6 +55,7 @@ from famnn.sim.motion import COLLISION, OUTCOMES
 from famnn.sim.run import first_vehicle_lfsr_states
 from famnn.sim.studies.evaluate import OUTCOME_NAMES, random_worlds
 from famnn.sim.studies.jobs import Campaign
+from famnn.sim.world import oscillator_positions
 
 FLIPS_PER_JOB = 150  # screening: flips per job
 PAIRS_PER_JOB = 600  # re-simulation: (flip, world) pairs per batch
@@ -75,20 +76,51 @@ def lfsr_bank(spec, seeds) -> SelectingBank:
 
 
 class Recorder:
-    """A controller that passes decisions through and records what each was made of, per step."""
+    """A controller that passes decisions through and records what each was made of, per step.
+
+    Before each decision it also keeps the LFSR states of the selected worlds (the draw advances them).
+    """
 
     def __init__(self, inner, bank: SelectingBank):
         self.inner, self.bank, self.steps = inner, bank, []
 
     def decide(self, obs):
+        lfsr = self.bank.state[self.bank.selected].copy()
         d = self.inner.decide(obs)
-        self.steps.append((self.bank.selected.copy(), d.raw["xt_q"], d.raw["xo_q"], d.raw["noise_int"], d.action))
+        self.steps.append((self.bank.selected.copy(), d.raw["xt_q"], d.raw["xo_q"], d.raw["noise_int"], d.action, lfsr))
         return d
+
+
+class RecordingBatch(BatchWorld):
+    """A batch that keeps, before every step, the state of each active world's vehicle (``states``)."""
+
+    def __init__(self, scenarios, controller, *, noise):
+        super().__init__(scenarios, controller, noise=noise)
+        self.states = []
+
+    def step(self):
+        act = self.active()
+        if len(act):
+            self.states.append(
+                (
+                    act,
+                    self.pos[act].copy(),
+                    self.heading[act].copy(),
+                    self.path_length[act].copy(),
+                    self.blocked_run[act].copy(),
+                )
+            )
+        return super().step()
 
 
 @dataclass(frozen=True)
 class Recording:
-    """The fault-free run's decisions, one row per vehicle-step: world, step, codes, noise and action."""
+    """The fault-free run's decisions, one row per vehicle-step: world, step, codes, noise and action.
+
+    With each row, the state its world was in just before that decision (``pos``, ``heading``,
+    ``path_length``, ``blocked_run``, the LFSR's ``lfsr``; ``steps_taken`` is ``step``, the
+    status active): a run of that world can be resumed from any of its rows (:class:`ResumedBatch`).
+    """
 
     world: np.ndarray
     step: np.ndarray
@@ -98,24 +130,34 @@ class Recording:
     action: np.ndarray
     outcome: np.ndarray  # (N,) each world's final status (famnn.sim.motion)
     steps_taken: np.ndarray  # (N,)
+    pos: np.ndarray  # (rows, 2)
+    heading: np.ndarray
+    path_length: np.ndarray
+    blocked_run: np.ndarray
+    lfsr: np.ndarray
 
 
 def record_fault_free(fixed, scenarios, seeds) -> Recording:
-    """Run the fault-free batch once, recording every decision's inputs and action."""
+    """Run the fault-free batch once, recording every decision's inputs, action and the state before it."""
     bank = lfsr_bank(fixed.spec, seeds)
     rec = Recorder(FixedController(fixed, noise=bank), bank)
-    world = BatchWorld(scenarios, rec, noise=bank)
+    world = RecordingBatch(scenarios, rec, noise=bank)
     world.run()
-    cat = lambda k: np.concatenate([s[k] for s in rec.steps])  # noqa: E731
+    cat = lambda steps, k: np.concatenate([s[k] for s in steps])  # noqa: E731
     return Recording(
-        world=cat(0),
+        world=cat(rec.steps, 0),
         step=np.concatenate([np.full(len(s[0]), t) for t, s in enumerate(rec.steps)]),
-        xt=cat(1),
-        xo=cat(2),
-        noise=cat(3),
-        action=cat(4),
+        xt=cat(rec.steps, 1),
+        xo=cat(rec.steps, 2),
+        noise=cat(rec.steps, 3),
+        action=cat(rec.steps, 4),
         outcome=world.status.copy(),
         steps_taken=world.steps_taken.copy(),
+        pos=cat(world.states, 1),
+        heading=cat(world.states, 2),
+        path_length=cat(world.states, 3),
+        blocked_run=cat(world.states, 4),
+        lfsr=cat(rec.steps, 5),
     )
 
 
@@ -144,7 +186,7 @@ class Answers:
     """The fault-free model's answers on rows of codes: its decision and both classifiers' predictions.
 
     ``p1`` is FAMNN1's on every row, ``p2`` FAMNN2's on the rows it is asked about (``todo``: some
-    but not every cone blocked), in their order.
+    but not every cone blocked), in their order; ``p2_row[i]`` is row ``i``'s place in ``p2``.
     """
 
     xt: np.ndarray
@@ -154,6 +196,10 @@ class Answers:
     p1: IntPrediction
     p2: IntPrediction
     d: NavDecision
+
+    @property
+    def p2_row(self) -> np.ndarray:
+        return np.cumsum(self.todo) - 1
 
     @classmethod
     def of(cls, fixed, xt, xo, noise) -> Answers:
@@ -180,7 +226,9 @@ class Upset:
       activation of a row reads only the columns of its classes.
 
     The upset model then decides those rows (:meth:`decide`): its decision is the fault-free one on
-    every other row. ``tests/sim/studies/test_seu.py`` checks both against the upset model on
+    every other row. There, the classifiers that the flip does not touch are not asked again: the
+    upset model's are decoded from the same words, so their answers are the fault-free ones
+    (:class:`Recalled`). ``tests/sim/studies/test_seu.py`` checks both against the upset model on
     every row.
     """
 
@@ -220,7 +268,11 @@ class Upset:
         idx = np.flatnonzero(rows)
         if len(idx) == 0:
             return idx, None
-        return idx, self.model.decide_codes(a.xt[idx], a.xo[idx], a.noise[idx])
+        m, xt, xo = self.model, a.xt[idx], a.xo[idx]
+        todo = a.todo[idx]
+        f1 = m.famnn1 if self.net == "famnn1" else Recalled(xt, take(a.p1, idx))
+        f2 = m.famnn2 if self.net == "famnn2" else Recalled(xo[todo], take(a.p2, a.p2_row[idx][todo]))
+        return idx, nav_decision(f1, f2, m.nn3, x_t=xt, x_o=xo, free=xo == m.spec.q_max, noise=a.noise[idx])
 
 
 @dataclass(frozen=True)
@@ -253,68 +305,256 @@ def recorded_actions(sh: Shared, flip) -> np.ndarray:
 
 
 def screen(sh: Shared, flips) -> list[dict]:
-    """Per flip: its decision disagreement and the worlds in which some decision differs."""
+    """Per flip: its decision disagreement, the worlds in which some decision differs, and in each the first.
+
+    ``first[i]`` is the recorded row of the earliest decision of world ``worlds[i]`` that the
+    flip changes (rows are in step order).
+    """
     out = []
     for flip in flips:
-        differs = recorded_actions(sh, flip) != sh.rec.action
-        out.append({"disagreement": float(np.mean(differs)), "worlds": np.unique(sh.rec.world[differs]).tolist()})
+        mask = recorded_actions(sh, flip) != sh.rec.action
+        differs = np.flatnonzero(mask)
+        worlds, at = np.unique(sh.rec.world[differs], return_index=True)
+        out.append(
+            {
+                "disagreement": float(np.mean(mask)),
+                "worlds": worlds.tolist(),
+                "first": differs[at].tolist(),
+            }
+        )
     return out
 
 
 DECISION_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o", "A")
 
 
+class PerRow:
+    """A classifier whose answers on the inputs ``X`` are given, row by row (``explain`` gives them back)."""
+
+    def __init__(self, X, prediction: IntPrediction):
+        self.X, self.prediction = X, prediction
+
+    def explain(self, X):
+        if X.shape != self.X.shape or not np.array_equal(X, self.X):
+            raise ValueError("PerRow answers only for the inputs it was given")
+        return self.prediction
+
+
+class PerRowNN3:
+    """NN3 in which row ``i`` reads its upset's column: ``relu(U[:, T] + V[:, O] + delta_i) * N`` (IntNN3's).
+
+    ``delta_i`` is the change that row ``i``'s flip makes to the NN3 column of class ``cls[i]`` of
+    table ``table[i]`` ("u" or "v"), added where the row reads that column; 0 elsewhere.
+    """
+
+    def __init__(self, nn3, table, cls, delta):
+        self.nn3, self.table, self.cls, self.delta = nn3, table, cls, delta
+
+    def activations(self, t_class, o_class, noise_int):
+        reads = ((self.table == 1) & (t_class == self.cls)) | ((self.table == 2) & (o_class == self.cls))
+        x = self.nn3.preactivation(t_class, o_class) + np.where(reads[:, None], self.delta, 0)
+        return np.maximum(x, 0) * np.asarray(noise_int, dtype=np.int64)
+
+
+class Stack:
+    """Many upsets of ``fixed`` decided together: each row of a step by its own upset, in one decision.
+
+    Every flip changes one word of one memory, so each row's upset model is the fault-free one but
+    for one thing, which is patched into the fault-free answers row by row:
+
+    * a FAMNN weight word (or norm) of category ``j``: column ``j`` of the row's choice values
+      ``S`` and norms ``W``, whose winner is then searched as :meth:`famnn.model.fixed.IntSFAM.explain`
+      searches it (sequential :func:`~famnn.model.fixed.choice_beats`, ties to the lowest index);
+    * a FAMNN label of category ``j``: the row's class where ``j`` wins;
+    * a FAMNN threshold: the row's unfamiliar flag (``S < theta``);
+    * an NN3 column: the row's pre-activation where it reads that column (:class:`PerRowNN3`).
+
+    The decision of every row is then :func:`famnn.model.controller.nav_decision` over those
+    answers, once for all rows. ``tests/sim/studies/test_seu.py`` checks it against each upset
+    model's own decision on every recorded row.
+    """
+
+    NETS = ("famnn1", "famnn2", "nn3")
+
+    def __init__(self, fixed, upsets):
+        self.fixed, G = fixed, len(upsets)
+        self.net = np.array([self.NETS.index(u.net) for u in upsets], dtype=np.int64)
+        self.kind = [u.kind for u in upsets]
+        self.address = np.array([u.address for u in upsets], dtype=np.int64)
+        self.w = np.zeros((G, 2 * fixed.spec.m), dtype=np.int64)
+        self.W = np.zeros(G, dtype=np.int64)
+        self.label = np.zeros(G, dtype=np.int64)
+        self.theta = np.zeros(G, dtype=np.int64)
+        self.table = np.zeros(G, dtype=np.int64)  # 1: U, 2: V
+        self.delta = np.zeros((G, fixed.spec.n_actions), dtype=np.int64)
+        for g, u in enumerate(upsets):
+            if u.net == "nn3":
+                attr = u.kind.upper()
+                self.table[g] = 1 if u.kind == "u" else 2
+                self.delta[g] = getattr(u.model.nn3, attr)[:, u.address] - getattr(fixed.nn3, attr)[:, u.address]
+                continue
+            net = getattr(u.model, u.net)
+            if u.kind == "w":
+                self.w[g], self.W[g] = u.w, u.W
+            elif u.kind == "label":
+                self.label[g] = net.labels_[u.address]
+            self.theta[g] = net.theta
+        self.is_kind = {k: np.array([x == k for x in self.kind], dtype=bool) for k in ("w", "label", "theta")}
+
+    def _explain(self, c, X, g) -> IntPrediction:
+        """Classifier ``c``'s answers on ``X``, row ``i`` with the upset of group ``g[i]``."""
+        net = getattr(self.fixed, c)
+        p = net.explain(X)
+        mine = self.net[g] == self.NETS.index(c)
+        labels, category, S, W, unfamiliar = (x.copy() for x in (p.labels, p.category, p.S, p.W, p.unfamiliar))
+        w_rows = np.flatnonzero(mine & self.is_kind["w"][g])
+        if len(w_rows):
+            gw = g[w_rows]
+            I = net.complement(X[w_rows])
+            Sm = np.minimum(I[:, None, :], net.weights_[None]).sum(axis=2)  # (n, C)
+            norms = net.weights_.sum(axis=1) if net.norms_ is None else np.asarray(net.norms_, dtype=np.int64)
+            Wm = np.repeat(norms[None], len(w_rows), axis=0)
+            at = (np.arange(len(w_rows)), self.address[gw])
+            Sm[at] = np.minimum(I, self.w[gw]).sum(axis=1)
+            Wm[at] = self.W[gw]
+            best = np.zeros(len(w_rows), dtype=np.int64)
+            bS, bW = Sm[:, 0].copy(), Wm[:, 0].copy()
+            for j in range(1, Sm.shape[1]):
+                win = choice_beats(Sm[:, j], Wm[:, j], bS, bW)
+                best[win] = j
+                bS[win] = Sm[win, j]
+                bW[win] = Wm[win, j]
+            labels[w_rows], category[w_rows], S[w_rows], W[w_rows] = net.labels_[best], best, bS, bW
+            unfamiliar[w_rows] = bS < self.theta[gw]
+        l_rows = np.flatnonzero(mine & self.is_kind["label"][g] & (category == self.address[g]))
+        labels[l_rows] = self.label[g[l_rows]]
+        t_rows = np.flatnonzero(mine & self.is_kind["theta"][g])
+        unfamiliar[t_rows] = S[t_rows] < self.theta[g[t_rows]]
+        return IntPrediction(labels, category, S, W, unfamiliar)
+
+    def decide_codes(self, xt, xo, noise, g) -> NavDecision:
+        """The decision of every row, row ``i`` by the upset of group ``g[i]``."""
+        free = xo == self.fixed.spec.q_max
+        todo = gate_obstacles(free) < 0
+        f1 = PerRow(xt, self._explain("famnn1", xt, g))
+        f2 = PerRow(xo[todo], self._explain("famnn2", xo[todo], g[todo]))
+        nn3 = PerRowNN3(self.fixed.nn3, self.table[g], self.address[g] + 1, self.delta[g])
+        return nav_decision(f1, f2, nn3, x_t=xt, x_o=xo, free=free, noise=noise)
+
+
 class ModelPerWorld:
     """The fixed controller of a batch in which world ``i`` has the upset ``upsets[group[i]]`` of ``fixed``.
 
-    Each step draws the noise once for every active world (each from its own LFSR), decides every
-    row with the fault-free model, and lets each upset decide again the rows it may change
-    (:meth:`Upset.decide`).
+    Each step draws the noise once for every active world (each from its own LFSR) and decides all
+    of them in one :class:`Stack` decision.
     """
 
     def __init__(self, fixed, upsets, group, *, noise: SelectingBank):
-        self.fixed, self.upsets, self.group, self.noise = fixed, upsets, np.asarray(group), noise
+        self.fixed, self.stack, self.group, self.noise = fixed, Stack(fixed, upsets), np.asarray(group), noise
         self.quantiser = Quantiser(fixed.spec)
 
     def decide(self, obs):
         xt_q, xo_q = self.quantiser(obs.x_t), self.quantiser(obs.x_o)
         n_int = self.noise.draw_ints(len(xt_q))
-        a = Answers.of(self.fixed, xt_q, xo_q, n_int)
-        parts = {k: getattr(a.d, k).copy() for k in DECISION_FIELDS}
-        g = self.group[self.noise.selected]
-        for k in np.unique(g):
-            idx, d = self.upsets[k].decide(a, g == k)
-            if d is not None:
-                for name, arr in parts.items():
-                    arr[idx] = getattr(d, name)
-        return fixed_decision(NavDecision(**parts, noise=n_int), self.fixed.spec, xt_q=xt_q, xo_q=xo_q)
+        d = self.stack.decide_codes(xt_q, xo_q, n_int, self.group[self.noise.selected])
+        return fixed_decision(d, self.fixed.spec, xt_q=xt_q, xo_q=xo_q)
+
+
+class ResumedBatch(BatchWorld):
+    """A batch whose world ``i`` resumes the fault-free run of ``sh.scenarios[worlds[i]]`` at recorded row ``rows[i]``.
+
+    Each vehicle starts in the state recorded before that row's decision (position, heading, path
+    length, blocked run, steps taken, the LFSR), each world on its own clock: its oscillators are
+    where they were at that step (:meth:`disc_table`), so from there it runs as the whole run did.
+    """
+
+    def __init__(self, rec: Recording, scenarios, rows, controller, *, noise: LFSRBank):
+        super().__init__(scenarios, controller, noise=noise)
+        rows = np.asarray(rows, dtype=np.int64)
+        self.pos[:] = rec.pos[rows]
+        self.heading[:] = rec.heading[rows]
+        self.path_length[:] = rec.path_length[rows]
+        self.blocked_run[:] = rec.blocked_run[rows]
+        self.steps_taken[:] = rec.step[rows]
+        self.clock = rec.step[rows]
+        noise.state[:] = rec.lfsr[rows]
+
+    def disc_table(self, step) -> np.ndarray:
+        """Every world's discs ``step`` steps after its resumption (its own step ``clock + step``)."""
+        C = self.circles.shape[1]
+        now = (self.clock + step)[:, None]
+        self._discs[:, C:, :2] = oscillator_positions(self.osc_a, self.osc_b, self.osc_speed, self.osc_phase, now)
+        return self._discs
 
 
 def resimulate(sh: Shared, pairs) -> list[int]:
-    """The final status of each ``(flip, world)`` pair, simulated again with the upset model."""
-    flips = list(dict.fromkeys(tuple(f) for f, _ in pairs))
+    """The final status of each ``(flip, world, row)``, simulated again with the upset model from ``row`` on.
+
+    ``row`` is the recorded row of the first decision of that world that the flip changes
+    (:func:`screen`): up to it, the upset run is the fault-free one, so it resumes from the state
+    recorded there (:class:`ResumedBatch`).
+    """
+    flips = list(dict.fromkeys(tuple(f) for f, _, _ in pairs))
     upsets = [Upset(sh.image, f) for f in flips]
     which = {f: k for k, f in enumerate(flips)}
-    worlds = [w for _, w in pairs]
+    worlds = [w for _, w, _ in pairs]
+    rows = np.array([r for _, _, r in pairs], dtype=np.int64)
+    if not np.array_equal(sh.rec.world[rows], worlds):
+        raise ValueError("resimulate: each row must be a recorded decision of its pair's world")
     bank = lfsr_bank(sh.fixed.spec, worlds)
-    batch = BatchWorld(
+    batch = ResumedBatch(
+        sh.rec,
         [sh.scenarios[w] for w in worlds],
-        ModelPerWorld(sh.fixed, upsets, [which[tuple(f)] for f, _ in pairs], noise=bank),
+        rows,
+        ModelPerWorld(sh.fixed, upsets, [which[tuple(f)] for f, _, _ in pairs], noise=bank),
         noise=bank,
     )
     batch.run()
     return batch.status.tolist()
 
 
-def full_run(sh: Shared, flips) -> list[list[int]]:
-    """Without the shortcut: each flip's upset model on every world (the reference of the shortcut's test)."""
+def full_run(sh: Shared, flips) -> list[dict]:
+    """Brute force, without any shortcut: per flip, what :func:`screen` gives and every world's final status.
+
+    The upset model decides every recorded row itself (``decide_codes``) and runs every world
+    again from its start (the reference of the shortcut's tests, and ``seu_map(shortcut=False)``).
+    """
     seeds = range(len(sh.scenarios))
     out = []
     for flip in flips:
-        b = fixed_batch(upset(sh.image, flip), sh.scenarios, seeds)
+        model = upset(sh.image, flip)
+        mask = model.decide_codes(sh.rec.xt, sh.rec.xo, sh.rec.noise).action != sh.rec.action
+        worlds = [w for w in range(len(sh.scenarios)) if mask[sh.rec.world == w].any()]
+        first = [int(np.flatnonzero(mask & (sh.rec.world == w))[0]) for w in worlds]
+        b = fixed_batch(model, sh.scenarios, seeds)
         b.run()
-        out.append(b.status.tolist())
+        out.append(
+            {"disagreement": float(np.mean(mask)), "worlds": worlds, "first": first, "status": b.status.tolist()}
+        )
     return out
+
+
+def entries(img, bits, screened, status, ref) -> list[dict]:
+    """The map's entries (``seu_map.json`` ``bits``): per flip, from its screening and its worlds' final statuses."""
+    rows = []
+    for (mem, addr, bit), s, st in zip(bits, screened, np.asarray(status)):
+        field, field_bit = _field(img.layouts[mem], bit)
+        counts = Counter(OUTCOMES[int(x)] for x in st)
+        rows.append(
+            {
+                "memory": mem,
+                "address": int(addr),
+                "bit": int(bit),
+                "field": field,
+                "field_bit": int(field_bit),
+                **{o: counts.get(o, 0) / len(st) for o in OUTCOME_NAMES},
+                "disagreement": s["disagreement"],
+                "worlds_with_changed_decisions": len(s["worlds"]),
+                "outcomes_changed": int(np.sum(st != ref)),
+                "new_collisions": int(np.sum((st == COLLISION) & (ref != COLLISION))),
+            }
+        )
+    return rows
 
 
 def _field(layout, bit: int):
@@ -379,38 +619,23 @@ def seu_map(
         sh = shared_for(fixed, img, scenarios, rec)
         t["fault_free"] = time.perf_counter()
         kw = dict(shared=sh, name=str, progress=progress)
-        screened = c.run(screen, bits, desc="seu-map screen", chunk=FLIPS_PER_JOB, **kw)
-        t["screen"] = time.perf_counter()
         if shortcut:
-            pairs = [(f, w) for f, s in zip(bits, screened) for w in s["worlds"]]
+            screened = c.run(screen, bits, desc="seu-map screen", chunk=FLIPS_PER_JOB, **kw)
+            t["screen"] = time.perf_counter()
+            pairs = [(f, w, r) for f, s in zip(bits, screened) for w, r in zip(s["worlds"], s["first"])]
             done = c.run(resimulate, pairs, desc="seu-map re-simulate", chunk=PAIRS_PER_JOB, **kw)
             status = np.repeat(rec.outcome[None], len(bits), axis=0)
             k = {f: i for i, f in enumerate(bits)}
-            for (f, w), s in zip(pairs, done):
+            for (f, w, _), s in zip(pairs, done):
                 status[k[f], w] = s
         else:
+            t["screen"] = time.perf_counter()
             pairs = [(f, w) for f in bits for w in range(n_worlds)]
-            status = np.array(c.run(full_run, bits, desc="seu-map full", chunk=10, **kw))
+            screened = c.run(full_run, bits, desc="seu-map full", chunk=10, **kw)
+            status = np.array([s["status"] for s in screened])
         t["resimulate"] = time.perf_counter()
-    rows = []
+    rows = entries(img, bits, screened, status, rec.outcome)
     ref = rec.outcome
-    for (mem, addr, bit), s, st in zip(bits, screened, status):
-        field, field_bit = _field(img.layouts[mem], bit)
-        counts = Counter(OUTCOMES[int(x)] for x in st)
-        rows.append(
-            {
-                "memory": mem,
-                "address": int(addr),
-                "bit": int(bit),
-                "field": field,
-                "field_bit": int(field_bit),
-                **{o: counts.get(o, 0) / n_worlds for o in OUTCOME_NAMES},
-                "disagreement": s["disagreement"],
-                "worlds_with_changed_decisions": len(s["worlds"]),
-                "outcomes_changed": int(np.sum(st != ref)),
-                "new_collisions": int(np.sum((st == COLLISION) & (ref != COLLISION))),
-            }
-        )
     ref_counts = Counter(OUTCOMES[int(x)] for x in ref)
     return {
         "n_worlds": n_worlds,

@@ -6,17 +6,23 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from famnn.model.fixed import FixedController
 from famnn.model.memory import image
 from famnn.model.training import fixed_model_for
 from famnn.sim.cli import main
-from famnn.sim.motion import OUTCOMES
+from famnn.sim.motion import COLLISION, OUTCOMES
 from famnn.sim.run import make_controllers, run_world
 from famnn.sim.studies.evaluate import OUTCOME_NAMES, random_worlds
 from famnn.sim.studies.jobs import Cluster
 from famnn.sim.studies.seu import (
+    DECISION_FIELDS,
     Answers,
+    ResumedBatch,
+    Stack,
     Upset,
+    entries,
     full_run,
+    lfsr_bank,
     record_fault_free,
     resimulate,
     screen,
@@ -64,18 +70,27 @@ def flips(setup):
 
 @pytest.fixture(scope="module")
 def brute(setup, flips):
-    """Brute force: each flip's upset model runs every world again, (flips, worlds) final statuses."""
-    return np.array(full_run(setup[4], flips))
+    """Brute force: each flip's upset model decides every recorded row and runs every world again."""
+    return full_run(setup[4], flips)
 
 
-def test_the_chosen_flips_exist_and_some_change_an_outcome(setup, brute):
-    """So that the shortcut's test below re-simulates real divergences, not only unchanged worlds."""
+@pytest.fixture(scope="module")
+def brute_status(brute):
+    """(flips, worlds) final statuses of the brute force."""
+    return np.array([b["status"] for b in brute])
+
+
+def test_the_chosen_flips_exist_and_some_change_an_outcome(setup, flips, brute_status):
+    """So that the shortcut's tests below re-simulate real divergences and collisions, in every memory."""
     img, rec, sh = setup[1], setup[3], setup[4]
     bits = set(img.bits())
     assert all(f in bits for f in CHOSEN)
+    assert {f[0] for f in flips} == set(img.layouts)  # every memory
     changed = [w for s in screen(sh, CHOSEN) for w in s["worlds"]]
     assert changed  # some decisions differ ...
-    assert (brute[: len(CHOSEN)] != rec.outcome[None]).any()  # ... and some outcomes do
+    assert (brute_status[: len(CHOSEN)] != rec.outcome[None]).any()  # ... and some outcomes do ...
+    new = (brute_status == COLLISION) & (rec.outcome[None] != COLLISION)
+    assert new.any(axis=1).sum() >= 3  # ... and some flips add a collision
 
 
 def test_the_fault_free_batch_is_the_single_fixed_run_of_each_world(model, setup):
@@ -97,8 +112,37 @@ def test_an_upset_changes_no_decision_outside_its_rows(setup, flips):
         assert np.array_equal(whole.action[~rows], a.d.action[~rows]), flip
         idx, d = u.decide(a)
         if d is not None:
-            for name in ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o", "A"):
+            for name in DECISION_FIELDS:
                 assert np.array_equal(getattr(d, name), getattr(whole, name)[idx]), (flip, name)
+
+
+def test_a_stack_decides_each_row_as_its_own_upset_model(setup, flips):
+    """Stack: every recorded row, each given to one flip, decided at once as that flip's upset model decides it."""
+    fixed, img, _, rec, _ = setup
+    upsets = [Upset(img, f) for f in flips]
+    g = np.random.default_rng(0).integers(0, len(flips), size=len(rec.action))
+    d = Stack(fixed, upsets).decide_codes(rec.xt, rec.xo, rec.noise, g)
+    assert {u.net + "." + u.kind for u in upsets} == set(img.layouts)
+    changed = 0
+    for k, f in enumerate(flips):
+        rows = np.flatnonzero(g == k)
+        whole = upset(img, f).decide_codes(rec.xt[rows], rec.xo[rows], rec.noise[rows])
+        for name in DECISION_FIELDS:
+            assert np.array_equal(getattr(d, name)[rows], getattr(whole, name)), (f, name)
+        changed += int(np.sum(whole.action != rec.action[rows]))
+    assert changed > 0  # some rows decide otherwise under their flip
+
+
+def test_a_resumed_batch_follows_the_fault_free_run_from_any_recorded_row(setup):
+    """ResumedBatch with the fault-free model, each world resumed at a random one of its rows: the same ends."""
+    fixed, _, scenarios, rec, _ = setup
+    rng = np.random.default_rng(1)
+    rows = np.array([rng.choice(np.flatnonzero(rec.world == w)) for w in range(N_WORLDS)])
+    assert (rec.step[rows] > 0).any() and any(len(sc.obstacles.osc_speed) for sc in scenarios)
+    bank = lfsr_bank(fixed.spec, range(N_WORLDS))
+    b = ResumedBatch(rec, scenarios, rows, FixedController(fixed, noise=bank), noise=bank)
+    b.run()
+    assert np.array_equal(b.status, rec.outcome) and np.array_equal(b.steps_taken, rec.steps_taken)
 
 
 def test_the_recorded_answers_are_the_fault_free_decisions(setup):
@@ -108,16 +152,38 @@ def test_the_recorded_answers_are_the_fault_free_decisions(setup):
     assert np.array_equal(a.d.action, fixed.decide_codes(rec.xt, rec.xo, rec.noise).action)
 
 
-def test_the_shortcut_equals_brute_force(setup, flips, brute):
+def test_the_shortcut_equals_brute_force(setup, flips, brute_status):
     """Screening + re-simulation of the worlds that diverge gives every world's outcome of a full run."""
     _, _, _, rec, sh = setup
     screened = screen(sh, flips)
-    pairs = [(f, w) for f, s in zip(flips, screened) for w in s["worlds"]]
+    pairs = [(f, w, r) for f, s in zip(flips, screened) for w, r in zip(s["worlds"], s["first"])]
     status = np.repeat(rec.outcome[None], len(flips), axis=0)
-    for (f, w), s in zip(pairs, resimulate(sh, pairs)):
+    for (f, w, _), s in zip(pairs, resimulate(sh, pairs)):
         status[flips.index(f), w] = s
-    assert np.array_equal(status, brute)
+    assert np.array_equal(status, brute_status)
     assert 0 < len(pairs) < len(flips) * N_WORLDS  # the shortcut skipped some worlds, and re-ran some
+    assert (rec.step[[r for _, _, r in pairs]] > 0).any()  # and resumed some after their first step
+
+
+def test_every_field_of_every_entry_equals_brute_force(setup, flips, brute):
+    """The map's entries from the shortcut (screen, resume from the first changed decision) and from brute force."""
+    _, img, _, rec, sh = setup
+    screened = screen(sh, flips)
+    assert [(s["worlds"], s["first"]) for s in screened] == [(b["worlds"], b["first"]) for b in brute]
+    pairs = [(f, w, r) for f, s in zip(flips, screened) for w, r in zip(s["worlds"], s["first"])]
+    status = np.repeat(rec.outcome[None], len(flips), axis=0)
+    for (f, w, _), s in zip(pairs, resimulate(sh, pairs)):
+        status[flips.index(f), w] = s
+    fast = entries(img, flips, screened, status, rec.outcome)
+    slow = entries(img, flips, brute, [b["status"] for b in brute], rec.outcome)
+    assert fast == slow and sum(e["new_collisions"] for e in fast) >= 3
+
+
+def test_the_map_is_the_same_with_and_without_the_shortcut(model):
+    kw = dict(n_worlds=2, sample=12, seed=7, progress=False, cluster=Cluster.here())
+    fast, slow = seu_map(model, **kw), seu_map(model, shortcut=False, **kw)
+    assert fast["bits"] == slow["bits"] and fast["collision_bits"] == slow["collision_bits"]
+    assert any(r["disagreement"] > 0 for r in fast["bits"])
 
 
 def test_the_map_is_the_same_in_this_process_and_on_a_local_cluster(model):
