@@ -58,7 +58,7 @@ from famnn.sim.studies.jobs import Campaign
 from famnn.sim.world import oscillator_positions
 
 FLIPS_PER_JOB = 150  # screening: flips per job
-PAIRS_PER_JOB = 600  # re-simulation: (flip, world) pairs per batch
+PAIRS_PER_JOB = 2000  # re-simulation: (flip, world) pairs per batch
 
 
 class SelectingBank(LFSRBank):
@@ -480,10 +480,15 @@ class ResumedBatch(BatchWorld):
         noise.state[:] = rec.lfsr[rows]
 
     def disc_table(self, step) -> np.ndarray:
-        """Every world's discs ``step`` steps after its resumption (its own step ``clock + step``)."""
-        C = self.circles.shape[1]
-        now = (self.clock + step)[:, None]
-        self._discs[:, C:, :2] = oscillator_positions(self.osc_a, self.osc_b, self.osc_speed, self.osc_phase, now)
+        """The discs of the active worlds ``step`` steps after their resumption (each at its step ``clock + step``).
+
+        Only the active worlds' rows are brought up to date: sensing and clearance read no other.
+        """
+        C, act = self.circles.shape[1], self.active()
+        now = (self.clock[act] + step)[:, None]
+        self._discs[act, C:, :2] = oscillator_positions(
+            self.osc_a[act], self.osc_b[act], self.osc_speed[act], self.osc_phase[act], now
+        )
         return self._discs
 
 
