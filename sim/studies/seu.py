@@ -362,9 +362,10 @@ class Stack:
     Every flip changes one word of one memory, so each row's upset model is the fault-free one but
     for one thing, which is patched into the fault-free answers row by row:
 
-    * a FAMNN weight word (or norm) of category ``j``: column ``j`` of the row's choice values
-      ``S`` and norms ``W``, whose winner is then searched as :meth:`famnn.model.fixed.IntSFAM.explain`
-      searches it (sequential :func:`~famnn.model.fixed.choice_beats`, ties to the lowest index);
+    * a FAMNN weight word (or norm) of category ``j``: on the rows where it may change the winner
+      (those of :meth:`Upset.rows`), column ``j`` of the row's choice values ``S`` and norms
+      ``W``, whose winner is then searched as :meth:`famnn.model.fixed.IntSFAM.explain` searches
+      it (sequential :func:`~famnn.model.fixed.choice_beats`, ties to the lowest index);
     * a FAMNN label of category ``j``: the row's class where ``j`` wins;
     * a FAMNN threshold: the row's unfamiliar flag (``S < theta``);
     * an NN3 column: the row's pre-activation where it reads that column (:class:`PerRowNN3`).
@@ -408,6 +409,12 @@ class Stack:
         mine = self.net[g] == self.NETS.index(c)
         labels, category, S, W, unfamiliar = (x.copy() for x in (p.labels, p.category, p.S, p.W, p.unfamiliar))
         w_rows = np.flatnonzero(mine & self.is_kind["w"][g])
+        if len(w_rows):  # as Upset.rows: elsewhere the fault-free winner still wins
+            Sj = np.minimum(net.complement(X[w_rows]), self.w[g[w_rows]]).sum(axis=1)
+            may = (category[w_rows] == self.address[g[w_rows]]) | ~choice_beats(
+                S[w_rows], W[w_rows], Sj, self.W[g[w_rows]]
+            )
+            w_rows = w_rows[may]
         if len(w_rows):
             gw = g[w_rows]
             I = net.complement(X[w_rows])

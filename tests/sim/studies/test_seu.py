@@ -133,6 +133,21 @@ def test_a_stack_decides_each_row_as_its_own_upset_model(setup, flips):
     assert changed > 0  # some rows decide otherwise under their flip
 
 
+def test_a_stack_of_one_upset_decides_every_row_as_the_upset_model(setup, flips):
+    """Each of the chosen flips and 200 sampled ones alone on every recorded row: its upset model's decision."""
+    fixed, img, _, rec, _ = setup
+    all_rows = np.zeros(len(rec.action), dtype=np.int64)
+    changed = set()
+    for f in flips + seu_bits(img, sample=200, seed=11):
+        d = Stack(fixed, [Upset(img, f)]).decide_codes(rec.xt, rec.xo, rec.noise, all_rows)
+        whole = upset(img, f).decide_codes(rec.xt, rec.xo, rec.noise)
+        for name in DECISION_FIELDS:
+            assert np.array_equal(getattr(d, name), getattr(whole, name)), (f, name)
+        if (whole.action != rec.action).any():
+            changed.add(f[0])
+    assert changed >= {"famnn1.w", "famnn1.label", "famnn2.w", "famnn2.label", "nn3.u", "nn3.v"}
+
+
 def test_a_resumed_batch_follows_the_fault_free_run_from_any_recorded_row(setup):
     """ResumedBatch with the fault-free model, each world resumed at a random one of its rows: the same ends."""
     fixed, _, scenarios, rec, _ = setup
