@@ -15,17 +15,22 @@ its action (a turn, or a stop when the action is 0), and the LFSR advances by on
 decision whatever is decided. So:
 
 1. the fault-free batch runs once and records, for every world and step, the decision's inputs
-   (the codes X_T and X_O, the noise N_int) and its action (:func:`record_fault_free`);
+   (the codes X_T and X_O, the noise N_int), its action, and the state of the world before it
+   (:func:`record_fault_free`);
 2. for each flip, the upset model decides on all those recorded inputs at once
    (:func:`screen`). Where every action of world ``k`` equals the recorded one, world ``k``
    under the upset follows the fault-free trajectory step by step (by induction over the
    steps: the same position gives the same readings, the same codes, the same noise, hence the
    same action) and ends with the fault-free outcome, which is reused as it is;
-3. only the worlds with some differing action are simulated again with the upset model
-   (:func:`resimulate`), all of a job's (flip, world) pairs in one batch.
+3. in a world with some differing action, the upset run is the fault-free one up to the first
+   (the same induction): it is simulated again with the upset model from the state recorded
+   before that decision (:func:`resimulate`, :class:`ResumedBatch`), all of a job's (flip,
+   world) pairs in one batch, every step's rows decided by their own upsets in one decision
+   (:class:`Stack`).
 
-``tests/sim/studies/test_seu.py`` checks that the shortcut equals a full re-simulation of every
-world for a sample of flips (``shortcut=False`` runs the latter).
+``tests/sim/studies/test_seu.py`` checks that the shortcut equals brute force (:func:`full_run`,
+``shortcut=False``: each upset model decides every recorded row and runs every world from its
+start), every field of every entry, for a sample of flips in every memory.
 
 The screening decides through :func:`famnn.model.controller.nav_decision`, the one decision of
 the integer model; only the classifier that the flip cannot touch is not asked again: its
@@ -328,18 +333,6 @@ def screen(sh: Shared, flips) -> list[dict]:
 DECISION_FIELDS = ("action", "t_class", "o_class", "stop", "unfamiliar_t", "unfamiliar_o", "A")
 
 
-class PerRow:
-    """A classifier whose answers on the inputs ``X`` are given, row by row (``explain`` gives them back)."""
-
-    def __init__(self, X, prediction: IntPrediction):
-        self.X, self.prediction = X, prediction
-
-    def explain(self, X):
-        if X.shape != self.X.shape or not np.array_equal(X, self.X):
-            raise ValueError("PerRow answers only for the inputs it was given")
-        return self.prediction
-
-
 class PerRowNN3:
     """NN3 in which row ``i`` reads its upset's column: ``relu(U[:, T] + V[:, O] + delta_i) * N`` (IntNN3's).
 
@@ -443,8 +436,8 @@ class Stack:
         """The decision of every row, row ``i`` by the upset of group ``g[i]``."""
         free = xo == self.fixed.spec.q_max
         todo = gate_obstacles(free) < 0
-        f1 = PerRow(xt, self._explain("famnn1", xt, g))
-        f2 = PerRow(xo[todo], self._explain("famnn2", xo[todo], g[todo]))
+        f1 = Recalled(xt, self._explain("famnn1", xt, g))
+        f2 = Recalled(xo[todo], self._explain("famnn2", xo[todo], g[todo]))
         nn3 = PerRowNN3(self.fixed.nn3, self.table[g], self.address[g] + 1, self.delta[g])
         return nav_decision(f1, f2, nn3, x_t=xt, x_o=xo, free=free, noise=noise)
 
