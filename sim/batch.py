@@ -16,21 +16,34 @@ float controller sees in batch exactly the stream a single run with
 
 from __future__ import annotations
 
+import functools
 import itertools
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from numba import njit
 
+from famnn.model import kernels as SK
 from famnn.model.controller import FloatController
 from famnn.model.core import geometry as G
 from famnn.model.core import kernels as K
 from famnn.model.core import lfsr as L
+from famnn.model.core import situations as S
 from famnn.model.core.kernels import JIT
-from famnn.model.core.sensors import Observation, free_distances_reference, readings_reference, sense
+from famnn.model.core.sensors import Observation, free_distances_reference, ray_angles, readings_reference, sense
 from famnn.model.fixed import FixedController
 from famnn.model.training import fixed_model_for
-from famnn.sim.motion import ACTIVE, COLLISION, OUTCOMES, REACHED, STOPPED, TIMEOUT, Vehicles
+from famnn.sim.motion import (
+    ACTIVE,
+    COLLISION,
+    OUTCOMES,
+    REACHED,
+    STOPPED,
+    TIMEOUT,
+    Vehicles,
+    move_vehicle,
+    settle_vehicle,
+)
 from famnn.sim.run import first_vehicle_lfsr_states, first_vehicle_seeds, lfsr_sources, noise_for
 from famnn.sim.world import oscillator_positions
 
@@ -93,16 +106,22 @@ def _parity(x):
 def _lfsr_draw(state, idx, outs, nxt, bits, out):
     """``N_int = v + 1`` (len(idx), 5) for the worlds ``idx``, whose states advance by one decision."""
     for j in range(len(idx)):
-        s = state[idx[j]]
-        for a in range(5):
-            v = 0
-            for b in range(bits):
-                v = (v << 1) | _parity(s & outs[a * bits + b])
-            out[j, a] = v + 1
-        ns = 0
-        for k in range(16):
-            ns |= _parity(s & nxt[k]) << k
-        state[idx[j]] = ns
+        _lfsr_vehicle(state, idx[j], outs, nxt, bits, out, j)
+
+
+@njit(inline="always", **JIT)
+def _lfsr_vehicle(state, i, outs, nxt, bits, out, j):
+    """World ``i``'s draw ``N_int`` into ``out[j]`` (5,), and its state advanced by one decision."""
+    s = state[i]
+    for a in range(5):
+        v = 0
+        for b in range(bits):
+            v = (v << 1) | _parity(s & outs[a * bits + b])
+        out[j, a] = v + 1
+    ns = 0
+    for k in range(16):
+        ns |= _parity(s & nxt[k]) << k
+    state[i] = ns
 
 
 class ReferenceLFSRBank(LFSRBank):
@@ -161,6 +180,197 @@ class UniformBank:
         return self.beta * (1.0 - u)
 
 
+# -- one step of a batch in one compiled call ------------------------------------------------------
+#
+# The step of BatchWorld.step (sense, decide, move, clearance, settle) for the float and the fixed
+# controller with LFSR noise, as one call per step. It is made of the project's one copy of each
+# part: the ray caster and the readings (famnn.model.core.kernels.cast_vehicle, read_vehicle), the
+# SFAM winner scan (famnn.model.kernels.explain), the LFSR leap (_lfsr_vehicle), the rules of
+# motion (famnn.sim.motion.move_vehicle, settle_vehicle) and the clearance (surface_gap); only the
+# glue between them (the gate, NN3's two columns and its argmax, the quantiser) is written here,
+# with the operations of famnn.model.controller.nav_decision, NN3.activations and Quantiser.
+
+
+@njit(inline="always", **JIT)
+def _sense_all(act, atan, pos, heading, target, discs, segments, ray_rel, rs, reach, action_rad, rng, gate_lo, gated,
+               detected_max, XT, XO):  # fmt: skip
+    """X_T and X_O (n, 5) of the vehicles of worlds ``act``: the world's sense, vehicle by vehicle."""
+    n_cones, R = ray_rel.shape
+    nq = n_cones * R
+    dx = np.empty(nq)
+    dy = np.empty(nq)
+    t = np.empty(nq)
+    tb = np.empty((1, n_cones, R))
+    rb = np.empty((1, n_cones, R))
+    every = np.zeros((0, 0), dtype=np.bool_)
+    for j in range(len(act)):
+        i = act[j]
+        K.cast_vehicle(pos[i, 0], pos[i, 1], heading[i], ray_rel, discs, i, every, 0, segments, i, rs, reach, dx, dy,
+                       t, tb, 0)  # fmt: skip
+        K.read_vehicle(tb, 0, pos[i, 0], pos[i, 1], target[i, 0], target[i, 1], heading[i], atan[j], action_rad, rng,
+                       gate_lo, gated, detected_max, rb, 0, XO, XT, j)  # fmt: skip
+
+
+@njit(inline="always", **JIT)
+def _gate(row, free_code, XO, j):
+    """``gate_obstacles`` of row ``j``: 0 every cone free, 31 none, -1 FAMNN2 decides."""
+    nfree = 0
+    for c in range(XO.shape[1]):
+        if (XO[j, c] >= free_code) if row else (XO[j, c] == free_code):
+            nfree += 1
+    if nfree == XO.shape[1]:
+        return 0
+    if nfree == 0:
+        return 31
+    return -1
+
+
+@njit(inline="always", **JIT)
+def _finish(act, stop, turn, pos, heading, path_length, blocked_run, steps_taken, status, target, discs_next, segments,
+            step_m, rotate, rotate_rad, vehicle_r, reach_r, patience, max_steps):  # fmt: skip
+    """Move the vehicles of worlds ``act``, then settle each on its clearance after the move."""
+    for j in range(len(act)):
+        i = act[j]
+        move_vehicle(pos, heading, path_length, blocked_run, steps_taken, i, stop[j], turn[j], step_m, rotate,
+                     rotate_rad)  # fmt: skip
+    for j in range(len(act)):
+        i = act[j]
+        gap = K.surface_gap(pos[i, 0], pos[i, 1], discs_next, i, segments, i) - vehicle_r
+        settle_vehicle(status, pos, target, blocked_run, steps_taken, i, gap, reach_r, patience, max_steps)
+
+
+@njit(inline="always", **JIT)
+def _act(stop, A, action_deg, turn, action, j):
+    """``action = argmax A + 1`` (first maximum) and the turn ``ACTION_DEG[action - 1] - 90``; 0 where stopped."""
+    if stop:
+        action[j] = 0
+        turn[j] = 0.0
+        return
+    best = 0
+    for a in range(1, A.shape[0]):
+        if A[a] > A[best]:
+            best = a
+    action[j] = best + 1
+    turn[j] = action_deg[best] - 90.0
+
+
+@njit(**JIT)
+def _float_step(act, atan, pos, heading, target, status, steps_taken, path_length, blocked_run, lfsr, discs,
+                discs_next, segments, ray_rel, rs, reach, action_rad, rng, gate_lo, gated, detected_max, W1, N1, L1, R1,
+                W2, N2, L2, R2, U, V, outs, nxt, bits, beta, action_deg, step_m, rotate, rotate_rad, vehicle_r,
+                reach_r, patience, max_steps, o_class, action):  # fmt: skip
+    """One step of the float controller (FloatController.decide) over worlds ``act``; ``o_class`` and
+    ``action`` (n,) receive the decisions."""
+    n = len(act)
+    XT = np.empty((n, 5))
+    XO = np.empty((n, 5))
+    _sense_all(act, atan, pos, heading, target, discs, segments, ray_rel, rs, reach, action_rad, rng, gate_lo, gated,
+               detected_max, XT, XO)  # fmt: skip
+    t_class = SK.explain(XT, W1, N1, L1, R1, 1.0, False)[0]
+    m = 0
+    for j in range(n):
+        o_class[j] = _gate(True, 1.0, XO, j)
+        if o_class[j] < 0:
+            m += 1
+    todo = np.empty((m, 5))
+    m = 0
+    for j in range(n):
+        if o_class[j] < 0:
+            todo[m] = XO[j]
+            m += 1
+    lab = SK.explain(todo, W2, N2, L2, R2, 1.0, False)[0]
+    noise = np.empty((1, 5), dtype=np.int64)
+    A = np.empty(5)
+    stop = np.empty(n, dtype=np.bool_)
+    turn = np.empty(n)
+    m = 0
+    scale = float(1 << bits)
+    for j in range(n):
+        if o_class[j] < 0:
+            o_class[j] = lab[m]
+            m += 1
+        _lfsr_vehicle(lfsr, act[j], outs, nxt, bits, noise, 0)
+        o = o_class[j]
+        stop[j] = o == 31
+        tc = t_class[j]
+        for a in range(5):  # NN3.activations: g(U[:, T] + V[:, O]) N, a class without a column adds nothing
+            x = U[a, tc - 1] if 1 <= tc <= U.shape[1] else 0.0
+            if 1 <= o <= V.shape[1]:
+                x = x + V[a, o - 1]
+            A[a] = K._max(x, 0.0) * (beta * noise[0, a] / scale)
+        _act(stop[j], A, action_deg, turn, action, j)
+    _finish(act, stop, turn, pos, heading, path_length, blocked_run, steps_taken, status, target, discs_next, segments,
+            step_m, rotate, rotate_rad, vehicle_r, reach_r, patience, max_steps)  # fmt: skip
+
+
+@njit(inline="always", **JIT)
+def _quantise(v, Q):
+    """``Quantiser``: ``floor(clip(v, 0, 1) Q + 1/2)``, NaN to 0; returns (code, saturated)."""
+    bad = not np.isfinite(v) or v < 0.0 or v > 1.0
+    clean = 0.0 if v != v else min(max(v, 0.0), 1.0)
+    return np.int64(np.floor(clean * Q + 0.5)), bad
+
+
+@njit(**JIT)
+def _fixed_step(act, atan, pos, heading, target, status, steps_taken, path_length, blocked_run, lfsr, discs,
+                discs_next, segments, ray_rel, rs, reach, action_rad, rng, gate_lo, gated, detected_max, W1, N1, L1, R1,
+                W2, N2, L2, R2, U, V, outs, nxt, bits, Q, action_deg, step_m, rotate, rotate_rad, vehicle_r, reach_r,
+                patience, max_steps, o_class, action):  # fmt: skip
+    """One step of the fixed controller (FixedController.decide) over worlds ``act``; ``o_class`` and
+    ``action`` (n,) receive the decisions. Returns the readings the quantiser saturated."""
+    n = len(act)
+    XT = np.empty((n, 5))
+    XO = np.empty((n, 5))
+    _sense_all(act, atan, pos, heading, target, discs, segments, ray_rel, rs, reach, action_rad, rng, gate_lo, gated,
+               detected_max, XT, XO)  # fmt: skip
+    qt = np.empty((n, 5), dtype=np.int64)
+    qo = np.empty((n, 5), dtype=np.int64)
+    saturated = 0
+    for j in range(n):
+        for c in range(5):
+            qt[j, c], bad = _quantise(XT[j, c], float(Q))
+            saturated += bad
+    for j in range(n):
+        for c in range(5):
+            qo[j, c], bad = _quantise(XO[j, c], float(Q))
+            saturated += bad
+    t_class = SK.explain(qt, W1, N1, L1, R1, Q, False)[0]
+    m = 0
+    for j in range(n):
+        o_class[j] = _gate(False, Q, qo, j)
+        if o_class[j] < 0:
+            m += 1
+    todo = np.empty((m, 5), dtype=np.int64)
+    m = 0
+    for j in range(n):
+        if o_class[j] < 0:
+            todo[m] = qo[j]
+            m += 1
+    lab = SK.explain(todo, W2, N2, L2, R2, Q, False)[0]
+    noise = np.empty((1, 5), dtype=np.int64)
+    A = np.empty(5, dtype=np.int64)
+    stop = np.empty(n, dtype=np.bool_)
+    turn = np.empty(n)
+    m = 0
+    for j in range(n):
+        if o_class[j] < 0:
+            o_class[j] = lab[m]
+            m += 1
+        _lfsr_vehicle(lfsr, act[j], outs, nxt, bits, noise, 0)
+        o = o_class[j]
+        stop[j] = o == 31
+        tc = t_class[j]
+        for a in range(5):  # IntNN3.activations: relu(U[:, T] + V[:, O]) N_int
+            x = U[a, tc - 1] if 1 <= tc <= U.shape[1] else 0
+            if 1 <= o <= V.shape[1]:
+                x = x + V[a, o - 1]
+            A[a] = max(x, 0) * noise[0, a]
+        _act(stop[j], A, action_deg, turn, action, j)
+    _finish(act, stop, turn, pos, heading, path_length, blocked_run, steps_taken, status, target, discs_next, segments,
+            step_m, rotate, rotate_rad, vehicle_r, reach_r, patience, max_steps)  # fmt: skip
+    return saturated
+
+
 def _pad(arrays, width, fill):
     """Tables (W, k, width) from W arrays of up to k rows, padded with the row ``fill``."""
     arrays = [np.asarray(a, dtype=float).reshape(-1, width) for a in arrays]
@@ -204,6 +414,8 @@ class BatchWorld(Vehicles):
         self._discs = np.concatenate([self.circles, np.zeros(self.osc_a.shape[:2] + (3,))], axis=1)
         self._discs[:, self.circles.shape[1] :, 2] = self.osc_r
         self._disc_step = None
+        self._discs_next = None  # the compiled step's second table: the discs after the step
+        self._tables = None  # the compiled step's arguments, or False where it does not apply
 
     @property
     def n_worlds(self) -> int:
@@ -242,10 +454,24 @@ class BatchWorld(Vehicles):
         gap = K.surface_distance(self.pos[idx], self.disc_table(step), self.segments, rows=idx)
         return gap - self.params.vehicle_radius_m
 
+    #: Step by :meth:`compiled_step` where it applies (False: always sense, decide and move in parts).
+    one_call_step = True
+
     def step(self):
-        """Advance every active world by one step; return the active indices."""
+        """Advance every active world by one step; return the active indices.
+
+        With the float or the fixed controller and its :class:`LFSRBank`, the whole step is one
+        compiled call (:meth:`compiled_step`); any other controller or noise goes through
+        ``sense``, ``controller.decide``, ``move`` and ``settle``. Both give the same bits
+        (tests/sim/test_batch.py).
+        """
         act = self.active()
         if len(act) == 0:
+            return act
+        if self._tables is None:
+            self._tables = self._step_tables()
+        if self._tables:
+            self.compiled_step(act)
             return act
         obs = self.sense(act)
         if self.noise is not None:
@@ -254,6 +480,71 @@ class BatchWorld(Vehicles):
         self.move(act, dec.stop, dec.turn_deg)
         self.settle(act, self.clearance(act, self.step_index))
         return act
+
+    def _step_tables(self):
+        """The compiled step's model tables for this controller, or False where it does not apply."""
+        c, bank, p = self.controller, self.noise, self.params
+        if not self.one_call_step or type(bank) is not LFSRBank or getattr(c, "noise", None) is not bank:
+            return False
+        if p.rays_per_sensor < 1:
+            return False
+        if type(c) is FloatController:
+            nets = (c.model.famnn1, c.model.famnn2)
+            tables = []
+            for net in nets:
+                W = np.ascontiguousarray(net.weights_)
+                ar = net.arithmetic(W.shape[1] // 2)
+                if W.shape[1] != 10 or not ar.kernel_ready(W.shape[1], W):
+                    return False
+                tables += [W, W.sum(axis=1), net.labels_, ar.rule()]
+            return (_float_step, (*tables, c.model.nn3.U, c.model.nn3.V, bank._outs, bank._next, bank.bits, bank.beta))
+        if type(c) is FixedController:
+            f, Q = c.fixed, int(c.fixed.spec.q_max)
+            tables = []
+            for net in (f.famnn1, f.famnn2):
+                W = np.ascontiguousarray(net.weights_)
+                Wm = W.sum(axis=1) if net.norms_ is None else np.asarray(net.norms_, dtype=np.int64)
+                if W.shape[1] != 10 or not net.arithmetic().kernel_ready(10, W, Wm, np.array([Q])):
+                    return False
+                tables += [W, Wm, np.asarray(net.labels_, dtype=np.int64), net.arithmetic().rule()]
+            return (_fixed_step, (*tables, f.nn3.U, f.nn3.V, bank._outs, bank._next, bank.bits, Q))
+        return False
+
+    def compiled_step(self, act):
+        """One step of worlds ``act`` (the active ones) in one compiled call: sense, decide, move, settle.
+
+        Only the target bearing's arctan2 (numpy's, see :func:`famnn.model.core.sensors.readings`)
+        and the oscillators' positions (:func:`famnn.sim.world.oscillator_positions`) are computed
+        by numpy around the call. Returns (o_class, action) of the decisions.
+        """
+        p = self.params
+        fn, model = self._tables
+        step = self.step_index
+        discs = self.disc_table(step)
+        if self._discs_next is None:
+            self._discs_next = self._discs.copy()
+        nxt = self._discs_next
+        nxt[:, self.circles.shape[1] :, :2] = oscillator_positions(
+            self.osc_a, self.osc_b, self.osc_speed, self.osc_phase, step + 1
+        )
+        d = self.target[act] - self.pos[act]
+        atan = np.arctan2(d[:, 1], d[:, 0])
+        o_class = np.empty(len(act), dtype=np.int64)
+        action = np.empty(len(act), dtype=np.int64)
+        rs = p.sense_radius_m
+        out = fn(
+            act, atan, self.pos, self.heading, self.target, self.status, self.steps_taken, self.path_length,
+            self.blocked_run, self.noise.state, discs, nxt, self.segments, _ray_rel(p.rays_per_sensor), rs,
+            p.sensor_range_m + rs, _ACTION_RAD, float(p.sensor_range_m), float(2 * p.step_m + p.reach_radius_m),
+            bool(p.gate_at_target), float(p.detected_reading_max), *model, _ACTION_DEG, p.step_m,
+            p.blocked_policy == "rotate", float(np.radians(p.rotate_deg)), p.vehicle_radius_m, p.reach_radius_m,
+            p.stop_patience, p.max_steps, o_class, action,
+        )  # fmt: skip
+        if out is not None:  # the fixed step: readings the quantiser saturated
+            self.controller.quantiser.saturated += int(out)
+        self._discs, self._discs_next, self._disc_step = nxt, discs, step + 1
+        self.step_index += 1
+        return o_class, action
 
     def run(self, *, steps: int | None = None) -> int:
         """Step until every world is done, or ``steps`` steps; return the vehicle-steps taken."""
@@ -269,6 +560,15 @@ class BatchWorld(Vehicles):
         return [OUTCOMES[s] for s in self.status.tolist()]
 
 
+_ACTION_RAD = np.radians(S.ACTION_DEG).astype(float)
+_ACTION_DEG = np.asarray(S.ACTION_DEG, dtype=float)
+
+
+@functools.cache
+def _ray_rel(rays_per_sensor: int) -> np.ndarray:
+    return np.ascontiguousarray(ray_angles(rays_per_sensor))
+
+
 class ReferenceBatchWorld(BatchWorld):
     """:class:`BatchWorld` stepped by the numpy reference arithmetic, with no compiled kernel.
 
@@ -279,6 +579,8 @@ class ReferenceBatchWorld(BatchWorld):
     (:mod:`famnn.model.core.kernels`). It follows the same trajectories to the last bit
     (tests/sim/test_batch.py); ``famnn bench-nav`` times both in one run.
     """
+
+    one_call_step = False
 
     def discs(self, idx, step) -> np.ndarray:
         op = oscillator_positions(self.osc_a[idx], self.osc_b[idx], self.osc_speed[idx], self.osc_phase[idx], step)

@@ -104,38 +104,61 @@ class Vehicles:
 
 @njit(**JIT)
 def _move(pos, heading, path_length, blocked_run, steps_taken, act, stop, turn_deg, step_m, rotate, rotate_rad):
-    """:meth:`Vehicles.move` for each vehicle ``act[j]``: heading, then position, then the counters."""
+    """:meth:`Vehicles.move` for each vehicle ``act[j]`` (:func:`move_vehicle`)."""
     for j in range(len(act)):
-        i = act[j]
-        if stop[j]:
-            blocked_run[i] += 1
-            if rotate:
-                heading[i] = heading[i] + rotate_rad
-        else:
-            h = heading[i] + np.radians(turn_deg[j])
-            heading[i] = h
-            pos[i, 0] = pos[i, 0] + step_m * np.cos(h)
-            pos[i, 1] = pos[i, 1] + step_m * np.sin(h)
-            path_length[i] = path_length[i] + step_m
-            blocked_run[i] = 0
-        heading[i] = np.mod(heading[i], 2 * np.pi)
-        steps_taken[i] += 1
+        move_vehicle(
+            pos,
+            heading,
+            path_length,
+            blocked_run,
+            steps_taken,
+            act[j],
+            stop[j],
+            turn_deg[j],
+            step_m,
+            rotate,
+            rotate_rad,
+        )
+
+
+@njit(inline="always", **JIT)
+def move_vehicle(pos, heading, path_length, blocked_run, steps_taken, i, stop, turn_deg, step_m, rotate, rotate_rad):
+    """Vehicle ``i`` stops (and maybe rotates) or turns by ``turn_deg`` and steps: heading, then position,
+    then the counters. The one rule of motion of the project (:meth:`Vehicles.move`, the batched step)."""
+    if stop:
+        blocked_run[i] += 1
+        if rotate:
+            heading[i] = heading[i] + rotate_rad
+    else:
+        h = heading[i] + np.radians(turn_deg)
+        heading[i] = h
+        pos[i, 0] = pos[i, 0] + step_m * np.cos(h)
+        pos[i, 1] = pos[i, 1] + step_m * np.sin(h)
+        path_length[i] = path_length[i] + step_m
+        blocked_run[i] = 0
+    heading[i] = np.mod(heading[i], 2 * np.pi)
+    steps_taken[i] += 1
 
 
 @njit(**JIT)
 def _settle(status, pos, target, blocked_run, steps_taken, act, gap, reach_radius, patience, max_steps):
-    """:meth:`Vehicles.settle` for each vehicle ``act[j]``: collision, reached, stopped, timeout, in that order."""
+    """:meth:`Vehicles.settle` for each vehicle ``act[j]`` (:func:`settle_vehicle`)."""
     for j in range(len(act)):
-        i = act[j]
-        if gap[j] < 0.0:
-            status[i] = COLLISION
-        if status[i] != ACTIVE:
-            continue
-        dx = pos[i, 0] - target[i, 0]
-        dy = pos[i, 1] - target[i, 1]
-        if np.sqrt(dx * dx + dy * dy) <= reach_radius:
-            status[i] = REACHED
-        elif blocked_run[i] >= patience:
-            status[i] = STOPPED
-        elif steps_taken[i] >= max_steps:
-            status[i] = TIMEOUT
+        settle_vehicle(status, pos, target, blocked_run, steps_taken, act[j], gap[j], reach_radius, patience, max_steps)
+
+
+@njit(inline="always", **JIT)
+def settle_vehicle(status, pos, target, blocked_run, steps_taken, i, gap, reach_radius, patience, max_steps):
+    """The end of vehicle ``i``'s step: collision, reached, stopped, timeout, in that order (the one rule)."""
+    if gap < 0.0:
+        status[i] = COLLISION
+    if status[i] != ACTIVE:
+        return
+    dx = pos[i, 0] - target[i, 0]
+    dy = pos[i, 1] - target[i, 1]
+    if np.sqrt(dx * dx + dy * dy) <= reach_radius:
+        status[i] = REACHED
+    elif blocked_run[i] >= patience:
+        status[i] = STOPPED
+    elif steps_taken[i] >= max_steps:
+        status[i] = TIMEOUT

@@ -51,9 +51,8 @@ def _ray_disc(f0, f1, c, dx, dy):
     b = f0 * dx + f1 * dy
     disc = b * b - c
     sq = np.sqrt(_max(disc, 0.0))
-    if disc >= 0.0 and -b + sq >= 0.0:
-        return _max(-b - sq, 0.0)
-    return np.inf
+    hit = (disc >= 0.0) & (-b + sq >= 0.0)  # no branch: the ray loops vectorise
+    return _max(-b - sq, 0.0) if hit else np.inf
 
 
 @njit(inline="always", **JIT)
@@ -85,93 +84,104 @@ def cast_rays(pos, heading, ray_rel, discs, disc_rows, segments, seg_rows, prese
 
     Notes
     -----
+    Each vehicle is :func:`cast_vehicle`, which the batched step (:mod:`famnn.sim.batch`) calls too.
+    """
+    nq = ray_rel.shape[0] * ray_rel.shape[1]
+    dx = np.empty(nq)
+    dy = np.empty(nq)
+    t = np.empty(nq)
+    for i in range(pos.shape[0]):
+        cast_vehicle(
+            pos[i, 0], pos[i, 1], heading[i], ray_rel, discs, disc_rows[i], present, i,
+            segments, seg_rows[i], rs, reach, dx, dy, t, out, i,
+        )  # fmt: skip
+
+
+@njit(inline="always", **JIT)
+def cast_vehicle(ox, oy, h, ray_rel, discs, row, present, pi, segments, srow, rs, reach, dx, dy, t, out, oi):
+    """The free distances of one vehicle at ``(ox, oy)`` heading ``h``, into ``out[oi]`` (5, R).
+
+    It reads disc table ``discs[row]`` (seeing disc k where ``present[pi, k]``, or every disc when
+    ``present`` is empty) and segment table ``segments[srow]``; ``dx``, ``dy``, ``t`` are scratch
+    of 5 R. The one ray caster of the project: :func:`cast_rays` and the batched step call it.
+
+    Notes
+    -----
     Broad phase per (vehicle, obstacle) pair as the reference: a disc whose inflated surface
     (``|c - o| - (r + rs)``), or a segment whose distance less ``rs``, is farther than ``reach``
     is not cast. A segment the vehicle's disc overlaps (distance ``<= rs``) reads 0 on every ray.
     Each ray keeps the minimum over the obstacles cast, which is the reference's whatever the order.
     """
-    n = pos.shape[0]
     n_cones, R = ray_rel.shape
     nq = n_cones * R
     K = discs.shape[1]
     S = segments.shape[1]
     every = present.shape[0] == 0
-    dx = np.empty(nq)
-    dy = np.empty(nq)
-    t = np.empty(nq)
-    for i in range(n):
-        ox = pos[i, 0]
-        oy = pos[i, 1]
-        h = heading[i]
+    for q in range(nq):
+        a = h + ray_rel[q // R, q % R]
+        dx[q] = np.cos(a)
+        dy[q] = np.sin(a)
+        t[q] = np.inf
+    for k in range(K):
+        if not every and not present[pi, k]:
+            continue
+        cx = discs[row, k, 0]
+        cy = discs[row, k, 1]
+        Rk = discs[row, k, 2] + rs
+        ex = cx - ox
+        ey = cy - oy
+        if not np.sqrt(ex * ex + ey * ey) - Rk <= reach:
+            continue
+        f0 = ox - cx
+        f1 = oy - cy
+        c = (f0 * f0 + f1 * f1) - Rk * Rk
         for q in range(nq):
-            a = h + ray_rel[q // R, q % R]
-            dx[q] = np.cos(a)
-            dy[q] = np.sin(a)
-            t[q] = np.inf
-        row = disc_rows[i]
-        for k in range(K):
-            if not every and not present[i, k]:
-                continue
-            cx = discs[row, k, 0]
-            cy = discs[row, k, 1]
-            Rk = discs[row, k, 2] + rs
-            ex = cx - ox
-            ey = cy - oy
-            if not np.sqrt(ex * ex + ey * ey) - Rk <= reach:
-                continue
-            f0 = ox - cx
-            f1 = oy - cy
-            c = (f0 * f0 + f1 * f1) - Rk * Rk
+            t[q] = _min(t[q], _ray_disc(f0, f1, c, dx[q], dy[q]))
+    for k in range(S):
+        ax = segments[srow, k, 0]
+        ay = segments[srow, k, 1]
+        bx = segments[srow, k, 2]
+        by = segments[srow, k, 3]
+        dist = point_segment(ox, oy, ax, ay, bx, by)
+        if not dist - rs <= reach:
+            continue
+        if dist <= rs:  # the vehicle's disc overlaps the capsule's core: nothing is free
             for q in range(nq):
-                t[q] = _min(t[q], _ray_disc(f0, f1, c, dx[q], dy[q]))
-        row = seg_rows[i]
-        for k in range(S):
-            ax = segments[row, k, 0]
-            ay = segments[row, k, 1]
-            bx = segments[row, k, 2]
-            by = segments[row, k, 3]
-            dist = point_segment(ox, oy, ax, ay, bx, by)
-            if not dist - rs <= reach:
-                continue
-            if dist <= rs:  # the vehicle's disc overlaps the capsule's core: nothing is free
-                for q in range(nq):
-                    t[q] = _min(t[q], 0.0)
-                continue
-            # :func:`.geometry.ray_capsules`: the two end discs, then the two sides of the core.
-            fa0 = ox - ax
-            fa1 = oy - ay
-            ca = (fa0 * fa0 + fa1 * fa1) - rs * rs
-            fb0 = ox - bx
-            fb1 = oy - by
-            cb = (fb0 * fb0 + fb1 * fb1) - rs * rs
-            abx = bx - ax
-            aby = by - ay
-            L = np.sqrt(abx * abx + aby * aby)
-            Lm = _max(L, 1e-300)
-            ux = abx / Lm
-            uy = aby / Lm
-            nx = -uy
-            ny = ux
-            on = ox * nx + oy * ny
-            rp = 1.0 * rs  # the side offsets (sign * r) * n, sign = +1 and -1
-            rm = -1.0 * rs
-            num_p = ((ax + rp * nx) * nx + (ay + rp * ny) * ny) - on
-            num_m = ((ax + rm * nx) * nx + (ay + rm * ny) * ny) - on
-            for q in range(nq):
-                ddx = dx[q]
-                ddy = dy[q]
-                best = _min(_ray_disc(fa0, fa1, ca, ddx, ddy), _ray_disc(fb0, fb1, cb, ddx, ddy))
-                denom = ddx * nx + ddy * ny
-                for num in (num_p, num_m):
-                    tt = num / denom  # inf or nan where the ray runs parallel to the side
-                    s = ((ox + tt * ddx) - ax) * ux + ((oy + tt * ddy) - ay) * uy
-                    if tt >= 0.0 and s >= 0.0 and s <= L and np.isfinite(tt):
-                        best = _min(best, tt)
-                    else:
-                        best = _min(best, np.inf)
-                t[q] = _min(t[q], best)
+                t[q] = _min(t[q], 0.0)
+            continue
+        # :func:`.geometry.ray_capsules`: the two end discs, then the two sides of the core.
+        fa0 = ox - ax
+        fa1 = oy - ay
+        ca = (fa0 * fa0 + fa1 * fa1) - rs * rs
+        fb0 = ox - bx
+        fb1 = oy - by
+        cb = (fb0 * fb0 + fb1 * fb1) - rs * rs
+        abx = bx - ax
+        aby = by - ay
+        L = np.sqrt(abx * abx + aby * aby)
+        Lm = _max(L, 1e-300)
+        ux = abx / Lm
+        uy = aby / Lm
+        nx = -uy
+        ny = ux
+        on = ox * nx + oy * ny
+        rp = 1.0 * rs  # the side offsets (sign * r) * n, sign = +1 and -1
+        rm = -1.0 * rs
+        num_p = ((ax + rp * nx) * nx + (ay + rp * ny) * ny) - on
+        num_m = ((ax + rm * nx) * nx + (ay + rm * ny) * ny) - on
         for q in range(nq):
-            out[i, q // R, q % R] = t[q]
+            ddx = dx[q]
+            ddy = dy[q]
+            best = _min(_ray_disc(fa0, fa1, ca, ddx, ddy), _ray_disc(fb0, fb1, cb, ddx, ddy))
+            denom = ddx * nx + ddy * ny
+            for num in (num_p, num_m):
+                tt = num / denom  # inf or nan where the ray runs parallel to the side
+                s = ((ox + tt * ddx) - ax) * ux + ((oy + tt * ddy) - ay) * uy
+                ok = (tt >= 0.0) & (s >= 0.0) & (s <= L) & np.isfinite(tt)
+                best = _min(best, tt if ok else np.inf)
+            t[q] = _min(t[q], best)
+    for q in range(nq):
+        out[oi, q // R, q % R] = t[q]
 
 
 @njit(**JIT)
@@ -181,30 +191,33 @@ def surface_gaps(p, discs, disc_rows, segments, seg_rows, out):
     ``discs`` (T, K, 3) and ``segments`` (T2, S, 4) are tables; point i reads table
     ``disc_rows[i]`` and ``seg_rows[i]``. Negative inside a disc; inf with no obstacle.
     """
+    for i in range(p.shape[0]):
+        out[i] = surface_gap(p[i, 0], p[i, 1], discs, disc_rows[i], segments, seg_rows[i])
+
+
+@njit(inline="always", **JIT)
+def surface_gap(px, py, discs, row, segments, srow):
+    """:func:`.geometry.surface_distance` of one point to disc table ``discs[row]`` and segment table
+    ``segments[srow]``: the one clearance of the project (:func:`surface_gaps` and the batched step)."""
     K = discs.shape[1]
     S = segments.shape[1]
-    for i in range(p.shape[0]):
-        px = p[i, 0]
-        py = p[i, 1]
-        row = disc_rows[i]
-        dmin = np.inf
-        for k in range(K):
-            ex = px - discs[row, k, 0]
-            ey = py - discs[row, k, 1]
-            dmin = _min(dmin, np.sqrt(ex * ex + ey * ey) - discs[row, k, 2])
-        gap = _min(np.inf, dmin) if K else np.inf
-        row = seg_rows[i]
-        smin = np.inf
-        for k in range(S):
-            smin = _min(
-                smin,
-                point_segment(
-                    px, py, segments[row, k, 0], segments[row, k, 1], segments[row, k, 2], segments[row, k, 3]
-                ),
-            )
-        if S:
-            gap = _min(gap, smin)
-        out[i] = gap
+    dmin = np.inf
+    for k in range(K):
+        ex = px - discs[row, k, 0]
+        ey = py - discs[row, k, 1]
+        dmin = _min(dmin, np.sqrt(ex * ex + ey * ey) - discs[row, k, 2])
+    gap = _min(np.inf, dmin) if K else np.inf
+    smin = np.inf
+    for k in range(S):
+        smin = _min(
+            smin,
+            point_segment(
+                px, py, segments[srow, k, 0], segments[srow, k, 1], segments[srow, k, 2], segments[srow, k, 3]
+            ),
+        )
+    if S:
+        gap = _min(gap, smin)
+    return gap
 
 
 def surface_distance(p, discs, segments, *, rows=None) -> np.ndarray:
@@ -248,28 +261,45 @@ def read_cones(
     """:func:`.sensors.readings_reference`, compiled, but for the arctan2 (``atan``, numpy's).
 
     From the free distances ``t`` (n, 5, R): the capped ``rays``, ``x_o`` (n, 5), the target's
-    ``dist`` (n,), ``bearing`` (n,) in degrees and ``x_t`` (n, 5), with the reference's operations
-    in its order: ``degrees(atan - heading) + 90`` wrapped by ``mod 360``, then
-    ``clip((1 + cos(theta_k - radians(bearing))) / 2, 0, 1)``.
+    ``dist`` (n,), ``bearing`` (n,) in degrees and ``x_t`` (n, 5); each vehicle is :func:`read_vehicle`.
     """
-    n, n_cones, R = t.shape
-    for i in range(n):
-        dx = target[i, 0] - pos[i, 0]
-        dy = target[i, 1] - pos[i, 1]
-        d = np.sqrt(dx * dx + dy * dy)
-        dist[i] = d
-        gate = sensor_range
-        if gated:
-            gate = _min(_max(d, gate_lo), sensor_range)
-        for c in range(n_cones):
-            near = np.inf
-            for r in range(R):
-                v = _min(t[i, c, r], sensor_range)
-                rays[i, c, r] = v
-                near = _min(near, v)
-            x_o[i, c] = detected_max * near / sensor_range if near < gate else 1.0
-        b = np.mod(np.degrees(atan[i] - heading[i]) + 90.0, 360.0)
+    for i in range(t.shape[0]):
+        b, d = read_vehicle(
+            t, i, pos[i, 0], pos[i, 1], target[i, 0], target[i, 1], heading[i], atan[i], action_rad,
+            sensor_range, gate_lo, gated, detected_max, rays, i, x_o, x_t, i,
+        )  # fmt: skip
         bearing[i] = b
-        phi = np.radians(b)
-        for c in range(n_cones):
-            x_t[i, c] = _min(_max((1.0 + np.cos(action_rad[c] - phi)) / 2.0, 0.0), 1.0)
+        dist[i] = d
+
+
+@njit(inline="always", **JIT)
+def read_vehicle(
+    t, ti, ox, oy, tx, ty, h, atan, action_rad, sensor_range, gate_lo, gated, detected_max, rays, ri, x_o, x_t, xi
+):
+    """The readings of one vehicle from its free distances ``t[ti]`` (5, R): ``rays[ri]``, ``x_o[xi]``,
+    ``x_t[xi]``; returns (bearing in degrees, target distance). The one reading of the project
+    (:func:`read_cones` and the batched step).
+
+    The reference's operations in its order: ``degrees(atan - heading) + 90`` wrapped by
+    ``mod 360``, then ``clip((1 + cos(theta_k - radians(bearing))) / 2, 0, 1)``.
+    """
+    n_cones = t.shape[1]
+    R = t.shape[2]
+    dx = tx - ox
+    dy = ty - oy
+    d = np.sqrt(dx * dx + dy * dy)
+    gate = sensor_range
+    if gated:
+        gate = _min(_max(d, gate_lo), sensor_range)
+    for c in range(n_cones):
+        near = np.inf
+        for r in range(R):
+            v = _min(t[ti, c, r], sensor_range)
+            rays[ri, c, r] = v
+            near = _min(near, v)
+        x_o[xi, c] = detected_max * near / sensor_range if near < gate else 1.0
+    b = np.mod(np.degrees(atan - h) + 90.0, 360.0)
+    phi = np.radians(b)
+    for c in range(n_cones):
+        x_t[xi, c] = _min(_max((1.0 + np.cos(action_rad[c] - phi)) / 2.0, 0.0), 1.0)
+    return b, d
