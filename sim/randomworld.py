@@ -61,12 +61,67 @@ def occupancy(obstacles: Obstacles, arena, *, inflate: float, grid_m: float, ref
     x0, y0, x1, y1 = arena
     xs = np.arange(x0 + grid_m / 2, x1, grid_m)
     ys = np.arange(y0 + grid_m / 2, y1, grid_m)
-    P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    # The compiled kernel: geometry.surface_distance's arithmetic to the last bit, so the same grid
-    # (tests/sim/test_randomworld.py), without the (cells, obstacles, 2) temporaries.
-    dist = G.surface_distance if reference else K.surface_distance
-    gap = dist(P, obstacles.circles, obstacles.segments)
-    return (gap < inflate).reshape(len(ys), len(xs)), xs, ys
+    if reference:
+        P = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+        gap = G.surface_distance(P, obstacles.circles, obstacles.segments)
+        return (gap < inflate).reshape(len(ys), len(xs)), xs, ys
+    occ = np.zeros((len(ys), len(xs)), dtype=np.bool_)
+    circles = np.ascontiguousarray(obstacles.circles, dtype=float).reshape(-1, 3)
+    segments = np.ascontiguousarray(obstacles.segments, dtype=float).reshape(-1, 4)
+    _occupy(xs, ys, circles, segments, float(inflate), float(grid_m), occ)
+    return occ, xs, ys
+
+
+@njit(**JIT)
+def _occupy(xs, ys, circles, segments, inflate, grid_m, occ):
+    """Mark in ``occ`` (ny, nx) the cells whose centre lies within ``inflate`` of a circle or a segment.
+
+    A cell is occupied when its gap to the nearest obstacle (:func:`famnn.model.core.geometry.surface_distance`)
+    is below ``inflate``, which is when its gap to some obstacle is: so each obstacle marks the
+    cells of its bounding box, widened by ``inflate`` and two cells, with the gap computed as
+    :func:`famnn.model.core.kernels.surface_gap` computes it (the same doubles, so the same grid;
+    tests/sim/test_randomworld.py), and the cells beyond the box, which cannot be that close, are
+    never computed.
+    """
+    nx = len(xs)
+    ny = len(ys)
+    for k in range(circles.shape[0]):
+        cx = circles[k, 0]
+        cy = circles[k, 1]
+        r = circles[k, 2]
+        w = r + inflate
+        i0, i1 = _span(xs[0], grid_m, nx, cx - w, cx + w)
+        j0, j1 = _span(ys[0], grid_m, ny, cy - w, cy + w)
+        for j in range(j0, j1):
+            ey = ys[j] - cy
+            for i in range(i0, i1):
+                ex = xs[i] - cx
+                if np.sqrt(ex * ex + ey * ey) - r < inflate:
+                    occ[j, i] = True
+    for k in range(segments.shape[0]):
+        ax = segments[k, 0]
+        ay = segments[k, 1]
+        bx = segments[k, 2]
+        by = segments[k, 3]
+        i0, i1 = _span(xs[0], grid_m, nx, min(ax, bx) - inflate, max(ax, bx) + inflate)
+        j0, j1 = _span(ys[0], grid_m, ny, min(ay, by) - inflate, max(ay, by) + inflate)
+        for j in range(j0, j1):
+            for i in range(i0, i1):
+                if K.point_segment(xs[i], ys[j], ax, ay, bx, by) < inflate:
+                    occ[j, i] = True
+
+
+@njit(inline="always", **JIT)
+def _span(first, grid_m, n, lo, hi):
+    """The cell indices [i0, i1) of a grid of ``n`` centres from ``first`` every ``grid_m`` that cover
+    [lo, hi], widened by two cells each side (the centres are arange's, not exact multiples)."""
+    if not (lo <= hi):  # nan: every cell
+        return 0, n
+    a = np.floor((lo - first) / grid_m) - 2.0
+    b = np.ceil((hi - first) / grid_m) + 3.0
+    i0 = 0 if a < 0.0 else (n if a > n else int(a))
+    i1 = 0 if b < 0.0 else (n if b > n else int(b))
+    return i0, i1
 
 
 def _neighbour_pairs(free, idx, dy, dx):
@@ -149,43 +204,52 @@ def _grid_dijkstra(free, sy, sx, ty, tx, side, diagonal):
     """Dijkstra over the free cells of ``free`` (ny, nx) from (sy, sx) to (ty, tx); inf without a path.
 
     A binary heap in two arrays, with lazy deletion: a cell is pushed each time its distance
-    improves (at most once per incoming edge, 8 per cell) and skipped when popped settled.
+    improves (at most once per incoming edge, 8 per cell) and skipped when popped settled. The
+    grid is copied with a border of blocked cells, and cells are flat indices, so a neighbour is an
+    offset and needs no bounds check.
+
+    Any order of settling cells with equal keys gives every cell the same double: a cell's
+    distance is the minimum of ``d[u] + w`` over its neighbours settled before it, and ``d + w > d``.
     """
     ny, nx = free.shape
-    dist = np.full((ny, nx), np.inf)
-    done = np.zeros((ny, nx), dtype=np.bool_)
+    W = nx + 2
+    ok = np.zeros((ny + 2) * W, dtype=np.bool_)
+    for y in range(ny):
+        for x in range(nx):
+            ok[(y + 1) * W + x + 1] = free[y, x]
+    N = ok.shape[0]
+    dist = np.full(N, np.inf)
+    done = np.zeros(N, dtype=np.bool_)
     keys = np.empty(8 * ny * nx + 1)
     cells = np.empty(8 * ny * nx + 1, dtype=np.int64)
-    dist[sy, sx] = 0.0
-    n = _heap_push(keys, cells, 0, 0.0, sy * nx + sx)
+    s = (sy + 1) * W + sx + 1
+    t = (ty + 1) * W + tx + 1
+    dist[s] = 0.0
+    n = _heap_push(keys, cells, 0, 0.0, s)
+    sides = (-W, -1, 1, W)
     while n > 0:
         d = keys[0]
         k = cells[0]
         n = _heap_drop(keys, cells, n)
-        y = k // nx
-        x = k - y * nx
-        if done[y, x]:
+        if done[k]:
             continue
-        done[y, x] = True
-        if y == ty and x == tx:
+        done[k] = True
+        if k == t:
             return d
-        for dy in range(-1, 2):
-            for dx in range(-1, 2):
-                if dy == 0 and dx == 0:
-                    continue
-                v = y + dy
-                u = x + dx
-                if v < 0 or v >= ny or u < 0 or u >= nx or not free[v, u] or done[v, u]:
-                    continue
-                if dy != 0 and dx != 0:
-                    if not (free[y, u] and free[v, x]):  # no corner cutting
-                        continue
-                    nd = d + diagonal
-                else:
-                    nd = d + side
-                if nd < dist[v, u]:
-                    dist[v, u] = nd
-                    n = _heap_push(keys, cells, n, nd, v * nx + u)
+        nd = d + side
+        for o in sides:
+            v = k + o
+            if ok[v] and not done[v] and nd < dist[v]:
+                dist[v] = nd
+                n = _heap_push(keys, cells, n, nd, v)
+        nd = d + diagonal
+        for oy in (-W, W):
+            for ox in (-1, 1):
+                v = k + oy + ox
+                # no corner cutting: both cells beside the diagonal step must be free
+                if ok[v] and not done[v] and ok[k + ox] and ok[k + oy] and nd < dist[v]:
+                    dist[v] = nd
+                    n = _heap_push(keys, cells, n, nd, v)
     return np.inf
 
 
