@@ -517,6 +517,13 @@ class BatchWorld(Vehicles):
         and the oscillators' positions (:func:`famnn.sim.world.oscillator_positions`) are computed
         by numpy around the call. Returns (o_class, action) of the decisions.
         """
+        if self._tables is None:
+            self._tables = self._step_tables()
+        if not self._tables:
+            raise ValueError(
+                f"BatchWorld compiled_step runs the float and the fixed controller with their own LFSRBank, "
+                f"not {type(self.controller).__name__} with {type(self.noise).__name__}"
+            )
         p = self.params
         fn, model = self._tables
         step = self.step_index

@@ -6,13 +6,15 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from famnn.model.noise import LFSRNoise
 from famnn.sim import scenario as SC
 from famnn.sim.batch import BatchWorld, LFSRBank, ReferenceBatchWorld, ReferenceLFSRBank, SplitBatch, famnn_batch
 from famnn.sim.cli import main
 from famnn.sim.randomworld import random_world
-from famnn.sim.run import make_controllers, run_world
+from famnn.sim.run import TRACE_COLUMNS, make_controllers, run_world
 
 
 def test_lfsr_bank_equals_one_lfsr_per_world():
@@ -189,3 +191,78 @@ def test_compiled_motion_equals_the_reference_under_both_blocked_policies(model)
             for f in FIELDS:
                 np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
         assert len(set(a.status.tolist())) > 1
+
+
+# -- the one-call step against the step in parts and the single runs -----------------------------
+
+
+def _parts(b):
+    """The same batch stepped by sense, controller.decide, move and settle (no one-call step)."""
+    b.one_call_step = False
+    return b
+
+
+@pytest.mark.parametrize("backend", ["float", "fixed"])
+def test_one_call_step_equals_the_step_in_parts_at_every_step(model, backend):
+    """BatchWorld.compiled_step against the step in parts: every state array and LFSR state, after every
+    step, to the last bit; the fixed quantiser's saturation count too."""
+    params = model.world_params()
+    scs = [random_world(k, params=params)[0] for k in range(40, 60)]
+    a = famnn_batch(model, scs, range(20), backend=backend)
+    b = _parts(famnn_batch(model, scs, range(20), backend=backend))
+    assert a._step_tables() and not b._step_tables()
+    while True:
+        act = a.step()
+        np.testing.assert_array_equal(act, b.step())
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        np.testing.assert_array_equal(a.noise.state, b.noise.state)
+        assert a.step_index == b.step_index
+        if len(act) == 0:
+            break
+    if backend == "fixed":
+        assert a.controller.quantiser.saturated == b.controller.quantiser.saturated
+    assert set(a.outcomes()) >= {"reached"}
+
+
+@pytest.mark.parametrize("backend", ["float", "fixed"])
+@pytest.mark.parametrize("name", ["static", "oscillating", "random-7", "random-23"])
+def test_one_call_step_follows_the_single_run_trace_step_by_step(model, backend, name):
+    """World by world, each compiled step's position, O class and action equal the single run's trace row."""
+    params = model.world_params()
+    sc = random_world(int(name[7:]), params=params)[0] if name.startswith("random") else SC.load(name, base=params)
+    seed = 3
+    single = run_world(sc.world(make_controllers(model, n=1, seed=seed, backend=backend, noise="lfsr")))
+    o_col, a_col = TRACE_COLUMNS.index("o_class"), TRACE_COLUMNS.index("action")
+    b = famnn_batch(model, [sc], [seed], backend=backend)
+    for step, row in enumerate(single.rows):
+        o_class, action = b.compiled_step(b.active())
+        assert (int(o_class[0]), int(action[0])) == (row[o_col], row[a_col]), step
+        np.testing.assert_array_equal(b.pos[0], single.paths[0][step + 1], err_msg=str(step))
+    assert len(b.active()) == 0
+    assert b.outcomes() == single.outcomes and b.steps_taken[0] == single.steps[0]
+    assert b.path_length[0] == single.path_length[0]
+
+
+def test_compiled_step_names_what_it_cannot_run(model, fixed_action):
+    sc = random_world(0, params=model.world_params())[0]
+    b = BatchWorld([sc], fixed_action(1))
+    with pytest.raises(
+        ValueError,
+        match=r"^BatchWorld compiled_step runs the float and the fixed controller with their own LFSRBank, "
+        r"not FixedAction with NoneType$",
+    ):
+        b.compiled_step(b.active())
+
+
+@settings(max_examples=8, deadline=None)
+@given(worlds=st.lists(st.integers(0, 10**6), min_size=1, max_size=5, unique=True), rotate=st.booleans())
+def test_one_call_step_equals_the_parts_on_drawn_worlds(model, worlds, rotate):
+    """Drawn random worlds, both blocked policies: the one-call and the in-parts batch end alike, to the bit."""
+    params = dataclasses.replace(model.world_params(), blocked_policy="rotate" if rotate else "stop")
+    scs = [random_world(k, params=params)[0] for k in worlds]
+    a = famnn_batch(model, scs, worlds)
+    b = _parts(famnn_batch(model, scs, worlds))
+    assert a.run() == b.run()
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
