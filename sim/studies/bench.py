@@ -101,12 +101,17 @@ def sfam_throughput(model, data, *, n_vectors: int, repeats: int, seed: int = 0,
     return out
 
 
+BATCH_THREADS = 2  # the batched figures' threads (famnn_batch threads=): one per core of the 2-core machine
+
+
 def navigation_speed(
     model, *, single_worlds: int, batch_worlds: int, batch_steps: int, repeats: int, campaign: Campaign
 ) -> dict:
     """Vehicle-steps per second: one world at a time in a Python loop, and many worlds advanced together.
 
-    The worlds are generated on the open ``campaign``'s cluster, outside the timed runs.
+    The worlds are generated on the open ``campaign``'s cluster, outside the timed runs. The
+    batched figures step the worlds on :data:`BATCH_THREADS` threads (``famnn_batch(threads=)``,
+    the set-up included); ``*_one_thread`` are the same runs on one thread, timed beside them.
     """
     params = model.world_params()
     worlds = random_worlds(params, range(max(single_worlds, batch_worlds)), campaign=campaign)
@@ -119,18 +124,25 @@ def navigation_speed(
             steps += int(r.steps.sum())
         return steps
 
-    def batched():
-        b = famnn_batch(model, scs[:batch_worlds], range(batch_worlds))
-        return sum(len(b.step()) for _ in range(batch_steps))
+    def batched(threads):
+        return famnn_batch(model, scs[:batch_worlds], range(batch_worlds), threads=threads).run(steps=batch_steps)
 
-    def batched_to_the_end():
-        return famnn_batch(model, scs[:batch_worlds], range(batch_worlds)).run()
+    def batched_to_the_end(threads):
+        return famnn_batch(model, scs[:batch_worlds], range(batch_worlds), threads=threads).run()
 
-    return {
-        "single": {**timed(single, repeats), "worlds": single_worlds},
-        "batched": {**timed(batched, repeats), "worlds": batch_worlds, "steps": batch_steps},
-        "batched_to_the_end": {**timed(batched_to_the_end, repeats), "worlds": batch_worlds},
-    }
+    out = {"single": {**timed(single, repeats), "worlds": single_worlds}}
+    for name, fn, extra in (
+        ("batched", batched, {"steps": batch_steps}),
+        ("batched_to_the_end", batched_to_the_end, {}),
+    ):
+        for threads, key in ((BATCH_THREADS, name), (1, f"{name}_one_thread")):
+            out[key] = {
+                **timed(lambda fn=fn, threads=threads: fn(threads), repeats),
+                "threads": threads,
+                "worlds": batch_worlds,
+                **extra,
+            }
+    return out
 
 
 def random_world_benchmark(model, *, n: int, campaign: Campaign, hdl: NativeHil | None = None) -> dict:
@@ -397,9 +409,14 @@ def bench_table(r: dict) -> str:
         "",
         "navigation (vehicle-steps)",
         f"  single, {n['single']['worlds']} worlds one by one  {f(n['single'])}",
-        f"  batched, {n['batched']['worlds']} worlds x {n['batched']['steps']} steps  {f(n['batched'])}",
+        f"  batched, {n['batched']['worlds']} worlds x {n['batched']['steps']} steps, {n['batched']['threads']} threads"
+        f"  {f(n['batched'])}",
         f"  batched to the end, {n['batched_to_the_end']['worlds']} worlds  {f(n['batched_to_the_end'])}",
-        f"  batched / single: {n['batched']['per_s'] / n['single']['per_s']:.1f}x",
+        f"  batched, one thread  {f(n['batched_one_thread'])}",
+        f"  batched to the end, one thread  {f(n['batched_to_the_end_one_thread'])}",
+        f"  batched / single: {n['batched']['per_s'] / n['single']['per_s']:.1f}x; "
+        f"{n['batched']['threads']} threads / one: {n['batched']['per_s'] / n['batched_one_thread']['per_s']:.2f}x; "
+        f"batched per CPU second {n['batched']['per_cpu_s']:,.0f}",
     ]
     b = r["random_world_benchmark"]
     s = b["seconds"]

@@ -29,8 +29,10 @@ def _report():
         },
         "vehicle_steps_per_s": {
             "single": _rate(733.0, 700.0, 750.0, worlds=3),
-            "batched": _rate(24_231.0, 24_000.0, 25_000.0, worlds=100, steps=20),
-            "batched_to_the_end": _rate(9_820.0, 9_000.0, 10_000.0, worlds=100),
+            "batched": _rate(24_231.0, 24_000.0, 25_000.0, worlds=100, steps=20, threads=2, per_cpu_s=13_000.0),
+            "batched_one_thread": _rate(12_000.0, 11_000.0, 13_000.0, worlds=100, steps=20, threads=1),
+            "batched_to_the_end": _rate(9_820.0, 9_000.0, 10_000.0, worlds=100, threads=2),
+            "batched_to_the_end_one_thread": _rate(5_000.0, 4_500.0, 5_500.0, worlds=100, threads=1),
         },
         "random_world_benchmark": {
             "worlds": 50,
@@ -81,9 +83,11 @@ def test_bench_table_gives_medians_and_their_spread():
         "",
         "navigation (vehicle-steps)",
         "  single, 3 worlds one by one           733/s  [700 .. 750]",
-        "  batched, 100 worlds x 20 steps        24,231/s  [24,000 .. 25,000]",
+        "  batched, 100 worlds x 20 steps, 2 threads        24,231/s  [24,000 .. 25,000]",
         "  batched to the end, 100 worlds         9,820/s  [9,000 .. 10,000]",
-        "  batched / single: 33.1x",
+        "  batched, one thread        12,000/s  [11,000 .. 13,000]",
+        "  batched to the end, one thread         5,000/s  [4,500 .. 5,500]",
+        "  batched / single: 33.1x; 2 threads / one: 2.02x; batched per CPU second 13,000",
         "",
         "random-world benchmark, 50 worlds: 7.4 s (generate 5.1 s, FAMNN 1.8 s, potential field 0.5 s)",
         "  outcomes: {'famnn': {'reached': 48, 'timeout': 2}}",
@@ -101,13 +105,13 @@ def test_bench_table_gives_medians_and_their_spread():
 
 def test_bench_table_gives_the_native_harness_and_the_ratios_to_artlib():
     lines = bench_table(_native(_report())).splitlines()
-    assert lines[21:24] == [
+    assert lines[23:26] == [
         "  outcomes: {'famnn': {'reached': 48, 'timeout': 2}}",
         "  FAMNN on the native HDL (P=all): 2.0 s for 9,000 decisions (4,500/s), benchmark total 7.6 s; "
         "world by world identical to the fixed backend: True",
         "",
     ]
-    assert lines[26:] == [
+    assert lines[28:] == [
         "  native     P=all  streamed      243,874/s  [200,000 .. 250,000] (349,592 per CPU s, 238,000 cycles/s); "
         "vehicles 264,177/s; one at a time 11,883/s; equal to fixed: True",
         "",
