@@ -25,6 +25,7 @@ from famnn.model.labels import learnable_obstacle, obstacle_label, target_label
 from famnn.model.training import famnn1_training_set, famnn2_training_set, train
 from famnn.sim import scenario as SC
 from famnn.sim.baseline import PotentialFieldController
+from famnn.sim.batch import BatchWorld, famnn_batch
 from famnn.sim.randomworld import RandomWorldSpec, random_world
 from famnn.sim.run import make_controllers, noise_for, run_world
 from famnn.sim.studies.jobs import Campaign, run_jobs
@@ -279,19 +280,14 @@ def scenario_study_table(report: dict) -> str:
 OUTCOME_NAMES = ("reached", "collision", "stopped", "timeout")
 
 
-def _bench_world(shared, k) -> dict:
-    model, seed, spec, params, backend = shared
-    world = seed * 100_000 + k
-    sc, L = random_world(world, spec=spec, params=params)
-    ctrls = {
-        "potential_field": [PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor)]
-    }
-    if backend != "hdl":  # the hdl backend drives every world in one batch, in the main process
-        ctrls = {"famnn": make_controllers(model, n=1, seed=world, backend=backend)} | ctrls
-    out = {"scenario": sc} if backend == "hdl" else {}
-    for name, c in ctrls.items():
-        r = run_world(sc.world(c), record=False)
-        out[name] = _world_row(world, r.outcomes[0], r.steps[0], r.path_length[0], L)
+def _bench_worlds(shared, ks) -> list[dict]:
+    """The random worlds ``seed * 100000 + k`` of the indices ``ks``, with their shortest paths."""
+    spec, params, seed = shared
+    out = []
+    for k in ks:
+        world = seed * 100_000 + k
+        sc, L = random_world(world, spec=spec, params=params)
+        out.append({"world": world, "scenario": sc, "shortest_m": L})
     return out
 
 
@@ -319,10 +315,13 @@ def bench_worlds(
 ):
     """Run FAMNN (on ``backend``) and the potential-field baseline on the same ``n`` random worlds.
 
-    One job per world on ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`). The "hdl" backend
-    needs ``hdl``, a session that steps a batch (:meth:`famnn.hw.hil.NativeHil.batch`): the jobs
-    generate the worlds and run the baseline, then every world's FAMNN runs in one batch through
-    the simulated hardware, world ``k`` with the noise its single run would have.
+    The worlds are generated as jobs of :data:`WORLDS_PER_JOB` worlds on ``cluster``
+    (:class:`famnn.sim.studies.jobs.Cluster`); then every world's FAMNN runs in one batch
+    (:func:`famnn.sim.batch.famnn_batch`, on 2 threads), world ``k`` with the noise its single run
+    with ``make_controllers(model, n=1, seed=world)`` would have, and so does the potential field
+    (:class:`famnn.sim.batch.BatchWorld`): each world follows its single run's trajectory
+    (tests/sim/studies/test_evaluate.py). The "hdl" backend needs ``hdl``, a session that steps a
+    batch (:meth:`famnn.hw.hil.NativeHil.batch`), through the simulated hardware.
     """
     if backend not in ("float", "fixed", "hdl"):
         raise ValueError(f"bench_worlds backend must be one of float, fixed, hdl, not {backend!r}")
@@ -333,21 +332,28 @@ def bench_worlds(
         )
     spec = spec or RandomWorldSpec()
     params = params or model.world_params()
-    runs = run_jobs(
-        _bench_world,
+    made = run_jobs(
+        _bench_worlds,
         range(n),
         cluster=cluster,
         desc="random worlds",
-        shared=(model, seed, spec, params, backend),
+        shared=(spec, params, seed),
+        chunk=WORLDS_PER_JOB,
         name=lambda k: f"world {seed * 100_000 + k}",
         progress=progress,
     )
+    scs, seeds = [m["scenario"] for m in made], [m["world"] for m in made]
     if backend == "hdl":
-        seeds = [r["potential_field"]["world"] for r in runs]
-        b = hdl.batch([r.pop("scenario") for r in runs], seeds)
+        fam = hdl.batch(scs, seeds)
+    else:
+        fam = famnn_batch(model, scs, seeds, backend=backend, noise=noise_for(backend), threads=2)
+    pf = PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor)
+    batches = {"famnn": fam, "potential_field": BatchWorld(scs, pf)}
+    runs = [{} for _ in made]
+    for name, b in batches.items():
         b.run()
-        for r, o, st, pl in zip(runs, b.outcomes(), b.steps_taken, b.path_length):
-            r["famnn"] = _world_row(r["potential_field"]["world"], o, st, pl, r["potential_field"]["shortest_m"])
+        for r, m, o, st, pl in zip(runs, made, b.outcomes(), b.steps_taken, b.path_length):
+            r[name] = _world_row(m["world"], o, st, pl, m["shortest_m"])
     per = {name: [r[name] for r in runs] for name in ("famnn", "potential_field")}
     report = {
         "n_worlds": n,

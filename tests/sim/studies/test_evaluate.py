@@ -1,9 +1,13 @@
 import pytest
 
 from famnn.sim import scenario as SC
+from famnn.sim.baseline import PotentialFieldController
+from famnn.sim.randomworld import random_world
+from famnn.sim.run import make_controllers, run_world
 from famnn.sim.scenario import ScenarioError
 from famnn.sim.studies import evaluate
 from famnn.sim.studies.evaluate import (
+    bench_worlds,
     bench_worlds_table,
     scenario_study,
     scenario_study_table,
@@ -11,6 +15,7 @@ from famnn.sim.studies.evaluate import (
     train_summary,
     train_table,
 )
+from famnn.sim.studies.jobs import Cluster
 
 
 def _classifier(categories, test_accuracy, *, train_accuracy=1.0, epochs=1, test_size=300):
@@ -139,3 +144,26 @@ def test_bench_worlds_table_gives_rates_and_the_median_path_ratio():
         "famnn                 97.0%       1.0%       0.0%       2.0%     1.088\n"
         "potential_field        0.0%       1.0%       0.0%      99.0%         -"
     )
+
+
+@pytest.mark.parametrize("backend", ["float", "fixed"])
+def test_bench_worlds_batched_gives_each_worlds_single_runs(model, backend):
+    """bench_worlds runs FAMNN and the potential field as batches; each world's row is its single runs'."""
+    rep = bench_worlds(model, n=5, seed=2, cluster=Cluster.here(), progress=False, backend=backend)
+    params = model.world_params()
+    pf = PotentialFieldController(step_m=params.step_m, rays_per_sensor=params.rays_per_sensor)
+    for k in range(5):
+        world = 2 * 100_000 + k
+        sc, L = random_world(world, params=params)
+        runs = {
+            "famnn": run_world(sc.world(make_controllers(model, n=1, seed=world, backend=backend)), record=False),
+            "potential_field": run_world(sc.world([pf]), record=False),
+        }
+        for name, r in runs.items():
+            assert rep[name]["worlds"][k] == {
+                "world": world,
+                "outcome": r.outcomes[0],
+                "steps": int(r.steps[0]),
+                "path_length_m": float(r.path_length[0]),
+                "shortest_m": L,
+            }, (name, k)
