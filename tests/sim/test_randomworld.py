@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from famnn.model.core import geometry as G
 from famnn.model.core.params import WorldParams
@@ -100,3 +102,30 @@ def test_the_reference_generator_draws_the_same_world(seed):
         np.testing.assert_array_equal(getattr(sc.obstacles, f), getattr(ref.obstacles, f))
     np.testing.assert_array_equal(sc.starts, ref.starts)
     np.testing.assert_array_equal(sc.headings_deg, ref.headings_deg)
+
+
+# -- the occupancy grid marked obstacle by obstacle ------------------------------------------------
+
+
+def test_cells_at_the_edge_of_an_obstacle_box_are_marked_as_the_reference_marks_them():
+    """Discs and segments whose inflated edge falls on cell centres, beyond the arena, and degenerate ones."""
+    g = SPEC.grid_m
+    circles = [[5.05, 5.05, 0.5 - PARAMS.vehicle_radius_m + 1e-15], [-0.4, 10.0, 0.6], [19.95, 19.95, 0.0]]
+    segments = [[3.0, 3.0, 3.0, 3.0], [2.0, 17.0, 9.0, 12.5], [0.05, 8.0, 0.05 + 4 * g, 8.0], [25.0, 25.0, 30.0, 30.0]]
+    occ, ref = reference_occupancy(obstacles(circles, segments), inflate=PARAMS.vehicle_radius_m, grid_m=g)
+    np.testing.assert_array_equal(occ, ref)
+    assert occ.any()
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    circles=st.lists(
+        st.tuples(st.floats(-2.0, 22.0), st.floats(-2.0, 22.0), st.floats(0.0, 3.0)), min_size=0, max_size=6
+    ),
+    segments=st.lists(st.tuples(*[st.floats(-2.0, 22.0)] * 4), min_size=0, max_size=4),
+    inflate=st.floats(0.0, 1.0),
+    grid_m=st.sampled_from([0.1, 0.25, 0.5]),
+)
+def test_the_occupancy_grid_is_the_references_on_drawn_obstacles(circles, segments, inflate, grid_m):
+    occ, ref = reference_occupancy(obstacles(circles, segments), inflate=inflate, grid_m=grid_m)
+    np.testing.assert_array_equal(occ, ref)
