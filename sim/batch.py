@@ -373,6 +373,12 @@ def _fixed_step(act, atan, pos, heading, target, status, steps_taken, path_lengt
 
 def _pad(arrays, width, fill):
     """Tables (W, k, width) from W arrays of up to k rows, padded with the row ``fill``."""
+    try:  # every world with the same count (the random worlds): one array, no padding
+        same = np.array(arrays, dtype=float)
+    except ValueError:  # ragged
+        same = None
+    if same is not None and same.ndim >= 2 and same.shape[1] > 0 and same[0].size == same.shape[1] * width:
+        return same.reshape(len(same), -1, width)
     arrays = [np.asarray(a, dtype=float).reshape(-1, width) for a in arrays]
     lengths = np.array([len(a) for a in arrays], dtype=np.int64)
     k = max(int(lengths.max(initial=0)), 1)
@@ -393,7 +399,7 @@ class BatchWorld(Vehicles):
         for sc in scenarios:
             if sc.n_vehicles != 1:
                 raise ValueError(f"{sc.name}: a batch world has one vehicle, not {sc.n_vehicles}")
-            if sc.params != params:
+            if sc.params is not params and sc.params != params:
                 raise ValueError(f"{sc.name}: every world of a batch must share the same WorldParams")
         super().__init__(
             starts=[sc.starts[0] for sc in scenarios],
