@@ -107,6 +107,9 @@ def cast_vehicle(ox, oy, h, ray_rel, discs, row, present, pi, segments, srow, rs
 
     Notes
     -----
+    The rays' directions are computed only once an obstacle is within reach: with none, every ray
+    is free (inf) whatever its direction.
+
     Broad phase per (vehicle, obstacle) pair as the reference: a disc whose inflated surface
     (``|c - o| - (r + rs)``), or a segment whose distance less ``rs``, is farther than ``reach``
     is not cast. A segment the vehicle's disc overlaps (distance ``<= rs``) reads 0 on every ray.
@@ -118,10 +121,8 @@ def cast_vehicle(ox, oy, h, ray_rel, discs, row, present, pi, segments, srow, rs
     S = segments.shape[1]
     every = present.shape[0] == 0
     for q in range(nq):
-        a = h + ray_rel[q // R, q % R]
-        dx[q] = np.cos(a)
-        dy[q] = np.sin(a)
         t[q] = np.inf
+    aimed = False  # the ray directions, computed when the first obstacle is within reach
     for k in range(K):
         if not every and not present[pi, k]:
             continue
@@ -132,6 +133,9 @@ def cast_vehicle(ox, oy, h, ray_rel, discs, row, present, pi, segments, srow, rs
         ey = cy - oy
         if not np.sqrt(ex * ex + ey * ey) - Rk <= reach:
             continue
+        if not aimed:
+            _aim(h, ray_rel, dx, dy)
+            aimed = True
         f0 = ox - cx
         f1 = oy - cy
         c = (f0 * f0 + f1 * f1) - Rk * Rk
@@ -149,6 +153,9 @@ def cast_vehicle(ox, oy, h, ray_rel, discs, row, present, pi, segments, srow, rs
             for q in range(nq):
                 t[q] = _min(t[q], 0.0)
             continue
+        if not aimed:
+            _aim(h, ray_rel, dx, dy)
+            aimed = True
         # :func:`.geometry.ray_capsules`: the two end discs, then the two sides of the core.
         fa0 = ox - ax
         fa1 = oy - ay
@@ -182,6 +189,16 @@ def cast_vehicle(ox, oy, h, ray_rel, discs, row, present, pi, segments, srow, rs
             t[q] = _min(t[q], best)
     for q in range(nq):
         out[oi, q // R, q % R] = t[q]
+
+
+@njit(inline="always", **JIT)
+def _aim(h, ray_rel, dx, dy):
+    """The world directions ``(cos, sin)`` of the rays at ``h + ray_rel`` (:func:`.sensors.ray_directions`)."""
+    R = ray_rel.shape[1]
+    for q in range(dx.shape[0]):
+        a = h + ray_rel[q // R, q % R]
+        dx[q] = np.cos(a)
+        dy[q] = np.sin(a)
 
 
 @njit(**JIT)
