@@ -7,7 +7,8 @@ path in the same rounds (one of each per round, in turn, so both see the same ma
   with ``reference`` True and False);
 * ``batched``: vehicle-steps per second of ``worlds`` worlds over ``steps`` steps, the batch's
   set-up included, as ``famnn bench`` times it (:func:`famnn.sim.batch.famnn_batch` with
-  ``reference`` True and False; the compiled path also on ``threads`` threads);
+  ``reference`` True and False; the compiled path also stepped in parts, ``compiled_in_parts``,
+  as before the one-call step, and on ``threads`` threads);
 * ``to_the_end``: the same worlds run until every world is done.
 
 After the runs to the end, the two paths' outcomes, steps and path lengths are compared
@@ -33,9 +34,10 @@ from famnn.sim.studies.bench import random_world_benchmark, random_worlds
 from famnn.sim.studies.jobs import Campaign, Cluster
 
 
-def _stats(rates: list[float], secs: list[float], units) -> dict:
+def _stats(rates: list[float], secs: list[float], units, cpu_rates: list[float] | None = None) -> dict:
     return {
         "per_s": float(np.median(rates)),
+        **({"per_cpu_s": float(np.median(cpu_rates))} if cpu_rates else {}),
         "min_per_s": float(np.min(rates)),
         "max_per_s": float(np.max(rates)),
         "median_s": float(np.median(secs)),
@@ -44,9 +46,12 @@ def _stats(rates: list[float], secs: list[float], units) -> dict:
     }
 
 
-def _time(fn):
-    t = time.perf_counter()
+def _time(fn, cpu=None):
+    """``fn()``'s units and wall seconds; with a list ``cpu``, its units per CPU second appended to it."""
+    t, c = time.perf_counter(), time.process_time()
     units = fn()
+    if cpu is not None:
+        cpu.append(units / max(time.process_time() - c, 1e-9))
     return units, time.perf_counter() - t
 
 
@@ -55,6 +60,15 @@ def _check_positive_int(name, value):
         raise TypeError(f"bench_nav {name} must be a positive integer, not {value!r}")
     if value < 1:
         raise ValueError(f"bench_nav {name} must be a positive integer, not {value!r}")
+
+
+def _batch(model, scs, seeds, *, one_call=True, **kw):
+    """``famnn_batch(model, scs, seeds, **kw)``; ``one_call`` False: stepped in parts (sense, decide, move,
+    settle: the compiled path before the one-call step), not by ``BatchWorld.compiled_step``."""
+    b = famnn_batch(model, scs, seeds, **kw)
+    for part in getattr(b, "parts", [b]):
+        part.one_call_step = one_call
+    return b
 
 
 def bench_nav(
@@ -99,13 +113,14 @@ def bench_nav(
 
     paths = {
         "reference": dict(reference=True),
+        "compiled_in_parts": dict(reference=False, one_call=False),
         "compiled": dict(reference=False),
     }
     if threads > 1:
         paths[f"compiled_{threads}_threads"] = dict(reference=False, threads=threads)
     gen = {"reference": ([], []), "compiled": ([], [])}
-    bat = {k: ([], []) for k in paths}
-    end = {k: ([], []) for k in paths}
+    bat = {k: ([], [], []) for k in paths}
+    end = {k: ([], [], []) for k in paths}
     units = {}
     finals = {}
     for r in tqdm(range(repeats), desc="bench-nav rounds", disable=not progress):
@@ -120,7 +135,7 @@ def bench_nav(
             gen[name][0].append(n / dt)
             gen[name][1].append(dt)
         for name, kw in paths.items():
-            n, dt = _time(lambda kw=kw: famnn_batch(model, scs, seeds, **kw).run(steps=steps))
+            n, dt = _time(lambda kw=kw: _batch(model, scs, seeds, **kw).run(steps=steps), bat[name][2])
             bat[name][0].append(n / dt)
             bat[name][1].append(dt)
             units[("batched", name)] = n
@@ -128,11 +143,11 @@ def bench_nav(
             holder = {}
 
             def to_the_end(kw=kw, holder=holder):
-                b = famnn_batch(model, scs, seeds, **kw)
+                b = _batch(model, scs, seeds, **kw)
                 holder["b"] = b
                 return b.run()
 
-            n, dt = _time(to_the_end)
+            n, dt = _time(to_the_end, end[name][2])
             end[name][0].append(n / dt)
             end[name][1].append(dt)
             units[("to_the_end", name)] = n
@@ -144,7 +159,10 @@ def bench_nav(
                 raise AssertionError(f"bench_nav: the {name} path's worlds differ from the reference's")
 
     def figure(rounds, key, extra):
-        out = {name: {**_stats(*rounds[name], units.get((key, name), None)), **extra} for name in rounds}
+        out = {
+            name: {**_stats(rounds[name][0], rounds[name][1], units.get((key, name)), rounds[name][2]), **extra}
+            for name in rounds
+        }
         for name in rounds:
             if name != "reference":
                 out[name]["ratio_to_reference"] = out[name]["per_s"] / out["reference"]["per_s"]
@@ -177,7 +195,10 @@ def bench_nav_table(r: dict) -> str:
 
     def row(label, x, unit):
         ratio = f"  x{x['ratio_to_reference']:.2f}" if "ratio_to_reference" in x else ""
-        return f"  {label:<26}{x['per_s']:>12,.0f} {unit}/s  [{x['min_per_s']:,.0f} .. {x['max_per_s']:,.0f}]{ratio}"
+        cpu = f"  ({x['per_cpu_s']:,.0f} per CPU s)" if "per_cpu_s" in x else ""
+        return (
+            f"  {label:<26}{x['per_s']:>12,.0f} {unit}/s  [{x['min_per_s']:,.0f} .. {x['max_per_s']:,.0f}]{ratio}{cpu}"
+        )
 
     b, e, g = r["batched"], r["to_the_end"], r["generate"]
     some = next(iter(b.values()))

@@ -16,10 +16,11 @@ def test_bench_nav_writes_a_report_with_both_paths(model_dir, tmp_path):
     rep = json.loads((tmp_path / "b" / "bench_nav.json").read_text())
     assert rep["repeats"] == 2 and rep["identical"] is True
     for figure in ("batched", "to_the_end"):
-        assert set(rep[figure]) == {"reference", "compiled", "compiled_2_threads"}
+        assert set(rep[figure]) == {"reference", "compiled_in_parts", "compiled", "compiled_2_threads"}
         for name, x in rep[figure].items():
             assert x["repeats"] == 2 and x["min_per_s"] <= x["per_s"] <= x["max_per_s"]
             assert ("ratio_to_reference" in x) == (name != "reference")
+            assert x["per_cpu_s"] > 0
     assert rep["batched"]["compiled"]["worlds"] == 6 and rep["batched"]["compiled"]["steps"] == 3
     assert 0 < rep["batched"]["compiled"]["units"] <= 6 * 3
     assert rep["to_the_end"]["compiled"]["units"] == rep["to_the_end"]["reference"]["units"]
@@ -32,7 +33,7 @@ def test_bench_nav_writes_a_report_with_both_paths(model_dir, tmp_path):
 
 def test_bench_nav_without_threads_or_benchmark(model, tmp_path):
     rep = bench_nav(model, worlds=3, steps=2, generate=1, repeats=1, threads=1, benchmark=0, progress=False)
-    assert set(rep["batched"]) == {"reference", "compiled"}
+    assert set(rep["batched"]) == {"reference", "compiled_in_parts", "compiled"}
     assert "random_world_benchmark" not in rep
     assert "random-world benchmark" not in bench_nav_table(rep)
 
