@@ -469,7 +469,9 @@ class BatchWorld(Vehicles):
         With the float or the fixed controller and its :class:`LFSRBank`, the whole step is one
         compiled call (:meth:`compiled_step`); any other controller or noise goes through
         ``sense``, ``controller.decide``, ``move`` and ``settle``. Both give the same bits
-        (tests/sim/test_batch.py).
+        (tests/sim/test_batch.py). The one-call step reads the controller's model (weights, norms,
+        labels, NN3) at the batch's first step: a batch runs a frozen model (lifelong learning runs
+        world by world, :func:`famnn.sim.run.run_world`).
         """
         act = self.active()
         if len(act) == 0:
