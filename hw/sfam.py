@@ -21,8 +21,10 @@ import itertools
 import math
 import numbers
 
-from amaranth import Array, Const, Module, Mux, Signal, unsigned
-from amaranth.lib import data, stream, wiring
+import numpy as np
+from amaranth import Const, Module, Mux, Signal, unsigned
+from amaranth.lib import data, enum, stream, wiring
+from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from famnn.hw.pipeline import (
@@ -44,23 +46,70 @@ def input_layout(spec: FixedSpec, tag_width: int = 1) -> data.StructLayout:
     return data.StructLayout({"x": data.ArrayLayout(unsigned(spec.n), spec.m), "tag": unsigned(max(1, tag_width))})
 
 
-def result_layout(net: IntSFAM, n_classes: int, tag_width: int = 1) -> data.StructLayout:
+def result_layout(capacity: int, n_classes: int, tag_width: int = 1) -> data.StructLayout:
     """A classifier's result: the class, the winning category, the unfamiliar flag, the tag."""
     return data.StructLayout(
         {
             "label": unsigned(max(1, n_classes.bit_length())),
-            "category": unsigned(index_width(net.n_categories)),
+            "category": unsigned(index_width(capacity)),
             "unfamiliar": 1,
             "tag": unsigned(max(1, tag_width)),
         }
     )
 
 
-def lane_layout(spec: FixedSpec, n_categories: int) -> data.StructLayout:
+def lane_layout(spec: FixedSpec, n_categories: int, label_width: int = 0) -> data.StructLayout:
     """A lane of the choice: a category's match ``S``, size ``W = |w|``, index ``j``, and ``ok``
-    (the lane holds a category; the padding lanes of a last block do not)."""
+    (the lane holds a committed category; the padding lanes of a last block and the lanes beyond
+    the committed count do not); with ``label_width``, also the category's class ``label``."""
     sw = unsigned(spec.sum_width)
-    return data.StructLayout({"S": sw, "W": sw, "j": unsigned(index_width(n_categories)), "ok": 1})
+    fields = {"S": sw, "W": sw, "j": unsigned(index_width(n_categories)), "ok": 1}
+    if label_width:
+        fields["label"] = unsigned(label_width)
+    return data.StructLayout(fields)
+
+
+class Target(enum.Enum, shape=2):
+    """The memory or register a host access addresses (the words of :mod:`famnn.model.memory`).
+
+    One encoding for every host port of famnn: :class:`FAMNNClassifier`,
+    :class:`famnn.hw.learner.SFAMLearner` and the top :class:`famnn.hw.top.FamnnNav`.
+    """
+
+    W = 0  #: ``c.w``: the 2M weights of a category (n bits each, component k at bit k n), then its norm
+    LABEL = 1  #: ``c.label``: the class of a category
+    THETA = 2  #: ``c.theta``: the vigilance threshold (address ignored)
+    COUNT = 3  #: the committed-category count (address ignored)
+
+
+def weight_word_layout(spec: FixedSpec) -> data.StructLayout:
+    """One category's word in the weight memory: ``{w: 2M x n, norm: sum_width}``, the layout of
+    ``c.w`` in :mod:`famnn.model.memory` (component ``k`` at bit ``k n``, then the norm)."""
+    return data.StructLayout({"w": data.ArrayLayout(unsigned(spec.n), 2 * spec.m), "norm": unsigned(spec.sum_width)})
+
+
+def memory_init(spec: FixedSpec, *, capacity: int, parallel: int, weights, labels, norms=None):
+    """The boot contents of a weight memory and a label memory of ``ceil(capacity / parallel)``
+    words of ``parallel`` categories each (category ``j`` in word ``j // P``, lane ``j % P``):
+    ``(weight words, label words)`` for :class:`amaranth.lib.memory.Memory` ``init``. Categories
+    beyond ``len(weights)`` are 0."""
+    M2, P = 2 * spec.m, parallel
+    W = np.asarray(weights, dtype=np.int64).reshape(-1, M2)
+    N = W.sum(axis=1) if norms is None else np.asarray(norms, dtype=np.int64)
+    blocks = -(-capacity // P)
+    pad = blocks * P - len(W)
+    cats = [{"w": [int(v) for v in row], "norm": int(nm)} for row, nm in zip(W, N)]
+    cats += [{"w": [0] * M2, "norm": 0}] * pad
+    labs = [int(v) for v in labels] + [0] * pad
+    return [cats[b * P : (b + 1) * P] for b in range(blocks)], [labs[b * P : (b + 1) * P] for b in range(blocks)]
+
+
+def host_layouts(*, index_width: int, data_width: int):
+    """The payloads of a host port: a write ``{target, addr, data}`` and a read ``{target, addr}``."""
+    return (
+        data.StructLayout({"target": Target, "addr": unsigned(index_width), "data": unsigned(data_width)}),
+        data.StructLayout({"target": Target, "addr": unsigned(index_width)}),
+    )
 
 
 class ComplementCoder(wiring.Component):
@@ -205,11 +254,14 @@ class VigilanceTest(wiring.Component):
     Parameters
     ----------
     spec : FixedSpec
-    theta : int in [0, sum_max]
+    theta : int in [0, sum_max], or None
+        The threshold, a constant; None: the threshold is the input ``threshold`` (a register
+        that a host writes, in a classifier with a host port).
 
     Ports
     -----
     s : In(unsigned(sum_width)) - the match ``S`` of a category
+    threshold : In(unsigned(sum_width)) - ``theta``, only when ``theta`` is None
     resonant : Out(1) - ``S >= theta``; the classifier's unfamiliar flag is its negation
 
     Latency 0 (combinational).
@@ -217,31 +269,38 @@ class VigilanceTest(wiring.Component):
 
     latency = 0
 
-    def __init__(self, *, spec: FixedSpec, theta: int):
-        if isinstance(theta, bool) or not isinstance(theta, numbers.Integral):
-            raise TypeError(f"VigilanceTest theta must be an integer, not {theta!r}")
-        if not 0 <= theta <= spec.sum_max:
-            raise ValueError(f"VigilanceTest theta must lie in [0, {spec.sum_max}], not {theta}")
-        self.spec, self.theta = spec, int(theta)
-        super().__init__({"s": In(unsigned(spec.sum_width)), "resonant": Out(1)})
+    def __init__(self, *, spec: FixedSpec, theta: int | None):
+        ports = {"s": In(unsigned(spec.sum_width)), "resonant": Out(1)}
+        if theta is None:
+            ports["threshold"] = In(unsigned(spec.sum_width))
+        else:
+            if isinstance(theta, bool) or not isinstance(theta, numbers.Integral):
+                raise TypeError(f"VigilanceTest theta must be an integer or None, not {theta!r}")
+            if not 0 <= theta <= spec.sum_max:
+                raise ValueError(f"VigilanceTest theta must lie in [0, {spec.sum_max}], not {theta}")
+            theta = int(theta)
+        self.spec, self.theta = spec, theta
+        super().__init__(ports)
 
     def elaborate(self, platform):
         m = Module()
-        m.d.comb += self.resonant.eq(self.s >= self.theta)
+        m.d.comb += self.resonant.eq(self.s >= (self.threshold if self.theta is None else self.theta))
         return m
 
 
 class FAMNNClassifier(wiring.Component):
-    """A trained SFAM classifier in hardware: a stream of inputs in, a stream of classes out.
+    """An SFAM classifier in hardware: a stream of inputs in, a stream of classes out, its
+    categories in memories.
 
     Parameters
     ----------
     spec : FixedSpec
     net : IntSFAM
-        Its weights and category-to-class map become constants.
+        The categories the core boots with: its weights (and stored norms ``norms_``), labels
+        and threshold initialise the memories, the count and the threshold register.
     n_classes : int
         Classes (6 for FAMNN1, 30 for FAMNN2); sets the label width.
-    parallel : int in [1, n_categories]
+    parallel : int in [1, capacity]
         ``P``, the categories compared per clock.
     tag_width : int
         Bits carried unchanged from the input to its result (side-band).
@@ -249,22 +308,48 @@ class FAMNNClassifier(wiring.Component):
         Pipeline registers between the issue of a block and the output register; at least
         :meth:`min_depth` (the default). A top pads the shallower of two classifiers so that
         both finish together.
+    capacity : int, optional
+        ``C``, the categories the memories hold, at least ``net.n_categories`` (the default).
+    host : bool
+        Add the host port (``wr``, ``rd``, ``rdata``) and make the threshold a register.
 
     Ports
     -----
     i : In(stream.Signature(input_layout)) - ``{x: M x n, tag}``
     o : Out(stream.Signature(result_layout)) - ``{label, category, unfamiliar, tag}``
+    count : Out(bits(C + 1)) - the committed categories; only they can win
+    wr : In(stream) ``{target: Target, addr, data}`` - a host write of a raw word (``host``)
+    rd : In(stream) ``{target: Target, addr}``, rdata : Out(stream) ``data`` - a host read (``host``)
+
+    Memories
+    --------
+    ``wmem``: ``B = ceil(C / P)`` words of ``P`` categories, each :func:`weight_word_layout`
+    (category ``j`` in word ``j // P``, lane ``j % P``, the layout of
+    :class:`famnn.hw.learner.SFAMLearner`); ``lmem``: ``B`` words of ``P`` labels. One
+    synchronous read port each, addressed by the block being issued; with ``host``, one write
+    port with a write enable per lane. The count and the threshold are registers. An empty
+    classifier (count 0) answers category 0, label 0, unfamiliar.
+
+    Host accesses (``host``)
+    ------------------------
+    A write is taken in a cycle where no block of an input is being issued (the issue stage
+    is idle), so every input reads either the memories before the write or after it, never a
+    mixture: a write takes effect for the inputs accepted after it. The word is stored raw,
+    norm included (as SFAMLearner's ``wr``; the norm is not recomputed). A ``COUNT`` above
+    ``C`` is clamped to ``C``. A read is taken in such a cycle too, when the pipeline is not
+    stalled and no earlier read waits on ``rdata``; its word is on ``rdata`` two cycles later.
 
     Pipeline
     --------
-    A :class:`~famnn.hw.pipeline.BlockIssue` splits each accepted input into
-    ``B = ceil(C / P)`` blocks of ``P`` categories, one per clock. A block passes through the
-    registered stages of a :class:`~famnn.hw.pipeline.Pipeline`:
+    A :class:`~famnn.hw.pipeline.BlockIssue` splits each accepted input into ``B`` blocks of
+    ``P`` categories, one per clock. A block passes through the registered stages of a
+    :class:`~famnn.hw.pipeline.Pipeline`:
 
-    1. ``sel``: the complement-coded input (:class:`ComplementCoder`) and each lane's weights,
-       ``W_j`` and ``j`` (constants, multiplexed on the block index);
+    1. ``sel``: the complement-coded input (:class:`ComplementCoder`), ``j`` and ``ok =
+       j < count``; the block's words are read from the memories in the same cycle (the
+       read ports' data registers are this stage's weights, norms ``W_j`` and labels);
     2. ``min``: the minima, inside each lane's :class:`MinSum` (``pipelined``);
-    3. ``sum``: each lane ``{S, W, j, ok}``;
+    3. ``sum``: each lane ``{S, W, j, ok, label}``;
     4. for each of the ``L = ceil(log2 P)`` levels of the comparator tree
        (:func:`~famnn.hw.pipeline.reduce_tree`), a stage of :class:`CrossProducts` and a stage
        of :class:`ChoiceCompare` and select, ties to the lower index;
@@ -272,7 +357,8 @@ class FAMNNClassifier(wiring.Component):
 
     With ``B > 1`` the block winners are folded into two accumulators, even and odd blocks,
     each with a two-cycle loop (products, compare); after the last block the two are combined
-    (products, compare; ties to the lower category). The winner's ``S`` goes through the
+    (products, compare; ties to the lower category). A block with no committed category never
+    replaces an accumulator that holds one. The winner's ``S`` goes through the
     :class:`VigilanceTest`, and the label, category and flag into the
     :class:`~famnn.hw.pipeline.OutputRegister`.
 
@@ -292,15 +378,26 @@ class FAMNNClassifier(wiring.Component):
         parallel: int,
         tag_width: int = 1,
         depth: int | None = None,
+        capacity: int | None = None,
+        host: bool = False,
     ):
-        C = net.n_categories
-        message = f"FAMNNClassifier parallel must be an integer in [1, {C}] (the categories), not {parallel!r}"
+        if net.spec != spec:
+            raise ValueError(f"FAMNNClassifier net was made for {net.spec!r}, not for spec {spec!r}")
+        trained = net.n_categories
+        C = max(trained, 1) if capacity is None else capacity
+        message = f"FAMNNClassifier capacity must be an integer >= {max(trained, 1)} (the net's categories), not {C!r}"
+        if isinstance(C, bool) or not isinstance(C, numbers.Integral):
+            raise TypeError(message)
+        if C < max(trained, 1):
+            raise ValueError(message)
+        C = int(C)
+        message = f"FAMNNClassifier parallel must be an integer in [1, {C}] (the capacity), not {parallel!r}"
         if isinstance(parallel, bool) or not isinstance(parallel, int):
             raise TypeError(message)
         if not 1 <= parallel <= C:
             raise ValueError(message)
-        if net.spec != spec:
-            raise ValueError(f"FAMNNClassifier net was made for {net.spec!r}, not for spec {spec!r}")
+        if not isinstance(host, bool):
+            raise TypeError(f"FAMNNClassifier host must be a bool, not {host!r}")
         blocks = math.ceil(C / parallel)
         lo = self.min_depth(parallel, blocks)
         depth = lo if depth is None else depth
@@ -310,13 +407,35 @@ class FAMNNClassifier(wiring.Component):
         if depth < lo:
             raise ValueError(message)
         self.spec, self.net, self.n_classes, self.parallel, self.tag_width = spec, net, n_classes, parallel, tag_width
+        self.capacity, self.host = C, host
         self.blocks, self.tree_levels, self.depth = blocks, (parallel - 1).bit_length(), depth
-        super().__init__(
-            {
-                "i": In(stream.Signature(input_layout(spec, tag_width))),
-                "o": Out(stream.Signature(result_layout(net, n_classes, tag_width))),
-            }
+        self.label_width = max(1, n_classes.bit_length())
+        self.index_width = index_width(C)
+        self.word_width = 2 * spec.m * spec.n + spec.sum_width
+        self.data_width = max(self.word_width, self.label_width, spec.sum_width, index_width(C + 1))
+        w_init, l_init = memory_init(
+            spec,
+            capacity=C,
+            parallel=parallel,
+            weights=net.weights_,
+            labels=net.labels_,
+            norms=getattr(net, "norms_", None),
         )
+        self.wmem = Memory(shape=data.ArrayLayout(weight_word_layout(spec), parallel), depth=blocks, init=w_init)
+        self.lmem = Memory(shape=data.ArrayLayout(unsigned(self.label_width), parallel), depth=blocks, init=l_init)
+        ports = {
+            "i": In(stream.Signature(input_layout(spec, tag_width))),
+            "o": Out(stream.Signature(result_layout(C, n_classes, tag_width))),
+            "count": Out(unsigned(index_width(C + 1))),
+        }
+        if host:
+            wr, rd = host_layouts(index_width=self.index_width, data_width=self.data_width)
+            ports |= {
+                "wr": In(stream.Signature(wr)),
+                "rd": In(stream.Signature(rd)),
+                "rdata": Out(stream.Signature(unsigned(self.data_width))),
+            }
+        super().__init__(ports)
 
     @staticmethod
     def min_depth(parallel: int, blocks: int = 1) -> int:
@@ -333,25 +452,45 @@ class FAMNNClassifier(wiring.Component):
         """Cycles between accepted inputs at full throughput."""
         return self.blocks
 
+    def contents(self, ctx) -> tuple[list[int], list[int]]:
+        """In a simulation testbench: every category's raw weight word and its label, as ints."""
+        P = self.parallel
+        blocks = [ctx.get(self.wmem.data[b]) for b in range(self.blocks)]
+        labels = [ctx.get(self.lmem.data[b]) for b in range(self.blocks)]
+        words = [blocks[j // P][j % P].as_value().value for j in range(self.capacity)]
+        return words, [int(labels[j // P][j % P]) for j in range(self.capacity)]
+
     def elaborate(self, platform):
         m = Module()
-        spec, net, P, B = self.spec, self.net, self.parallel, self.blocks
-        C, M2, n, sw, pw = net.n_categories, 2 * spec.m, spec.n, spec.sum_width, spec.product_width
+        spec, net, P, B, C = self.spec, self.net, self.parallel, self.blocks, self.capacity
+        M2, n, sw, pw, lw = 2 * spec.m, spec.n, spec.sum_width, spec.product_width, self.label_width
         tw = max(1, self.tag_width)
-        lane = lane_layout(spec, C)
+        lane = lane_layout(spec, C, lw)
         row = data.ArrayLayout(unsigned(n), M2)
         stall = Signal()
 
+        # The count and the threshold describe the memories, which a reset does not clear.
+        count = Signal(index_width(C + 1), init=net.n_categories, reset_less=True)
+        m.d.comb += self.count.eq(count)
+
+        m.submodules.wmem = wmem = self.wmem
+        m.submodules.lmem = lmem = self.lmem
+        rd_w, rd_l = wmem.read_port(), lmem.read_port()
+
         m.submodules.issue = issue = BlockIssue(layout=self.i.payload.shape(), blocks=B)
         m.submodules.coder = coder = ComplementCoder(spec=spec)
-        m.submodules.vigilance = vigilance = VigilanceTest(spec=spec, theta=net.theta)
+        m.submodules.vigilance = vigilance = VigilanceTest(spec=spec, theta=None if self.host else net.theta)
         m.submodules.result = result = OutputRegister(layout=self.o.payload.shape())
         wiring.connect(m, wiring.flipped(self.i), issue.i)
         wiring.connect(m, result.o, wiring.flipped(self.o))
         m.d.comb += [issue.en.eq(~stall), coder.x.eq(issue.data.x)]
 
-        # The control of a block: valid, its parity and place for the fold, the tag.
+        # The memories are read in the cycle a block is issued: their read registers are the
+        # sel stage's weights, so they advance with the pipeline.
         blk = issue.block
+        m.d.comb += [rd_w.en.eq(~stall), rd_l.en.eq(~stall), rd_w.addr.eq(blk), rd_l.addr.eq(blk)]
+
+        # The control of a block: valid, its parity and place for the fold, the tag.
         ctl = data.StructLayout({"valid": 1, "last": 1, "par": 1, "firstp": 1, "tag": unsigned(tw)})
         pipe = Pipeline(
             m,
@@ -359,39 +498,45 @@ class FAMNNClassifier(wiring.Component):
             ctl=pack(ctl, valid=issue.valid, last=blk == B - 1, par=blk[0], firstp=blk < 2, tag=issue.data.tag),
         )
 
-        # -- 1. sel: the block's categories, one per lane (constants on the block index) -----------
-        category = data.StructLayout({"W": unsigned(sw), "j": lane["j"].shape, "ok": 1})
-        word = lambda r: sum(int(v) << (n * k) for k, v in enumerate(r))  # noqa: E731
-        weights, categories = [], []
-        for k in range(P):
-            js = [b * P + k for b in range(B)]
-            weights.append(Array([Const(word(net.weights_[j]) if j < C else 0, M2 * n) for j in js])[blk])
-            categories.append(
-                {
-                    "W": Array([Const(int(net.weights_[j].sum()) if j < C else 0, sw) for j in js])[blk],
-                    "j": blk * P + k,
-                    "ok": Array([Const(int(j < C), 1) for j in js])[blk],
-                }
-            )
+        # -- 1. sel: the block's categories, one per lane: the memory words and j, ok -----------
+        place = data.StructLayout({"j": lane["j"].shape, "ok": 1})
         sel = pipe.stage(
             "sel",
             i=(row, coder.i),
-            w=(data.ArrayLayout(row, P), weights),
-            cat=(data.ArrayLayout(category, P), categories),
+            at=(data.ArrayLayout(place, P), [{"j": blk * P + k, "ok": blk * P + k < count} for k in range(P)]),
         )
+        category = data.StructLayout({"W": unsigned(sw), "j": lane["j"].shape, "ok": 1, "label": unsigned(lw)})
 
         # -- 2. min and 3. sum: one MinSum per lane --------------------------------------------
         matches = []
         for k in range(P):
             m.submodules[f"minsum{k}"] = minsum = MinSum(spec=spec, pipelined=True)
-            m.d.comb += [minsum.i.eq(sel.i), minsum.w.eq(sel.w[k]), minsum.en.eq(~stall)]
+            m.d.comb += [minsum.i.eq(sel.i), minsum.w.eq(rd_w.data[k].w), minsum.en.eq(~stall)]
             matches.append(minsum.s)
-        mid = pipe.stage("min", cat=(data.ArrayLayout(category, P), sel.cat))
+        mid = pipe.stage(
+            "min",
+            cat=(
+                data.ArrayLayout(category, P),
+                [
+                    {"W": rd_w.data[k].norm, "j": sel.at[k].j, "ok": sel.at[k].ok, "label": rd_l.data[k]}
+                    for k in range(P)
+                ],
+            ),
+        )
         sums = pipe.stage(
             "sum",
             lanes=(
                 data.ArrayLayout(lane, P),
-                [{"S": matches[k], "W": mid.cat[k].W, "j": mid.cat[k].j, "ok": mid.cat[k].ok} for k in range(P)],
+                [
+                    {
+                        "S": matches[k],
+                        "W": mid.cat[k].W,
+                        "j": mid.cat[k].j,
+                        "ok": mid.cat[k].ok,
+                        "label": mid.cat[k].label,
+                    }
+                    for k in range(P)
+                ],
             ),
         )
 
@@ -413,6 +558,7 @@ class FAMNNClassifier(wiring.Component):
             ]
             return choice.a_beats_b
 
+        # ok = j < count is low only in trailing lanes of a block: the tree's trailing mask holds.
         best = reduce_tree(
             [sums.lanes[k] for k in range(P)], better=b_beats_a, prepare=products, pipe=pipe, trailing_mask=True
         )
@@ -421,27 +567,32 @@ class FAMNNClassifier(wiring.Component):
         for k in range(self.depth - self.min_depth(P, B)):
             best = pipe.stage(f"pad{k}", lane=(lane, best)).lane
 
-        labels = Array([Const(int(c), max(1, self.n_classes.bit_length())) for c in net.labels_])
+        if self.host:
+            theta = Signal(sw, init=net.theta, reset_less=True)
+            m.d.comb += vigilance.threshold.eq(theta)
+            self._host(m, issue=issue, stall=stall, rd_w=rd_w, rd_l=rd_l, count=count, theta=theta)
 
-        def emit(valid, s, j, tag):
+        def emit(valid, win):
             """The result of an input into the output register (stalls when it is full)."""
             m.d.comb += [
-                vigilance.s.eq(s),
+                vigilance.s.eq(win.S),
                 result.i.valid.eq(valid),
-                result.i.payload.label.eq(labels[j]),
-                result.i.payload.category.eq(j),
-                result.i.payload.unfamiliar.eq(~vigilance.resonant),
-                result.i.payload.tag.eq(tag),
+                result.i.payload.label.eq(Mux(win.ok, win.label, 0)),
+                result.i.payload.category.eq(Mux(win.ok, win.j, 0)),
+                result.i.payload.unfamiliar.eq(~vigilance.resonant | ~win.ok),
+                result.i.payload.tag.eq(pipe.ctl.tag),
                 stall.eq(valid & ~result.i.ready),
             ]
 
         if B == 1:  # every block is a whole input: the tree's winner is the result
-            emit(pipe.ctl.valid, best.S, best.j, pipe.ctl.tag)
+            emit(pipe.ctl.valid, best)
             return m
 
         # -- the fold, B > 1: even and odd blocks go to two accumulators, each with a two-cycle
         # loop (products, then compare), and the two are combined after the last block.
-        held = data.StructLayout({"S": unsigned(sw), "W": unsigned(sw), "j": lane["j"].shape})
+        held = data.StructLayout(
+            {"S": unsigned(sw), "W": unsigned(sw), "j": lane["j"].shape, "ok": 1, "label": unsigned(lw)}
+        )
         acc = [signals(held, name=f"acc{p}") for p in (0, 1)]
         par = pipe.ctl.par
         m.submodules.fold_cross = cross = CrossProducts(spec=spec)
@@ -453,7 +604,7 @@ class FAMNNClassifier(wiring.Component):
         ]
         fp = pipe.stage(
             "fprod",
-            cand=(held, {"S": best.S, "W": best.W, "j": best.j}),
+            cand=(held, best),
             x_a=(unsigned(pw), cross.x_a),
             x_b=(unsigned(pw), cross.x_b),
         )
@@ -464,7 +615,9 @@ class FAMNNClassifier(wiring.Component):
             choice.s_a.eq(fp.cand.S),
             choice.s_b.eq(Mux(fp.ctl.par, acc[1].S, acc[0].S)),
         ]
-        take = fp.ctl.firstp | choice.a_beats_b
+        # Blocks in order, so a block's winner is only ever later than its accumulator's: with no
+        # committed category it never replaces one (and only trailing blocks lack them).
+        take = fp.ctl.firstp | (fp.cand.ok & choice.a_beats_b)
         for p in (0, 1):
             with m.If(fp.ctl.valid & ~stall & (fp.ctl.par == p) & take):
                 m.d.sync += acc[p].eq(fp.cand)
@@ -487,7 +640,69 @@ class FAMNNClassifier(wiring.Component):
             choice.s_a.eq(cp.acc[1].S),
             choice.s_b.eq(cp.acc[0].S),
         ]
+        a0, a1 = cp.acc[0], cp.acc[1]
         odd = Signal()
-        m.d.comb += odd.eq(choice.a_beats_b | (choice.tie & (cp.acc[1].j < cp.acc[0].j)))
-        emit(cp.ctl.valid, Mux(odd, cp.acc[1].S, cp.acc[0].S), Mux(odd, cp.acc[1].j, cp.acc[0].j), cp.ctl.tag)
+        m.d.comb += odd.eq(a1.ok & (~a0.ok | choice.a_beats_b | (choice.tie & (a1.j < a0.j))))
+        win = Signal(held)
+        m.d.comb += win.eq(Mux(odd, a1, a0))
+        emit(cp.ctl.valid, win)
         return m
+
+    def _host(self, m, *, issue, stall, rd_w, rd_l, count, theta):
+        """The host port: writes and reads of raw words between inputs (see the class docstring)."""
+        P, C = self.parallel, self.capacity
+        wr_w, wr_l = self.wmem.write_port(granularity=1), self.lmem.write_port(granularity=1)
+        # A block of an input is issued in this cycle or held for the next: the memories are busy.
+        idle = ~issue.valid
+        p = self.wr.payload
+        m.d.comb += self.wr.ready.eq(idle)
+        with m.If(self.wr.valid & idle):
+            with m.Switch(p.target):
+                with m.Case(Target.W):
+                    m.d.comb += [wr_w.addr.eq(p.addr // P), wr_w.en.eq(Const(1, P) << (p.addr % P))]
+                    m.d.comb += [wr_w.data[q].eq(p.data[: self.word_width]) for q in range(P)]
+                with m.Case(Target.LABEL):
+                    m.d.comb += [wr_l.addr.eq(p.addr // P), wr_l.en.eq(Const(1, P) << (p.addr % P))]
+                    m.d.comb += [wr_l.data[q].eq(p.data[: self.label_width]) for q in range(P)]
+                with m.Case(Target.THETA):
+                    m.d.sync += theta.eq(p.data[: self.spec.sum_width])
+                with m.Case(Target.COUNT):
+                    m.d.sync += count.eq(Mux(p.data > C, C, p.data))
+
+        # A read borrows the read ports in an idle, unstalled cycle; the word is on the read
+        # registers in the next cycle, and held on rdata until it is taken.
+        q = self.rd.payload
+        waiting = Signal()  # the read ports deliver the host's word in this cycle
+        target = Signal(Target)
+        haddr = Signal(self.index_width)
+        take = Signal()
+        m.d.comb += [take.eq(self.rd.valid & idle & ~stall & ~self.wr.valid & ~waiting & ~self.rdata.valid)]
+        m.d.comb += self.rd.ready.eq(take)
+        with m.If(take):
+            m.d.comb += [rd_w.addr.eq(q.addr // P), rd_l.addr.eq(q.addr // P)]
+            m.d.sync += [haddr.eq(q.addr), target.eq(q.target)]
+        m.d.sync += waiting.eq(take)
+
+        def lane_of(array, index, shape):
+            out = Signal(shape)
+            with m.Switch(index):
+                for k in range(P):
+                    with m.Case(k):
+                        m.d.comb += out.eq(array[k])
+            return out
+
+        word = lane_of(rd_w.data, haddr % P, weight_word_layout(self.spec))
+        label = lane_of(rd_l.data, haddr % P, unsigned(self.label_width))
+        with m.If(self.rdata.valid & self.rdata.ready):
+            m.d.sync += self.rdata.valid.eq(0)
+        with m.If(waiting):
+            m.d.sync += [
+                self.rdata.valid.eq(1),
+                self.rdata.payload.eq(
+                    Mux(
+                        target == Target.W,
+                        word.as_value(),
+                        Mux(target == Target.LABEL, label, Mux(target == Target.THETA, theta, count)),
+                    )
+                ),
+            ]

@@ -153,7 +153,7 @@ def test_vigilance_test_refuses_a_bad_theta():
     assert str(e.value) == "VigilanceTest theta must lie in [0, 630], not 631"
     with pytest.raises(TypeError) as e:
         VigilanceTest(spec=SPEC, theta=0.5)
-    assert str(e.value) == "VigilanceTest theta must be an integer, not 0.5"
+    assert str(e.value) == "VigilanceTest theta must be an integer or None, not 0.5"
 
 
 # -- the classifier --------------------------------------------------------------------------------
@@ -225,12 +225,12 @@ def test_latency_and_throughput_follow_the_formulas(fixed, parallel, pad):
 def test_parameter_errors(fixed):
     net = fixed.famnn1
     cases = [
-        (dict(parallel=7), ValueError, "FAMNNClassifier parallel must be an integer in [1, 6] (the categories), not 7"),
-        (dict(parallel=0), ValueError, "FAMNNClassifier parallel must be an integer in [1, 6] (the categories), not 0"),
+        (dict(parallel=7), ValueError, "FAMNNClassifier parallel must be an integer in [1, 6] (the capacity), not 7"),
+        (dict(parallel=0), ValueError, "FAMNNClassifier parallel must be an integer in [1, 6] (the capacity), not 0"),
         (
             dict(parallel="all"),
             TypeError,
-            "FAMNNClassifier parallel must be an integer in [1, 6] (the categories), not 'all'",
+            "FAMNNClassifier parallel must be an integer in [1, 6] (the capacity), not 'all'",
         ),
         (dict(parallel=4, depth=6), ValueError, "FAMNNClassifier depth must be an integer >= 10 for parallel=4, not 6"),
         (
@@ -238,6 +238,22 @@ def test_parameter_errors(fixed):
             TypeError,
             "FAMNNClassifier depth must be an integer >= 10 for parallel=4, not 10.0",
         ),
+        (
+            dict(parallel=1, capacity=5),
+            ValueError,
+            "FAMNNClassifier capacity must be an integer >= 6 (the net's categories), not 5",
+        ),
+        (
+            dict(parallel=1, capacity=8.0),
+            TypeError,
+            "FAMNNClassifier capacity must be an integer >= 6 (the net's categories), not 8.0",
+        ),
+        (
+            dict(parallel=9, capacity=8),
+            ValueError,
+            "FAMNNClassifier parallel must be an integer in [1, 8] (the capacity), not 9",
+        ),
+        (dict(parallel=1, host=1), TypeError, "FAMNNClassifier host must be a bool, not 1"),
     ]
     for kwargs, kind, message in cases:
         with pytest.raises(kind) as e:
