@@ -38,7 +38,7 @@ from amaranth.sim import Simulator
 
 from famnn.hw import streams
 from famnn.hw.pipeline import adder_tree, index_width
-from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, MinSum
+from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, MinSum, Target
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.model.training import train
@@ -51,15 +51,6 @@ class Outcome(enum.Enum, shape=2):
     COMMITTED = 1  #: no category accepted it; a new one was committed, ``w = I``
     REFUSED = 2  #: no category accepted it and the memory is full, or its label is out of range
     INFERRED = 3  #: an inference: the winner by choice, no learning
-
-
-class Target(enum.Enum, shape=2):
-    """The memory or register a host access addresses (the words of :mod:`famnn.model.memory`)."""
-
-    W = 0  #: ``c.w``: the 2M weights of a category (n bits each, component k at bit k n), then its norm
-    LABEL = 1  #: ``c.label``: the class of a category
-    THETA = 2  #: ``c.theta``: the vigilance threshold (address ignored)
-    COUNT = 3  #: the committed-category count (address ignored)
 
 
 def _check_int(name, value, *, low, high=None):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 from amaranth import Cat, Module, Mux, Signal, unsigned
 from amaranth.lib import data, stream, wiring
@@ -11,7 +12,8 @@ from amaranth.lib.wiring import In, Out
 from famnn.hw.lfsr import NoiseLFSR
 from famnn.hw.nn3 import NN3
 from famnn.hw.pipeline import Join, OutputRegister, Pipeline, parallel_lanes
-from famnn.hw.sfam import FAMNNClassifier, input_layout
+from famnn.hw.sfam import FAMNNClassifier, host_layouts, input_layout
+from famnn.model import memory
 from famnn.model.core import lfsr as L
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
@@ -19,6 +21,40 @@ from famnn.model.fixed import FixedModel
 
 # FAMNN2's side-band tag: the two gating bits of its input (docs/hardware.md).
 GATE_WIDTH = 2
+
+# The classifiers' capacities when none is given: famnn.model.memory's (FAMNN1, FAMNN2).
+DEFAULT_CAPACITY = (memory.DEFAULT_CAPACITY["famnn1"], memory.DEFAULT_CAPACITY["famnn2"])
+
+
+def check_capacity(capacity, fixed: FixedModel, *, owner: str = "FamnnNav") -> tuple[int, int]:
+    """``(C1, C2)`` from a ``capacity`` argument: two integers, each at least its classifier's
+    trained categories (None: :data:`DEFAULT_CAPACITY`, raised to the trained count if below)."""
+    trained = (fixed.famnn1.n_categories, fixed.famnn2.n_categories)
+    if capacity is None:
+        return tuple(max(c, t) for c, t in zip(DEFAULT_CAPACITY, trained))
+    message = f"{owner} capacity must be two positive integers (FAMNN1, FAMNN2), not {capacity!r}"
+    if not isinstance(capacity, (tuple, list)) or len(capacity) != 2:
+        raise TypeError(message)
+    for c in capacity:
+        if isinstance(c, bool) or not isinstance(c, numbers.Integral):
+            raise TypeError(message)
+    for name, c, t in zip(("famnn1", "famnn2"), capacity, trained):
+        if c < max(t, 1):
+            raise ValueError(f"{owner} capacity of {name} must be at least its {t} trained categories, not {c}")
+    return int(capacity[0]), int(capacity[1])
+
+
+def host_write_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLayout:
+    """famnn_nav's host write: ``{net, target, addr, data}``; ``net`` 0 is FAMNN1, 1 is FAMNN2,
+    the rest is SFAMLearner's and FAMNNClassifier's write, as wide as the wider classifier's."""
+    wr, _ = host_layouts(index_width=max(c1.index_width, c2.index_width), data_width=max(c1.data_width, c2.data_width))
+    return data.StructLayout({"net": 1, **wr.members})
+
+
+def host_read_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLayout:
+    """famnn_nav's host read request: ``{net, target, addr}``."""
+    _, rd = host_layouts(index_width=max(c1.index_width, c2.index_width), data_width=1)
+    return data.StructLayout({"net": 1, **rd.members})
 
 
 def nav_input_layout(spec: FixedSpec) -> data.StructLayout:
@@ -95,55 +131,87 @@ class FamnnNav(wiring.Component):
     Parameters
     ----------
     fixed : FixedModel
-        Weights, labels, thresholds and the spec.
+        The weights, labels, thresholds and the spec the core boots with.
     parallel : int or "all"
-        Categories compared per clock in each classifier (capped at its category count).
+        Categories compared per clock in each classifier (capped at its capacity).
     seed : int
         The LFSR's reset state (1..65535).
+    capacity : (int, int), optional
+        ``(C1, C2)``, the categories FAMNN1's and FAMNN2's memories hold, each at least its
+        trained categories; default :data:`DEFAULT_CAPACITY` (16, 64).
 
     Ports
     -----
     i : In(stream.Signature(nav_input_layout)) - ``{xt: 5 x n, xo: 5 x n}``
     o : Out(stream.Signature(nav_output_layout)) - ``{action, t_class, o_class, stop,
         unfamiliar_t, unfamiliar_o, a: 5 x activation_width, noise: 5 x noise_width}``
+    wr : In(stream.Signature(host_write_layout)) - ``{net, target: Target, addr, data}``: a host
+        write of a raw memory word of FAMNN1 (``net = 0``) or FAMNN2 (``net = 1``)
+    rd : In(stream.Signature(host_read_layout)) - ``{net, target, addr}``: a host read request
+    rdata : Out(stream.Signature(data)) - the word read
+    count_t, count_o : Out - FAMNN1's and FAMNN2's committed categories
 
     ``noise`` is ``N_int = v + 1``. The LFSR advances once per decision, when both
     classifiers' results are joined.
 
+    Host accesses
+    -------------
+    ``target`` and the words are those of :class:`famnn.hw.learner.SFAMLearner`'s host port
+    (:class:`~famnn.hw.sfam.Target`, :mod:`famnn.model.memory`). An access takes effect
+    between decisions: while ``wr.valid`` or ``rd.valid`` is high, ``i`` accepts nothing, and
+    the classifier takes the access once it issues no block of an earlier input. So each
+    decision reads the memories either wholly before or wholly after a write. A host that holds
+    ``rd.valid`` high while leaving ``rdata`` untaken stalls the decisions.
+
     Structure
     ---------
-    ``i`` -> :class:`NavFork` -> FAMNN1 and FAMNN2 (:class:`~famnn.hw.sfam.FAMNNClassifier`)
-    -> :class:`~famnn.hw.pipeline.Join` -> a stage of the classes, flags and noise
-    (:class:`~famnn.hw.lfsr.NoiseLFSR`) -> :class:`~famnn.hw.nn3.NN3`'s two stages ->
-    :class:`~famnn.hw.pipeline.OutputRegister` -> ``o``; each arrow a ``wiring.connect``
-    of streams, up to the join.
+    ``i`` -> :class:`NavFork` -> FAMNN1 and FAMNN2 (:class:`~famnn.hw.sfam.FAMNNClassifier`,
+    weights and labels in memories) -> :class:`~famnn.hw.pipeline.Join` -> a stage of the
+    classes, flags and noise (:class:`~famnn.hw.lfsr.NoiseLFSR`) -> :class:`~famnn.hw.nn3.NN3`'s
+    two stages -> :class:`~famnn.hw.pipeline.OutputRegister` -> ``o``; each arrow a
+    ``wiring.connect`` of streams, up to the join.
 
     Timing
     ------
-    ``B1 = ceil(C1 / P1)``, ``B2 = ceil(C2 / P2)``. Both classifiers start together on
-    each accepted input and have the same pipeline depth ``D`` (the deeper one's), so
-    they finish ``B2 - B1`` cycles apart. After the join come a register of the classes
-    and noise, NN3's two registers, and the output register.
+    ``B1 = ceil(C1 / P1)``, ``B2 = ceil(C2 / P2)`` over the capacities. Both classifiers start
+    together on each accepted input and have the same pipeline depth ``D`` (the deeper
+    one's), so they finish ``B2 - B1`` cycles apart. After the join come a register of the
+    classes and noise, NN3's two registers, and the output register.
 
-    * latency: ``max(B1, B2) + D + 5`` cycles from the accepting cycle to the first
-      cycle the decision is valid (:attr:`latency`);
-    * throughput: one decision every ``max(B1, B2)`` cycles (:attr:`interval`), so one
-      per clock when ``P`` covers every category.
+    * latency: ``max(B1, B2) + D + 5`` cycles from the accepting cycle to the first cycle the
+      decision is valid (:attr:`latency`);
+    * throughput: one decision every ``max(B1, B2)`` cycles (:attr:`interval`), so one per
+      clock when ``P`` covers every category.
     """
 
-    def __init__(self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1):
-        C1, C2 = fixed.famnn1.n_categories, fixed.famnn2.n_categories
+    def __init__(self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1, capacity=None):
+        C1, C2 = check_capacity(capacity, fixed)
         p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
         p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
         self.seed = L.check_seed(seed)
         spec = fixed.spec
-        self.fixed, self.spec, self.parallel = fixed, spec, parallel
+        self.fixed, self.spec, self.parallel, self.capacity = fixed, spec, parallel, (C1, C2)
         depth = max(
             FAMNNClassifier.min_depth(p1, math.ceil(C1 / p1)), FAMNNClassifier.min_depth(p2, math.ceil(C2 / p2))
         )
-        self.c1 = FAMNNClassifier(spec=spec, net=fixed.famnn1, n_classes=S.N_TARGET_CLASSES, parallel=p1, depth=depth)
+        self.c1 = FAMNNClassifier(
+            spec=spec,
+            net=fixed.famnn1,
+            n_classes=S.N_TARGET_CLASSES,
+            parallel=p1,
+            depth=depth,
+            capacity=C1,
+            host=True,
+        )
         self.c2 = FAMNNClassifier(
-            spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=GATE_WIDTH, depth=depth
+            spec=spec,
+            net=fixed.famnn2,
+            n_classes=S.N_OBSTACLE_CLASSES,
+            parallel=p2,
+            tag_width=GATE_WIDTH,
+            depth=depth,
+            capacity=C2,
+            host=True,
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed)
@@ -151,6 +219,11 @@ class FamnnNav(wiring.Component):
             {
                 "i": In(stream.Signature(nav_input_layout(spec))),
                 "o": Out(stream.Signature(nav_output_layout(spec))),
+                "wr": In(stream.Signature(host_write_layout(self.c1, self.c2))),
+                "rd": In(stream.Signature(host_read_layout(self.c1, self.c2))),
+                "rdata": Out(stream.Signature(unsigned(max(self.c1.data_width, self.c2.data_width)))),
+                "count_t": Out(self.c1.count.shape()),
+                "count_o": Out(self.c2.count.shape()),
             }
         )
 
@@ -173,7 +246,11 @@ class FamnnNav(wiring.Component):
         m.submodules.lfsr = rng = self.lfsr
         m.submodules.nn3 = nn3 = self.nn3
         m.submodules.result = result = OutputRegister(layout=self.o.payload.shape())
-        wiring.connect(m, wiring.flipped(self.i), fork.i)
+        # Host accesses between decisions: no input is taken while one waits.
+        host = self.wr.valid | self.rd.valid
+        m.d.comb += [fork.i.valid.eq(self.i.valid & ~host), self.i.ready.eq(fork.i.ready & ~host)]
+        m.d.comb += fork.i.payload.eq(self.i.payload)
+        self._host(m, c1, c2)
         wiring.connect(m, fork.famnn1, c1.i)
         wiring.connect(m, fork.famnn2, c2.i)
         wiring.connect(m, c1.o, join.a)
@@ -230,3 +307,31 @@ class FamnnNav(wiring.Component):
         ]
         m.d.comb += [p.noise[a].eq(j2.noise[a] + 1) for a in range(spec.n_actions)]
         return m
+
+    def _host(self, m, c1, c2):
+        """Route the host port to the classifier ``net`` names; one read outstanding at a time."""
+        m.d.comb += [self.count_t.eq(c1.count), self.count_o.eq(c2.count)]
+        w, r = self.wr.payload, self.rd.payload
+        busy = Signal()  # a read was taken and its word not yet delivered on rdata
+        for k, c in enumerate((c1, c2)):
+            mine_w, mine_r = w.net == k, r.net == k
+            m.d.comb += [
+                c.wr.valid.eq(self.wr.valid & mine_w),
+                c.wr.payload.target.eq(w.target),
+                c.wr.payload.addr.eq(w.addr),
+                c.wr.payload.data.eq(w.data),
+                c.rd.valid.eq(self.rd.valid & mine_r & ~busy),
+                c.rd.payload.target.eq(r.target),
+                c.rd.payload.addr.eq(r.addr),
+                c.rdata.ready.eq(self.rdata.ready),
+            ]
+        m.d.comb += [
+            self.wr.ready.eq(Mux(w.net, c2.wr.ready, c1.wr.ready)),
+            self.rd.ready.eq(Mux(r.net, c2.rd.ready, c1.rd.ready) & ~busy),
+            self.rdata.valid.eq(c1.rdata.valid | c2.rdata.valid),
+            self.rdata.payload.eq(Mux(c2.rdata.valid, c2.rdata.payload, c1.rdata.payload)),
+        ]
+        with m.If(self.rd.valid & self.rd.ready):
+            m.d.sync += busy.eq(1)
+        with m.If(self.rdata.valid & self.rdata.ready):
+            m.d.sync += busy.eq(0)

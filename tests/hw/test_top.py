@@ -34,8 +34,10 @@ def test_top_latency_and_one_decision_per_clock_at_full_parallelism(fixed, paral
     assert delivered[0] - accepted[0] == dut.latency
     assert np.all(np.diff(delivered[:6]) == dut.interval)
     if parallel == "all":
-        # Both classifiers have 31 and 6 lanes: 5 tree levels, depth 3 + 2 * 5 = 13.
-        assert dut.interval == 1 and dut.latency == 1 + 13 + 1 + 1 + 2 + 1
+        # Both classifiers have a lane per category of their capacity, 16 and 64: 6 tree levels,
+        # depth 3 + 2 * 6 = 15.
+        assert dut.capacity == (16, 64)
+        assert dut.interval == 1 and dut.latency == 1 + 15 + 1 + 1 + 2 + 1
 
 
 def test_the_fork_gives_each_input_to_both_classifiers_or_to_neither(fixed):
