@@ -332,9 +332,10 @@ class FAMNNClassifier(wiring.Component):
 
     Host accesses (``host``)
     ------------------------
-    A write is taken in a cycle where no block of an input is being issued (the issue stage
-    is idle), so every input reads either the memories before the write or after it, never a
-    mixture: a write takes effect for the inputs accepted after it. The word is stored raw,
+    A write is taken in a cycle where no input is in the pipeline (none accepted in that cycle
+    or earlier whose result has not reached the output register), so every input reads the
+    memories and the threshold either wholly before the write or wholly after it: a write
+    takes effect for the inputs accepted after it, between two decisions. The word is stored raw,
     norm included (as SFAMLearner's ``wr``; the norm is not recomputed). A ``COUNT`` above
     ``C`` is clamped to ``C``. A read is taken in such a cycle too, when the pipeline is not
     stalled and no earlier read waits on ``rdata``; its word is on ``rdata`` two cycles later.
@@ -570,7 +571,7 @@ class FAMNNClassifier(wiring.Component):
         if self.host:
             theta = Signal(sw, init=net.theta, reset_less=True)
             m.d.comb += vigilance.threshold.eq(theta)
-            self._host(m, issue=issue, stall=stall, rd_w=rd_w, rd_l=rd_l, count=count, theta=theta)
+            self._host(m, issue=issue, result=result, stall=stall, rd_w=rd_w, rd_l=rd_l, count=count, theta=theta)
 
         def emit(valid, win):
             """The result of an input into the output register (stalls when it is full)."""
@@ -648,15 +649,21 @@ class FAMNNClassifier(wiring.Component):
         emit(cp.ctl.valid, win)
         return m
 
-    def _host(self, m, *, issue, stall, rd_w, rd_l, count, theta):
+    def _host(self, m, *, issue, result, stall, rd_w, rd_l, count, theta):
         """The host port: writes and reads of raw words between inputs (see the class docstring)."""
         P, C = self.parallel, self.capacity
         wr_w, wr_l = self.wmem.write_port(granularity=1), self.lmem.write_port(granularity=1)
-        # A block of an input is issued in this cycle or held for the next: the memories are busy.
+        # Inputs accepted whose result has not reached the output register: the memories are read
+        # at issue, the threshold at the end, so a write waits until there is none.
+        inflight = Signal(range(self.latency + 2))
+        taken, done = issue.i.valid & issue.i.ready, result.i.valid & result.i.ready
+        m.d.sync += inflight.eq(inflight + taken - done)
+        # A block of an input is issued in this cycle or held for the next: the read ports are busy.
         idle = ~issue.valid
+        free = (inflight == 0) & ~taken
         p = self.wr.payload
-        m.d.comb += self.wr.ready.eq(idle)
-        with m.If(self.wr.valid & idle):
+        m.d.comb += self.wr.ready.eq(free)
+        with m.If(self.wr.valid & free):
             with m.Switch(p.target):
                 with m.Case(Target.W):
                     m.d.comb += [wr_w.addr.eq(p.addr // P), wr_w.en.eq(Const(1, P) << (p.addr % P))]
