@@ -288,6 +288,44 @@ class VigilanceTest(wiring.Component):
         return m
 
 
+class RegisterFile(wiring.Component):
+    """One word of storage in registers, for a classifier of one block (``P = C``): the read
+    "port" is the register itself, the write port has one enable per lane.
+
+    It offers the ports of :class:`amaranth.lib.memory.Memory` that :class:`FAMNNClassifier` uses
+    (``read_port()``, ``write_port(granularity=1)``; their ``addr`` is ignored) and a ``data``
+    attribute, the register, for a testbench. The registers are reset-less: a reset keeps them.
+    """
+
+    def __init__(self, *, shape: data.ArrayLayout, init, name: str):
+        self.shape = shape
+        self.data = Signal(shape, init=init, reset_less=True, name=name)
+        self._writes = []
+        super().__init__({})
+
+    def read_port(self):
+        return _Port(data=self.data, addr=Signal(1, name="unused_addr"), en=Signal(name="unused_en"))
+
+    def write_port(self, *, granularity=1):
+        n = self.shape.length
+        port = _Port(data=Signal(self.shape), addr=Signal(1, name="unused_addr"), en=Signal(n))
+        self._writes.append(port)
+        return port
+
+    def elaborate(self, platform):
+        m = Module()
+        for port in self._writes:
+            for q in range(self.shape.length):
+                with m.If(port.en[q]):
+                    m.d.sync += self.data[q].eq(port.data[q])
+        return m
+
+
+class _Port:
+    def __init__(self, *, data, addr, en):
+        self.data, self.addr, self.en = data, addr, en
+
+
 class FAMNNClassifier(wiring.Component):
     """An SFAM classifier in hardware: a stream of inputs in, a stream of classes out, its
     categories in memories.
@@ -422,8 +460,17 @@ class FAMNNClassifier(wiring.Component):
             labels=net.labels_,
             norms=getattr(net, "norms_", None),
         )
-        self.wmem = Memory(shape=data.ArrayLayout(weight_word_layout(spec), parallel), depth=blocks, init=w_init)
-        self.lmem = Memory(shape=data.ArrayLayout(unsigned(self.label_width), parallel), depth=blocks, init=l_init)
+        w_shape = data.ArrayLayout(weight_word_layout(spec), parallel)
+        l_shape = data.ArrayLayout(unsigned(self.label_width), parallel)
+        if blocks > 1:
+            self.wmem = Memory(shape=w_shape, depth=blocks, init=w_init)
+            self.lmem = Memory(shape=l_shape, depth=blocks, init=l_init)
+        else:
+            # One block (P = C): every category is read in every cycle, so the storage is one
+            # wide register, read without a port (a memory of one word would have an address of
+            # no bits). It changes only between decisions, so it needs no read register.
+            self.wmem = RegisterFile(shape=w_shape, init=w_init[0], name="wmem")
+            self.lmem = RegisterFile(shape=l_shape, init=l_init[0], name="lmem")
         ports = {
             "i": In(stream.Signature(input_layout(spec, tag_width))),
             "o": Out(stream.Signature(result_layout(C, n_classes, tag_width))),
@@ -456,8 +503,11 @@ class FAMNNClassifier(wiring.Component):
     def contents(self, ctx) -> tuple[list[int], list[int]]:
         """In a simulation testbench: every category's raw weight word and its label, as ints."""
         P = self.parallel
-        blocks = [ctx.get(self.wmem.data[b]) for b in range(self.blocks)]
-        labels = [ctx.get(self.lmem.data[b]) for b in range(self.blocks)]
+        if self.blocks == 1:
+            blocks, labels = [ctx.get(self.wmem.data)], [ctx.get(self.lmem.data)]
+        else:
+            blocks = [ctx.get(self.wmem.data[b]) for b in range(self.blocks)]
+            labels = [ctx.get(self.lmem.data[b]) for b in range(self.blocks)]
         words = [blocks[j // P][j % P].as_value().value for j in range(self.capacity)]
         return words, [int(labels[j // P][j % P]) for j in range(self.capacity)]
 

@@ -6,7 +6,7 @@ import re
 import pytest
 from amaranth.back import verilog
 
-from famnn.hw.build import LINT_WAIVERS, generate, lint, parse_stat, ports, synth
+from famnn.hw.build import LINT_WAIVERS, generate, lint, memory_kinds, parse_stat, ports, synth
 from famnn.hw.depth import logic_depth
 from famnn.hw.sfam import FAMNNClassifier
 
@@ -53,11 +53,12 @@ def test_every_documented_component_is_in_the_verilog(fixed, tmp_path, parallel)
     for component, pattern in INSTANCES.items():
         found = [name for name in modules if re.fullmatch(pattern, name)]
         assert found, f"no instance of {component} in famnn_nav.v at P={parallel}"
-    lanes = {"famnn1": 6 if parallel == "all" else min(parallel, 6), "famnn2": 31 if parallel == "all" else parallel}
+    # One lane per category of the capacity (16 and 64) at P = all.
+    lanes = {"famnn1": 16 if parallel == "all" else parallel, "famnn2": 64 if parallel == "all" else parallel}
     for net, P in lanes.items():
         assert sum(re.fullmatch(rf"{net}\.minsum\d+", name) is not None for name in modules) == P
         # P lanes, P - 1 choices in the tree; two more in the fold when there are several blocks
-        fold = 2 if P < {"famnn1": 6, "famnn2": 31}[net] else 0
+        fold = 2 if P < {"famnn1": 16, "famnn2": 64}[net] else 0
         assert sum(re.fullmatch(rf"{net}\.\w*choice\d*", name) is not None for name in modules) == P - 1 + fold
 
 
@@ -65,8 +66,21 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     d = generate(fixed, tmp_path, parallel=4)
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())
     assert on_disk == json.loads(json.dumps(d))
-    # B2 = ceil(31 / 4) = 8 blocks, pipeline depth 3 + 2 * 2 + 3 (fold) = 10, then 1 + 4 after it.
-    assert d["latency_cycles"] == 8 + 10 + 1 + 4 and d["interval_cycles"] == 8
+    # B2 = ceil(64 / 4) = 16 blocks over the capacity, pipeline depth 3 + 2 * 2 + 3 (fold) = 10,
+    # then 1 + 4 after it.
+    assert d["latency_cycles"] == 16 + 10 + 1 + 4 and d["interval_cycles"] == 16
+    assert d["capacity"] == {"famnn1": 16, "famnn2": 64} and d["categories"] == {"famnn1": 6, "famnn2": 31}
+    host = {k: v["direction"] for k, v in d["ports"].items() if k.startswith(("wr", "rd", "count"))}
+    assert host == {
+        **{f"wr__{k}": "in" if k != "ready" else "out" for k in ("payload", "valid", "ready")},
+        **{f"rd__{k}": "in" if k != "ready" else "out" for k in ("payload", "valid", "ready")},
+        **{f"rdata__{k}": "out" if k != "ready" else "in" for k in ("payload", "valid", "ready")},
+        "count_t": "out",
+        "count_o": "out",
+    }
+    wr = [f["name"] for f in d["ports"]["wr__payload"]["fields"]]
+    assert wr == ["net", "target", "addr", "data"]
+    assert d["ports"]["rdata__payload"]["width"] == 2 * 5 * fixed.spec.n + fixed.spec.sum_width
     fields = {f["name"]: f for f in d["ports"]["o__payload"]["fields"]}
     assert fields["action"] == {"name": "action", "lsb": 0, "width": 3}
     assert sum(f["width"] for f in fields.values()) == d["ports"]["o__payload"]["width"]
@@ -76,10 +90,10 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
 def test_ports_come_from_the_signature(fixed):
     dut = FAMNNClassifier(spec=fixed.spec, net=fixed.famnn2, n_classes=30, parallel=2, tag_width=2)
     p = ports(dut)
-    assert list(p) == ["i__payload", "i__valid", "i__ready", "o__payload", "o__valid", "o__ready"]
+    assert list(p) == ["i__payload", "i__valid", "i__ready", "o__payload", "o__valid", "o__ready", "count"]
     header = re.search(r"^module c\((.*)\);", verilog.convert(dut, name="c", emit_src=False), re.M).group(1)
     assert set(header.replace(" ", "").split(",")) == set(p) | {"clk", "rst"}  # the Verilog's own ports
-    assert [p[k]["direction"] for k in p] == ["in", "in", "out", "out", "out", "in"]
+    assert [p[k]["direction"] for k in p] == ["in", "in", "out", "out", "out", "in", "out"]
     assert p["i__payload"]["width"] == 5 * fixed.spec.n + 2 and "fields" not in p["i__valid"]
     assert [f["name"] for f in p["o__payload"]["fields"]] == ["label", "category", "unfamiliar", "tag"]
 
@@ -91,8 +105,32 @@ def test_synthesis_report(fixed, tmp_path):
     for key in ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "logic_levels"):
         assert isinstance(rep[key], int), key
     assert rep["LUT"] > 100 and rep["FF"] > 100 and rep["logic_levels"] > 5
-    assert json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"] == 31 + 6 + 1 + 4
+    # B = 64 blocks over FAMNN2's capacity, depth 3 + 3 (fold), then 1 + 4.
+    assert json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"] == 64 + 6 + 1 + 4
+    # At P = 1 the classifiers' memories are 16 and 64 words deep: distributed RAM, not registers.
+    assert {k: rep["memories"][k] for k in ("famnn1.wmem", "famnn2.wmem")} == {
+        "famnn1.wmem": "LUTRAM",
+        "famnn2.wmem": "LUTRAM",
+    }
+    assert rep["LUTRAM"] > 0
+    assert "memories: famnn1.lmem" in (tmp_path / "synth_report.txt").read_text()
     assert "LUT" in (tmp_path / "synth_report.txt").read_text()
+
+
+def test_memory_kinds_from_the_libmap_log():
+    log = """3.1. Executing MEMORY_LIBMAP pass (mapping memories to cells).
+mapping memory famnn_nav.famnn1.wmem via $__XILINX_LUTRAM_SDP_
+mapping memory famnn_nav.famnn2.wmem via $__XILINX_BLOCKRAM_SDP_
+using FF mapping for memory famnn_nav.famnn2.lmem
+using FF mapping for memory famnn_nav.$flatten\\nn3.$auto$proc_rom.cc:155:do_switch$3796
+using FF mapping for memory famnn_nav.$flatten\\nn3.$auto$proc_rom.cc:155:do_switch$3800
+"""
+    assert memory_kinds(log) == {
+        "famnn1.wmem": "LUTRAM",
+        "famnn2.lmem": "FF",
+        "famnn2.wmem": "BRAM",
+        "nn3.rom": "FF x2",
+    }
 
 
 def test_parse_stat():

@@ -295,6 +295,7 @@ def test_every_command_maps_the_errors():
         ("--workers", 11),
         ("--scheduler", 11),
         ("--hdl-sim", 2),
+        ("--capacity", 3),
     ],
 )
 def test_a_shared_option_is_the_same_everywhere(name, commands):
