@@ -17,6 +17,7 @@ from tqdm import tqdm
 from famnn.hw import cosim
 from famnn.hw.hil import AmaranthHil, CocotbHil
 from famnn.hw.pipeline import parallel_lanes
+from famnn.hw.top import check_capacity
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.sim.baseline import PotentialFieldController
@@ -203,8 +204,9 @@ def hardware_simulation(model, *, decisions: int, repeats: int, parallel=(1, 4),
 
 
 def _interval(fixed, P):
-    """One decision every max(B1, B2) cycles (famnn.hw.top.FamnnNav.interval), without building a design."""
-    C = (fixed.famnn1.n_categories, fixed.famnn2.n_categories)
+    """One decision every max(B1, B2) cycles over the capacities (famnn.hw.top.FamnnNav.interval), without
+    building a design."""
+    C = check_capacity(None, fixed)
     return max(math.ceil(c / parallel_lanes(P, c, owner="bench")) for c in C)
 
 
