@@ -419,6 +419,7 @@ class FAMNNClassifier(wiring.Component):
         depth: int | None = None,
         capacity: int | None = None,
         host: bool = False,
+        learner=None,
     ):
         if net.spec != spec:
             raise ValueError(f"FAMNNClassifier net was made for {net.spec!r}, not for spec {spec!r}")
@@ -437,6 +438,16 @@ class FAMNNClassifier(wiring.Component):
             raise ValueError(message)
         if not isinstance(host, bool):
             raise TypeError(f"FAMNNClassifier host must be a bool, not {host!r}")
+        if learner is not None:
+            if host:
+                raise ValueError("FAMNNClassifier host and learner exclude each other: the learner owns the host port")
+            mine = (spec, C, parallel, max(1, n_classes.bit_length()))
+            theirs = (learner.spec, learner.capacity, learner.parallel, learner.label_width)
+            if mine != theirs or math.ceil(C / parallel) < 2:
+                raise ValueError(
+                    f"FAMNNClassifier learner must have the classifier's spec, capacity, parallel (with at least "
+                    f"two blocks) and label width {mine[1:]}, not {theirs[1:]}"
+                )
         blocks = math.ceil(C / parallel)
         lo = self.min_depth(parallel, blocks)
         depth = lo if depth is None else depth
@@ -446,7 +457,7 @@ class FAMNNClassifier(wiring.Component):
         if depth < lo:
             raise ValueError(message)
         self.spec, self.net, self.n_classes, self.parallel, self.tag_width = spec, net, n_classes, parallel, tag_width
-        self.capacity, self.host = C, host
+        self.capacity, self.host, self.learner = C, host, learner
         self.blocks, self.tree_levels, self.depth = blocks, (parallel - 1).bit_length(), depth
         self.label_width = max(1, n_classes.bit_length())
         self.index_width = index_width(C)
@@ -462,7 +473,10 @@ class FAMNNClassifier(wiring.Component):
         )
         w_shape = data.ArrayLayout(weight_word_layout(spec), parallel)
         l_shape = data.ArrayLayout(unsigned(self.label_width), parallel)
-        if blocks > 1:
+        if learner is not None:
+            # The learner's memories, which it writes; the classifier only reads them.
+            self.wmem, self.lmem = learner.wmem, learner.lmem
+        elif blocks > 1:
             self.wmem = Memory(shape=w_shape, depth=blocks, init=w_init)
             self.lmem = Memory(shape=l_shape, depth=blocks, init=l_init)
         else:
@@ -476,6 +490,9 @@ class FAMNNClassifier(wiring.Component):
             "o": Out(stream.Signature(result_layout(C, n_classes, tag_width))),
             "count": Out(unsigned(index_width(C + 1))),
         }
+        if learner is not None:
+            ports |= {"committed": In(unsigned(index_width(C + 1))), "threshold": In(unsigned(spec.sum_width))}
+            ports |= {"busy": Out(1)}
         if host:
             wr, rd = host_layouts(index_width=self.index_width, data_width=self.data_width)
             ports |= {
@@ -521,16 +538,20 @@ class FAMNNClassifier(wiring.Component):
         stall = Signal()
 
         # The count and the threshold describe the memories, which a reset does not clear.
-        count = Signal(index_width(C + 1), init=net.n_categories, reset_less=True)
+        if self.learner is None:
+            count = Signal(index_width(C + 1), init=net.n_categories, reset_less=True)
+            m.submodules.wmem = wmem = self.wmem
+            m.submodules.lmem = lmem = self.lmem
+        else:  # the learner's count and memories (a submodule of the learner)
+            count, wmem, lmem = self.committed, self.wmem, self.lmem
         m.d.comb += self.count.eq(count)
-
-        m.submodules.wmem = wmem = self.wmem
-        m.submodules.lmem = lmem = self.lmem
         rd_w, rd_l = wmem.read_port(), lmem.read_port()
 
         m.submodules.issue = issue = BlockIssue(layout=self.i.payload.shape(), blocks=B)
         m.submodules.coder = coder = ComplementCoder(spec=spec)
-        m.submodules.vigilance = vigilance = VigilanceTest(spec=spec, theta=None if self.host else net.theta)
+        m.submodules.vigilance = vigilance = VigilanceTest(
+            spec=spec, theta=None if self.host or self.learner is not None else net.theta
+        )
         m.submodules.result = result = OutputRegister(layout=self.o.payload.shape())
         wiring.connect(m, wiring.flipped(self.i), issue.i)
         wiring.connect(m, result.o, wiring.flipped(self.o))
@@ -618,10 +639,18 @@ class FAMNNClassifier(wiring.Component):
         for k in range(self.depth - self.min_depth(P, B)):
             best = pipe.stage(f"pad{k}", lane=(lane, best)).lane
 
+        # Inputs accepted whose result has not reached the output register: the memories are read
+        # at issue, the threshold at the end, so a write waits until there is none.
+        inflight = Signal(range(self.latency + 2))
+        taken, done = issue.i.valid & issue.i.ready, result.i.valid & result.i.ready
+        m.d.sync += inflight.eq(inflight + taken - done)
         if self.host:
             theta = Signal(sw, init=net.theta, reset_less=True)
             m.d.comb += vigilance.threshold.eq(theta)
-            self._host(m, issue=issue, result=result, stall=stall, rd_w=rd_w, rd_l=rd_l, count=count, theta=theta)
+            free = (inflight == 0) & ~taken
+            self._host(m, issue=issue, free=free, stall=stall, rd_w=rd_w, rd_l=rd_l, count=count, theta=theta)
+        if self.learner is not None:
+            m.d.comb += [vigilance.threshold.eq(self.threshold), self.busy.eq((inflight != 0) | taken)]
 
         def emit(valid, win):
             """The result of an input into the output register (stalls when it is full)."""
@@ -699,18 +728,12 @@ class FAMNNClassifier(wiring.Component):
         emit(cp.ctl.valid, win)
         return m
 
-    def _host(self, m, *, issue, result, stall, rd_w, rd_l, count, theta):
+    def _host(self, m, *, issue, free, stall, rd_w, rd_l, count, theta):
         """The host port: writes and reads of raw words between inputs (see the class docstring)."""
         P, C = self.parallel, self.capacity
         wr_w, wr_l = self.wmem.write_port(granularity=1), self.lmem.write_port(granularity=1)
-        # Inputs accepted whose result has not reached the output register: the memories are read
-        # at issue, the threshold at the end, so a write waits until there is none.
-        inflight = Signal(range(self.latency + 2))
-        taken, done = issue.i.valid & issue.i.ready, result.i.valid & result.i.ready
-        m.d.sync += inflight.eq(inflight + taken - done)
         # A block of an input is issued in this cycle or held for the next: the read ports are busy.
         idle = ~issue.valid
-        free = (inflight == 0) & ~taken
         p = self.wr.payload
         m.d.comb += self.wr.ready.eq(free)
         with m.If(self.wr.valid & free):

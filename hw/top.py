@@ -9,10 +9,11 @@ from amaranth import Cat, Module, Mux, Signal, unsigned
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
+from famnn.hw.learner import SFAMLearner
 from famnn.hw.lfsr import NoiseLFSR
 from famnn.hw.nn3 import NN3
 from famnn.hw.pipeline import Join, OutputRegister, Pipeline, parallel_lanes
-from famnn.hw.sfam import FAMNNClassifier, host_layouts, input_layout
+from famnn.hw.sfam import FAMNNClassifier, Target, host_layouts, input_layout
 from famnn.model import memory
 from famnn.model.core import lfsr as L
 from famnn.model.core import situations as S
@@ -57,14 +58,22 @@ def host_read_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLay
     return data.StructLayout({"net": 1, **rd.members})
 
 
-def nav_input_layout(spec: FixedSpec) -> data.StructLayout:
-    """famnn_nav's input: the quantised X_T and X_O."""
-    return data.StructLayout(
-        {
-            "xt": data.ArrayLayout(unsigned(spec.n), spec.m),
-            "xo": data.ArrayLayout(unsigned(spec.n), spec.m),
+def nav_input_layout(spec: FixedSpec, *, learn: bool = False) -> data.StructLayout:
+    """famnn_nav's input: the quantised X_T and X_O; with ``learn``, also ``learn_t``/``learn_o``
+    (FAMNN1 learns ``xt`` with label ``t_label``, FAMNN2 ``xo`` with ``o_label``) and the labels.
+    A command with neither learn bit is an inference."""
+    fields = {
+        "xt": data.ArrayLayout(unsigned(spec.n), spec.m),
+        "xo": data.ArrayLayout(unsigned(spec.n), spec.m),
+    }
+    if learn:
+        fields |= {
+            "learn_t": 1,
+            "learn_o": 1,
+            "t_label": unsigned(S.N_TARGET_CLASSES.bit_length()),
+            "o_label": unsigned(S.N_OBSTACLE_CLASSES.bit_length()),
         }
-    )
+    return data.StructLayout(fields)
 
 
 def nav_output_layout(spec: FixedSpec) -> data.StructLayout:
@@ -184,8 +193,11 @@ class FamnnNav(wiring.Component):
       clock when ``P`` covers every category.
     """
 
-    def __init__(self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1, capacity=None):
+    def __init__(self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False):
         C1, C2 = check_capacity(capacity, fixed)
+        if not isinstance(learn, bool):
+            raise TypeError(f"FamnnNav learn must be a bool, not {learn!r}")
+        self.learn = learn
         p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
         p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
         self.seed = L.check_seed(seed)
@@ -194,6 +206,30 @@ class FamnnNav(wiring.Component):
         depth = max(
             FAMNNClassifier.min_depth(p1, math.ceil(C1 / p1)), FAMNNClassifier.min_depth(p2, math.ceil(C2 / p2))
         )
+        self.l1 = self.l2 = None
+        if learn:
+            if min(math.ceil(C1 / p1), math.ceil(C2 / p2)) < 2:
+                raise ValueError(
+                    f"FamnnNav learn needs at least two blocks per classifier (parallel below the capacity "
+                    f"{C1}, {C2}), not parallel={parallel!r}"
+                )
+            self.l1, self.l2 = (
+                SFAMLearner(
+                    spec=spec,
+                    capacity=C,
+                    n_classes=K,
+                    theta=net.theta,
+                    step=net.step,
+                    parallel=P,
+                    weights=net.weights_,
+                    labels=net.labels_,
+                    norms=getattr(net, "norms_", None),
+                )
+                for net, K, C, P in (
+                    (fixed.famnn1, S.N_TARGET_CLASSES, C1, p1),
+                    (fixed.famnn2, S.N_OBSTACLE_CLASSES, C2, p2),
+                )
+            )
         self.c1 = FAMNNClassifier(
             spec=spec,
             net=fixed.famnn1,
@@ -201,7 +237,8 @@ class FamnnNav(wiring.Component):
             parallel=p1,
             depth=depth,
             capacity=C1,
-            host=True,
+            host=not learn,
+            learner=self.l1,
         )
         self.c2 = FAMNNClassifier(
             spec=spec,
@@ -211,14 +248,28 @@ class FamnnNav(wiring.Component):
             tag_width=GATE_WIDTH,
             depth=depth,
             capacity=C2,
-            host=True,
+            host=not learn,
+            learner=self.l2,
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed)
         super().__init__(
             {
-                "i": In(stream.Signature(nav_input_layout(spec))),
+                "i": In(stream.Signature(nav_input_layout(spec, learn=learn))),
                 "o": Out(stream.Signature(nav_output_layout(spec))),
+                **(
+                    {
+                        "lo": Out(
+                            stream.Signature(
+                                data.StructLayout({"t": self.l1.o.payload.shape(), "o": self.l2.o.payload.shape()})
+                            )
+                        ),
+                        "refused_t": Out(32),
+                        "refused_o": Out(32),
+                    }
+                    if learn
+                    else {}
+                ),
                 "wr": In(stream.Signature(host_write_layout(self.c1, self.c2))),
                 "rd": In(stream.Signature(host_read_layout(self.c1, self.c2))),
                 "rdata": Out(stream.Signature(unsigned(max(self.c1.data_width, self.c2.data_width)))),
@@ -248,9 +299,12 @@ class FamnnNav(wiring.Component):
         m.submodules.result = result = OutputRegister(layout=self.o.payload.shape())
         # Host accesses between decisions: no input is taken while one waits.
         host = self.wr.valid | self.rd.valid
-        m.d.comb += [fork.i.valid.eq(self.i.valid & ~host), self.i.ready.eq(fork.i.ready & ~host)]
-        m.d.comb += fork.i.payload.eq(self.i.payload)
-        self._host(m, c1, c2)
+        m.d.comb += [fork.i.payload.xt.eq(self.i.payload.xt), fork.i.payload.xo.eq(self.i.payload.xo)]
+        if not self.learn:
+            m.d.comb += [fork.i.valid.eq(self.i.valid & ~host), self.i.ready.eq(fork.i.ready & ~host)]
+            self._host(m, c1, c2, ok=1)
+        else:
+            self._learn(m, fork, c1, c2, host)
         wiring.connect(m, fork.famnn1, c1.i)
         wiring.connect(m, fork.famnn2, c2.i)
         wiring.connect(m, c1.o, join.a)
@@ -308,26 +362,78 @@ class FamnnNav(wiring.Component):
         m.d.comb += [p.noise[a].eq(j2.noise[a] + 1) for a in range(spec.n_actions)]
         return m
 
-    def _host(self, m, c1, c2):
-        """Route the host port to the classifier ``net`` names; one read outstanding at a time."""
+    def _learn(self, m, fork, c1, c2, host):
+        """Learn mode: a command with a learn bit goes to the learners, between decisions."""
+        l1, l2 = self.l1, self.l2
+        m.submodules.learn1, m.submodules.learn2 = l1, l2  # after the classifiers, which read their memories
+        p = self.i.payload
+        sw = self.spec.sum_width
+        # The classifiers' thresholds: copies of the learners', written with them by the host.
+        theta = [Signal(sw, init=c.net.theta, reset_less=True, name=f"theta{k + 1}") for k, c in enumerate((c1, c2))]
+        for c, lr, th in ((c1, l1, theta[0]), (c2, l2, theta[1])):
+            m.d.comb += [c.committed.eq(lr.count), c.threshold.eq(th)]
+        m.d.comb += [self.refused_t.eq(l1.refused), self.refused_o.eq(l2.refused)]
+        empty = ~c1.busy & ~c2.busy  # no decision reads the memories or the thresholds
+        learn = p.learn_t | p.learn_o
+        cmd = Signal(self.i.payload.shape())
+        need = Signal(2)  # the learners still to be given the command
+        got = Signal(2)  # the learners whose result has been taken
+        res = Signal(self.lo.payload.shape())
+        with m.FSM(name="learn_fsm") as fsm:
+            with m.State("IDLE"):
+                m.d.comb += fork.i.valid.eq(self.i.valid & ~learn & ~host)
+                m.d.comb += self.i.ready.eq(Mux(learn, empty & ~host, fork.i.ready & ~host))
+                with m.If(self.i.valid & learn & empty & ~host):
+                    m.d.sync += [cmd.eq(p), need.eq(Cat(p.learn_t, p.learn_o)), got.eq(~Cat(p.learn_t, p.learn_o))]
+                    m.d.sync += res.eq(0)
+                    m.next = "LEARN"
+            with m.State("LEARN"):
+                for k, (lr, x, label) in enumerate(((l1, cmd.xt, cmd.t_label), (l2, cmd.xo, cmd.o_label))):
+                    m.d.comb += [
+                        lr.i.valid.eq(need[k]),
+                        lr.i.payload.x.eq(x),
+                        lr.i.payload.label.eq(label),
+                        lr.i.payload.learn.eq(1),
+                        lr.o.ready.eq(~got[k]),
+                    ]
+                    with m.If(lr.i.valid & lr.i.ready):
+                        m.d.sync += need[k].eq(0)
+                    with m.If(lr.o.valid & ~got[k]):
+                        m.d.sync += [got[k].eq(1), (res.t if k == 0 else res.o).eq(lr.o.payload)]
+                with m.If(got.all()):
+                    m.next = "RESULT"
+            with m.State("RESULT"):
+                m.d.comb += [self.lo.valid.eq(1), self.lo.payload.eq(res)]
+                with m.If(self.lo.ready):
+                    m.next = "IDLE"
+        ok = fsm.ongoing("IDLE") & empty  # the host first: a learn command waits for it
+        self._host(m, l1, l2, ok=ok)
+        w = self.wr.payload
+        for k, th in enumerate(theta):
+            with m.If(self.wr.valid & self.wr.ready & (w.net == k) & (w.target == Target.THETA)):
+                m.d.sync += th.eq(w.data[:sw])
+
+    def _host(self, m, c1, c2, *, ok):
+        """Route the host port to the classifier (or learner) ``net`` names, when ``ok``; one read
+        outstanding at a time."""
         m.d.comb += [self.count_t.eq(c1.count), self.count_o.eq(c2.count)]
         w, r = self.wr.payload, self.rd.payload
         busy = Signal()  # a read was taken and its word not yet delivered on rdata
         for k, c in enumerate((c1, c2)):
             mine_w, mine_r = w.net == k, r.net == k
             m.d.comb += [
-                c.wr.valid.eq(self.wr.valid & mine_w),
+                c.wr.valid.eq(self.wr.valid & mine_w & ok),
                 c.wr.payload.target.eq(w.target),
                 c.wr.payload.addr.eq(w.addr),
                 c.wr.payload.data.eq(w.data),
-                c.rd.valid.eq(self.rd.valid & mine_r & ~busy),
+                c.rd.valid.eq(self.rd.valid & mine_r & ~busy & ok),
                 c.rd.payload.target.eq(r.target),
                 c.rd.payload.addr.eq(r.addr),
                 c.rdata.ready.eq(self.rdata.ready),
             ]
         m.d.comb += [
-            self.wr.ready.eq(Mux(w.net, c2.wr.ready, c1.wr.ready)),
-            self.rd.ready.eq(Mux(r.net, c2.rd.ready, c1.rd.ready) & ~busy),
+            self.wr.ready.eq(Mux(w.net, c2.wr.ready, c1.wr.ready) & ok),
+            self.rd.ready.eq(Mux(r.net, c2.rd.ready, c1.rd.ready) & ~busy & ok),
             self.rdata.valid.eq(c1.rdata.valid | c2.rdata.valid),
             self.rdata.payload.eq(Mux(c2.rdata.valid, c2.rdata.payload, c1.rdata.payload)),
         ]
