@@ -11,27 +11,38 @@ simulator to count its cycles:
   measured as the slope over a stream of ``stream`` decisions (the interval).
 
 Both are checked against the design's own ``latency`` and ``interval``: a
-mismatch is reported, not hidden. A point is Pareto-optimal for its width when
-no other point of that width has at most its LUTs and at most its streamed
+mismatch is reported, not hidden. Where learn mode can be built (``P`` below both
+capacities), ``learn_cycles`` gives the cycles of one learn command through the learn-mode
+top (``FamnnNav(learn=True)``), from its acceptance to its result on ``lo``, both
+included, for each classifier's training set learnt from its first sample, with the
+outcomes checked against ``IntSFAM.partial_fit`` (:func:`measure_learn_cycles`).
+A point is Pareto-optimal for its width when no other point of that width has at most its LUTs and at most its streamed
 cycles, one of them strictly fewer (``pareto``); ``pareto_one_at_a_time`` is the
 same against the cycles of one decision alone.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
+from amaranth.sim import Simulator
 
 from famnn.hw.build import generate, synth
-from famnn.hw.streams import payloads, stream_cycles
-from famnn.hw.top import FamnnNav
+from famnn.hw.learner import Outcome
+from famnn.hw.pipeline import parallel_lanes
+from famnn.hw.streams import CLOCK_PERIOD_S, payloads, stream_cycles, transfer
+from famnn.hw.top import FamnnNav, check_capacity
 from famnn.model.bundle import TrainedModel
-from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.core import situations as S
+from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.core.io import atomic_write_text
-from famnn.model.training import fixed_model_for
+from famnn.model.fixed import IntSFAM
+from famnn.model.training import fixed_model_for, training_data
 from famnn.sim.studies.jobs import run_jobs
 from famnn.sim.studies.plots import plot_pareto
 
@@ -53,10 +64,70 @@ def measure_cycles(fixed, parallel, *, stream: int = 8, seed: int = 0) -> dict:
     return stream_cycles(FamnnNav(fixed=fixed, parallel=parallel), payloads(xt=XT, xo=XO))
 
 
+def measure_learn_cycles(fixed, data, parallel, *, capacity=None) -> dict | None:
+    """Cycles of each learn command through ``FamnnNav(learn=True)``, at full rate, for each
+    classifier's training set (``data``, quantised with ``fixed.spec``) learnt from its first
+    sample; None where learn mode needs two blocks per classifier and ``parallel`` gives one.
+
+    Per classifier: ``best``, ``median``, ``worst``, ``mean`` cycles over the samples after the
+    first, the bound ``ceil(C / P) + 10`` of the issue for a first-candidate acceptance, the
+    capacity and the categories at the end, and whether every outcome equals IntSFAM's.
+    """
+    C = check_capacity(capacity, fixed)
+    P = [parallel_lanes(parallel, c, owner="sweep-hw") for c in C]
+    if min(-(-c // p) for c, p in zip(C, P)) < 2:
+        return None
+    q = Quantiser(fixed.spec)
+    out = {}
+    for k, (name, K) in enumerate((("famnn1", S.N_TARGET_CLASSES), ("famnn2", S.N_OBSTACLE_CLASSES))):
+        X, y = q(data[name][0]), np.asarray(data[name][1])
+        boot = copy.deepcopy(fixed)
+        old = getattr(fixed, name)
+        net = IntSFAM(spec=fixed.spec, rho=old.rho, epsilon=old.epsilon, capacity=C[k], n_classes=K)
+        setattr(boot, name, net.fit(X[:1], y[:1]))
+        ref, history = copy.deepcopy(net), []
+        ref.partial_fit(X[1:], y[1:], history=history)
+        dut = FamnnNav(fixed=boot, parallel=parallel, capacity=C, learn=True)
+        zero = [0] * fixed.spec.m
+        bit, xs, lab = ("learn_t", "xt", "t_label") if k == 0 else ("learn_o", "xo", "o_label")
+        items = [
+            {"xt": zero, "xo": zero, "learn_t": 0, "learn_o": 0, "t_label": 0, "o_label": 0}
+            | {bit: 1, xs: [int(v) for v in x], lab: int(c)}
+            for x, c in zip(X[1:], y[1:])
+        ]
+        got = {}
+        port = dut.lo.payload.t if k == 0 else dut.lo.payload.o
+
+        async def testbench(ctx, dut=dut, items=items, port=port, got=got):
+            got["t"] = await transfer(ctx, SimpleNamespace(i=dut.i, o=dut.lo), items, fields=[port.outcome])
+
+        sim = Simulator(dut)
+        sim.add_clock(CLOCK_PERIOD_S)
+        sim.add_testbench(testbench)
+        sim.run()
+        t = got["t"]
+        cycles = np.array([d - a + 1 for a, d in zip(t.accepted, t.delivered)])
+        want = [Outcome.REFUSED if J < 0 else Outcome.COMMITTED if new else Outcome.ACCEPTED for _, J, new in history]
+        out[name] = {
+            "samples": len(cycles),
+            "best": int(cycles.min()),
+            "median": float(np.median(cycles)),
+            "worst": int(cycles.max()),
+            "mean": float(cycles.mean()),
+            "bound_first_candidate": -(-C[k] // P[k]) + 10,
+            "capacity": C[k],
+            "lanes": P[k],
+            "categories": ref.n_categories,
+            "outcomes_match_intsfam": [Outcome(o) for (o,) in t.rows] == want,
+        }
+    return out
+
+
 def synth_figures(rep: dict) -> dict:
     """The figures of a synthesis report that the sweep and the claim tabulate."""
     return {
         **{k: rep[k] for k in RESOURCES},
+        "memories": rep.get("memories", {}),
         "logic_levels": rep["logic_levels"],
         "worst_path": {k: v for k, v in rep["worst_path"].items() if k != "cells"},
     }
@@ -79,6 +150,7 @@ def sweep_point(model, job) -> dict:
     rep = json.loads(report_file.read_text()) if cached else synth(d)
     t2 = time.perf_counter()
     cyc = measure_cycles(fixed, parallel)
+    learn = measure_learn_cycles(fixed, training_data(model), parallel)
     t3 = time.perf_counter()
     return {
         "parallel": parallel,
@@ -86,6 +158,7 @@ def sweep_point(model, job) -> dict:
         "lanes": desc["parallel"],
         **synth_figures(rep),
         **cyc,
+        "learn_cycles": learn,
         "memory_bits": fixed.memory_bits()["total"],
         "directory": str(d),
         "seconds": {"verilog": t1 - t0, "synth": t2 - t1, "synth_cached": cached, "simulate": t3 - t2},
