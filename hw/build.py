@@ -88,6 +88,7 @@ def describe(top: FamnnNav) -> dict:
         "one decision every max(B1, B2) cycles",
         "categories": {"famnn1": top.fixed.famnn1.n_categories, "famnn2": top.fixed.famnn2.n_categories},
         "capacity": {"famnn1": top.capacity[0], "famnn2": top.capacity[1]},
+        "learn": top.learn,
         "lfsr_seed": top.seed,
         "ports": ports(top),
         "spec": spec.describe(),
@@ -129,13 +130,14 @@ def describe_markdown(d: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None) -> dict:
+def generate(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False) -> dict:
     """Write famnn_nav.v, famnn_nav.json and famnn_nav.md into ``out``; return the description.
 
-    ``capacity``: ``(C1, C2)``, the categories FAMNN1's and FAMNN2's memories hold (default 16, 64).
+    ``capacity``: ``(C1, C2)``, the categories FAMNN1's and FAMNN2's memories hold (default 16, 64);
+    ``learn``: the learn-mode top (``FamnnNav(learn=True)``).
     """
     out = Path(out)
-    top = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity)
+    top = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn)
     text = verilog.convert(top, name=TOP, emit_src=False)
     d = describe(top)
     for name, content in (

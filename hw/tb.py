@@ -146,7 +146,11 @@ class FamnnNavTB:
         self.clock = None
 
     async def start(self):
-        """Start the clock and reset the design."""
+        """Start the clock, hold the host port idle (a simulator such as Icarus leaves an undriven
+        input at z), and reset the design."""
+        for name in ("wr__valid", "wr__payload", "rd__valid", "rd__payload", "rdata__ready"):
+            if hasattr(self.dut, name):
+                getattr(self.dut, name).value = 0
         if self.clock is None:
             self.clock = Clock(self.dut.clk, CLOCK_NS, unit="ns")
             self.clock.start(start_high=False)
