@@ -217,6 +217,15 @@ def test_comma_separated_refuses_a_bad_item_or_none(item, text, message):
             ["learn-study", "--capacity", "2,64"],
             "FixedLearner capacity of famnn1 is 2, below the 4 categories the model holds",
         ),
+        (
+            ["verilog", "--capacity", "2,64"],
+            "FamnnNav capacity of famnn1 must be at least its 4 trained categories, not 2",
+        ),
+        (
+            ["verilog", "--learn-mode"],
+            "FamnnNav learn needs at least two blocks per classifier (parallel below the capacity 16, 64), "
+            "not parallel='all'",
+        ),
     ],
 )
 def test_a_bad_option_prints_the_usage_and_one_line(model_dir, tmp_path, args, message):
