@@ -14,12 +14,15 @@ import json
 import os
 import shutil
 import subprocess
+import time
+from multiprocessing.connection import Client
 from pathlib import Path
 
 from cocotb_tools.check_results import get_results
 from cocotb_tools.runner import get_runner
 
-from famnn.hw.build import LINT_WAIVERS, TOP, generate, verilator_env
+from famnn.hw.axi import TOP as AXI_TOP
+from famnn.hw.build import LINT_WAIVERS, TOP, generate, generate_axi, verilator_env
 from famnn.model.core.io import write_if_changed
 
 SIMULATORS = ("verilator", "icarus")
@@ -225,3 +228,44 @@ def model_env(directory: Path) -> dict:
     """The environment the cocotb modules read (famnn.hw.cocotb_tests.common)."""
     directory = Path(directory).resolve()
     return {"FAMNN_DESC": directory / f"{TOP}.json", "FAMNN_FIXED": directory / "fixed.json"}
+
+
+def prepare_axi(fixed, directory: Path, *, parallel, seed: int = 0xACE1) -> dict:
+    """Write famnn_axi.v with its description and register-map views, and fixed.json; return the description."""
+    directory = Path(directory)
+    desc = generate_axi(fixed, directory, parallel=parallel, seed=seed)
+    write_if_changed(directory / "fixed.json", json.dumps(fixed.to_dict(), sort_keys=True) + "\n")
+    return desc
+
+
+def axi_env(directory: Path) -> dict:
+    """The environment the famnn_axi cocotb module reads (famnn.hw.cocotb_tests.test_famnn_axi)."""
+    directory = Path(directory).resolve()
+    return {
+        "FAMNN_AXI_DESC": directory / f"{AXI_TOP}.json",
+        "FAMNN_AXI_REGS": directory / f"{AXI_TOP}_regs.py",
+        "FAMNN_FIXED": directory / "fixed.json",
+    }
+
+
+def connect_server(address, *, authkey: bytes, thread, simulator: str, name: str, timeout_s: float, failure):
+    """The client end of a cocotb server (the HIL's, the learner's) that ``thread`` is starting.
+
+    Waits until the server listens at ``address``; ``name`` ("simulator", "learner simulator") words
+    the errors, and ``failure(what)`` adds the server's log when the simulator exits first."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return Client(address, family="AF_UNIX", authkey=authkey)
+        except (FileNotFoundError, ConnectionRefusedError):
+            if not thread.is_alive():
+                raise RuntimeError(failure(f"the {name} exited before it served")) from None
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the {simulator} {name} did not start within {timeout_s:.0f} s") from None
+            time.sleep(0.05)
+
+
+def server_failure(log: Path, error, what: str) -> str:
+    """``what``, the server's error and the tail of its ``log``: the message of a failed session."""
+    tail = log.read_text()[-3000:] if log.exists() else "(no log)"
+    return f"{what}: {error}\n{log}:\n{tail}"

@@ -154,6 +154,9 @@ def sby_text(*, il_name: str, names, props, mode: str, depth: int, solver: str, 
         + "\n\n[options]\n"
         + "\n".join(opts)
         + f"\n\n[engines]\nsmtbmc {solver}\n\n[script]\nread_rtlil {il_name}\nproc -norom\nprep -top top\n"
+        # A memory without a write port (a classifier's weights when it has no host port) is a ROM:
+        # constants, not an SMT array whose contents the induction step would leave free.
+        + "memory_map -rom-only\n"
         + script
         + f"\n\n[files]\n{il_name}\n"
     )

@@ -5,14 +5,15 @@ from __future__ import annotations
 import math
 import numbers
 
-from amaranth import Cat, Module, Mux, Signal, unsigned
+from amaranth import Cat, Const, Module, Mux, Signal, unsigned
 from amaranth.lib import data, stream, wiring
+from amaranth.lib.fifo import SyncFIFO
 from amaranth.lib.wiring import In, Out
 
 from famnn.hw.learner import SFAMLearner
 from famnn.hw.lfsr import NoiseLFSR
 from famnn.hw.nn3 import NN3
-from famnn.hw.pipeline import Join, OutputRegister, Pipeline, parallel_lanes
+from famnn.hw.pipeline import OutputRegister, Pipeline, SkidBuffer, parallel_lanes
 from famnn.hw.sfam import FAMNNClassifier, Target, host_layouts, input_layout
 from famnn.model import memory
 from famnn.model.core import lfsr as L
@@ -58,13 +59,23 @@ def host_read_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLay
     return data.StructLayout({"net": 1, **rd.members})
 
 
-def nav_input_layout(spec: FixedSpec, *, learn: bool = False) -> data.StructLayout:
-    """famnn_nav's input: the quantised X_T and X_O; with ``learn``, also ``learn_t``/``learn_o``
-    (FAMNN1 learns ``xt`` with label ``t_label``, FAMNN2 ``xo`` with ``o_label``) and the labels.
-    A command with neither learn bit is an inference."""
+def _user(user_width: int) -> dict:
+    if isinstance(user_width, bool) or not isinstance(user_width, int):
+        raise TypeError(f"famnn_nav user_width must be a non-negative integer, not {user_width!r}")
+    if user_width < 0:
+        raise ValueError(f"famnn_nav user_width must be a non-negative integer, not {user_width!r}")
+    return {"user": unsigned(user_width)} if user_width else {}
+
+
+def nav_input_layout(spec: FixedSpec, user_width: int = 0, *, learn: bool = False) -> data.StructLayout:
+    """famnn_nav's input: the quantised X_T and X_O, and ``user_width`` side-band bits (none by
+    default) that come out unchanged with the decision (famnn_axi's ``tlast``); with ``learn``,
+    also ``learn_t``/``learn_o`` (FAMNN1 learns ``xt`` with label ``t_label``, FAMNN2 ``xo`` with
+    ``o_label``) and the labels. A command with neither learn bit is an inference."""
     fields = {
         "xt": data.ArrayLayout(unsigned(spec.n), spec.m),
         "xo": data.ArrayLayout(unsigned(spec.n), spec.m),
+        **_user(user_width),
     }
     if learn:
         fields |= {
@@ -76,8 +87,9 @@ def nav_input_layout(spec: FixedSpec, *, learn: bool = False) -> data.StructLayo
     return data.StructLayout(fields)
 
 
-def nav_output_layout(spec: FixedSpec) -> data.StructLayout:
-    """famnn_nav's output: the decision and every intermediate value a trace compares."""
+def nav_output_layout(spec: FixedSpec, user_width: int = 0) -> data.StructLayout:
+    """famnn_nav's output: the decision and every intermediate value a trace compares, then the
+    input's side-band bits (``user``, when ``user_width`` > 0)."""
     return data.StructLayout(
         {
             "action": unsigned(3),
@@ -88,6 +100,7 @@ def nav_output_layout(spec: FixedSpec) -> data.StructLayout:
             "unfamiliar_o": 1,
             "a": data.ArrayLayout(unsigned(spec.activation_width), spec.n_actions),
             "noise": data.ArrayLayout(unsigned(spec.noise_width), spec.n_actions),
+            **_user(user_width),
         }
     )
 
@@ -98,7 +111,8 @@ class NavFork(wiring.Component):
     Ports
     -----
     i : In(stream.Signature(nav_input_layout)) - ``{xt, xo}``
-    famnn1 : Out(stream.Signature(input_layout(tag 1))) - ``x = xt``
+    famnn1 : Out(stream.Signature(input_layout(tag user_width))) - ``x = xt``; ``tag`` the input's
+        ``user`` bits, carried through FAMNN1 to the decision
     famnn2 : Out(stream.Signature(input_layout(tag 2))) - ``x = xo``; ``tag`` the gating bits:
         bit 0 "no obstacle" (every X_O code is Q: all cones free), bit 1 "all blocked" (none is)
 
@@ -108,12 +122,12 @@ class NavFork(wiring.Component):
 
     latency = 0
 
-    def __init__(self, *, spec: FixedSpec):
-        self.spec = spec
+    def __init__(self, *, spec: FixedSpec, user_width: int = 0):
+        self.spec, self.user_width = spec, user_width
         super().__init__(
             {
-                "i": In(stream.Signature(nav_input_layout(spec))),
-                "famnn1": Out(stream.Signature(input_layout(spec))),
+                "i": In(stream.Signature(nav_input_layout(spec, user_width))),
+                "famnn1": Out(stream.Signature(input_layout(spec, user_width))),
                 "famnn2": Out(stream.Signature(input_layout(spec, GATE_WIDTH))),
             }
         )
@@ -131,6 +145,8 @@ class NavFork(wiring.Component):
             o.payload.x.eq(xo),
             o.payload.tag.eq(Cat(free.all(), ~free.any())),
         ]
+        if self.user_width:
+            m.d.comb += t.payload.tag.eq(self.i.payload.user)
         return m
 
 
@@ -148,17 +164,30 @@ class FamnnNav(wiring.Component):
     capacity : (int, int), optional
         ``(C1, C2)``, the categories FAMNN1's and FAMNN2's memories hold, each at least its
         trained categories; default :data:`DEFAULT_CAPACITY` (16, 64).
+    learn : bool
+        The learn-mode top: learn commands on ``i``, an :class:`~famnn.hw.learner.SFAMLearner`
+        per classifier owning its memories, results on ``lo`` (needs two blocks or more per
+        classifier, so not ``parallel="all"``).
+    user_width : int
+        Side-band bits of each input, returned with its decision (default 0: no ``user`` field).
+    seed_port : bool
+        False (the default): reset loads ``seed`` into the LFSR. True: a port ``lfsr_seed``
+        gives the state that reset loads (``seed`` when it is 0), as famnn_axi's SEED register.
 
     Ports
     -----
-    i : In(stream.Signature(nav_input_layout)) - ``{xt: 5 x n, xo: 5 x n}``
+    i : In(stream.Signature(nav_input_layout)) - ``{xt: 5 x n, xo: 5 x n[, user][, learn_t,
+        learn_o, t_label, o_label]}``
     o : Out(stream.Signature(nav_output_layout)) - ``{action, t_class, o_class, stop,
-        unfamiliar_t, unfamiliar_o, a: 5 x activation_width, noise: 5 x noise_width}``
+        unfamiliar_t, unfamiliar_o, a: 5 x activation_width, noise: 5 x noise_width[, user]}``
     wr : In(stream.Signature(host_write_layout)) - ``{net, target: Target, addr, data}``: a host
         write of a raw memory word of FAMNN1 (``net = 0``) or FAMNN2 (``net = 1``)
     rd : In(stream.Signature(host_read_layout)) - ``{net, target, addr}``: a host read request
     rdata : Out(stream.Signature(data)) - the word read
     count_t, count_o : Out - FAMNN1's and FAMNN2's committed categories
+    lo : Out(stream) ``{t, o}`` - the learners' results of a learn command (``learn`` only)
+    refused_t, refused_o : Out(32) - the learners' refused samples (``learn`` only)
+    lfsr_seed : In(16) - the LFSR's reset state (only with ``seed_port``)
 
     ``noise`` is ``N_int = v + 1``. The LFSR advances once per decision, when both
     classifiers' results are joined.
@@ -166,53 +195,91 @@ class FamnnNav(wiring.Component):
     Host accesses
     -------------
     ``target`` and the words are those of :class:`famnn.hw.learner.SFAMLearner`'s host port
-    (:class:`~famnn.hw.sfam.Target`, :mod:`famnn.model.memory`). An access takes effect
-    between decisions: while ``wr.valid`` or ``rd.valid`` is high, ``i`` accepts nothing, and
-    the classifier takes the access once it issues no block of an earlier input. So each
-    decision reads the memories either wholly before or wholly after a write. A host that holds
-    ``rd.valid`` high while leaving ``rdata`` untaken stalls the decisions.
+    (:class:`~famnn.hw.sfam.Target`, :mod:`famnn.model.memory`). An access takes effect between
+    decisions, at ``i``: every input ``i`` accepted before the cycle the access is taken is
+    decided (or learnt) with the old contents, every input after it with the new. To keep that
+    order the access waits for a *quiet* core:
+
+    * a request (``wr.valid`` or ``rd.valid``) closes ``i`` from the next cycle on (``host_hold``,
+      a register: ``i.ready`` is the skid buffer's register and'ed with it);
+    * the access is taken once the skid buffer is empty (what it held has been admitted, on
+      credit as ever), neither classifier holds an input (every input it took has reached its
+      output register, where the memories, the count and the threshold have all been read) and,
+      in learn mode, no learn command is running.
+
+    Decisions past the classifiers (the join, NN3, the FIFO, the output register) have read
+    everything they need and are not waited for, so back-pressure on ``o`` holds a host access
+    back only when the FIFO is full and an input is still waiting in the skid buffer. A host that
+    holds ``rd.valid`` high while leaving ``rdata`` untaken stalls the inputs.
 
     Structure
     ---------
-    ``i`` -> :class:`NavFork` -> FAMNN1 and FAMNN2 (:class:`~famnn.hw.sfam.FAMNNClassifier`,
-    weights and labels in memories) -> :class:`~famnn.hw.pipeline.Join` -> a stage of the
-    classes, flags and noise (:class:`~famnn.hw.lfsr.NoiseLFSR`) -> :class:`~famnn.hw.nn3.NN3`'s
-    two stages -> :class:`~famnn.hw.pipeline.OutputRegister` -> ``o``; each arrow a
-    ``wiring.connect`` of streams, up to the join.
+    ``i`` -> :class:`~famnn.hw.pipeline.SkidBuffer` -> (credit gate) -> :class:`NavFork` ->
+    FAMNN1 and FAMNN2 (:class:`~famnn.hw.sfam.FAMNNClassifier`, weights and labels in
+    memories) -> the join (the earlier classifier's result waits in a register for the later
+    one) -> a stage of the classes, flags and noise (:class:`~famnn.hw.lfsr.NoiseLFSR`) ->
+    :class:`~famnn.hw.nn3.NN3`'s three stages -> a FIFO of :attr:`credits` entries ->
+    :class:`~famnn.hw.pipeline.OutputRegister` -> ``o``. In learn mode a learn command leaves
+    the skid buffer for the learners instead of the fork.
+
+    Streams and stalls (issue 14)
+    -----------------------------
+    Everything between the skid buffer and the FIFO runs free: it never stalls, so no ready
+    signal fans out to its registers. Instead the input is admitted on credit: an input enters
+    only while fewer than :attr:`credits` decisions are in flight or queued, so the FIFO always
+    has room for what comes out. The credit flag is a register, ``i.ready`` is the skid buffer's
+    register (and low while reset is high), and ``o.ready`` reaches only the output register, the
+    FIFO's read side and the credit counter: no path from ``i`` or ``o`` to the other is
+    combinational.
 
     Timing
     ------
     ``B1 = ceil(C1 / P1)``, ``B2 = ceil(C2 / P2)`` over the capacities. Both classifiers start
-    together on each accepted input and have the same pipeline depth ``D`` (the deeper
-    one's), so they finish ``B2 - B1`` cycles apart. After the join come a register of the
-    classes and noise, NN3's two registers, and the output register.
+    together on each accepted input and have the same pipeline depth ``D`` (the deeper one's), so
+    they finish ``B2 - B1`` cycles apart.
 
-    * latency: ``max(B1, B2) + D + 5`` cycles from the accepting cycle to the first cycle the
-      decision is valid (:attr:`latency`);
-    * throughput: one decision every ``max(B1, B2)`` cycles (:attr:`interval`), so one per
-      clock when ``P`` covers every category.
+    * latency: ``max(B1, B2) + D + 8`` cycles from the accepting cycle to the first cycle the
+      decision is valid (:attr:`latency`): the skid buffer 1, the classifier ``B + D + 1``, the
+      join register 1, NN3 3, the FIFO 1 and the output register 1;
+    * throughput: one decision every ``max(B1, B2)`` cycles (:attr:`interval`), so one
+      per clock when ``P`` covers every category.
     """
 
-    def __init__(self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False):
-        C1, C2 = check_capacity(capacity, fixed)
-        if not isinstance(learn, bool):
-            raise TypeError(f"FamnnNav learn must be a bool, not {learn!r}")
-        self.learn = learn
-        p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
-        p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
-        self.seed = L.check_seed(seed)
+    def __init__(
+        self,
+        *,
+        fixed: FixedModel,
+        parallel="all",
+        seed: int = 0xACE1,
+        capacity=None,
+        learn: bool = False,
+        user_width: int = 0,
+        seed_port: bool = False,
+    ):
+        try:
+            C1, C2 = check_capacity(capacity, fixed)
+            if not isinstance(learn, bool):
+                raise TypeError(f"FamnnNav learn must be a bool, not {learn!r}")
+            p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
+            p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
+            if learn and min(math.ceil(C1 / p1), math.ceil(C2 / p2)) < 2:
+                raise ValueError(
+                    f"FamnnNav learn needs at least two blocks per classifier (parallel below the capacity "
+                    f"{C1}, {C2}), not parallel={parallel!r}"
+                )
+            self.seed = L.check_seed(seed)
+            _user(user_width)
+        except (TypeError, ValueError):
+            self._MustUse__silence = True  # refused: never to be elaborated
+            raise
         spec = fixed.spec
         self.fixed, self.spec, self.parallel, self.capacity = fixed, spec, parallel, (C1, C2)
+        self.learn, self.user_width = learn, user_width
         depth = max(
             FAMNNClassifier.min_depth(p1, math.ceil(C1 / p1)), FAMNNClassifier.min_depth(p2, math.ceil(C2 / p2))
         )
         self.l1 = self.l2 = None
         if learn:
-            if min(math.ceil(C1 / p1), math.ceil(C2 / p2)) < 2:
-                raise ValueError(
-                    f"FamnnNav learn needs at least two blocks per classifier (parallel below the capacity "
-                    f"{C1}, {C2}), not parallel={parallel!r}"
-                )
             self.l1, self.l2 = (
                 SFAMLearner(
                     spec=spec,
@@ -235,6 +302,7 @@ class FamnnNav(wiring.Component):
             net=fixed.famnn1,
             n_classes=S.N_TARGET_CLASSES,
             parallel=p1,
+            tag_width=user_width,
             depth=depth,
             capacity=C1,
             host=not learn,
@@ -252,31 +320,28 @@ class FamnnNav(wiring.Component):
             learner=self.l2,
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
-        self.lfsr = NoiseLFSR(spec=spec, seed=self.seed)
-        super().__init__(
-            {
-                "i": In(stream.Signature(nav_input_layout(spec, learn=learn))),
-                "o": Out(stream.Signature(nav_output_layout(spec))),
-                **(
-                    {
-                        "lo": Out(
-                            stream.Signature(
-                                data.StructLayout({"t": self.l1.o.payload.shape(), "o": self.l2.o.payload.shape()})
-                            )
-                        ),
-                        "refused_t": Out(32),
-                        "refused_o": Out(32),
-                    }
-                    if learn
-                    else {}
-                ),
-                "wr": In(stream.Signature(host_write_layout(self.c1, self.c2))),
-                "rd": In(stream.Signature(host_read_layout(self.c1, self.c2))),
-                "rdata": Out(stream.Signature(unsigned(max(self.c1.data_width, self.c2.data_width)))),
-                "count_t": Out(self.c1.count.shape()),
-                "count_o": Out(self.c2.count.shape()),
+        self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)
+        ports = {
+            "i": In(stream.Signature(nav_input_layout(spec, user_width, learn=learn))),
+            "o": Out(stream.Signature(nav_output_layout(spec, user_width))),
+        }
+        if learn:
+            l2_result = self.l2.o.payload.shape()
+            ports |= {
+                "lo": Out(stream.Signature(data.StructLayout({"t": self.l1.o.payload.shape(), "o": l2_result}))),
+                "refused_t": Out(32),
+                "refused_o": Out(32),
             }
-        )
+        ports |= {
+            "wr": In(stream.Signature(host_write_layout(self.c1, self.c2))),
+            "rd": In(stream.Signature(host_read_layout(self.c1, self.c2))),
+            "rdata": Out(stream.Signature(unsigned(max(self.c1.data_width, self.c2.data_width)))),
+            "count_t": Out(self.c1.count.shape()),
+            "count_o": Out(self.c2.count.shape()),
+        }
+        if seed_port:
+            ports["lfsr_seed"] = In(L.WIDTH, init=self.seed)
+        super().__init__(ports)
 
     @property
     def interval(self) -> int:
@@ -284,38 +349,89 @@ class FamnnNav(wiring.Component):
 
     @property
     def latency(self) -> int:
-        # The slower classifier, then the join register, NN3's registers, the output register.
-        return max(self.c1.latency, self.c2.latency) + 1 + self.nn3.latency + OutputRegister.latency
+        # The skid buffer, the slower classifier, the join register, NN3's registers, the FIFO,
+        # the output register.
+        return (
+            SkidBuffer.latency
+            + max(self.c1.latency, self.c2.latency)
+            + 1
+            + self.nn3.latency
+            + 1
+            + OutputRegister.latency
+        )
+
+    @property
+    def credits(self) -> int:
+        """Decisions that may be in flight or queued at once: enough for one input every
+        :attr:`interval` cycles over the whole latency, and the FIFO's depth."""
+        inner = self.latency - SkidBuffer.latency
+        return -(-(inner + 2) // self.interval) + 1
 
     def elaborate(self, platform):
         m = Module()
         spec = self.spec
-        m.submodules.fork = fork = NavFork(spec=spec)
+        m.submodules.skid = skid = SkidBuffer(layout=self.i.payload.shape())
+        m.submodules.fork = fork = NavFork(spec=spec, user_width=self.user_width)
         m.submodules.famnn1 = c1 = self.c1
         m.submodules.famnn2 = c2 = self.c2
-        m.submodules.join = join = Join(a=c1.o.payload.shape(), b=c2.o.payload.shape())
         m.submodules.lfsr = rng = self.lfsr
         m.submodules.nn3 = nn3 = self.nn3
-        m.submodules.result = result = OutputRegister(layout=self.o.payload.shape())
-        # Host accesses between decisions: no input is taken while one waits.
-        host = self.wr.valid | self.rd.valid
-        m.d.comb += [fork.i.payload.xt.eq(self.i.payload.xt), fork.i.payload.xo.eq(self.i.payload.xo)]
-        if not self.learn:
-            m.d.comb += [fork.i.valid.eq(self.i.valid & ~host), self.i.ready.eq(fork.i.ready & ~host)]
-            self._host(m, c1, c2, ok=1)
-        else:
-            self._learn(m, fork, c1, c2, host)
+        out_layout = self.o.payload.shape()
+        width = out_layout.size
+        m.submodules.queue = queue = SyncFIFO(width=width, depth=self.credits)
+        m.submodules.result = result = OutputRegister(layout=out_layout)
         wiring.connect(m, fork.famnn1, c1.i)
         wiring.connect(m, fork.famnn2, c2.i)
-        wiring.connect(m, c1.o, join.a)
-        wiring.connect(m, c2.o, join.b)
         wiring.connect(m, result.o, wiring.flipped(self.o))
 
-        # After the join: J (classes, flags, noise) -> NN3's two stages -> the output register.
-        stall = Signal()
-        fire = join.o.valid & join.o.ready
-        m.d.comb += [join.o.ready.eq(~stall), rng.advance.eq(fire), nn3.en.eq(~stall)]
-        t, o = join.o.payload.a, join.o.payload.b
+        # A host request closes the input from the next cycle on (a register: no path from the
+        # host port to i.ready is combinational); the access waits for a quiet core.
+        hold = Signal(name="host_hold")
+        m.d.sync += hold.eq(self.wr.valid | self.rd.valid)
+        m.d.comb += [
+            skid.i.payload.eq(self.i.payload),
+            skid.i.valid.eq(self.i.valid & ~hold),
+            self.i.ready.eq(skid.i.ready & ~hold),
+        ]
+
+        # Credits: an input enters the fork only while a FIFO entry is sure to be free for it.
+        credit = Signal(name="credit_q")  # 0 at reset
+        count = Signal(range(self.credits + 1), name="in_flight")
+        sp = skid.o.payload
+        m.d.comb += [fork.i.payload.xt.eq(sp.xt), fork.i.payload.xo.eq(sp.xo)]
+        if self.user_width:
+            m.d.comb += fork.i.payload.user.eq(sp.user)
+        if not self.learn:
+            m.d.comb += [fork.i.valid.eq(skid.o.valid & credit), skid.o.ready.eq(fork.i.ready & credit)]
+            quiet = hold & ~skid.o.valid  # and, inside each classifier, no input in it
+            self._host(m, c1, c2, ok=quiet)
+        else:
+            self._learn(m, skid, fork, c1, c2, credit, hold)
+        took = fork.i.valid & fork.i.ready
+        gave = self.o.valid & self.o.ready
+        nxt = Signal.like(count, name="in_flight_next")
+        m.d.comb += nxt.eq(count + took - gave)
+        m.d.sync += [count.eq(nxt), credit.eq(nxt < self.credits)]
+
+        # The join: the classifiers never stall (their results are always taken); the one that
+        # finishes first holds its result in a register until the other's arrives, which is
+        # always before its own next result (both take each input in the same cycle, and the next
+        # input only when the slower one has issued all its blocks).
+        m.d.comb += [c1.o.ready.eq(1), c2.o.ready.eq(1)]
+        if c1.latency == c2.latency:
+            t, o, fire = c1.o.payload, c2.o.payload, c2.o.valid
+        else:
+            early, late = (c1, c2) if c1.latency < c2.latency else (c2, c1)
+            held = Signal.like(early.o.payload, name="early_held")
+            with m.If(early.o.valid):
+                m.d.sync += held.eq(early.o.payload)
+            t, o = (held, c2.o.payload) if early is c1 else (c1.o.payload, held)
+            fire = late.o.valid
+
+        # After the join: J (classes, flags, noise) -> NN3's three stages -> the FIFO.
+        m.d.comb += [rng.advance.eq(fire), nn3.en.eq(1)]
+        if rng.loadable:
+            m.d.comb += rng.reset_seed.eq(self.lfsr_seed)
         gated_none, gated_all = o.tag[0], o.tag[1]
         o_class = Signal(5)
         m.d.comb += o_class.eq(Mux(gated_none, S.NO_OBSTACLE, Mux(gated_all, S.ALL_BLOCKED, o.label)))
@@ -327,10 +443,11 @@ class FamnnNav(wiring.Component):
                 "unfamiliar_t": 1,
                 "unfamiliar_o": 1,
                 "noise": rng.noise.shape(),
+                "user": unsigned(max(1, self.user_width)),
             }
         )
-        pipe = Pipeline(m, en=~stall)
-        j0 = pipe.register(
+        pipe = Pipeline(m, en=Const(1))
+        stage = pipe.register(
             "j0",
             side,
             {
@@ -341,39 +458,49 @@ class FamnnNav(wiring.Component):
                 # FAMNN2's flag only means something when FAMNN2 decided (not gated).
                 "unfamiliar_o": o.unfamiliar & ~gated_none & ~gated_all,
                 "noise": rng.noise,
+                "user": t.tag if self.user_width else 0,
             },
         )
-        j1 = pipe.register("j1", side, j0)
-        j2 = pipe.register("j2", side, j1)
-        m.d.comb += [nn3.t_class.eq(j0.t_class), nn3.o_class.eq(j0.o_class), nn3.noise.eq(j0.noise)]
+        m.d.comb += [nn3.t_class.eq(stage.t_class), nn3.o_class.eq(stage.o_class), nn3.noise.eq(stage.noise)]
+        for k in range(1, nn3.latency + 1):
+            stage = pipe.register(f"j{k}", side, stage)
 
-        p = result.i.payload
+        p = Signal(out_layout, name="decision")
         m.d.comb += [
-            result.i.valid.eq(j2.valid),
-            stall.eq(j2.valid & ~result.i.ready),
             p.action.eq(nn3.action),
-            p.t_class.eq(j2.t_class),
-            p.o_class.eq(j2.o_class),
+            p.t_class.eq(stage.t_class),
+            p.o_class.eq(stage.o_class),
             p.stop.eq(nn3.stop),
-            p.unfamiliar_t.eq(j2.unfamiliar_t),
-            p.unfamiliar_o.eq(j2.unfamiliar_o),
+            p.unfamiliar_t.eq(stage.unfamiliar_t),
+            p.unfamiliar_o.eq(stage.unfamiliar_o),
             p.a.eq(nn3.a),
         ]
-        m.d.comb += [p.noise[a].eq(j2.noise[a] + 1) for a in range(spec.n_actions)]
+        m.d.comb += [p.noise[a].eq(stage.noise[a] + 1) for a in range(spec.n_actions)]
+        if self.user_width:
+            m.d.comb += p.user.eq(stage.user)
+        # The FIFO never refuses: the credits keep it from filling (w_rdy is not needed).
+        m.d.comb += [
+            queue.w_en.eq(stage.valid),
+            queue.w_data.eq(p.as_value()),
+            result.i.valid.eq(queue.r_rdy),
+            result.i.payload.eq(queue.r_data),
+            queue.r_en.eq(result.i.ready),
+        ]
         return m
 
-    def _learn(self, m, fork, c1, c2, host):
-        """Learn mode: a command with a learn bit goes to the learners, between decisions."""
+    def _learn(self, m, skid, fork, c1, c2, credit, hold):
+        """Learn mode: a command with a learn bit leaves the skid buffer for the learners, once
+        neither classifier holds an input; an inference goes to the fork on credit."""
         l1, l2 = self.l1, self.l2
         m.submodules.learn1, m.submodules.learn2 = l1, l2  # after the classifiers, which read their memories
-        p = self.i.payload
+        p = skid.o.payload
         sw = self.spec.sum_width
         # The classifiers' thresholds: copies of the learners', written with them by the host.
         theta = [Signal(sw, init=c.net.theta, reset_less=True, name=f"theta{k + 1}") for k, c in enumerate((c1, c2))]
         for c, lr, th in ((c1, l1, theta[0]), (c2, l2, theta[1])):
             m.d.comb += [c.committed.eq(lr.count), c.threshold.eq(th)]
         m.d.comb += [self.refused_t.eq(l1.refused), self.refused_o.eq(l2.refused)]
-        empty = ~c1.busy & ~c2.busy  # no decision reads the memories or the thresholds
+        empty = ~c1.busy & ~c2.busy  # no input in a classifier reads the memories or the thresholds
         learn = p.learn_t | p.learn_o
         cmd = Signal(self.i.payload.shape())
         need = Signal(2)  # the learners still to be given the command
@@ -381,9 +508,11 @@ class FamnnNav(wiring.Component):
         res = Signal(self.lo.payload.shape())
         with m.FSM(name="learn_fsm") as fsm:
             with m.State("IDLE"):
-                m.d.comb += fork.i.valid.eq(self.i.valid & ~learn & ~host)
-                m.d.comb += self.i.ready.eq(Mux(learn, empty & ~host, fork.i.ready & ~host))
-                with m.If(self.i.valid & learn & empty & ~host):
+                m.d.comb += [
+                    fork.i.valid.eq(skid.o.valid & ~learn & credit),
+                    skid.o.ready.eq(Mux(learn, empty, fork.i.ready & credit)),
+                ]
+                with m.If(skid.o.valid & learn & empty):
                     m.d.sync += [cmd.eq(p), need.eq(Cat(p.learn_t, p.learn_o)), got.eq(~Cat(p.learn_t, p.learn_o))]
                     m.d.sync += res.eq(0)
                     m.next = "LEARN"
@@ -406,8 +535,9 @@ class FamnnNav(wiring.Component):
                 m.d.comb += [self.lo.valid.eq(1), self.lo.payload.eq(res)]
                 with m.If(self.lo.ready):
                     m.next = "IDLE"
-        ok = fsm.ongoing("IDLE") & empty  # the host first: a learn command waits for it
-        self._host(m, l1, l2, ok=ok)
+        # The host waits for the commands taken before it: the skid buffer empty, no learn running.
+        quiet = hold & ~skid.o.valid & fsm.ongoing("IDLE") & empty
+        self._host(m, l1, l2, ok=quiet)
         w = self.wr.payload
         for k, th in enumerate(theta):
             with m.If(self.wr.valid & self.wr.ready & (w.net == k) & (w.target == Target.THETA)):
@@ -418,7 +548,7 @@ class FamnnNav(wiring.Component):
         outstanding at a time."""
         m.d.comb += [self.count_t.eq(c1.count), self.count_o.eq(c2.count)]
         w, r = self.wr.payload, self.rd.payload
-        busy = Signal()  # a read was taken and its word not yet delivered on rdata
+        busy = Signal(name="host_read_busy")  # a read was taken and its word not yet delivered on rdata
         for k, c in enumerate((c1, c2)):
             mine_w, mine_r = w.net == k, r.net == k
             m.d.comb += [

@@ -26,10 +26,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import click
+from tqdm import tqdm
 
 from famnn.model import training
 from famnn.model.bundle import ModelFileError, TrainedModel
@@ -180,6 +182,21 @@ class Capacities(Word):
         if len(values) != 2 or min(values) < 1:
             raise ValueError(text)
         return values
+
+
+class Positive(Word):
+    """A positive integer (a placement seed)."""
+
+    name = "positive integer"
+    what = "a positive integer"
+    plural = "positive integers"
+    metavar = "N"
+
+    def parse(self, text: str) -> int:
+        v = int(text)
+        if v < 1:
+            raise ValueError(text)
+        return v
 
 
 class CommaSeparated(Word):
@@ -388,6 +405,24 @@ class HdlOptions:
             )
 
 
+HDL_SIM = click.option(
+    "--hdl-sim",
+    type=click.Choice(["amaranth", "verilator", "icarus", "native"]),
+    default="amaranth",
+    show_default=True,
+    help="Simulator of the hdl backend: Amaranth's, the generated Verilog under cocotb, or native "
+    "(verilated into a library with a C++ driver, no Python per clock; built once, minutes at P=all; "
+    "famnn_nav only, not the learner of train).",
+)
+HDL_BUILD = click.option(
+    "--hdl-build",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("build/hil"),
+    show_default=True,
+    help="hdl backend under cocotb or native: the folder of build folders, one per parametrisation.",
+)
+
+
 def hdl_options(f):
     """The options of the hdl backend; the command receives them as one ``hdl``: :class:`HdlOptions`."""
 
@@ -396,25 +431,13 @@ def hdl_options(f):
         return f(*args, hdl=HdlOptions(hdl_sim, parallel, vcd, fst, hdl_build), **kwargs)
 
     return options(
-        click.option(
-            "--hdl-sim",
-            type=click.Choice(["amaranth", "verilator", "icarus"]),
-            default="amaranth",
-            show_default=True,
-            help="Simulator of the hdl backend: Amaranth's, or the generated Verilog under cocotb.",
-        ),
+        HDL_SIM,
         parallel_option(default="1", help="hdl backend: categories compared per clock (a positive integer or 'all')."),
         click.option("--vcd", type=click.Path(dir_okay=False, path_type=Path), default=None, help="hdl: write a VCD."),
         click.option(
             "--fst", type=click.Path(dir_okay=False, path_type=Path), default=None, help="hdl: write an FST (cocotb)."
         ),
-        click.option(
-            "--hdl-build",
-            type=click.Path(file_okay=False, path_type=Path),
-            default=Path("build/hil"),
-            show_default=True,
-            help="hdl backend under cocotb: the folder of build folders, one per parametrisation.",
-        ),
+        HDL_BUILD,
     )(command)
 
 
@@ -482,30 +505,100 @@ def main():
     """famnn: Fuzzy ARTMAP navigation, from the float model to the FPGA."""
 
 
+HDL_TRAINING = ("hdl_sim", "parallel", "capacity", "hdl_build")
+
+
 @main.command()
 @OUT
 @seed_option("Seed of the training sets.")
 @N_TEST
 @click.option("--figures/--no-figures", default=True, show_default=True)
 @WORLD
-def train(out: Path, seed: int, n_test: int, figures: bool, world: dict):
+@backend_option(
+    "fixed",
+    "hdl",
+    default="fixed",
+    help="Who learns the integer 'trained' model: IntSFAM (fixed), or the simulated hardware learner (hdl).",
+)
+@HDL_SIM
+@parallel_option(default="1", help="hdl: categories the learner compares per clock (an integer, or 'all').")
+@CAPACITY
+@HDL_BUILD
+def train(out: Path, seed: int, n_test: int, figures: bool, world: dict, backend: str, **hdl):
     """Train FAMNN1, FAMNN2 and NN3 as in Section 4.1 and write DIR/model.json.
 
     The world parameters (sensor range, normalisation...) are saved with the
     model: 'famnn run' uses them, under each scenario's own [params].
+
+    With --backend hdl the integer 'trained' model is learnt by streaming the quantised training
+    sets through the simulated hardware learner (docs/learning-hw.md) and reading its memories
+    back; it must equal IntSFAM's, bit for bit.
     """
     from famnn.sim.studies.evaluate import train_report, train_table  # see the note at the top
 
+    ctx = click.get_current_context()
+    if backend != "hdl":
+        for name in HDL_TRAINING:
+            if ctx.get_parameter_source(name) != click.core.ParameterSource.DEFAULT:
+                flag = "--" + name.replace("_", "-")
+                raise click.UsageError(f"{flag} says how --backend hdl trains: use it with --backend hdl")
+    elif hdl["hdl_sim"] == "native":
+        raise click.UsageError(
+            "--hdl-sim native runs famnn_nav only; train on the learner with amaranth, verilator or icarus"
+        )
     model, data = training.train(seed=seed, world_params=WorldParams(**world))
+    hw, same = None, True
+    if backend == "hdl":
+        hw, same = _train_on_hardware(model, data, **hdl)
     path = model.save(out)
     report = train_report(model, data, n_test=n_test, seed=seed, progress=True)
+    if hw is not None:
+        report["hdl_training"] = hw
     _write_json(out / "train_report.json", report)
     if figures:
         from famnn.sim.studies.plots import plot_model  # see the note at the top
 
         plot_model(model, out)
     click.echo(train_table(report))
+    if hw is not None:
+        click.echo(_hdl_training_line(hw))
     click.echo(f"model: {path}")
+    if not same:
+        raise click.ClickException(
+            f"the hardware learner's integer model differs from IntSFAM's (written to {path} for inspection): "
+            "the learner and the model disagree"
+        )
+
+
+def _train_on_hardware(model, data, *, hdl_sim, parallel, capacity, hdl_build) -> tuple[dict, bool]:
+    """Replace ``model.fixed["trained"]`` by the one the simulated learner learns: (report, equal to IntSFAM's)."""
+    from famnn.hw.learning import train_fixed_on_hardware  # see the note at the top
+
+    t = time.perf_counter()
+    with user_errors(usage=ValueError, failure=RuntimeError):  # a simulator that is missing, a memory too small
+        fixed, hw = train_fixed_on_hardware(
+            model, data, simulator=hdl_sim, parallel=parallel, capacity=capacity, root=hdl_build, progress=True
+        )
+    hw["wall_seconds"] = time.perf_counter() - t
+    hw["equal_to_fixed"] = same = fixed.to_dict() == model.fixed["trained"].to_dict()
+    model.fixed = {**model.fixed, "trained": fixed}
+    model.meta = {
+        **model.meta,
+        "hdl_training": {k: hw[k] for k in ("simulator", "parallel", "capacity")},
+    }
+    return hw, same
+
+
+def _hdl_training_line(hw: dict) -> str:
+    parts = [
+        f"{c} {r['samples']} samples -> {r['categories']} categories in {r['cycles_total']} cycles"
+        for c, r in hw["classifiers"].items()
+    ]
+    return (
+        f"hdl training on {hw['simulator']} (P={hw['parallel']}): {', '.join(parts)}; "
+        f"{hw['wall_seconds']:.1f} s wall ({hw['open_seconds']:.1f} s to build and start); "
+        f"equal to IntSFAM's: {'yes' if hw['equal_to_fixed'] else 'NO'}"
+    )
 
 
 @main.command()
@@ -599,13 +692,28 @@ def compare(scenario: str, model_dir: Path, out: Path, seed: int, bits, source: 
 @OUT
 @count_option("--n", 200, help="Number of random worlds.")
 @seed_option("Seed of the random worlds.")
+@backend_option(
+    "float",
+    "fixed",
+    "hdl",
+    default="float",
+    help="FAMNN's backend; hdl runs every world in one batch on the native harness (--hdl-sim native).",
+)
+@hdl_options
 @cluster_options
-def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, cluster):
+def bench_worlds_cmd(model_dir: Path, out: Path, n: int, seed: int, backend: str, hdl, cluster):
     """Run FAMNN and a potential-field baseline on N seeded random worlds."""
     from famnn.sim.studies.evaluate import bench_worlds, bench_worlds_table  # see the note at the top
     from famnn.sim.studies.plots import plot_bench
 
-    report = bench_worlds(TrainedModel.load(model_dir), n=n, seed=seed, cluster=cluster)
+    hdl.check(backend)
+    if backend == "hdl" and hdl.simulator != "native":
+        raise click.UsageError(
+            f"bench-worlds runs the hdl backend as one batch of worlds on --hdl-sim native, not {hdl.simulator}"
+        )
+    model = TrainedModel.load(model_dir)
+    with hdl.session(backend, model, bits=None, source="quantised") as session:
+        report = bench_worlds(model, n=n, seed=seed, cluster=cluster, backend=backend, hdl=session)
     _write_report(out, "bench_worlds", report, bench_worlds_table(report), plot=plot_bench)
 
 
@@ -806,22 +914,26 @@ def sweep_bits_cmd(
 def verilog_cmd(
     model_dir: Path, out: Path, parallel, bits, source: str, lfsr_seed: int, capacity, learn_mode: bool, lint: bool
 ):
-    """Write famnn_nav.v (with famnn_nav.json and .md describing ports and latency) into DIR."""
-    from famnn.hw.build import LINT_WAIVERS, generate  # see the note at the top
+    """Write famnn_nav.v and the IP core famnn_axi.v (each with a .json and .md describing ports, packing
+    and latency), and famnn_axi's register map (famnn_axi.h, registers.md, famnn_axi_regs.py) into DIR."""
+    from famnn.hw.build import LINT_WAIVERS, generate, generate_axi  # see the note at the top
     from famnn.hw.build import lint as run_lint
 
     fixed = training.fixed_model_for(TrainedModel.load(model_dir), spec=_spec(bits), source=source)
     with user_errors(usage=ValueError):  # a capacity below the model's categories
         d = generate(fixed, out, parallel=parallel, seed=lfsr_seed, capacity=capacity, learn=learn_mode)
+        a = generate_axi(fixed, out, parallel=parallel, seed=lfsr_seed, capacity=capacity)
     click.echo(
         f"famnn_nav: n={fixed.spec.n}, P={d['parallel']}, capacity {d['capacity']['famnn1']},"
         f"{d['capacity']['famnn2']}, latency {d['latency_cycles']} cycles, "
-        f"one decision every {d['interval_cycles']} cycle(s)"
+        f"one decision every {d['interval_cycles']} cycle(s); famnn_axi: s_axis "
+        f"{a['packing']['s_axis_tdata_bytes']} bytes, m_axis {a['packing']['m_axis_tdata_bytes']} bytes"
     )
     if lint:
-        r = run_lint(out / "famnn_nav.v")
-        if r.returncode != 0:
-            raise click.ClickException(f"Verilator lint failed on {out / 'famnn_nav.v'}:\n{r.stderr[-3000:]}")
+        for top in ("famnn_nav", "famnn_axi"):
+            r = run_lint(out / f"{top}.v", top=top)
+            if r.returncode != 0:
+                raise click.ClickException(f"Verilator lint failed on {out / f'{top}.v'}:\n{r.stderr[-3000:]}")
         click.echo(f"Verilator lint clean (waived by name: {', '.join(LINT_WAIVERS)})")
     click.echo(f"outputs: {out}")
 
@@ -837,6 +949,32 @@ def synth_cmd(directory: Path, family: str):
         synth(directory, family=family)
     click.echo((directory / "synth_report.txt").read_text().strip())
     click.echo(f"report: {directory / 'synth_report.json'}")
+
+
+@main.command("timing")
+@click.argument("directory", type=click.Path(file_okay=False, path_type=Path))
+@click.option(
+    "--seeds",
+    type=CommaSeparated(Positive()),
+    default="1,2,3",
+    show_default=True,
+    help="nextpnr placement seeds, comma-separated; the report gives the worst.",
+)
+@click.option("--freq", type=click.FloatRange(min=1), default=100.0, show_default=True, help="Goal, MHz.")
+def timing_cmd(directory: Path, seeds: tuple, freq: float):
+    """Place and route DIR/famnn_nav.v on a Lattice ECP5 (LFE5U-85F-6) with nextpnr; write timing_report.json.
+
+    A cross-check of the register-to-register paths by a real place-and-route tool, not Xilinx sign-off
+    (docs/hardware.md). About 1 to 10 CPU-minutes per seed, depending on P.
+    """
+
+    from famnn.hw.timing import timing  # see the note at the top
+
+    with user_errors(failure=(FileNotFoundError, RuntimeError)):
+        with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
+            timing(directory, seeds=seeds, freq_mhz=freq, progress=lambda run: bar.update(1))
+    click.echo((directory / "timing_report.txt").read_text().strip())
+    click.echo(f"report: {directory / 'timing_report.json'}")
 
 
 @main.command("sweep-hw")

@@ -231,7 +231,10 @@ def test_reset_in_the_middle_of_learning(fixed, sets):
 
     async def tb(ctx):
         ctx.set(dut.lo.ready, 1)
-        await drive(ctx, dut, cmds[:cut], itertools.repeat(False))  # the last is in flight
+        # Every command answered but the last, which is in flight (a reset also drops what the
+        # input's skid buffer holds, so only one command is left unanswered).
+        await collect_after(ctx, dut, cmds[: cut - 1])
+        await drive(ctx, dut, cmds[cut - 1 : cut], itertools.repeat(False))
         await ctx.tick().repeat(5)
         ctx.set(rst, 1)
         await ctx.tick()

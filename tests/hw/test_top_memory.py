@@ -146,9 +146,14 @@ def test_a_write_during_inference_takes_effect_between_decisions(fixed, nav_code
                 cycle += 1
             ctx.set(dut.wr.payload, {"net": net, "target": target, "addr": 0, "data": data})
             ctx.set(dut.wr.valid, 1)
+            first = True
             while True:
                 ready, i_ready = ctx.get(dut.wr.ready), ctx.get(dut.i.ready)
-                assert not i_ready  # no input is taken while a write waits
+                # From the cycle after the request on, no input is taken while the write waits;
+                # in the request's first cycle the input may still take one (before the write).
+                assert first or not i_ready
+                assert not (first and ready)  # the write waits for the core to be quiet
+                first = False
                 await ctx.tick()
                 cycle += 1
                 if ready:
