@@ -37,16 +37,21 @@ from pathlib import Path
 
 import numpy as np
 from amaranth import Signal
+from amaranth.lib import wiring
 from amaranth.sim import Simulator
 
 from famnn.hw import cosim
+from famnn.hw.learning import HardwareLearner
 from famnn.hw.native import NativeNav, build_native
 from famnn.hw.reference import RowCodec
+from famnn.hw.sfam import Target
 from famnn.hw.streams import CLOCK_PERIOD_S, payloads, transfer
 from famnn.hw.top import FamnnNav
 from famnn.model.controller import Decision
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import fixed_decision
+from famnn.model.learning import CLASSIFIERS
+from famnn.model.memory import layouts
 from famnn.sim.batch import BatchWorld
 from famnn.sim.run import first_vehicle_lfsr_states
 
@@ -58,6 +63,8 @@ class HilSession:
     """The common part: statistics and the context-manager protocol."""
 
     simulator = "?"
+    # Whether :meth:`learner` gives a learner whose learning the session's decisions follow.
+    can_learn = False
 
     def __init__(self, fixed, parallel):
         self.fixed, self.parallel = fixed, parallel
@@ -86,6 +93,13 @@ class HilSession:
         controllers, so that the world layer never imports the hardware.
         """
         return [HdlController(self, lfsr_seed=s, vehicle=k) for k, s in enumerate(lfsr_seeds)]
+
+    def learner(self, *, capacity=None):
+        """The learner of a run that learns on this session (``famnn run --backend hdl --learn``)."""
+        raise ValueError(
+            f"the hdl backend learns on --hdl-sim amaranth only (its famnn_nav's memories are written "
+            f"through the host port as the hardware learner learns), not on {self.simulator}"
+        )
 
     def stats(self) -> dict:
         s = self.seconds or float("nan")
@@ -116,10 +130,20 @@ class AmaranthHil(HilSession):
     """
 
     simulator = "amaranth"
+    can_learn = True
 
-    def __init__(self, fixed, *, parallel="all", vcd=None):
+    def __init__(self, fixed, *, parallel="all", vcd=None, capacity=None):
         super().__init__(fixed, parallel)
-        self.dut = dut = FamnnNav(fixed=fixed, parallel=parallel)
+        self._vcd = vcd
+        self._sim = None
+        self._stack = ExitStack()
+        self.dut = FamnnNav(fixed=fixed, parallel=parallel, capacity=capacity)
+
+    def _start(self):
+        """The simulator of :attr:`dut` (and its VCD writer), made on the first request."""
+        if self._sim is not None:
+            return
+        dut = self.dut
         self.world_step = Signal(32, name="world_step")
         self.vehicle = Signal(16, name="vehicle")
         self._fields = self.codec.signals(dut.o.payload)
@@ -128,7 +152,7 @@ class AmaranthHil(HilSession):
         self._sim = Simulator(dut)
         self._sim.add_clock(CLOCK_PERIOD_S)
         self._sim.add_testbench(self._testbench, background=True)
-        self._stack = ExitStack()
+        vcd = self._vcd
         if vcd is not None:
             vcd = Path(vcd)
             vcd.parent.mkdir(parents=True, exist_ok=True)
@@ -142,8 +166,39 @@ class AmaranthHil(HilSession):
                 dut.o.ready,
                 dut.o.payload,
                 dut.lfsr.state,
+                dut.wr.valid,
+                dut.wr.ready,
+                dut.wr.payload,
             ]
             self._stack.enter_context(self._sim.write_vcd(str(vcd), str(vcd.with_suffix(".gtkw")), traces=traces))
+
+    def learner(self, *, capacity=None) -> NavLearner:
+        """A :class:`NavLearner` that writes what it learns into this session's famnn_nav.
+
+        famnn_nav is made again at the learner's capacity if it differs (before any decision)."""
+        lr = NavLearner(self, capacity=capacity)
+        want = tuple(lr.capacity[c] for c in CLASSIFIERS)
+        if want != self.dut.capacity:
+            if self._sim is not None:
+                lr.close()
+                raise ValueError(
+                    f"the hdl session has run famnn_nav with capacity {self.dut.capacity}: ask for its learner "
+                    f"(capacity {want}) before the first decision"
+                )
+            for obj in (self.dut, *vars(self.dut).values()):  # never elaborated: replaced
+                if isinstance(obj, wiring.Component):
+                    obj._MustUse__silence = True
+            self.dut = FamnnNav(fixed=self.fixed, parallel=self.parallel, capacity=want)
+        return lr
+
+    def host_write(self, words) -> int:
+        """Write ``(net, target, addr, data)`` words through famnn_nav's host port; the cycles it took."""
+        self._start()
+        self._request = ("write", list(words))
+        while self._answer is None:
+            self._sim.advance()
+        answer, self._answer = self._answer, None
+        return answer
 
     async def _testbench(self, ctx):
         dut = self.dut
@@ -151,8 +206,22 @@ class AmaranthHil(HilSession):
             if self._request is None:
                 await ctx.tick()
                 continue
-            XT, XO, state, step, vehicle = self._request
-            self._request = None
+            request, self._request = self._request, None
+            if request[0] == "write":
+                cycles = 0
+                for net, target, addr, data in request[1]:
+                    ctx.set(dut.wr.payload, {"net": net, "target": target, "addr": addr, "data": data})
+                    ctx.set(dut.wr.valid, 1)
+                    while True:
+                        ready = ctx.get(dut.wr.ready)  # the write is taken on this edge
+                        await ctx.tick()
+                        cycles += 1
+                        if ready:
+                            break
+                    ctx.set(dut.wr.valid, 0)
+                self._answer = cycles
+                continue
+            _, XT, XO, state, step, vehicle = request
             ctx.set(self.world_step, step)
             ctx.set(self.vehicle, vehicle)
             ctx.set(dut.lfsr.state, state)
@@ -160,7 +229,8 @@ class AmaranthHil(HilSession):
             self._answer = (np.array(out.rows, dtype=np.int64), int(ctx.get(dut.lfsr.state)), out.cycles)
 
     def _decide(self, XT, XO, state, step, vehicle):
-        self._request = (XT, XO, state, step, vehicle)
+        self._start()
+        self._request = ("decide", XT, XO, state, step, vehicle)
         while self._answer is None:
             self._sim.advance()
         answer, self._answer = self._answer, None
@@ -358,6 +428,49 @@ class HdlBatchController:
         self.states.state[idx] = new
         spec = self.session.fixed.spec
         return fixed_decision(self.session.codec.decision(rows), spec, xt_q=xt_q, xo_q=xo_q, cycles=cycles)
+
+
+class NavLearner(HardwareLearner):
+    """The hardware learner of a run that learns on an :class:`AmaranthHil` session.
+
+    A :class:`~famnn.hw.learning.HardwareLearner` (one simulated SFAMLearner per classifier, booted
+    with the session's model) that, after each sample it learns, writes the category that learnt
+    it into the session's famnn_nav through its host port: the word (weights and norm, as the
+    learner stored it and the read-back checked), the label and the committed count. So the
+    decisions of the session's controllers are those of the learnt model from the next decision
+    on, as the fixed backend's are of :class:`~famnn.model.learning.FixedLearner`'s.
+    A refused sample writes nothing. The host writes wait for a quiet famnn_nav
+    (:class:`~famnn.hw.top.FamnnNav`, "Host accesses"), which it is between two decisions.
+    """
+
+    def __init__(self, session: AmaranthHil, *, capacity=None):
+        super().__init__(session.fixed, capacity=capacity, simulator="amaranth")
+        self.session = session
+        self._layouts = layouts(session.fixed.spec, capacity=self.capacity)
+        self.host_writes = 0
+        self.host_cycles = 0
+
+    def learn(self, classifier: str, x, label: int):
+        r = super().learn(classifier, x, label)
+        if not r.refused:
+            net, J = getattr(self.fixed, classifier), r.category
+            w = net.weights_[J]
+            word = self._layouts[f"{classifier}.w"].pack(
+                **{f"w{i}": int(v) for i, v in enumerate(w)}, norm=int(w.sum())
+            )
+            lab = self._layouts[f"{classifier}.label"].pack(label=int(net.labels_[J]))
+            k = CLASSIFIERS.index(classifier)
+            words = [(k, Target.W, J, word), (k, Target.LABEL, J, lab), (k, Target.COUNT, 0, r.committed)]
+            self.host_cycles += self.session.host_write(words)
+            self.host_writes += len(words)
+        return r
+
+    def stats(self) -> dict:
+        return super().stats() | {"famnn_nav_host": {"writes": self.host_writes, "cycles": self.host_cycles}}
+
+
+# The session class of each simulator (open_session's choice).
+SESSIONS = {"amaranth": AmaranthHil, "verilator": CocotbHil, "icarus": CocotbHil, "native": NativeHil}
 
 
 def open_session(fixed, *, simulator="amaranth", parallel="all", vcd=None, fst=None, root="build/hil") -> HilSession:

@@ -387,10 +387,11 @@ class HdlOptions:
             raise click.UsageError("--vcd and --fst record the simulated hardware: use them with --backend hdl")
 
     def can_learn(self) -> bool:
-        """Whether the hardware session has a learner (``HilSession.learner``, issue 13): asked before one opens."""
-        from famnn.hw.hil import HilSession  # see the note at the top
+        """Whether the hardware session of :attr:`simulator` has a learner (``HilSession.can_learn``,
+        issue 13): asked before one opens."""
+        from famnn.hw.hil import SESSIONS  # see the note at the top
 
-        return callable(getattr(HilSession, "learner", None))
+        return SESSIONS[self.simulator].can_learn
 
     def session(self, backend: str, model, *, bits, source: str):
         """The hardware session of the hdl backend (a null context for the other backends)."""

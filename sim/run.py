@@ -145,8 +145,9 @@ def _controllers(model, fixed, *, n, seed, backend, noise, spec, source):
 
 SHARES = ("fleet", "vehicle")
 HDL_CANNOT_LEARN = (
-    "the hdl backend cannot learn yet: its hardware session has no learner (HilSession.learner, "
-    "issue 13); learn with --backend float or fixed"
+    "the hdl backend learns on --hdl-sim amaranth only: there the hardware learner writes what it learns "
+    "into famnn_nav's memories through the host port (HilSession.learner, issue 13); learn with "
+    "--hdl-sim amaranth, or with --backend float or fixed"
 )
 
 
@@ -218,7 +219,7 @@ def make_learners(
     ``fixed_source``; hdl: the hardware session's ``hdl.learner(capacity=...)``. The model given
     is never changed.
     """
-    options.check(backend, hdl_can_learn=callable(getattr(hdl, "learner", None)))
+    options.check(backend, hdl_can_learn=bool(getattr(hdl, "can_learn", False)))
     if backend == "hdl":
         if hdl is None:
             raise ValueError("the hdl backend needs an open hardware session (famnn.hw.hil.open_session)")

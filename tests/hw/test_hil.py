@@ -2,6 +2,7 @@
 
 import json
 import re
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -10,10 +11,11 @@ from click.testing import CliRunner
 
 from famnn.hw import cosim
 from famnn.hw.hil import AmaranthHil, CocotbHil, open_session
+from famnn.hw.reference import expected_rows
 from famnn.model.faults import flip_bits
 from famnn.sim import scenario as SC
 from famnn.sim.cli import main
-from famnn.sim.run import make_controllers, run_world
+from famnn.sim.run import HDL_CANNOT_LEARN, LearnOptions, learning_run, make_controllers, run_world, trace_csv
 from famnn.sim.studies.compare import compare_scenario
 
 SCENARIOS = ("static", "vehicles", "oscillating", "complex")
@@ -164,3 +166,57 @@ def test_unavailable_simulator_is_a_clear_error(model_dir, tmp_path, monkeypatch
     )
     assert r.exit_code != 0 and "Icarus Verilog is not installed" in r.output, r.output
     assert np.all([not (tmp_path / f).exists() for f in ("trace.csv", "summary.json")])
+
+
+# -- famnn run --learn on the hdl backend (issue 13, item 4) -----------------------------------------
+
+
+def learning_trace(model, fixed, name, backend, *, capacity=None, codes=None):
+    """A run of ``name`` that learns on every input: (trace, learning summary, learnt model, learner,
+    and on hdl the session's decisions on ``codes`` after the run)."""
+    sc = SC.load(name, base=model.world_params())
+    session = AmaranthHil(fixed, parallel=4) if backend == "hdl" else nullcontext()
+    with session as s:
+        options = LearnOptions(capacity=capacity)
+        ctrls, learning = learning_run(model, n=sc.n_vehicles, seed=0, backend=backend, options=options, hdl=s)
+        result = run_world(sc.world(ctrls), learning=learning)
+        (lr,) = learning.models
+        after = s.decide(*codes, 0xACE1)[0] if backend == "hdl" else None
+        return trace_csv(result.rows), learning.summary(), lr.state().to_dict(), lr, after
+
+
+@pytest.mark.parametrize(
+    ("name", "capacity"), [("static", (12, 40)), pytest.param("vehicles", None, marks=pytest.mark.slow)]
+)
+def test_a_learning_run_on_the_hdl_backend_has_the_fixed_backends_trace(model, fixed, nav_codes, name, capacity):
+    """The hardware learner learns each sample and writes the category into famnn_nav's memories through
+    the host port; famnn_nav decides with them. The trace (decisions, learning columns, categories), the
+    learning summary and the learnt model equal the fixed backend's; the learning changed the model, and
+    after the run famnn_nav decides as the learnt model does."""
+    XT, XO = nav_codes[0][:200], nav_codes[1][:200]
+    f = learning_trace(model, fixed, name, "fixed", capacity=capacity)
+    h = learning_trace(model, fixed, name, "hdl", capacity=capacity, codes=(XT, XO))
+    assert h[0] == f[0]
+    assert h[1:3] == f[1:3]
+    summary, lr, after = h[1], h[3], h[4]
+    assert summary["famnn1"]["presented"] > 0 and summary["famnn1"]["created"] + summary["famnn2"]["created"] > 0
+    assert lr.session.dut.capacity == (tuple(capacity) if capacity else (16, 64))
+    assert lr.stats()["famnn_nav_host"]["writes"] > 0
+    learnt = lr.state()
+    assert learnt.to_dict() != fixed.to_dict()
+    np.testing.assert_array_equal(after, expected_rows(learnt, XT, XO, 0xACE1))
+
+
+def test_cli_run_learns_on_the_hdl_backend_as_on_the_fixed_one(model_dir, tmp_path):
+    cli = CliRunner()
+    out = {}
+    for backend in ("fixed", "hdl"):
+        args = ["run", "static", "--model", str(model_dir), "--out", str(tmp_path / backend), "--backend", backend]
+        r = cli.invoke(main, [*args, "--learn"])
+        assert r.exit_code == 0, r.output
+        out[backend] = (tmp_path / backend / "trace.csv").read_text()
+    assert out["hdl"] == out["fixed"]
+    learnt = [json.loads((tmp_path / b / "model.json").read_text())["payload"]["fixed"] for b in ("fixed", "hdl")]
+    assert learnt[0] == learnt[1]
+    r = cli.invoke(main, [*args, "--learn", "--hdl-sim", "verilator"])
+    assert r.exit_code == 2 and r.output.endswith(f"Error: {HDL_CANNOT_LEARN}\n")
