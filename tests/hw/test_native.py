@@ -72,7 +72,8 @@ def test_the_wrapper_refuses_a_top_without_exactly_one_observation_stream(desc):
         native.streams(none)
     assert str(e.value) == (
         "famnn_nav must have one observation (xt[0]...) stream, not 0: [] among its ports "
-        "['o__payload', 'o__ready', 'o__valid']"
+        "['count_o', 'count_t', 'o__payload', 'o__ready', 'o__valid', 'rd__payload', 'rd__ready', 'rd__valid', "
+        "'rdata__payload', 'rdata__ready', 'rdata__valid', 'wr__payload', 'wr__ready', 'wr__valid']"
     )
     two = copy.deepcopy(desc)
     two["ports"].update({k.replace("i__", "j__"): p for k, p in desc["ports"].items() if k.startswith("i__")})

@@ -257,7 +257,9 @@ def test_timing_wrapper_registers_every_port(fixed, tmp_path):
     assert "famnn_nav dut (.clk(clk), .rst(rst_q)" in text
     for name in d["ports"]:
         assert f".{name}({name}_q)" in text or f".{name}({name}_d)" in text, name
-    assert text.count("input wire") + text.count("output wire") == 9  # clk, rst, si, load, so, 2 valid, 2 ready
+    # clk, rst, si, load, so, and a valid and a ready for each of the five streams (i, o, and the host
+    # port's wr, rd, rdata)
+    assert text.count("input wire") + text.count("output wire") == 5 + 2 * 5
 
 
 @pytest.mark.slow
