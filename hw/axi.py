@@ -171,6 +171,8 @@ class FamnnAxi(wiring.Component):
     parallel : int or "all"
     seed : int
         The LFSR seed of a reset until SEED is written.
+    capacity : (int, int), optional
+        famnn_nav's classifier capacities (default 16, 64).
     freq_hz : int
         The ``FREQ_HZ`` of the interface attributes.
 
@@ -179,11 +181,18 @@ class FamnnAxi(wiring.Component):
     """
 
     def __init__(
-        self, *, fixed: FixedModel, regmap: RegMap, parallel="all", seed: int = 0xACE1, freq_hz: int = 100_000_000
+        self,
+        *,
+        fixed: FixedModel,
+        regmap: RegMap,
+        parallel="all",
+        seed: int = 0xACE1,
+        capacity=None,
+        freq_hz: int = 100_000_000,
     ):
         if not isinstance(regmap, RegMap):
             raise TypeError(f"FamnnAxi regmap must be a RegMap, not {regmap!r}")
-        self.nav = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, user_width=1, seed_port=True)
+        self.nav = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, user_width=1, seed_port=True)
         self.fixed, self.regmap, self.parallel, self.seed = fixed, regmap, parallel, self.nav.seed
         self.packing = AxiPacking(fixed.spec)
         self._axil = AXI4LiteSignature(addr_width=ADDR_WIDTH, data_width=32)
@@ -258,6 +267,8 @@ class FamnnAxi(wiring.Component):
             self.s_axis_tready.eq(nav.i.ready),
             nav.lfsr_seed.eq(hw.seed_seed),
         ]
+        # famnn_nav's host port is held idle: the memory window (0x800-0xFFF) is reserved.
+        m.d.comb += [nav.wr.valid.eq(0), nav.rd.valid.eq(0), nav.rdata.ready.eq(0)]
 
         # The core -> m_axis: the output register's bits, re-packed into bytes.
         o = nav.o.payload

@@ -173,6 +173,14 @@ class FamnnNavTB(ClockedTB):
         self.monitor = StreamMonitor(dut.clk, dut.o__valid, dut.o__ready, dut.o__payload, self.ocodec)
         self.clock = None
 
+    async def start(self):
+        """Hold the host port idle (a simulator such as Icarus leaves an undriven input at z), then
+        start the clock and reset the design."""
+        for name in ("wr__valid", "wr__payload", "rd__valid", "rd__payload", "rdata__ready"):
+            if hasattr(self.dut, name):
+                getattr(self.dut, name).value = 0
+        await super().start()
+
     @property
     def cycle(self) -> int:
         return sim_cycle()

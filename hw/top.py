@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 from amaranth import Cat, Const, Module, Mux, Signal, unsigned
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.fifo import SyncFIFO
 from amaranth.lib.wiring import In, Out
 
+from famnn.hw.learner import SFAMLearner
 from famnn.hw.lfsr import NoiseLFSR
 from famnn.hw.nn3 import NN3
 from famnn.hw.pipeline import OutputRegister, Pipeline, SkidBuffer, parallel_lanes
-from famnn.hw.sfam import FAMNNClassifier, input_layout
+from famnn.hw.sfam import FAMNNClassifier, Target, host_layouts, input_layout
+from famnn.model import memory
 from famnn.model.core import lfsr as L
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
@@ -20,6 +23,40 @@ from famnn.model.fixed import FixedModel
 
 # FAMNN2's side-band tag: the two gating bits of its input (docs/hardware.md).
 GATE_WIDTH = 2
+
+# The classifiers' capacities when none is given: famnn.model.memory's (FAMNN1, FAMNN2).
+DEFAULT_CAPACITY = (memory.DEFAULT_CAPACITY["famnn1"], memory.DEFAULT_CAPACITY["famnn2"])
+
+
+def check_capacity(capacity, fixed: FixedModel, *, owner: str = "FamnnNav") -> tuple[int, int]:
+    """``(C1, C2)`` from a ``capacity`` argument: two integers, each at least its classifier's
+    trained categories (None: :data:`DEFAULT_CAPACITY`, raised to the trained count if below)."""
+    trained = (fixed.famnn1.n_categories, fixed.famnn2.n_categories)
+    if capacity is None:
+        return tuple(max(c, t) for c, t in zip(DEFAULT_CAPACITY, trained))
+    message = f"{owner} capacity must be two positive integers (FAMNN1, FAMNN2), not {capacity!r}"
+    if not isinstance(capacity, (tuple, list)) or len(capacity) != 2:
+        raise TypeError(message)
+    for c in capacity:
+        if isinstance(c, bool) or not isinstance(c, numbers.Integral):
+            raise TypeError(message)
+    for name, c, t in zip(("famnn1", "famnn2"), capacity, trained):
+        if c < max(t, 1):
+            raise ValueError(f"{owner} capacity of {name} must be at least its {t} trained categories, not {c}")
+    return int(capacity[0]), int(capacity[1])
+
+
+def host_write_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLayout:
+    """famnn_nav's host write: ``{net, target, addr, data}``; ``net`` 0 is FAMNN1, 1 is FAMNN2,
+    the rest is SFAMLearner's and FAMNNClassifier's write, as wide as the wider classifier's."""
+    wr, _ = host_layouts(index_width=max(c1.index_width, c2.index_width), data_width=max(c1.data_width, c2.data_width))
+    return data.StructLayout({"net": 1, **wr.members})
+
+
+def host_read_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLayout:
+    """famnn_nav's host read request: ``{net, target, addr}``."""
+    _, rd = host_layouts(index_width=max(c1.index_width, c2.index_width), data_width=1)
+    return data.StructLayout({"net": 1, **rd.members})
 
 
 def _user(user_width: int) -> dict:
@@ -30,16 +67,24 @@ def _user(user_width: int) -> dict:
     return {"user": unsigned(user_width)} if user_width else {}
 
 
-def nav_input_layout(spec: FixedSpec, user_width: int = 0) -> data.StructLayout:
+def nav_input_layout(spec: FixedSpec, user_width: int = 0, *, learn: bool = False) -> data.StructLayout:
     """famnn_nav's input: the quantised X_T and X_O, and ``user_width`` side-band bits (none by
-    default) that come out unchanged with the decision (famnn_axi's ``tlast``)."""
-    return data.StructLayout(
-        {
-            "xt": data.ArrayLayout(unsigned(spec.n), spec.m),
-            "xo": data.ArrayLayout(unsigned(spec.n), spec.m),
-            **_user(user_width),
+    default) that come out unchanged with the decision (famnn_axi's ``tlast``); with ``learn``,
+    also ``learn_t``/``learn_o`` (FAMNN1 learns ``xt`` with label ``t_label``, FAMNN2 ``xo`` with
+    ``o_label``) and the labels. A command with neither learn bit is an inference."""
+    fields = {
+        "xt": data.ArrayLayout(unsigned(spec.n), spec.m),
+        "xo": data.ArrayLayout(unsigned(spec.n), spec.m),
+        **_user(user_width),
+    }
+    if learn:
+        fields |= {
+            "learn_t": 1,
+            "learn_o": 1,
+            "t_label": unsigned(S.N_TARGET_CLASSES.bit_length()),
+            "o_label": unsigned(S.N_OBSTACLE_CLASSES.bit_length()),
         }
-    )
+    return data.StructLayout(fields)
 
 
 def nav_output_layout(spec: FixedSpec, user_width: int = 0) -> data.StructLayout:
@@ -111,11 +156,18 @@ class FamnnNav(wiring.Component):
     Parameters
     ----------
     fixed : FixedModel
-        Weights, labels, thresholds and the spec.
+        The weights, labels, thresholds and the spec the core boots with.
     parallel : int or "all"
-        Categories compared per clock in each classifier (capped at its category count).
+        Categories compared per clock in each classifier (capped at its capacity).
     seed : int
         The LFSR's reset state (1..65535).
+    capacity : (int, int), optional
+        ``(C1, C2)``, the categories FAMNN1's and FAMNN2's memories hold, each at least its
+        trained categories; default :data:`DEFAULT_CAPACITY` (16, 64).
+    learn : bool
+        The learn-mode top: learn commands on ``i``, an :class:`~famnn.hw.learner.SFAMLearner`
+        per classifier owning its memories, results on ``lo`` (needs two blocks or more per
+        classifier, so not ``parallel="all"``).
     user_width : int
         Side-band bits of each input, returned with its decision (default 0: no ``user`` field).
     seed_port : bool
@@ -124,21 +176,51 @@ class FamnnNav(wiring.Component):
 
     Ports
     -----
-    i : In(stream.Signature(nav_input_layout)) - ``{xt: 5 x n, xo: 5 x n[, user]}``
+    i : In(stream.Signature(nav_input_layout)) - ``{xt: 5 x n, xo: 5 x n[, user][, learn_t,
+        learn_o, t_label, o_label]}``
     o : Out(stream.Signature(nav_output_layout)) - ``{action, t_class, o_class, stop,
         unfamiliar_t, unfamiliar_o, a: 5 x activation_width, noise: 5 x noise_width[, user]}``
+    wr : In(stream.Signature(host_write_layout)) - ``{net, target: Target, addr, data}``: a host
+        write of a raw memory word of FAMNN1 (``net = 0``) or FAMNN2 (``net = 1``)
+    rd : In(stream.Signature(host_read_layout)) - ``{net, target, addr}``: a host read request
+    rdata : Out(stream.Signature(data)) - the word read
+    count_t, count_o : Out - FAMNN1's and FAMNN2's committed categories
+    lo : Out(stream) ``{t, o}`` - the learners' results of a learn command (``learn`` only)
+    refused_t, refused_o : Out(32) - the learners' refused samples (``learn`` only)
     lfsr_seed : In(16) - the LFSR's reset state (only with ``seed_port``)
 
     ``noise`` is ``N_int = v + 1``. The LFSR advances once per decision, when both
     classifiers' results are joined.
 
+    Host accesses
+    -------------
+    ``target`` and the words are those of :class:`famnn.hw.learner.SFAMLearner`'s host port
+    (:class:`~famnn.hw.sfam.Target`, :mod:`famnn.model.memory`). An access takes effect between
+    decisions, at ``i``: every input ``i`` accepted before the cycle the access is taken is
+    decided (or learnt) with the old contents, every input after it with the new. To keep that
+    order the access waits for a *quiet* core:
+
+    * a request (``wr.valid`` or ``rd.valid``) closes ``i`` from the next cycle on (``host_hold``,
+      a register: ``i.ready`` is the skid buffer's register and'ed with it);
+    * the access is taken once the skid buffer is empty (what it held has been admitted, on
+      credit as ever), neither classifier holds an input (every input it took has reached its
+      output register, where the memories, the count and the threshold have all been read) and,
+      in learn mode, no learn command is running.
+
+    Decisions past the classifiers (the join, NN3, the FIFO, the output register) have read
+    everything they need and are not waited for, so back-pressure on ``o`` holds a host access
+    back only when the FIFO is full and an input is still waiting in the skid buffer. A host that
+    holds ``rd.valid`` high while leaving ``rdata`` untaken stalls the inputs.
+
     Structure
     ---------
     ``i`` -> :class:`~famnn.hw.pipeline.SkidBuffer` -> (credit gate) -> :class:`NavFork` ->
-    FAMNN1 and FAMNN2 (:class:`~famnn.hw.sfam.FAMNNClassifier`) -> the join (the earlier
-    classifier's result waits in a register for the later one) -> a stage of the classes, flags and
-    noise (:class:`~famnn.hw.lfsr.NoiseLFSR`) -> :class:`~famnn.hw.nn3.NN3`'s three stages -> a
-    FIFO of :attr:`credits` entries -> :class:`~famnn.hw.pipeline.OutputRegister` -> ``o``.
+    FAMNN1 and FAMNN2 (:class:`~famnn.hw.sfam.FAMNNClassifier`, weights and labels in
+    memories) -> the join (the earlier classifier's result waits in a register for the later
+    one) -> a stage of the classes, flags and noise (:class:`~famnn.hw.lfsr.NoiseLFSR`) ->
+    :class:`~famnn.hw.nn3.NN3`'s three stages -> a FIFO of :attr:`credits` entries ->
+    :class:`~famnn.hw.pipeline.OutputRegister` -> ``o``. In learn mode a learn command leaves
+    the skid buffer for the learners instead of the fork.
 
     Streams and stalls (issue 14)
     -----------------------------
@@ -147,12 +229,13 @@ class FamnnNav(wiring.Component):
     only while fewer than :attr:`credits` decisions are in flight or queued, so the FIFO always
     has room for what comes out. The credit flag is a register, ``i.ready`` is the skid buffer's
     register (and low while reset is high), and ``o.ready`` reaches only the output register, the
-    FIFO's read side and the credit counter: no port-to-port path is combinational.
+    FIFO's read side and the credit counter: no path from ``i`` or ``o`` to the other is
+    combinational.
 
     Timing
     ------
-    ``B1 = ceil(C1 / P1)``, ``B2 = ceil(C2 / P2)``. Both classifiers start together on
-    each accepted input and have the same pipeline depth ``D`` (the deeper one's), so
+    ``B1 = ceil(C1 / P1)``, ``B2 = ceil(C2 / P2)`` over the capacities. Both classifiers start
+    together on each accepted input and have the same pipeline depth ``D`` (the deeper one's), so
     they finish ``B2 - B1`` cycles apart.
 
     * latency: ``max(B1, B2) + D + 8`` cycles from the accepting cycle to the first cycle the
@@ -163,29 +246,98 @@ class FamnnNav(wiring.Component):
     """
 
     def __init__(
-        self, *, fixed: FixedModel, parallel="all", seed: int = 0xACE1, user_width: int = 0, seed_port: bool = False
+        self,
+        *,
+        fixed: FixedModel,
+        parallel="all",
+        seed: int = 0xACE1,
+        capacity=None,
+        learn: bool = False,
+        user_width: int = 0,
+        seed_port: bool = False,
     ):
-        C1, C2 = fixed.famnn1.n_categories, fixed.famnn2.n_categories
-        p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
-        p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
-        self.seed = L.check_seed(seed)
-        _user(user_width)
+        try:
+            C1, C2 = check_capacity(capacity, fixed)
+            if not isinstance(learn, bool):
+                raise TypeError(f"FamnnNav learn must be a bool, not {learn!r}")
+            p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
+            p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
+            if learn and min(math.ceil(C1 / p1), math.ceil(C2 / p2)) < 2:
+                raise ValueError(
+                    f"FamnnNav learn needs at least two blocks per classifier (parallel below the capacity "
+                    f"{C1}, {C2}), not parallel={parallel!r}"
+                )
+            self.seed = L.check_seed(seed)
+            _user(user_width)
+        except (TypeError, ValueError):
+            self._MustUse__silence = True  # refused: never to be elaborated
+            raise
         spec = fixed.spec
-        self.fixed, self.spec, self.parallel, self.user_width = fixed, spec, parallel, user_width
+        self.fixed, self.spec, self.parallel, self.capacity = fixed, spec, parallel, (C1, C2)
+        self.learn, self.user_width = learn, user_width
         depth = max(
             FAMNNClassifier.min_depth(p1, math.ceil(C1 / p1)), FAMNNClassifier.min_depth(p2, math.ceil(C2 / p2))
         )
+        self.l1 = self.l2 = None
+        if learn:
+            self.l1, self.l2 = (
+                SFAMLearner(
+                    spec=spec,
+                    capacity=C,
+                    n_classes=K,
+                    theta=net.theta,
+                    step=net.step,
+                    parallel=P,
+                    weights=net.weights_,
+                    labels=net.labels_,
+                    norms=getattr(net, "norms_", None),
+                )
+                for net, K, C, P in (
+                    (fixed.famnn1, S.N_TARGET_CLASSES, C1, p1),
+                    (fixed.famnn2, S.N_OBSTACLE_CLASSES, C2, p2),
+                )
+            )
         self.c1 = FAMNNClassifier(
-            spec=spec, net=fixed.famnn1, n_classes=S.N_TARGET_CLASSES, parallel=p1, tag_width=user_width, depth=depth
+            spec=spec,
+            net=fixed.famnn1,
+            n_classes=S.N_TARGET_CLASSES,
+            parallel=p1,
+            tag_width=user_width,
+            depth=depth,
+            capacity=C1,
+            host=not learn,
+            learner=self.l1,
         )
         self.c2 = FAMNNClassifier(
-            spec=spec, net=fixed.famnn2, n_classes=S.N_OBSTACLE_CLASSES, parallel=p2, tag_width=GATE_WIDTH, depth=depth
+            spec=spec,
+            net=fixed.famnn2,
+            n_classes=S.N_OBSTACLE_CLASSES,
+            parallel=p2,
+            tag_width=GATE_WIDTH,
+            depth=depth,
+            capacity=C2,
+            host=not learn,
+            learner=self.l2,
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)
         ports = {
-            "i": In(stream.Signature(nav_input_layout(spec, user_width))),
+            "i": In(stream.Signature(nav_input_layout(spec, user_width, learn=learn))),
             "o": Out(stream.Signature(nav_output_layout(spec, user_width))),
+        }
+        if learn:
+            l2_result = self.l2.o.payload.shape()
+            ports |= {
+                "lo": Out(stream.Signature(data.StructLayout({"t": self.l1.o.payload.shape(), "o": l2_result}))),
+                "refused_t": Out(32),
+                "refused_o": Out(32),
+            }
+        ports |= {
+            "wr": In(stream.Signature(host_write_layout(self.c1, self.c2))),
+            "rd": In(stream.Signature(host_read_layout(self.c1, self.c2))),
+            "rdata": Out(stream.Signature(unsigned(max(self.c1.data_width, self.c2.data_width)))),
+            "count_t": Out(self.c1.count.shape()),
+            "count_o": Out(self.c2.count.shape()),
         }
         if seed_port:
             ports["lfsr_seed"] = In(L.WIDTH, init=self.seed)
@@ -228,19 +380,33 @@ class FamnnNav(wiring.Component):
         width = out_layout.size
         m.submodules.queue = queue = SyncFIFO(width=width, depth=self.credits)
         m.submodules.result = result = OutputRegister(layout=out_layout)
-        wiring.connect(m, wiring.flipped(self.i), skid.i)
         wiring.connect(m, fork.famnn1, c1.i)
         wiring.connect(m, fork.famnn2, c2.i)
         wiring.connect(m, result.o, wiring.flipped(self.o))
 
+        # A host request closes the input from the next cycle on (a register: no path from the
+        # host port to i.ready is combinational); the access waits for a quiet core.
+        hold = Signal(name="host_hold")
+        m.d.sync += hold.eq(self.wr.valid | self.rd.valid)
+        m.d.comb += [
+            skid.i.payload.eq(self.i.payload),
+            skid.i.valid.eq(self.i.valid & ~hold),
+            self.i.ready.eq(skid.i.ready & ~hold),
+        ]
+
         # Credits: an input enters the fork only while a FIFO entry is sure to be free for it.
         credit = Signal(name="credit_q")  # 0 at reset
         count = Signal(range(self.credits + 1), name="in_flight")
-        m.d.comb += [
-            fork.i.payload.eq(skid.o.payload),
-            fork.i.valid.eq(skid.o.valid & credit),
-            skid.o.ready.eq(fork.i.ready & credit),
-        ]
+        sp = skid.o.payload
+        m.d.comb += [fork.i.payload.xt.eq(sp.xt), fork.i.payload.xo.eq(sp.xo)]
+        if self.user_width:
+            m.d.comb += fork.i.payload.user.eq(sp.user)
+        if not self.learn:
+            m.d.comb += [fork.i.valid.eq(skid.o.valid & credit), skid.o.ready.eq(fork.i.ready & credit)]
+            quiet = hold & ~skid.o.valid  # and, inside each classifier, no input in it
+            self._host(m, c1, c2, ok=quiet)
+        else:
+            self._learn(m, skid, fork, c1, c2, credit, hold)
         took = fork.i.valid & fork.i.ready
         gave = self.o.valid & self.o.ready
         nxt = Signal.like(count, name="in_flight_next")
@@ -321,3 +487,87 @@ class FamnnNav(wiring.Component):
             queue.r_en.eq(result.i.ready),
         ]
         return m
+
+    def _learn(self, m, skid, fork, c1, c2, credit, hold):
+        """Learn mode: a command with a learn bit leaves the skid buffer for the learners, once
+        neither classifier holds an input; an inference goes to the fork on credit."""
+        l1, l2 = self.l1, self.l2
+        m.submodules.learn1, m.submodules.learn2 = l1, l2  # after the classifiers, which read their memories
+        p = skid.o.payload
+        sw = self.spec.sum_width
+        # The classifiers' thresholds: copies of the learners', written with them by the host.
+        theta = [Signal(sw, init=c.net.theta, reset_less=True, name=f"theta{k + 1}") for k, c in enumerate((c1, c2))]
+        for c, lr, th in ((c1, l1, theta[0]), (c2, l2, theta[1])):
+            m.d.comb += [c.committed.eq(lr.count), c.threshold.eq(th)]
+        m.d.comb += [self.refused_t.eq(l1.refused), self.refused_o.eq(l2.refused)]
+        empty = ~c1.busy & ~c2.busy  # no input in a classifier reads the memories or the thresholds
+        learn = p.learn_t | p.learn_o
+        cmd = Signal(self.i.payload.shape())
+        need = Signal(2)  # the learners still to be given the command
+        got = Signal(2)  # the learners whose result has been taken
+        res = Signal(self.lo.payload.shape())
+        with m.FSM(name="learn_fsm") as fsm:
+            with m.State("IDLE"):
+                m.d.comb += [
+                    fork.i.valid.eq(skid.o.valid & ~learn & credit),
+                    skid.o.ready.eq(Mux(learn, empty, fork.i.ready & credit)),
+                ]
+                with m.If(skid.o.valid & learn & empty):
+                    m.d.sync += [cmd.eq(p), need.eq(Cat(p.learn_t, p.learn_o)), got.eq(~Cat(p.learn_t, p.learn_o))]
+                    m.d.sync += res.eq(0)
+                    m.next = "LEARN"
+            with m.State("LEARN"):
+                for k, (lr, x, label) in enumerate(((l1, cmd.xt, cmd.t_label), (l2, cmd.xo, cmd.o_label))):
+                    m.d.comb += [
+                        lr.i.valid.eq(need[k]),
+                        lr.i.payload.x.eq(x),
+                        lr.i.payload.label.eq(label),
+                        lr.i.payload.learn.eq(1),
+                        lr.o.ready.eq(~got[k]),
+                    ]
+                    with m.If(lr.i.valid & lr.i.ready):
+                        m.d.sync += need[k].eq(0)
+                    with m.If(lr.o.valid & ~got[k]):
+                        m.d.sync += [got[k].eq(1), (res.t if k == 0 else res.o).eq(lr.o.payload)]
+                with m.If(got.all()):
+                    m.next = "RESULT"
+            with m.State("RESULT"):
+                m.d.comb += [self.lo.valid.eq(1), self.lo.payload.eq(res)]
+                with m.If(self.lo.ready):
+                    m.next = "IDLE"
+        # The host waits for the commands taken before it: the skid buffer empty, no learn running.
+        quiet = hold & ~skid.o.valid & fsm.ongoing("IDLE") & empty
+        self._host(m, l1, l2, ok=quiet)
+        w = self.wr.payload
+        for k, th in enumerate(theta):
+            with m.If(self.wr.valid & self.wr.ready & (w.net == k) & (w.target == Target.THETA)):
+                m.d.sync += th.eq(w.data[:sw])
+
+    def _host(self, m, c1, c2, *, ok):
+        """Route the host port to the classifier (or learner) ``net`` names, when ``ok``; one read
+        outstanding at a time."""
+        m.d.comb += [self.count_t.eq(c1.count), self.count_o.eq(c2.count)]
+        w, r = self.wr.payload, self.rd.payload
+        busy = Signal(name="host_read_busy")  # a read was taken and its word not yet delivered on rdata
+        for k, c in enumerate((c1, c2)):
+            mine_w, mine_r = w.net == k, r.net == k
+            m.d.comb += [
+                c.wr.valid.eq(self.wr.valid & mine_w & ok),
+                c.wr.payload.target.eq(w.target),
+                c.wr.payload.addr.eq(w.addr),
+                c.wr.payload.data.eq(w.data),
+                c.rd.valid.eq(self.rd.valid & mine_r & ~busy & ok),
+                c.rd.payload.target.eq(r.target),
+                c.rd.payload.addr.eq(r.addr),
+                c.rdata.ready.eq(self.rdata.ready),
+            ]
+        m.d.comb += [
+            self.wr.ready.eq(Mux(w.net, c2.wr.ready, c1.wr.ready) & ok),
+            self.rd.ready.eq(Mux(r.net, c2.rd.ready, c1.rd.ready) & ~busy & ok),
+            self.rdata.valid.eq(c1.rdata.valid | c2.rdata.valid),
+            self.rdata.payload.eq(Mux(c2.rdata.valid, c2.rdata.payload, c1.rdata.payload)),
+        ]
+        with m.If(self.rd.valid & self.rd.ready):
+            m.d.sync += busy.eq(1)
+        with m.If(self.rdata.valid & self.rdata.ready):
+            m.d.sync += busy.eq(0)

@@ -71,10 +71,11 @@ def test_occupancy_counts_each_stage_of_the_classifier(net):
 @pytest.mark.parametrize("parallel", [1, "all"])
 def test_occupancy_of_famnn_nav_counts_through_the_later_classifier(fixed, parallel):
     dut = FamnnNav(fixed=fixed, parallel=parallel)
-    (terms,), lemmas = proofs_flow.occupancy(dut, Fragment.get(dut, None))
+    fragment = Fragment.get(dut, None)  # once: a memory takes its ports in its one elaboration
+    (terms,), lemmas = proofs_flow.occupancy(dut, fragment)
     late = dut.c1 if dut.c1.latency > dut.c2.latency else dut.c2
     late_terms, _ = proofs_flow.classifier_occupancy(
-        proofs_flow._sub(Fragment.get(dut, None), "famnn1" if late is dut.c1 else "famnn2"), late.blocks
+        proofs_flow._sub(fragment, "famnn1" if late is dut.c1 else "famnn2"), late.blocks
     )
     # the skid buffer's two registers, the later classifier's, j0..j3, the FIFO level, the output register
     assert len(terms) == 2 + len(late_terms) + dut.nn3.latency + 1 + 2

@@ -30,9 +30,9 @@ def test_a_small_sweep_measures_every_point(model_dir, tmp_path):
         assert r["matches_design"], r
         assert not r["seconds"]["synth_cached"]
     one, three = rows
-    # three lanes cost area and save cycles: the measured interval falls from 31 (FAMNN2's categories) to 11
+    # three lanes cost area and save cycles: the measured interval falls from 64 (FAMNN2's capacity) to 22
     assert three["LUT"] > one["LUT"]
-    assert one["cycles_streamed"] == 31 and three["cycles_streamed"] == 11
+    assert one["cycles_streamed"] == 64 and three["cycles_streamed"] == 22
     assert one["cycles_one_at_a_time"] > three["cycles_one_at_a_time"]
     assert all(r["pareto"] for r in rows)
     write_sweep(report, tmp_path)
