@@ -217,22 +217,24 @@ class FamnnAxi(wiring.Component):
         spec, pk = self.fixed.spec, self.packing
 
         # Clocks and resets: aresetn through one flip-flop resets the register block and the
-        # counters (sync); a second flip-flop, set by that reset or by CTRL.soft_reset, resets the
-        # core (core). Both flip-flops power up asserted.
-        m.domains.sync = cd_sync = ClockDomain("sync", local=True)
+        # counters (bus); a second flip-flop, set by that reset or by CTRL.soft_reset, resets the
+        # core (core). Both flip-flops power up asserted. The domains are local and none is named
+        # "sync", so famnn_axi can sit inside a design with its own (the proofs of hw/proofs.py).
+        m.domains.bus = cd_bus = ClockDomain("bus", local=True)
         m.domains.core = cd_core = ClockDomain("core", local=True)
         m.domains.por = ClockDomain("por", reset_less=True, local=True)
         rst_q = Signal(init=1, name="rst_q")
         core_rst_q = Signal(init=1, name="core_rst_q")
         m.d.comb += [
-            cd_sync.clk.eq(self.aclk),
+            cd_bus.clk.eq(self.aclk),
             cd_core.clk.eq(self.aclk),
             ClockSignal("por").eq(self.aclk),
-            cd_sync.rst.eq(rst_q),
+            cd_bus.rst.eq(rst_q),
             cd_core.rst.eq(core_rst_q),
         ]
 
-        m.submodules.regs = regs = AxiLiteRegisters(self.regmap, addr_width=ADDR_WIDTH)
+        regs = AxiLiteRegisters(self.regmap, addr_width=ADDR_WIDTH)
+        m.submodules.regs = DomainRenamer({"sync": "bus"})(regs)
         connect_flat(m, self, "s_axi", regs.bus)
         hw = regs.hw
         m.d.por += [rst_q.eq(~self.aresetn), core_rst_q.eq(rst_q | hw.ctrl_soft_reset)]
@@ -252,10 +254,18 @@ class FamnnAxi(wiring.Component):
         M = spec.m
         m.d.comb += [nav.i.payload.xt[k].eq(clamped[k]) for k in range(M)]
         m.d.comb += [nav.i.payload.xo[k].eq(clamped[M + k]) for k in range(M)]
+        # While aresetn is low, and until the core's own reset has taken effect, s_axis_tready and
+        # m_axis_tvalid are low (AXI4-Stream's reset rule, ARM IHI 0051B 2.8.2). The reset
+        # flip-flops reach the core two cycles after aresetn, so each stream is gated by the port
+        # itself (one LUT from aresetn to the two outputs) and by both reset flip-flops.
+        # Without the gate, a beat offered as aresetn fell was taken and then discarded by the
+        # reset, and after a one-cycle aresetn pulse m_axis_tvalid rose and fell without a
+        # handshake (the counterexamples of the famnn_axi stream contracts, hw/proofs.py).
+        live = self.aresetn & ~rst_q & ~core_rst_q
         m.d.comb += [
             nav.i.payload.user.eq(self.s_axis_tlast),
-            nav.i.valid.eq(self.s_axis_tvalid),
-            self.s_axis_tready.eq(nav.i.ready),
+            nav.i.valid.eq(self.s_axis_tvalid & live),
+            self.s_axis_tready.eq(nav.i.ready & live),
             nav.lfsr_seed.eq(hw.seed_seed),
         ]
 
@@ -277,8 +287,8 @@ class FamnnAxi(wiring.Component):
         m.d.comb += [
             self.m_axis_tdata.eq(word),
             self.m_axis_tlast.eq(o.user[0]),
-            self.m_axis_tvalid.eq(nav.o.valid),
-            nav.o.ready.eq(self.m_axis_tready),
+            self.m_axis_tvalid.eq(nav.o.valid & live),
+            nav.o.ready.eq(self.m_axis_tready & live),
         ]
 
         # Identification and counters (cleared by reset and by soft reset).
@@ -301,8 +311,8 @@ class FamnnAxi(wiring.Component):
         for name, inc in counters.items():
             c = Signal(32, name=name)
             with m.If(hw.ctrl_soft_reset):
-                m.d.sync += c.eq(0)
+                m.d.bus += c.eq(0)
             with m.Else():
-                m.d.sync += c.eq(c + inc)
+                m.d.bus += c.eq(c + inc)
             m.d.comb += getattr(hw, name).eq(c)
         return m

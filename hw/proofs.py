@@ -22,18 +22,23 @@ takes ``mutation``, a known bug to inject, so that a test can check that the pro
 from __future__ import annotations
 
 import contextlib
+import inspect
+import sys
+import textwrap
 from fractions import Fraction
 
 import numpy as np
-from amaranth import Module, Mux, ResetSignal, Signal, unsigned
+from amaranth import ClockSignal, Module, Mux, ResetSignal, Signal, unsigned
 from amaranth.asserts import AnyConst
 from amaranth.hdl import Assert, Assume
-from amaranth.lib import data, wiring
-from amaranth.lib.wiring import In
+from amaranth.lib import data, stream, wiring
+from amaranth.lib.wiring import In, Out
 
 from famnn.hw import pipeline as hw_pipeline
+from famnn.hw import regmap as hw_regmap
 from famnn.hw import sfam as hw_sfam
 from famnn.hw import top as hw_top
+from famnn.hw.axi import FamnnAxi, regmap_parameters
 from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, FAMNNClassifier, MinSum, VigilanceTest
 from famnn.model.core.fixedpoint import FixedSpec, exact_fraction
 from famnn.model.fixed import IntSFAM
@@ -163,6 +168,39 @@ def _mutated(dut, patches):
 
     dut.elaborate = patched_elaborate
     return dut
+
+
+class MutationAnchorError(RuntimeError):
+    """A source mutation's anchor is not (or not once) in the method it edits: the design changed."""
+
+
+def edit_source(src: str, how: str, anchor: str, text: str, *, what: str, where: str, error=MutationAnchorError) -> str:
+    """``src`` with one textual edit: ``replace`` (the ``anchor``, found exactly once, becomes
+    ``text``) or ``insert`` (``text``'s lines go after the one line whose stripped content is the
+    anchor, one level deeper). ``what`` names the mutation and ``where`` the method in the error."""
+    if how == "replace":
+        n = src.count(anchor)
+        if n != 1:
+            raise error(f"{what}: {anchor!r} occurs {n} times in {where}, not once")
+        return src.replace(anchor, text)
+    lines = src.split("\n")
+    at = [i for i, line in enumerate(lines) if line.strip() == anchor]
+    if len(at) != 1:
+        raise error(f"{what}: the line {anchor!r} occurs {len(at)} times in {where}, not once")
+    (i,) = at
+    indent = " " * (len(lines[i]) - len(lines[i].lstrip()) + 4)
+    return "\n".join([*lines[: i + 1], *(indent + t for t in text.split("\n")), *lines[i + 1 :]])
+
+
+def mutant_class(cls: type, method: str, how: str, anchor: str, text: str, *, what: str, error=MutationAnchorError):
+    """A subclass of ``cls`` whose ``method`` is its source with one :func:`edit_source` edit,
+    compiled in the namespace of ``cls``'s module."""
+    where = f"{cls.__name__}.{method}"
+    src = edit_source(textwrap.dedent(inspect.getsource(getattr(cls, method))), how, anchor, text,
+                      what=what, where=where, error=error)  # fmt: skip
+    scope = dict(vars(sys.modules[cls.__module__]))
+    exec(compile(src, f"<{where}, {what}>", "exec"), scope)  # noqa: S102
+    return type(f"{cls.__name__}_mutant", (cls,), {method: scope[method]})
 
 
 # -- 1. against a naive reference ----------------------------------------------------------------
@@ -369,6 +407,62 @@ class _ResetGated(wiring.Component):
         return m
 
 
+# famnn_axi's own mutations, each one edit of FamnnAxi.elaborate: (how, anchor, text, the
+# property it breaks). Without the reset gate a beat is taken while aresetn is low; gated by the
+# port alone, a stale result rises and falls after a one-cycle aresetn pulse.
+_LIVE = "live = self.aresetn & ~rst_q & ~core_rst_q"
+AXI_MUTATIONS = {
+    "ungated_reset": ("replace", _LIVE, "live = Const(1, 1)", "no_accept_in_reset"),
+    "port_gate_only": ("replace", _LIVE, "live = self.aresetn", "valid_held"),
+}
+
+
+class AxiStreamView(wiring.Component):
+    """famnn_axi's AXI4-Stream ports seen as the streams ``i`` (``s_axis``) and ``o``
+    (``m_axis``), each payload ``{tdata, tlast}``, for :func:`stream_contract_spec`.
+
+    The harness's reset is the core's bus reset: ``aresetn = ~rst``, ``aclk`` its clock. The
+    AXI4-Lite port is held idle (no valid on any channel): a soft reset through it discards what
+    is in flight by design, so the stream contracts are stated for a bus that does not reset the
+    core. ``axi`` is the :class:`~famnn.hw.axi.FamnnAxi` inside, ``nav`` its famnn_nav (the
+    stream mutations of :func:`stream_contract_spec` replace famnn_nav's output register);
+    ``mutation`` (one of :data:`AXI_MUTATIONS`) builds famnn_axi from one edit of its source.
+    """
+
+    def __init__(self, *, fixed, parallel="all", seed: int = 0xACE1, mutation: str | None = None):
+        _check_mutation(mutation, AXI_MUTATIONS, "AxiStreamView")
+        rm = hw_regmap.load(parameters=regmap_parameters(seed))
+        cls = FamnnAxi
+        if mutation is not None:
+            how, anchor, text, _ = AXI_MUTATIONS[mutation]
+            cls = mutant_class(FamnnAxi, "elaborate", how, anchor, text, what=f"famnn_axi mutation {mutation!r}")
+        self.mutation = mutation
+        self.axi = cls(fixed=fixed, regmap=rm, parallel=parallel, seed=seed)
+        self.nav = self.axi.nav
+        self.latency, self.interval = self.axi.latency, self.axi.interval
+        beat = lambda port: data.StructLayout({"tdata": len(port), "tlast": 1})  # noqa: E731
+        i, o = beat(self.axi.s_axis_tdata), beat(self.axi.m_axis_tdata)
+        super().__init__({"i": In(stream.Signature(i)), "o": Out(stream.Signature(o))})
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.axi = a = self.axi
+        m.d.comb += [a.s_axi_awvalid.eq(0), a.s_axi_wvalid.eq(0), a.s_axi_arvalid.eq(0)]
+        m.d.comb += [
+            a.aclk.eq(ClockSignal()),
+            a.aresetn.eq(~ResetSignal()),
+            a.s_axis_tdata.eq(self.i.payload.tdata),
+            a.s_axis_tlast.eq(self.i.payload.tlast),
+            a.s_axis_tvalid.eq(self.i.valid),
+            self.i.ready.eq(a.s_axis_tready),
+            self.o.payload.tdata.eq(a.m_axis_tdata),
+            self.o.payload.tlast.eq(a.m_axis_tlast),
+            self.o.valid.eq(a.m_axis_tvalid),
+            a.m_axis_tready.eq(self.o.ready),
+        ]
+        return m
+
+
 def stream_contract_spec(make_dut, *, count_width: int = 8, mutation: str | None = None, reset_gated=False):
     """The stream contracts on ``make_dut()``, a design with a stream ``i`` in and ``o`` out.
 
@@ -386,7 +480,10 @@ def stream_contract_spec(make_dut, *, count_width: int = 8, mutation: str | None
         dut = make_dut()
         # Only the top's own output register: famnn_nav's is famnn.hw.top's, a classifier's
         # famnn.hw.sfam's (the classifiers inside famnn_nav elaborate later, unpatched).
-        dut = _mutated(dut, [(hw_top if isinstance(dut, hw_top.FamnnNav) else hw_sfam, "OutputRegister", reg)])
+        if isinstance(dut, AxiStreamView):
+            _mutated(dut.nav, [(hw_top, "OutputRegister", reg)])
+        else:
+            dut = _mutated(dut, [(hw_top if isinstance(dut, hw_top.FamnnNav) else hw_sfam, "OutputRegister", reg)])
     if reset_gated:
         dut = _ResetGated(dut)
     width = len(dut.i.payload.as_value())
@@ -400,7 +497,7 @@ def stream_contract_spec(make_dut, *, count_width: int = 8, mutation: str | None
         was_stalled = Signal(name="was_stalled")
         was_payload = Signal.like(dut.o.payload, name="was_payload")
         m.d.sync += [was_stalled.eq(dut.o.valid & ~dut.o.ready), was_payload.eq(dut.o.payload)]
-        with m.If(was_stalled):
+        with m.If(was_stalled & ~rst):  # a reset may withdraw a result (AXI4-Stream 2.8.2)
             m.d.comb += Assert(dut.o.valid, "valid_held")
             m.d.comb += Assert(dut.o.payload.as_value() == was_payload.as_value(), "payload_stable")
         with m.If(rst):

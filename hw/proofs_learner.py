@@ -35,16 +35,12 @@ a mutation silently empty.
 
 from __future__ import annotations
 
-import inspect
-import textwrap
-
 from amaranth import Cat, ResetSignal, Signal
 from amaranth.asserts import AnyConst
 from amaranth.hdl import Assert, Assume
 
-from famnn.hw import learner as hw_learner
 from famnn.hw.learner import Outcome, SFAMLearner
-from famnn.hw.proofs import Harness, _check_mutation
+from famnn.hw.proofs import Harness, MutationAnchorError, _check_mutation, edit_source, mutant_class
 
 LEARNER_PROPERTIES = (
     "weight_never_increases",
@@ -94,38 +90,27 @@ def learner_bmc_depth(*, capacity: int, parallel: int) -> int:
     return -(-capacity // parallel) + 10
 
 
-class LearnerMutationError(RuntimeError):
+class LearnerMutationError(MutationAnchorError):
     """A mutation's anchor is not (or not once) in ``SFAMLearner.elaborate``: the learner changed."""
 
 
 def _mutated_source(src: str, mutation: str) -> str:
     how, anchor, text, _ = LEARNER_MUTATIONS[mutation]
-    if how == "replace":
-        n = src.count(anchor)
-        if n != 1:
-            raise LearnerMutationError(
-                f"learner mutation {mutation!r}: {anchor!r} occurs {n} times in SFAMLearner.elaborate, not once"
-            )
-        return src.replace(anchor, text)
-    lines = src.split("\n")
-    at = [i for i, line in enumerate(lines) if line.strip() == anchor]
-    if len(at) != 1:
-        raise LearnerMutationError(
-            f"learner mutation {mutation!r}: the line {anchor!r} occurs {len(at)} times in "
-            "SFAMLearner.elaborate, not once"
-        )
-    (i,) = at
-    indent = " " * (len(lines[i]) - len(lines[i].lstrip()) + 4)
-    return "\n".join([*lines[: i + 1], *(indent + t for t in text.split("\n")), *lines[i + 1 :]])
+    return edit_source(
+        src, how, anchor, text, what=f"learner mutation {mutation!r}", where="SFAMLearner.elaborate",
+        error=LearnerMutationError,
+    )  # fmt: skip
 
 
 def mutant_learner_class(mutation: str) -> type:
     """A subclass of :class:`SFAMLearner` whose ``elaborate`` has the one edit of ``mutation``."""
     _check_mutation(mutation, LEARNER_MUTATIONS, "mutant_learner_class")
-    src = _mutated_source(textwrap.dedent(inspect.getsource(SFAMLearner.elaborate)), mutation)
-    scope = dict(vars(hw_learner))
-    exec(compile(src, f"<SFAMLearner.elaborate, mutation {mutation}>", "exec"), scope)  # noqa: S102
-    return type(f"SFAMLearner_{mutation}", (SFAMLearner,), {"elaborate": scope["elaborate"]})
+    how, anchor, text, _ = LEARNER_MUTATIONS[mutation]
+    cls = mutant_class(
+        SFAMLearner, "elaborate", how, anchor, text, what=f"learner mutation {mutation!r}", error=LearnerMutationError
+    )
+    cls.__name__ = f"SFAMLearner_{mutation}"
+    return cls
 
 
 def learner_spec(*, mutation: str | None = None, **learner_kw) -> Harness:

@@ -13,6 +13,7 @@ famnn_nav at every ``P``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 from collections.abc import Callable
@@ -175,30 +176,60 @@ def _stream_checks(
     mutations=True,
     conservation_mutations=None,
     known_failing=None,
+    conservation=True,
+    extra_mutations=None,
+    bound_margin=0,
 ) -> list[Check]:
     """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
     counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
     back, and one cycle more. Exact conservation (``conserved``, with the lemma
     ``issue_block_in_range``) by 2-induction against the design's occupancy; its mutations
-    (``conservation_mutations``, default ``mutations``) by BMC to the same bound."""
+    (``conservation_mutations``, default ``mutations``) by BMC to the same bound; without
+    ``conservation``, not. ``extra_mutations`` (name: (build, property)) are the design's own,
+    by BMC; ``bound_margin`` cycles are added to the bound (famnn_axi's reset flip-flops)."""
     dut = make_dut()
-    bound = _latency(dut) + 2 * dut.interval + 2
-    build = lambda mu: proofs.stream_contract_spec(make_dut, mutation=mu)  # noqa: E731
+    bound = _latency(dut) + 2 * dut.interval + 2 + bound_margin
+    extra = dict(extra_mutations or {})
+
+    def build(mu):
+        if mu in extra:
+            return proofs.stream_contract_spec(extra[mu][0])
+        return proofs.stream_contract_spec(make_dut, mutation=mu)
+
     muts = {mu: prop for mu, (_, prop) in proofs.STREAM_MUTATIONS.items()} if mutations else {}
+    muts |= {mu: prop for mu, (_, prop) in extra.items()}
     inductive = ("valid_held", "payload_stable", "no_accept_in_reset")
-    return [
+    out = [
         Check(
-            name, "stream", config, build, "prove", 3,
+            name,
+            "stream",
+            config,
+            build,
+            "prove",
+            3,
             {mu: p for mu, p in muts.items() if p in inductive},
-            known_failing=dict(KNOWN_FAILING if known_failing is None else known_failing), props=inductive,
-            mutation_mode="bmc", mutation_depth=bound,
+            known_failing=dict(KNOWN_FAILING if known_failing is None else known_failing),
+            props=inductive,
+            mutation_mode="bmc",
+            mutation_depth=bound,
             timeout=timeout,
         ),
         Check(
-            name, "stream", config, build, "bmc", bound,
-            {mu: p for mu, p in muts.items() if p == "no_duplicate"}, props=("no_duplicate",), timeout=timeout,
+            name,
+            "stream",
+            config,
+            build,
+            "bmc",
+            bound,
+            {mu: p for mu, p in muts.items() if p == "no_duplicate"},
+            props=("no_duplicate",),
+            timeout=timeout,
             probe=probe,
         ),
+    ]
+    if not conservation:
+        return out
+    return out + [
         Check(
             name, "stream", config, lambda mu: proofs_flow.conservation_spec(make_dut, mutation=mu), "prove",
             CONSERVATION_DEPTH,
@@ -338,6 +369,20 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             probe=True,
             mutations=False,  # BMC to its bound (106 cycles) does not finish; P=all has them
             known_failing={},
+        )
+        out += _stream_checks(
+            lambda: proofs.AxiStreamView(fixed=fixed, parallel="all"),
+            name="famnn_axi",
+            config=f"shipped n={fs.n} P=all, AXI4-Lite idle",
+            timeout=timeout,
+            known_failing={},
+            conservation=False,  # the occupancy is famnn_nav's; famnn_axi adds no storage on the streams
+            mutations=True,
+            extra_mutations={
+                mu: (functools.partial(proofs.AxiStreamView, fixed=fixed, parallel="all", mutation=mu), prop)
+                for mu, (*_, prop) in proofs.AXI_MUTATIONS.items()
+            },
+            bound_margin=4,
         )
         c1 = fixed.famnn1.n_categories
         out += _p_checks(

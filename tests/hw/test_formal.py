@@ -250,3 +250,66 @@ def test_skid_buffer_spec_refuses_an_unknown_mutation():
     assert str(e.value) == (
         "skid_buffer_spec mutation must be None or one of ('no_skid', 'ready_in_reset', 'loses_skid'), not 'nope'"
     )
+
+
+# -- famnn_axi's AXI4-Stream ports (issue 14's IP core) ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def axi_view(fixed):
+    return lambda mutation=None: proofs.AxiStreamView(fixed=fixed, parallel="all", mutation=mutation)
+
+
+def test_famnn_axi_keeps_the_stream_contracts(tmp_path, axi_view):
+    """s_axis and m_axis, with aresetn free: a held beat stays, nothing is taken in reset."""
+    h = proofs.stream_contract_spec(axi_view)
+    props = ["valid_held", "payload_stable", "no_accept_in_reset"]
+    res = formal.prove(h, name="famnn_axi", workdir=tmp_path, mode="prove", depth=3, props=props)
+    assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
+
+
+def test_famnn_axi_without_its_reset_gate_takes_a_beat_in_reset(tmp_path, axi_view):
+    prop = proofs.AXI_MUTATIONS["ungated_reset"][3]
+    h = proofs.stream_contract_spec(lambda: axi_view("ungated_reset"))
+    (r,) = formal.prove(h, name="famnn_axi_ungated", workdir=tmp_path, mode="bmc", depth=8, props=[prop])
+    assert_fails_with_trace(r)
+
+
+def axi_bound(axi_view) -> int:
+    """famnn_nav's bound and the two reset flip-flops of famnn_axi, with two cycles of margin."""
+    return bmc_depth(lambda: axi_view().nav) + 4
+
+
+@pytest.mark.slow
+def test_famnn_axi_gated_by_the_port_alone_withdraws_a_stale_beat(tmp_path, axi_view):
+    """After a one-cycle aresetn pulse the core's reset arrives two cycles late: a result held
+    from before it would rise and fall without a handshake."""
+    prop = proofs.AXI_MUTATIONS["port_gate_only"][3]
+    h = proofs.stream_contract_spec(lambda: axi_view("port_gate_only"))
+    (r,) = formal.prove(h, name="famnn_axi_port_gate", workdir=tmp_path, mode="bmc", depth=axi_bound(axi_view),
+                        props=[prop])  # fmt: skip
+    assert_fails_with_trace(r)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mutation", ["dropped_stall", "valid_drop"])
+def test_famnn_axi_output_register_mutation_breaks_its_contract(tmp_path, axi_view, mutation):
+    prop = proofs.STREAM_MUTATIONS[mutation][1]
+    h = proofs.stream_contract_spec(axi_view, mutation=mutation)
+    (r,) = formal.prove(h, name=f"famnn_axi_{mutation}", workdir=tmp_path, mode="bmc", depth=axi_bound(axi_view),
+                        props=[prop])  # fmt: skip
+    assert_fails_with_trace(r)
+
+
+def test_axi_stream_view_refuses_an_unknown_mutation(fixed):
+    with pytest.raises(ValueError, match=r"AxiStreamView mutation must be None or one of"):
+        proofs.AxiStreamView(fixed=fixed, mutation="nope")
+
+
+def test_a_famnn_axi_mutation_whose_anchor_is_gone_is_an_error(fixed, monkeypatch):
+    monkeypatch.setitem(proofs.AXI_MUTATIONS, "ungated_reset", ("replace", "live = nothing", "x", "no_accept_in_reset"))
+    with pytest.raises(proofs.MutationAnchorError) as e:
+        proofs.AxiStreamView(fixed=fixed, mutation="ungated_reset")
+    assert str(e.value) == (
+        "famnn_axi mutation 'ungated_reset': 'live = nothing' occurs 0 times in FamnnAxi.elaborate, not once"
+    )
