@@ -38,7 +38,7 @@ from amaranth.sim import Simulator
 
 from famnn.hw import streams
 from famnn.hw.pipeline import adder_tree, index_width
-from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, MinSum, Target
+from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, MinSum, Target, host_write
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.model.training import train
@@ -329,18 +329,8 @@ class SFAMLearner(wiring.Component):
                 m.d.sync += vd.eq(0)
                 with m.If(self.wr.valid):
                     m.d.comb += self.wr.ready.eq(1)
-                    p = self.wr.payload
-                    with m.Switch(p.target):
-                        with m.Case(Target.W):
-                            m.d.comb += [wr_w.addr.eq(p.addr // P), wr_w.en.eq(Const(1, P) << (p.addr % P))]
-                            m.d.comb += [wr_w.data[q].eq(p.data[: self.word_width]) for q in range(P)]
-                        with m.Case(Target.LABEL):
-                            m.d.comb += [wr_l.addr.eq(p.addr // P), wr_l.en.eq(Const(1, P) << (p.addr % P))]
-                            m.d.comb += [wr_l.data[q].eq(p.data[: self.label_width]) for q in range(P)]
-                        with m.Case(Target.THETA):
-                            m.d.sync += theta.eq(p.data[:sw])
-                        with m.Case(Target.COUNT):
-                            m.d.sync += count.eq(Mux(p.data > C, C, p.data))
+                    host_write(m, self.wr.payload, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P,
+                               capacity=C, word_width=self.word_width, label_width=self.label_width)  # fmt: skip
                 with m.Elif(self.rd.valid):
                     m.d.comb += self.rd.ready.eq(1)
                     m.d.comb += raddr.eq(self.rd.payload.addr // P)

@@ -82,6 +82,26 @@ class Target(enum.Enum, shape=2):
     COUNT = 3  #: the committed-category count (address ignored)
 
 
+def host_write(m, p, *, wr_w, wr_l, theta, count, parallel: int, capacity: int, word_width: int, label_width: int):
+    """The statements of one host write ``p`` (a host-write payload: target, addr, data) taken
+    this cycle: a weight word or a label through the write ports ``wr_w`` / ``wr_l`` of memories
+    whose word ``addr // parallel`` holds lane ``addr % parallel``, the threshold register
+    ``theta``, or the count ``count`` (clamped to ``capacity``). One decoder for every host port
+    in :class:`Target`'s format: :class:`FAMNNClassifier` and :class:`famnn.hw.learner.SFAMLearner`."""
+    P, C = parallel, capacity
+    with m.Switch(p.target):
+        with m.Case(Target.W):
+            m.d.comb += [wr_w.addr.eq(p.addr // P), wr_w.en.eq(Const(1, P) << (p.addr % P))]
+            m.d.comb += [wr_w.data[q].eq(p.data[:word_width]) for q in range(P)]
+        with m.Case(Target.LABEL):
+            m.d.comb += [wr_l.addr.eq(p.addr // P), wr_l.en.eq(Const(1, P) << (p.addr % P))]
+            m.d.comb += [wr_l.data[q].eq(p.data[:label_width]) for q in range(P)]
+        with m.Case(Target.THETA):
+            m.d.sync += theta.eq(p.data[: len(theta)])
+        with m.Case(Target.COUNT):
+            m.d.sync += count.eq(Mux(p.data > C, C, p.data))
+
+
 def weight_word_layout(spec: FixedSpec) -> data.StructLayout:
     """One category's word in the weight memory: ``{w: 2M x n, norm: sum_width}``, the layout of
     ``c.w`` in :mod:`famnn.model.memory` (component ``k`` at bit ``k n``, then the norm)."""
@@ -737,17 +757,8 @@ class FAMNNClassifier(wiring.Component):
         p = self.wr.payload
         m.d.comb += self.wr.ready.eq(free)
         with m.If(self.wr.valid & free):
-            with m.Switch(p.target):
-                with m.Case(Target.W):
-                    m.d.comb += [wr_w.addr.eq(p.addr // P), wr_w.en.eq(Const(1, P) << (p.addr % P))]
-                    m.d.comb += [wr_w.data[q].eq(p.data[: self.word_width]) for q in range(P)]
-                with m.Case(Target.LABEL):
-                    m.d.comb += [wr_l.addr.eq(p.addr // P), wr_l.en.eq(Const(1, P) << (p.addr % P))]
-                    m.d.comb += [wr_l.data[q].eq(p.data[: self.label_width]) for q in range(P)]
-                with m.Case(Target.THETA):
-                    m.d.sync += theta.eq(p.data[: self.spec.sum_width])
-                with m.Case(Target.COUNT):
-                    m.d.sync += count.eq(Mux(p.data > C, C, p.data))
+            host_write(m, p, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P, capacity=C,
+                       word_width=self.word_width, label_width=self.label_width)  # fmt: skip
 
         # A read borrows the read ports in an idle, unstalled cycle; the word is on the read
         # registers in the next cycle, and held on rdata until it is taken.
