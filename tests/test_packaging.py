@@ -24,10 +24,11 @@ def test_the_namespace_imports_outside_the_checkout(tmp_path):
         "import famnn.model, famnn.sim, famnn.hw, famnn.sim.cli, famnn.hw.cocotb_tests\n"
         "from importlib.resources import files\n"
         "print(files('famnn.sim').joinpath('scenarios', 'static.toml').is_file())\n"
-        "print(files('famnn.hw').joinpath('native_driver.cpp').is_file())",
+        "print(files('famnn.hw').joinpath('native_driver.cpp').is_file())\n"
+        "print(files('famnn.hw').joinpath('rdl', 'famnn_axi.rdl').is_file())",
     )
     assert r.returncode == 0, r.stderr
-    assert r.stdout.split() == ["True", "True"]  # the scenario files and the native driver ship as package data
+    assert r.stdout.split() == ["True"] * 3  # the scenario files, the native driver and the register map ship as data
 
 
 @pytest.mark.parametrize("name", ["model", "sim", "hw", "famnn.model.situations", "famnn.hw.sweep"])
@@ -59,4 +60,11 @@ def test_every_package_folder_is_listed():
         for init in (ROOT / folder).rglob("__init__.py"):
             rel = init.parent.relative_to(ROOT / folder).parts
             found.add(".".join((name, *rel)))
-    assert found == set(tool["packages"])
+    data_only = {p for p in tool["packages"] if p not in found}
+    assert found <= set(tool["packages"])
+    for pkg in data_only:  # a data folder is listed as a package (setuptools warns otherwise) and holds no code
+        base = next(n for n in FOLDERS if pkg.startswith(n + "."))
+        folder = ROOT / FOLDERS[base] / Path(*pkg[len(base) + 1 :].split("."))
+        assert folder.is_dir(), pkg
+        assert not list(folder.glob("*.py")), f"{pkg} holds code but has no __init__.py"
+        assert tool["package-data"][pkg], f"{pkg} is listed for its data, but no package-data names it"
