@@ -30,7 +30,7 @@ import json
 import numbers
 
 import numpy as np
-from amaranth import Const, Module, Mux, Signal, unsigned
+from amaranth import Const, Module, Mux, ResetSignal, Signal, unsigned
 from amaranth.lib import data, enum, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
@@ -327,7 +327,11 @@ class SFAMLearner(wiring.Component):
         with m.FSM():
             with m.State("IDLE"):
                 m.d.sync += vd.eq(0)
-                with m.If(self.wr.valid):
+                # Nothing is taken while reset is high: a host write would change a memory,
+                # which reset does not clear (host_no_accept_in_reset, hw/proofs.py).
+                with m.If(ResetSignal()):
+                    pass
+                with m.Elif(self.wr.valid):
                     m.d.comb += self.wr.ready.eq(1)
                     host_write(m, self.wr.payload, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P,
                                capacity=C, word_width=self.word_width, label_width=self.label_width)  # fmt: skip

@@ -30,7 +30,7 @@ from fractions import Fraction
 import numpy as np
 from amaranth import ClockSignal, Module, Mux, ResetSignal, Signal, unsigned
 from amaranth.asserts import AnyConst
-from amaranth.hdl import Assert, Assume
+from amaranth.hdl import Assert, Assume, Fragment
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -39,6 +39,7 @@ from famnn.hw import regmap as hw_regmap
 from famnn.hw import sfam as hw_sfam
 from famnn.hw import top as hw_top
 from famnn.hw.axi import FamnnAxi, regmap_parameters
+from famnn.hw.learner import SFAMLearner
 from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, FAMNNClassifier, MinSum, VigilanceTest
 from famnn.model.core.fixedpoint import FixedSpec, exact_fraction
 from famnn.model.fixed import IntSFAM
@@ -603,3 +604,172 @@ def skid_buffer_spec(*, width: int = 3, count_width: int = 5, mutation: str | No
             m.d.comb += Assert(seen & (dut.o.payload.x == item), "in_order")
 
     return Harness({"i_valid": 1, "i_payload": unsigned(width), "o_ready": 1}, build)
+
+
+# -- 5. the host port of the memories (issue 13) -----------------------------------------------------
+
+HOST_PROPERTIES = ("rdata_valid_held", "rdata_payload_stable", "host_no_accept_in_reset", "one_read_outstanding")
+# Proved by k-induction; one_read_outstanding counts requests against words in a register of the
+# harness, which the induction does not relate to the design's own state, so it is checked by BMC.
+HOST_INDUCTIVE = ("rdata_valid_held", "rdata_payload_stable", "host_no_accept_in_reset")
+# famnn_nav's induction needs a lemma on its two classifiers' read registers (_nav_host_lemma).
+HOST_NAV_INDUCTIVE = (*HOST_INDUCTIVE, "host_read_accounted")
+
+# Mutations of the host port, each one edit of a method: (the class, the method, how, anchor,
+# text, the property it breaks). ``FAMNNClassifier`` mutations reach a famnn_nav through its two
+# classifiers.
+HOST_MUTATIONS = {
+    # A request taken in reset (the classifier's port before the gate of issue 17).
+    "accept_in_reset": (
+        FAMNNClassifier,
+        "_host",
+        "replace",
+        "live = free & ~ResetSignal()",
+        "live = free",
+        "host_no_accept_in_reset",
+    ),
+    # A read taken while the last word still waits on rdata: the word is overwritten while stalled.
+    "read_over_held_word": (
+        FAMNNClassifier,
+        "_host",
+        "replace",
+        "& ~waiting & ~self.rdata.valid & ~ResetSignal())",
+        "& ~waiting & ~ResetSignal())",
+        "rdata_payload_stable",
+    ),
+    # rdata cleared in the cycle after it rose, taken or not.
+    "rdata_drop": (
+        FAMNNClassifier,
+        "_host",
+        "replace",
+        "with m.If(self.rdata.valid & self.rdata.ready):",
+        "with m.If(self.rdata.valid):",
+        "rdata_valid_held",
+    ),
+    # The learner's idle state takes a request in reset.
+    "learner_accept_in_reset": (
+        SFAMLearner,
+        "elaborate",
+        "replace",
+        "with m.If(ResetSignal()):",
+        "with m.If(Const(0, 1)):",
+        "host_no_accept_in_reset",
+    ),
+    # famnn_nav: a second read, to the other classifier, taken while the first word is out.
+    "second_read": (
+        hw_top.FamnnNav,
+        "_host",
+        "replace",
+        "c.rd.valid.eq(self.rd.valid & mine_r & ~busy & ok),",
+        "c.rd.valid.eq(self.rd.valid & mine_r & ok),",
+        "one_read_outstanding",
+    ),
+}
+
+
+def host_mutant(dut, mutation: str):
+    """``dut`` (a :class:`~famnn.hw.sfam.FAMNNClassifier` with ``host=True``, a
+    :class:`~famnn.hw.learner.SFAMLearner` or a :class:`~famnn.hw.top.FamnnNav`) with the
+    host-port ``mutation`` of :data:`HOST_MUTATIONS` built in: the instance (or, for a classifier
+    mutation in famnn_nav, each of its two classifiers) gets a subclass whose method is its
+    source with one edit."""
+    _check_mutation(mutation, HOST_MUTATIONS, "host_port_spec")
+    cls, method, how, anchor, text, _ = HOST_MUTATIONS[mutation]
+    inner = [getattr(dut, k, None) for k in ("c1", "c2")]
+    targets = [dut] if isinstance(dut, cls) else [c for c in inner if isinstance(c, cls)]
+    if not targets:
+        for obj in (dut, *vars(dut).values()):  # not elaborated: no unused-elaboratable warnings
+            if hasattr(obj, "_MustUse__silence"):
+                obj._MustUse__silence = True
+        where = f"{cls.__name__}.{method}"
+        raise TypeError(f"host_port_spec mutation {mutation!r} edits {where}, which {type(dut).__name__} does not hold")
+    mutant = mutant_class(cls, method, how, anchor, text, what=f"host mutation {mutation!r}")
+    for t in targets:
+        t.__class__ = mutant
+    return dut
+
+
+def _nav_host_lemma(nav):
+    """famnn_nav elaborated, and the lemma its host-port induction needs: ``host_read_busy`` is
+    high exactly while one classifier holds the word of the read taken (on its read registers,
+    ``waiting``, or on its ``rdata``), and never two. Without it the induction starts from a state
+    where a word waits on rdata with ``busy`` low, takes a read from the other classifier and
+    switches the word under a stall: unreachable, but not excluded by 3 cycles of history."""
+    from famnn.hw import proofs_flow as flow  # it imports this module
+
+    fragment = Fragment.get(nav, None)
+    busy = flow._need(flow._assigned(fragment), "host_read_busy", "famnn_nav")
+    held = 0
+    for name in ("famnn1", "famnn2"):
+        own = flow._assigned(flow._sub(fragment, name))
+        held = held + flow._need(own, "waiting", name) + flow._need(own, "rdata__valid", name)
+    return fragment, held == busy
+
+
+def host_port_spec(make_dut, *, count_width: int = 4, mutation: str | None = None) -> Harness:
+    """The stream contracts on the host port of ``make_dut()``: its ``wr`` and ``rd`` requests
+    in, ``rdata`` out, with every stream of the design free (its inference input ``i`` and
+    output ``o`` too, so host accesses meet decisions in flight) and a free reset.
+
+    * ``rdata_valid_held``, ``rdata_payload_stable``: a read word, once offered, stays offered and
+      unchanged until it is taken (outside reset; a reset may withdraw it);
+    * ``host_no_accept_in_reset``: no write and no read request is taken while reset is high (a
+      write taken then would change a memory, which reset does not clear);
+    * ``one_read_outstanding``: every word delivered was requested, and at most one request is
+      unanswered (the port has one read register); requests and words are counted modulo
+      ``2 ** count_width`` since the last reset.
+
+    ``mutation`` (one of :data:`HOST_MUTATIONS`) edits the design's ``_host`` (:func:`host_mutant`).
+    """
+    _check_mutation(mutation, HOST_MUTATIONS, "host_port_spec")
+    dut = make_dut()
+    if mutation is not None:
+        dut = host_mutant(dut, mutation)
+    design, lemma = dut, None
+    if isinstance(dut, hw_top.FamnnNav):
+        design, lemma = _nav_host_lemma(dut)
+    inputs = {
+        "i_valid": 1,
+        "i_payload": unsigned(len(dut.i.payload.as_value())),
+        "o_ready": 1,
+        "wr_valid": 1,
+        "wr_payload": unsigned(len(dut.wr.payload.as_value())),
+        "rd_valid": 1,
+        "rd_payload": unsigned(len(dut.rd.payload.as_value())),
+        "rdata_ready": 1,
+    }
+
+    def build(m, h):
+        m.submodules.dut = design
+        if lemma is not None:  # proved too (an assert, not an assumption): the induction needs it
+            m.d.comb += Assert(lemma, "host_read_accounted")
+        m.d.comb += [
+            dut.i.valid.eq(h.i_valid),
+            dut.i.payload.eq(h.i_payload),
+            dut.o.ready.eq(h.o_ready),
+            dut.wr.valid.eq(h.wr_valid),
+            dut.wr.payload.eq(h.wr_payload),
+            dut.rd.valid.eq(h.rd_valid),
+            dut.rd.payload.eq(h.rd_payload),
+            dut.rdata.ready.eq(h.rdata_ready),
+        ]
+        rst = ResetSignal()
+        was_stalled = Signal(name="rdata_was_stalled")
+        was_word = Signal.like(dut.rdata.payload, name="rdata_was_word")
+        m.d.sync += [was_stalled.eq(dut.rdata.valid & ~dut.rdata.ready), was_word.eq(dut.rdata.payload)]
+        with m.If(was_stalled & ~rst):
+            m.d.comb += Assert(dut.rdata.valid, "rdata_valid_held")
+            m.d.comb += Assert(dut.rdata.payload == was_word, "rdata_payload_stable")
+        wrote, asked = dut.wr.valid & dut.wr.ready, dut.rd.valid & dut.rd.ready
+        with m.If(rst):
+            m.d.comb += Assert(~wrote & ~asked, "host_no_accept_in_reset")
+        gave = dut.rdata.valid & dut.rdata.ready
+        requests = Signal(count_width, name="host_requests")
+        words = Signal(count_width, name="host_words")
+        m.d.sync += [requests.eq(requests + asked), words.eq(words + gave)]
+        pending = Signal(count_width, name="host_pending")  # requests not yet answered, this cycle's included
+        m.d.comb += pending.eq(requests + asked - words - gave)
+        with m.If(~rst):
+            m.d.comb += Assert((words + gave <= requests + asked) & (pending <= 1), "one_read_outstanding")
+
+    return Harness(inputs, build)

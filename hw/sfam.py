@@ -22,7 +22,7 @@ import math
 import numbers
 
 import numpy as np
-from amaranth import Const, Module, Mux, Signal, unsigned
+from amaranth import Const, Module, Mux, ResetSignal, Signal, unsigned
 from amaranth.lib import data, enum, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
@@ -755,8 +755,11 @@ class FAMNNClassifier(wiring.Component):
         # A block of an input is issued in this cycle or held for the next: the read ports are busy.
         idle = ~issue.valid
         p = self.wr.payload
-        m.d.comb += self.wr.ready.eq(free)
-        with m.If(self.wr.valid & free):
+        # No request is taken while reset is high: a write would change a memory, which reset
+        # does not clear (host_no_accept_in_reset, hw/proofs.py).
+        live = free & ~ResetSignal()
+        m.d.comb += self.wr.ready.eq(live)
+        with m.If(self.wr.valid & live):
             host_write(m, p, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P, capacity=C,
                        word_width=self.word_width, label_width=self.label_width)  # fmt: skip
 
@@ -767,7 +770,8 @@ class FAMNNClassifier(wiring.Component):
         target = Signal(Target)
         haddr = Signal(self.index_width)
         take = Signal()
-        m.d.comb += [take.eq(self.rd.valid & idle & ~stall & ~self.wr.valid & ~waiting & ~self.rdata.valid)]
+        quiet = idle & ~stall & ~self.wr.valid
+        m.d.comb += take.eq(self.rd.valid & quiet & ~waiting & ~self.rdata.valid & ~ResetSignal())
         m.d.comb += self.rd.ready.eq(take)
         with m.If(take):
             m.d.comb += [rd_w.addr.eq(q.addr // P), rd_l.addr.eq(q.addr // P)]

@@ -23,6 +23,7 @@ from amaranth.lib import wiring
 from tqdm import tqdm
 
 from famnn.hw import formal, proofs, proofs_flow, proofs_learner
+from famnn.hw.learner import SFAMLearner
 from famnn.hw.sfam import FAMNNClassifier
 from famnn.hw.top import FamnnNav
 from famnn.model.core import situations as S
@@ -329,6 +330,26 @@ def _skid_checks() -> list[Check]:
     ]  # fmt: skip
 
 
+HOST_BMC_DEPTH = 12  # a read answered in 2 cycles (classifier, learner): a dozen cycles of requests
+
+
+def _host_checks(
+    make_dut, *, name, config, mutations, bound=HOST_BMC_DEPTH, inductive=proofs.HOST_INDUCTIVE, timeout=None
+) -> list[Check]:
+    """The host port's stream contracts (:func:`famnn.hw.proofs.host_port_spec`): the word on
+    ``rdata`` held and stable, no request taken in reset, by k-induction; one read outstanding by
+    BMC to ``bound``; each of ``mutations`` (of :data:`famnn.hw.proofs.HOST_MUTATIONS`) by BMC."""
+    build = lambda mu: proofs.host_port_spec(make_dut, mutation=mu)  # noqa: E731
+    muts = {mu: proofs.HOST_MUTATIONS[mu][-1] for mu in mutations}
+    return [
+        Check(name, "host", config, build, "prove", 3, {mu: p for mu, p in muts.items() if p in inductive},
+              props=inductive, mutation_mode="bmc", mutation_depth=bound, timeout=timeout),
+        Check(name, "host", config, build, "bmc", bound,
+              {mu: p for mu, p in muts.items() if p not in inductive},
+              props=("one_read_outstanding",), timeout=timeout),
+    ]  # fmt: skip
+
+
 def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -> list[Check]:
     """The checks of the quick set, or with ``full`` the set of ``make formal``; each stops after
     ``timeout`` seconds.
@@ -347,6 +368,21 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
         config=f"n={spec.n} M={spec.m} C={net.n_categories} P=2",
     )
     out += _skid_checks()
+    out += _host_checks(
+        lambda: FAMNNClassifier(spec=spec, net=net, n_classes=nc, parallel=2, host=True),
+        name="classifier_host",
+        config=f"n={spec.n} M={spec.m} C={net.n_categories} P=2",
+        mutations=("accept_in_reset", "read_over_held_word", "rdata_drop"),
+    )
+    ls = FixedSpec(n=2, m=2)
+    out += _host_checks(
+        lambda: SFAMLearner(
+            spec=ls, capacity=4, n_classes=3, theta=ls.vigilance_threshold(0.5), step=ls.tracking_step(0.01), parallel=2
+        ),  # fmt: skip
+        name="learner_host",
+        config=f"n={ls.n} M={ls.m} C=4 K=3 P=2",
+        mutations=("learner_accept_in_reset",),
+    )
     if fixed is not None:
         out += _stream_checks(
             lambda: FamnnNav(fixed=fixed, parallel="all"),
@@ -383,6 +419,15 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
                 for mu, (*_, prop) in proofs.AXI_MUTATIONS.items()
             },
             bound_margin=4,
+        )
+        out += _host_checks(
+            lambda: FamnnNav(fixed=fixed, parallel="all"),
+            name="famnn_nav_host",
+            config=f"shipped n={fs.n} P=all",
+            mutations=("second_read",),
+            bound=30,
+            inductive=proofs.HOST_NAV_INDUCTIVE,
+            timeout=timeout,
         )
         c1 = fixed.famnn1.n_categories
         out += _p_checks(

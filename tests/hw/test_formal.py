@@ -13,6 +13,7 @@ from amaranth.lib import wiring
 from amaranth.lib.wiring import In
 
 from famnn.hw import formal, proofs
+from famnn.hw.learner import SFAMLearner
 from famnn.hw.sfam import FAMNNClassifier
 from famnn.hw.top import FamnnNav
 from famnn.model.core.fixedpoint import FixedSpec
@@ -312,4 +313,73 @@ def test_a_famnn_axi_mutation_whose_anchor_is_gone_is_an_error(fixed, monkeypatc
         proofs.AxiStreamView(fixed=fixed, mutation="ungated_reset")
     assert str(e.value) == (
         "famnn_axi mutation 'ungated_reset': 'live = nothing' occurs 0 times in FamnnAxi.elaborate, not once"
+    )
+
+
+# -- the host port of the memories (issue 13): rdata held, no request in reset, one read out -------
+
+HOST_SMALL = FixedSpec(n=2, m=2)
+
+
+@pytest.fixture(scope="module")
+def host_duts(net, fixed):
+    return {
+        "classifier": lambda: FAMNNClassifier(spec=SPEC, net=net, n_classes=N_CLASSES, parallel=2, host=True),
+        "learner": lambda: SFAMLearner(spec=HOST_SMALL, capacity=4, n_classes=3, parallel=2,
+                                       theta=HOST_SMALL.vigilance_threshold(0.5), step=HOST_SMALL.tracking_step(0.01)),
+        "famnn_nav": lambda: FamnnNav(fixed=fixed, parallel="all"),
+    }  # fmt: skip
+
+
+HOST_DESIGNS = ["classifier", "learner", pytest.param("famnn_nav", marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("design", HOST_DESIGNS)
+def test_host_port_contracts_hold(tmp_path, host_duts, design):
+    h = proofs.host_port_spec(host_duts[design])
+    props = list(proofs.HOST_NAV_INDUCTIVE if design == "famnn_nav" else proofs.HOST_INDUCTIVE)
+    res = formal.prove(h, name=f"host_{design}", workdir=tmp_path, mode="prove", depth=3, props=props)
+    assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
+
+
+@pytest.mark.parametrize("design", ["classifier", "learner"])
+def test_host_port_answers_one_read_at_a_time(tmp_path, host_duts, design):
+    h = proofs.host_port_spec(host_duts[design])
+    (r,) = formal.prove(h, name=f"host1_{design}", workdir=tmp_path, mode="bmc", depth=12,
+                        props=["one_read_outstanding"])  # fmt: skip
+    assert r.status == "PASS", r
+
+
+@pytest.mark.parametrize(
+    ("design", "mutation"),
+    [
+        ("classifier", "accept_in_reset"),
+        ("classifier", "read_over_held_word"),
+        ("classifier", "rdata_drop"),
+        ("learner", "learner_accept_in_reset"),
+        pytest.param("famnn_nav", "second_read", marks=pytest.mark.slow),
+    ],
+)
+def test_host_mutation_breaks_its_contract(tmp_path, host_duts, design, mutation):
+    prop = proofs.HOST_MUTATIONS[mutation][-1]
+    h = proofs.host_port_spec(host_duts[design], mutation=mutation)
+    depth = 12 if design != "famnn_nav" else bmc_depth(host_duts[design])
+    (r,) = formal.prove(h, name=f"host_{mutation}", workdir=tmp_path, mode="bmc", depth=depth, props=[prop])
+    assert_fails_with_trace(r)
+
+
+def test_host_port_spec_refuses_an_unknown_mutation(host_duts):
+    with pytest.raises(ValueError) as e:
+        proofs.host_port_spec(host_duts["classifier"], mutation="nope")
+    assert str(e.value) == (
+        "host_port_spec mutation must be None or one of ('accept_in_reset', 'read_over_held_word', 'rdata_drop', "
+        "'learner_accept_in_reset', 'second_read'), not 'nope'"
+    )
+
+
+def test_a_host_mutation_of_another_design_is_an_error(host_duts):
+    with pytest.raises(TypeError) as e:
+        proofs.host_port_spec(host_duts["learner"], mutation="second_read")
+    assert str(e.value) == (
+        "host_port_spec mutation 'second_read' edits FamnnNav._host, which SFAMLearner does not hold"
     )

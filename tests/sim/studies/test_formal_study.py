@@ -54,7 +54,7 @@ def test_known_failing_property_is_expected_to_fail(tmp_path):
 
 def test_quick_set_covers_every_kind_and_every_mutation():
     items = study.checks(full=False)
-    assert {c.group for c in items} == {"reference", "p_equivalence", "stream", "learner"}
+    assert {c.group for c in items} == {"reference", "p_equivalence", "stream", "learner", "host"}
     assert {c.name for c in items if c.group == "reference"} == {"complement_coder", "min_sum", "choice", "vigilance"}
     targets = {p for c in items for p in c.mutations.values()}
     assert targets >= {
@@ -66,7 +66,10 @@ def test_quick_set_covers_every_kind_and_every_mutation():
         *proofs.STREAM_MUTATION_TARGETS,
         *proofs_learner.LEARNER_PROPERTIES,
         "conserved",
+        *proofs.HOST_INDUCTIVE,
     }
+    host = {mu for c in items if c.group == "host" for mu in c.mutations}
+    assert host == set(proofs.HOST_MUTATIONS) - {"second_read"}  # famnn_nav's runs in the full set
     conservation = [c for c in items if c.props == proofs_flow.FLOW_PROPERTIES]
     assert [(c.name, c.mode, bool(c.mutations)) for c in conservation] == [
         ("classifier", "prove", True),
@@ -103,3 +106,13 @@ def test_cli_writes_report_and_fails_on_an_unexpected_status(tmp_path, monkeypat
     assert "| reference | vigilance |" in (tmp_path / "formal_report.md").read_text()
     if broken:
         assert "1 properties did not have their expected status" in res.output
+
+
+def test_full_set_proves_famnn_navs_host_port(model):
+    fixed = model.fixed["quantised"]
+    host = [c for c in study.checks(full=True, fixed=fixed) if c.name == "famnn_nav_host"]
+    assert [(c.mode, c.depth, c.props) for c in host] == [
+        ("prove", 3, proofs.HOST_NAV_INDUCTIVE),
+        ("bmc", 30, ("one_read_outstanding",)),
+    ]
+    assert host[1].mutations == {"second_read": "one_read_outstanding"}
