@@ -180,6 +180,7 @@ def _stream_checks(
     conservation=True,
     extra_mutations=None,
     bound_margin=0,
+    bound=None,
 ) -> list[Check]:
     """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
     counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
@@ -187,9 +188,11 @@ def _stream_checks(
     ``issue_block_in_range``) by 2-induction against the design's occupancy; its mutations
     (``conservation_mutations``, default ``mutations``) by BMC to the same bound; without
     ``conservation``, not. ``extra_mutations`` (name: (build, property)) are the design's own,
-    by BMC; ``bound_margin`` cycles are added to the bound (famnn_axi's reset flip-flops)."""
-    dut = make_dut()
-    bound = _latency(dut) + 2 * dut.interval + 2 + bound_margin
+    by BMC; ``bound_margin`` cycles are added to the bound (famnn_axi's reset flip-flops), or
+    ``bound`` replaces it."""
+    if bound is None:  # a design with no fixed latency (the learner) gives its own
+        dut = make_dut()
+        bound = _latency(dut) + 2 * dut.interval + 2 + bound_margin
     extra = dict(extra_mutations or {})
 
     def build(mu):
@@ -375,10 +378,29 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
         mutations=("accept_in_reset", "read_over_held_word", "rdata_drop"),
     )
     ls = FixedSpec(n=2, m=2)
+
+    def learner():
+        theta, step = ls.vigilance_threshold(0.5), ls.tracking_step(0.01)
+        return SFAMLearner(spec=ls, capacity=4, n_classes=3, theta=theta, step=step, parallel=2)
+
+    # The learner's command and result streams: the contracts, and its reset gate removed.
+    out += _stream_checks(
+        learner,
+        name="learner_streams",
+        config=f"n={ls.n} M={ls.m} C=4 K=3 P=2",
+        mutations=False,
+        conservation=False,
+        known_failing={},
+        bound=16,  # a command and its result take a few cycles at C = 4, P = 2: a dozen commands
+        extra_mutations={
+            "learner_accept_in_reset": (
+                lambda: proofs.host_mutant(learner(), "learner_accept_in_reset"),
+                "no_accept_in_reset",
+            )
+        },
+    )
     out += _host_checks(
-        lambda: SFAMLearner(
-            spec=ls, capacity=4, n_classes=3, theta=ls.vigilance_threshold(0.5), step=ls.tracking_step(0.01), parallel=2
-        ),  # fmt: skip
+        learner,
         name="learner_host",
         config=f"n={ls.n} M={ls.m} C=4 K=3 P=2",
         mutations=("learner_accept_in_reset",),

@@ -383,3 +383,21 @@ def test_a_host_mutation_of_another_design_is_an_error(host_duts):
     assert str(e.value) == (
         "host_port_spec mutation 'second_read' edits FamnnNav._host, which SFAMLearner does not hold"
     )
+
+
+def test_learner_command_and_result_streams_keep_the_contracts(tmp_path, host_duts):
+    """The learner takes no command in reset (the gate issue 17's host proof brought) and holds
+    a result until it is taken."""
+    h = proofs.stream_contract_spec(host_duts["learner"])
+    props = ["valid_held", "payload_stable", "no_accept_in_reset"]
+    res = formal.prove(h, name="learner_streams", workdir=tmp_path, mode="prove", depth=3, props=props)
+    assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
+    h = proofs.stream_contract_spec(host_duts["learner"])  # a spec elaborates once
+    (r,) = formal.prove(h, name="learner_streams_dup", workdir=tmp_path, mode="bmc", depth=16, props=["no_duplicate"])
+    assert r.status == "PASS", r
+
+
+def test_learner_without_its_reset_gate_takes_a_command_in_reset(tmp_path, host_duts):
+    h = proofs.stream_contract_spec(lambda: proofs.host_mutant(host_duts["learner"](), "learner_accept_in_reset"))
+    (r,) = formal.prove(h, name="learner_ungated", workdir=tmp_path, mode="bmc", depth=8, props=["no_accept_in_reset"])
+    assert_fails_with_trace(r)
