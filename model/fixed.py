@@ -17,6 +17,7 @@ SFAM in integers
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -114,6 +115,12 @@ class IntSFAM:
         hardware stores each norm beside its weights (:mod:`famnn.model.memory`), so an upset
         can make them differ. None (always, but after such an upset): the sums. Learning
         recomputes them from the weights and sets this back to None.
+    excluded_ : None, or (n_categories,) bool array
+        The categories left out of the choice because a parity check of their weight or label
+        word failed (a core generated with parity, :mod:`famnn.model.memory`): :meth:`explain`
+        chooses among the others, keeping their indices, and with none left answers as an empty
+        classifier does in the hardware (category 0, label 0, unfamiliar). None: every category
+        takes part. Learning refuses to run while it is set.
 
     Notes
     -----
@@ -149,6 +156,7 @@ class IntSFAM:
         self.weights_ = np.zeros((0, 2 * spec.m), dtype=np.int64)
         self.labels_ = np.zeros(0, dtype=np.int64)
         self.norms_ = None  # stored norms |w_j| that differ from the weights' sums (an upset: famnn.model.memory)
+        self.excluded_ = None  # categories a parity check leaves out of the choice (famnn.model.memory)
         self.n_epochs_ = 0
         self.n_refused_ = 0
 
@@ -234,6 +242,11 @@ class IntSFAM:
 
     def _learn(self, Xq, y, *, epochs, until_stable, history, keep: bool, reference: bool):
         check_fit_options("IntSFAM", epochs=epochs, until_stable=until_stable)
+        if getattr(self, "excluded_", None) is not None:
+            raise ValueError(
+                "IntSFAM cannot learn while categories are excluded by a parity error (excluded_ is set): "
+                "learning with a failed word is not modelled"
+            )
         reference = check_flag("IntSFAM", "reference", reference)
         Xq = self._check_codes(Xq)
         y = check_labels("IntSFAM", y, Xq, x_name="Xq")
@@ -271,6 +284,9 @@ class IntSFAM:
         if len(self.weights_) == 0:
             raise RuntimeError("IntSFAM is not fitted: call fit(Xq, y) first")
         Xq = self._check_codes(Xq)
+        excluded = getattr(self, "excluded_", None)
+        if excluded is not None and np.any(excluded):
+            return self._explain_without(Xq, np.asarray(excluded, dtype=bool), reference=reference)
         Wm = self.weights_.sum(axis=1) if self.norms_ is None else np.asarray(self.norms_, dtype=np.int64)  # (C,)
         arithmetic = self.arithmetic()
         if not reference and arithmetic.kernel_ready(2 * self.spec.m, self.weights_, Wm, np.array([self.spec.q_max])):
@@ -295,6 +311,24 @@ class IntSFAM:
             bS[win] = Sm[win, j]
             bW[win] = Wm[j]
         return IntPrediction(labels=self.labels_[best], category=best, S=bS, W=bW, unfamiliar=bS < self.theta)
+
+    def _explain_without(self, Xq, excluded, *, reference: bool) -> IntPrediction:
+        """:meth:`explain` among the categories not ``excluded``, their indices kept: the choice
+        order is a strict weak order with ties to the lower index, so leaving a category out
+        does not change the order of the others (as the hardware's ``ok`` lanes)."""
+        if excluded.shape != (self.n_categories,):
+            raise ValueError(f"IntSFAM excluded_ must be ({self.n_categories},) bools, not shape {excluded.shape}")
+        keep = np.flatnonzero(~excluded)
+        n = len(Xq)
+        if len(keep) == 0:  # no category left: as an empty classifier in the hardware
+            z = np.zeros(n, dtype=np.int64)
+            return IntPrediction(labels=z, category=z.copy(), S=z.copy(), W=z.copy(), unfamiliar=np.ones(n, dtype=bool))
+        sub = copy.copy(self)
+        norms = self.weights_.sum(axis=1) if self.norms_ is None else np.asarray(self.norms_, dtype=np.int64)
+        sub.weights_, sub.labels_, sub.excluded_ = self.weights_[keep], np.asarray(self.labels_)[keep], None
+        sub.norms_ = None if self.norms_ is None else norms[keep]
+        p = sub.explain(Xq, reference=reference)
+        return IntPrediction(labels=p.labels, category=keep[p.category], S=p.S, W=p.W, unfamiliar=p.unfamiliar)
 
     def predict(self, Xq, *, reference: bool = False) -> np.ndarray:
         """The winners' classes (``reference`` as in :meth:`explain`)."""

@@ -11,6 +11,20 @@ which address, with which bit fields, so that
   integer model (:meth:`Image.fixed`), which then computes exactly what the upset hardware does,
 * a parity bit per word is computed the same way everywhere (:func:`parity`).
 
+Parity (``parity=True``, ``famnn verilog --parity``)
+----------------------------------------------------
+A core generated with parity stores one more bit in every word of the memories it writes
+(:data:`PROTECTED`: ``c.w``, ``c.label``, ``c.theta``), the field ``parity`` above the others,
+even parity over the whole word (:func:`parity` of the word with its parity bit is 0). The
+hardware generates it on every write and checks it on every read. A word that fails the check
+(:meth:`Image.failing`) is *detected*: a category whose weight word or label word fails is left out
+of the choice, as if not committed (:attr:`famnn.model.fixed.IntSFAM.excluded_`, which
+:meth:`Image.fixed` sets); a threshold that fails is used as read. Every decision made while some
+live word fails carries the flag ``parity_error`` (:meth:`Image.parity_error`): every committed
+word and both thresholds are read for every decision, so the flag is a property of the image. The
+NN3 tables are constants of the netlist (:class:`famnn.hw.nn3.NN3`), not memories the core
+writes: they carry no parity, and a flip there is silent.
+
 The memories
 ------------
 For each classifier ``c`` in ``famnn1``, ``famnn2`` (capacity ``C_c`` words, generation choice):
@@ -49,6 +63,8 @@ from famnn.model.core.fixedpoint import FixedSpec
 
 CLASSIFIERS = (("famnn1", S.N_TARGET_CLASSES), ("famnn2", S.N_OBSTACLE_CLASSES))
 DEFAULT_CAPACITY = {"famnn1": 16, "famnn2": 64}
+# The memories that carry a parity bit in a core generated with parity: those the core writes.
+PROTECTED = tuple(f"{c}.{kind}" for c, _ in CLASSIFIERS for kind in ("w", "label", "theta"))
 
 
 @dataclass(frozen=True)
@@ -92,8 +108,12 @@ class MemoryLayout:
         raise KeyError(f"memory {self.name} has no field {name!r}")
 
     def pack(self, **values) -> int:
+        """The word of ``values``, one per field; the ``parity`` field, unless given, is the
+        bit that makes the word's parity even (as the hardware writes it)."""
         word = 0
         for f in self.fields:
+            if f.name == "parity" and "parity" not in values:
+                return f.put(word, parity(word))
             word = f.put(word, values[f.name])
         return word
 
@@ -125,12 +145,20 @@ def _check_capacity(capacity) -> dict:
     return {k: int(v) for k, v in cap.items()}
 
 
-def layouts(spec: FixedSpec, *, capacity=None) -> dict[str, MemoryLayout]:
+def _check_parity(parity) -> bool:
+    if not isinstance(parity, bool):
+        raise TypeError(f"memory parity must be a bool, not {parity!r}")
+    return parity
+
+
+def layouts(spec: FixedSpec, *, capacity=None, parity: bool = False) -> dict[str, MemoryLayout]:
     """Every memory of the hardware for ``spec`` and the classifiers' ``capacity``.
 
     ``capacity``: ``(C1, C2)`` or ``{"famnn1": C1, "famnn2": C2}``; default 16 and 64.
+    ``parity``: the memories of :data:`PROTECTED` end with a one-bit field ``parity``.
     """
     cap = _check_capacity(capacity)
+    _check_parity(parity)
     n, M2, sw, ww = spec.n, 2 * spec.m, spec.sum_width, spec.weight_width
     out = {}
     for c, k in CLASSIFIERS:
@@ -141,6 +169,10 @@ def layouts(spec: FixedSpec, *, capacity=None) -> dict[str, MemoryLayout]:
         out[f"{c}.theta"] = MemoryLayout(f"{c}.theta", 1, _fields(("theta", sw, False)))
     for name, depth in (("nn3.u", S.N_TARGET_CLASSES), ("nn3.v", S.N_OBSTACLE_CLASSES)):
         out[name] = MemoryLayout(name, depth, _fields(*[(f"a{i}", ww, True) for i in range(spec.n_actions)]))
+    if parity:
+        for name in PROTECTED:
+            lay = out[name]
+            out[name] = MemoryLayout(name, lay.depth, (*lay.fields, Field("parity", lay.width, 1)))
     return out
 
 
@@ -158,6 +190,7 @@ class Image:
 
     def __init__(self, *, spec: FixedSpec, layouts: dict[str, MemoryLayout], words: dict, count: dict, template):
         self.spec, self.layouts, self.words, self.count = spec, layouts, words, count
+        self.parity = any(f.name == "parity" for lay in layouts.values() for f in lay.fields)
         self._template = template  # the FixedModel whose other parameters (rho, epsilon, source) the decode keeps
 
     def copy(self) -> Image:
@@ -209,13 +242,37 @@ class Image:
             (name, a, b) for name, lay in self.layouts.items() for a in range(self.live(name)) for b in range(lay.width)
         ]
 
+    def failing(self) -> dict[str, list[int]]:
+        """Per memory with a parity bit, the live addresses whose word fails the parity check
+        (an odd count of ones); empty lists when every word passes, and no memory without parity."""
+        return {
+            name: [a for a in range(self.live(name)) if parity(self.words[name][a])]
+            for name, lay in self.layouts.items()
+            if any(f.name == "parity" for f in lay.fields)
+        }
+
+    def parity_error(self) -> bool:
+        """Whether a decision made with these memories carries the flag ``parity_error``: some
+        live word (a committed category's weight word or label, a threshold) fails its check."""
+        return any(self.failing().values())
+
+    def excluded(self, classifier: str) -> np.ndarray:
+        """The committed categories of ``classifier`` left out of the choice: weight word or label
+        word failing parity (all False without parity)."""
+        bad = self.failing()
+        out = np.zeros(self.count[classifier], dtype=bool)
+        for kind in ("w", "label"):
+            out[bad.get(f"{classifier}.{kind}", [])] = True
+        return out
+
     def fixed(self):
         """The integer model these memories hold: what the hardware computes with them.
 
         Weights, labels and thresholds are read back field by field. A stored norm that is not the
         sum of its weights (an upset) is kept as ``IntSFAM.norms_``, which the choice then uses,
         as the hardware does. A label outside ``1 .. K`` is kept as it is (the decision treats a
-        class it has no column for as contributing nothing).
+        class it has no column for as contributing nothing). With parity, the categories whose
+        weight or label word fails the check are :attr:`~famnn.model.fixed.IntSFAM.excluded_`.
         """
         out = copy.deepcopy(self._template)
         for c, _ in CLASSIFIERS:
@@ -229,6 +286,8 @@ class Image:
             net.norms_ = None if np.array_equal(norms, net.weights_.sum(axis=1)) else norms
             net.labels_ = np.array([lay_l.unpack(w)["label"] for w in self.words[f"{c}.label"][:k]], dtype=np.int64)
             net.theta = self.layouts[f"{c}.theta"].unpack(self.words[f"{c}.theta"][0])["theta"]
+            excluded = self.excluded(c)
+            net.excluded_ = excluded if excluded.any() else None
         for name, attr in (("nn3.u", "U"), ("nn3.v", "V")):
             lay = self.layouts[name]
             cols = [lay.unpack(w) for w in self.words[name]]
@@ -236,13 +295,16 @@ class Image:
         return out
 
 
-def image(fixed, *, capacity=None) -> Image:
-    """The memories of a core generated with ``capacity`` and booted with the integer model ``fixed``.
+def image(fixed, *, capacity=None, parity: bool = False) -> Image:
+    """The memories of a core generated with ``capacity`` (and ``parity``) and booted with the
+    integer model ``fixed``.
 
-    Words beyond a classifier's committed categories are 0.
+    Words beyond a classifier's committed categories are 0 (with parity, 0 is a passing word).
+    Categories that ``fixed`` excludes (``excluded_``) are written with their parity bit
+    inverted, so that the image decodes back into the same model.
     """
     spec = fixed.spec
-    lays = layouts(spec, capacity=capacity)
+    lays = layouts(spec, capacity=capacity, parity=parity)
     words, count = {}, {}
     for c, _ in CLASSIFIERS:
         net = getattr(fixed, c)
@@ -258,6 +320,10 @@ def image(fixed, *, capacity=None) -> Image:
         words[f"{c}.w"] = w + [0] * (lay_w.depth - len(w))
         words[f"{c}.label"] = lab + [0] * (lay_l.depth - len(lab))
         words[f"{c}.theta"] = [lays[f"{c}.theta"].pack(theta=int(net.theta))]
+        if parity:
+            excluded = getattr(net, "excluded_", None)
+            for j in [] if excluded is None else np.flatnonzero(excluded):
+                words[f"{c}.w"][j] ^= 1 << lays[f"{c}.w"].field("parity").lsb
         count[c] = net.n_categories
     for name, table in (("nn3.u", fixed.nn3.U), ("nn3.v", fixed.nn3.V)):
         lay = lays[name]

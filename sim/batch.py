@@ -512,9 +512,16 @@ class BatchWorld(Vehicles):
             for net in (f.famnn1, f.famnn2):
                 W = np.ascontiguousarray(net.weights_)
                 Wm = W.sum(axis=1) if net.norms_ is None else np.asarray(net.norms_, dtype=np.int64)
+                labels = np.asarray(net.labels_, dtype=np.int64)
+                excluded = getattr(net, "excluded_", None)
+                if excluded is not None:  # a parity error: choose among the others (IntSFAM.explain)
+                    keep = np.flatnonzero(~np.asarray(excluded, dtype=bool))
+                    if len(keep) == 0:
+                        return False
+                    W, Wm, labels = np.ascontiguousarray(W[keep]), Wm[keep], labels[keep]
                 if W.shape[1] != 10 or not net.arithmetic().kernel_ready(10, W, Wm, np.array([Q])):
                     return False
-                tables += [W, Wm, np.asarray(net.labels_, dtype=np.int64), net.arithmetic().rule()]
+                tables += [W, Wm, labels, net.arithmetic().rule()]
             return (_fixed_step, (*tables, f.nn3.U, f.nn3.V, bank._outs, bank._next, bank.bits, Q))
         return False
 

@@ -150,3 +150,105 @@ def test_a_model_larger_than_the_capacity_is_refused(fixed):
     with pytest.raises(ValueError) as e:
         MEM.image(fixed, capacity=(4, 64))
     assert str(e.value) == f"famnn1 has {fixed.famnn1.n_categories} categories, more than its capacity 4"
+
+
+# -- parity (famnn verilog --parity) ------------------------------------------------------------
+
+
+def test_a_parity_core_has_one_more_bit_in_every_word_it_writes_and_none_in_nn3():
+    spec = FixedSpec()
+    plain, prot = MEM.layouts(spec), MEM.layouts(spec, parity=True)
+    for name in plain:
+        extra = 1 if name in MEM.PROTECTED else 0
+        assert prot[name].width == plain[name].width + extra
+    assert prot["famnn1.w"].fields[-1] == MEM.Field("parity", plain["famnn1.w"].width, 1)
+    assert MEM.PROTECTED == (
+        "famnn1.w", "famnn1.label", "famnn1.theta", "famnn2.w", "famnn2.label", "famnn2.theta",
+    )  # fmt: skip
+    with pytest.raises(TypeError) as e:
+        MEM.layouts(spec, parity=1)
+    assert str(e.value) == "memory parity must be a bool, not 1"
+
+
+def test_a_parity_image_passes_every_check_and_decodes_into_the_same_model(fixed, nav_codes):
+    img = MEM.image(fixed, parity=True)
+    assert img.parity and not MEM.image(fixed).parity
+    assert not img.parity_error() and all(v == [] for v in img.failing().values())
+    assert set(img.failing()) == set(MEM.PROTECTED)
+    for name in MEM.PROTECTED:  # even parity over the whole word, parity bit included
+        assert all(MEM.parity(w) == 0 for w in img.words[name])
+    back = img.fixed()
+    assert back.famnn1.excluded_ is None and back.famnn2.excluded_ is None
+    XT, XO = nav_codes
+    noise = np.ones((len(XT), 5), dtype=np.int64)
+    got, want = back.decide_codes(XT, XO, noise), fixed.decide_codes(XT, XO, noise)
+    for f in dataclasses.fields(want):
+        np.testing.assert_array_equal(getattr(got, f.name), getattr(want, f.name))
+    # Every bit of a protected word is one more than without parity: the parity bits.
+    extra = sum(img.live(n) for n in MEM.PROTECTED)
+    assert len(img.bits()) == len(MEM.image(fixed).bits()) + extra
+
+
+@pytest.mark.parametrize(
+    ("memory", "address", "bit"),
+    [("famnn1.w", 2, 0), ("famnn1.w", 2, 110), ("famnn2.label", 5, 4), ("famnn2.label", 5, 5), ("famnn1.theta", 0, 3)],
+)
+def test_every_single_flip_of_a_protected_word_is_detected(fixed, memory, address, bit):
+    img = MEM.image(fixed, parity=True).flip(memory, address, bit)
+    assert img.parity_error() and img.failing()[memory] == [address]
+    net = memory.split(".")[0]
+    back = img.fixed()
+    if memory.endswith(".theta"):  # used as read, only marked
+        assert getattr(back, net).excluded_ is None
+    else:
+        assert np.flatnonzero(getattr(back, net).excluded_).tolist() == [address]
+    # A second flip in the same word is silent: parity sees odd counts only.
+    other = 1 if bit == 0 else 0
+    assert not img.flip(memory, address, other).parity_error()
+
+
+def test_nn3_flips_are_silent_in_a_parity_image(fixed):
+    img = MEM.image(fixed, parity=True).flip("nn3.v", 3, 7)
+    assert not img.parity_error() and img.fixed().famnn2.excluded_ is None
+
+
+def test_an_excluded_category_takes_no_part_in_the_choice(fixed, nav_codes):
+    XT, _ = nav_codes
+    net = fixed.famnn1
+    full = net.explain(XT)
+    j = int(np.bincount(full.category).argmax())  # the most frequent winner
+    img = MEM.image(fixed, parity=True).flip("famnn1.w", j, 0)
+    got = img.fixed().famnn1.explain(XT)
+    # Against the model with category j deleted (indices above j shift down by one).
+    ref = img.fixed().famnn1
+    ref.excluded_ = None
+    keep = np.delete(np.arange(net.n_categories), j)
+    ref.weights_, ref.labels_, ref.norms_ = ref.weights_[keep], ref.labels_[keep], None  # the others' norms are sums
+    want = ref.explain(XT)
+    np.testing.assert_array_equal(got.labels, want.labels)
+    np.testing.assert_array_equal(got.category, keep[want.category])
+    np.testing.assert_array_equal(got.unfamiliar, want.unfamiliar)
+    assert (got.category != j).all() and (full.category == j).any()
+    # The image of that model writes the failing word again: it round-trips.
+    again = MEM.image(img.fixed(), parity=True)
+    assert again.words == img.words
+
+
+def test_with_every_category_excluded_a_classifier_answers_as_an_empty_one(fixed, nav_codes):
+    XT, _ = nav_codes
+    img = MEM.image(fixed, parity=True)
+    for j in range(img.count["famnn1"]):
+        img = img.flip("famnn1.label", j, 0)
+    p = img.fixed().famnn1.explain(XT)
+    assert (p.labels == 0).all() and (p.category == 0).all() and p.unfamiliar.all()
+
+
+def test_learning_refuses_while_categories_are_excluded(fixed, nav_codes):
+    XT, _ = nav_codes
+    net = MEM.image(fixed, parity=True).flip("famnn1.w", 0, 1).fixed().famnn1
+    with pytest.raises(ValueError) as e:
+        net.partial_fit(XT[:2], np.array([1, 1]))
+    assert str(e.value) == (
+        "IntSFAM cannot learn while categories are excluded by a parity error (excluded_ is set): "
+        "learning with a failed word is not modelled"
+    )
