@@ -99,6 +99,17 @@ def describe(top: FamnnNav) -> dict:
         "categories": {"famnn1": top.fixed.famnn1.n_categories, "famnn2": top.fixed.famnn2.n_categories},
         "capacity": {"famnn1": top.capacity[0], "famnn2": top.capacity[1]},
         "learn": top.learn,
+        **(
+            {
+                "parity": "one even-parity bit per word of c.w, c.label, c.theta, generated on every host write "
+                "(wr.inject inverts it) and checked at every read: a category whose weight or label word fails is "
+                "left out of the choice, a failing threshold is used as read; the decision carries parity_error, "
+                "parity_error (sticky) and parity_errors (decisions marked, saturating) are outputs; rdata returns "
+                "the word with its parity bit; the NN3 tables carry none"
+            }
+            if top.parity
+            else {}
+        ),
         "lfsr_seed": top.seed,
         "ports": ports(top),
         "spec": spec.describe(),
@@ -141,14 +152,17 @@ def describe_markdown(d: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False) -> dict:
+def generate(
+    fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False, parity: bool = False
+) -> dict:
     """Write famnn_nav.v, famnn_nav.json and famnn_nav.md into ``out``; return the description.
 
     ``capacity``: ``(C1, C2)``, the categories FAMNN1's and FAMNN2's memories hold (default 16, 64);
-    ``learn``: the learn-mode top (``FamnnNav(learn=True)``).
+    ``learn``: the learn-mode top (``FamnnNav(learn=True)``); ``parity``: a parity bit per memory
+    word, checked at every read (``FamnnNav(parity=True)``, docs/hardware.md).
     """
     out = Path(out)
-    top = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn)
+    top = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn, parity=parity)
     text = verilog.convert(top, name=TOP, emit_src=False)
     d = describe(top)
     for name, content in (

@@ -22,7 +22,7 @@ import math
 import numbers
 
 import numpy as np
-from amaranth import Const, Module, Mux, Signal, unsigned
+from amaranth import Cat, Const, Module, Mux, Signal, unsigned
 from amaranth.lib import data, enum, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
@@ -46,14 +46,16 @@ def input_layout(spec: FixedSpec, tag_width: int = 1) -> data.StructLayout:
     return data.StructLayout({"x": data.ArrayLayout(unsigned(spec.n), spec.m), "tag": unsigned(max(1, tag_width))})
 
 
-def result_layout(capacity: int, n_classes: int, tag_width: int = 1) -> data.StructLayout:
-    """A classifier's result: the class, the winning category, the unfamiliar flag, the tag."""
+def result_layout(capacity: int, n_classes: int, tag_width: int = 1, *, parity: bool = False) -> data.StructLayout:
+    """A classifier's result: the class, the winning category, the unfamiliar flag, the tag; with
+    ``parity``, also ``parity_error``: some word read for this input failed its parity check."""
     return data.StructLayout(
         {
             "label": unsigned(max(1, n_classes.bit_length())),
             "category": unsigned(index_width(capacity)),
             "unfamiliar": 1,
             "tag": unsigned(max(1, tag_width)),
+            **({"parity_error": 1} if parity else {}),
         }
     )
 
@@ -82,37 +84,68 @@ class Target(enum.Enum, shape=2):
     COUNT = 3  #: the committed-category count (address ignored)
 
 
-def host_write(m, p, *, wr_w, wr_l, theta, count, parallel: int, capacity: int, word_width: int, label_width: int):
+def host_write(
+    m,
+    p,
+    *,
+    wr_w,
+    wr_l,
+    theta,
+    count,
+    parallel: int,
+    capacity: int,
+    word_width: int,
+    label_width: int,
+    theta_parity=None,
+):
     """The statements of one host write ``p`` (a host-write payload: target, addr, data) taken
     this cycle: a weight word or a label through the write ports ``wr_w`` / ``wr_l`` of memories
     whose word ``addr // parallel`` holds lane ``addr % parallel``, the threshold register
     ``theta``, or the count ``count`` (clamped to ``capacity``). One decoder for every host port
-    in :class:`Target`'s format: :class:`FAMNNClassifier` and :class:`famnn.hw.learner.SFAMLearner`."""
+    in :class:`Target`'s format: :class:`FAMNNClassifier` and :class:`famnn.hw.learner.SFAMLearner`.
+
+    With parity (``theta_parity``, the threshold's parity register, given; ``p`` has the field
+    ``inject``): each word is stored with its even-parity bit above it, the parity of the data
+    written, inverted when ``inject`` is 1 (an error injected on purpose, as Xilinx's
+    ``injectsbiterr``)."""
     P, C = parallel, capacity
+
+    def word(value):
+        if theta_parity is None:
+            return value
+        return Cat(value, value.xor() ^ p.inject)
+
     with m.Switch(p.target):
         with m.Case(Target.W):
             m.d.comb += [wr_w.addr.eq(p.addr // P), wr_w.en.eq(Const(1, P) << (p.addr % P))]
-            m.d.comb += [wr_w.data[q].eq(p.data[:word_width]) for q in range(P)]
+            m.d.comb += [wr_w.data[q].eq(word(p.data[:word_width])) for q in range(P)]
         with m.Case(Target.LABEL):
             m.d.comb += [wr_l.addr.eq(p.addr // P), wr_l.en.eq(Const(1, P) << (p.addr % P))]
-            m.d.comb += [wr_l.data[q].eq(p.data[:label_width]) for q in range(P)]
+            m.d.comb += [wr_l.data[q].eq(word(p.data[:label_width])) for q in range(P)]
         with m.Case(Target.THETA):
             m.d.sync += theta.eq(p.data[: len(theta)])
+            if theta_parity is not None:
+                m.d.sync += theta_parity.eq(word(p.data[: len(theta)])[-1])
         with m.Case(Target.COUNT):
             m.d.sync += count.eq(Mux(p.data > C, C, p.data))
 
 
-def weight_word_layout(spec: FixedSpec) -> data.StructLayout:
+def weight_word_layout(spec: FixedSpec, parity: bool = False) -> data.StructLayout:
     """One category's word in the weight memory: ``{w: 2M x n, norm: sum_width}``, the layout of
-    ``c.w`` in :mod:`famnn.model.memory` (component ``k`` at bit ``k n``, then the norm)."""
-    return data.StructLayout({"w": data.ArrayLayout(unsigned(spec.n), 2 * spec.m), "norm": unsigned(spec.sum_width)})
+    ``c.w`` in :mod:`famnn.model.memory` (component ``k`` at bit ``k n``, then the norm); with
+    ``parity``, then the word's even-parity bit ``parity``."""
+    fields = {"w": data.ArrayLayout(unsigned(spec.n), 2 * spec.m), "norm": unsigned(spec.sum_width)}
+    return data.StructLayout(fields | ({"parity": 1} if parity else {}))
 
 
-def memory_init(spec: FixedSpec, *, capacity: int, parallel: int, weights, labels, norms=None):
+def memory_init(
+    spec: FixedSpec, *, capacity: int, parallel: int, weights, labels, norms=None, parity=False, label_width=1
+):
     """The boot contents of a weight memory and a label memory of ``ceil(capacity / parallel)``
     words of ``parallel`` categories each (category ``j`` in word ``j // P``, lane ``j % P``):
     ``(weight words, label words)`` for :class:`amaranth.lib.memory.Memory` ``init``. Categories
-    beyond ``len(weights)`` are 0."""
+    beyond ``len(weights)`` are 0. With ``parity``, each word carries its even-parity bit (a label's
+    at bit ``label_width``)."""
     M2, P = 2 * spec.m, parallel
     W = np.asarray(weights, dtype=np.int64).reshape(-1, M2)
     N = W.sum(axis=1) if norms is None else np.asarray(norms, dtype=np.int64)
@@ -121,13 +154,19 @@ def memory_init(spec: FixedSpec, *, capacity: int, parallel: int, weights, label
     cats = [{"w": [int(v) for v in row], "norm": int(nm)} for row, nm in zip(W, N)]
     cats += [{"w": [0] * M2, "norm": 0}] * pad
     labs = [int(v) for v in labels] + [0] * pad
+    if parity:
+        ones = lambda *vs: sum(int(v).bit_count() for v in vs) & 1  # noqa: E731
+        cats = [c | {"parity": ones(*c["w"], c["norm"])} for c in cats]
+        labs = [v | (ones(v) << label_width) for v in labs]
     return [cats[b * P : (b + 1) * P] for b in range(blocks)], [labs[b * P : (b + 1) * P] for b in range(blocks)]
 
 
-def host_layouts(*, index_width: int, data_width: int):
-    """The payloads of a host port: a write ``{target, addr, data}`` and a read ``{target, addr}``."""
+def host_layouts(*, index_width: int, data_width: int, parity: bool = False):
+    """The payloads of a host port: a write ``{target, addr, data}`` (with ``parity``, also
+    ``inject``: store the word with its parity bit inverted) and a read ``{target, addr}``."""
+    inject = {"inject": 1} if parity else {}
     return (
-        data.StructLayout({"target": Target, "addr": unsigned(index_width), "data": unsigned(data_width)}),
+        data.StructLayout({"target": Target, "addr": unsigned(index_width), "data": unsigned(data_width), **inject}),
         data.StructLayout({"target": Target, "addr": unsigned(index_width)}),
     )
 
@@ -440,6 +479,7 @@ class FAMNNClassifier(wiring.Component):
         capacity: int | None = None,
         host: bool = False,
         learner=None,
+        parity: bool = False,
     ):
         if net.spec != spec:
             raise ValueError(f"FAMNNClassifier net was made for {net.spec!r}, not for spec {spec!r}")
@@ -458,6 +498,13 @@ class FAMNNClassifier(wiring.Component):
             raise ValueError(message)
         if not isinstance(host, bool):
             raise TypeError(f"FAMNNClassifier host must be a bool, not {host!r}")
+        if not isinstance(parity, bool):
+            raise TypeError(f"FAMNNClassifier parity must be a bool, not {parity!r}")
+        if parity and not host:
+            raise ValueError(
+                "FAMNNClassifier parity needs host=True: the words are written with their parity bit by the "
+                "host port (the learner does not generate parity)"
+            )
         if learner is not None:
             if host:
                 raise ValueError("FAMNNClassifier host and learner exclude each other: the learner owns the host port")
@@ -477,12 +524,14 @@ class FAMNNClassifier(wiring.Component):
         if depth < lo:
             raise ValueError(message)
         self.spec, self.net, self.n_classes, self.parallel, self.tag_width = spec, net, n_classes, parallel, tag_width
-        self.capacity, self.host, self.learner = C, host, learner
+        self.capacity, self.host, self.learner, self.parity = C, host, learner, parity
         self.blocks, self.tree_levels, self.depth = blocks, (parallel - 1).bit_length(), depth
         self.label_width = max(1, n_classes.bit_length())
         self.index_width = index_width(C)
         self.word_width = 2 * spec.m * spec.n + spec.sum_width
-        self.data_width = max(self.word_width, self.label_width, spec.sum_width, index_width(C + 1))
+        # A host read returns the word as stored, with its parity bit (famnn.model.memory's words).
+        pb = int(parity)
+        self.data_width = max(self.word_width + pb, self.label_width + pb, spec.sum_width + pb, index_width(C + 1))
         w_init, l_init = memory_init(
             spec,
             capacity=C,
@@ -490,9 +539,11 @@ class FAMNNClassifier(wiring.Component):
             weights=net.weights_,
             labels=net.labels_,
             norms=getattr(net, "norms_", None),
+            parity=parity,
+            label_width=self.label_width,
         )
-        w_shape = data.ArrayLayout(weight_word_layout(spec), parallel)
-        l_shape = data.ArrayLayout(unsigned(self.label_width), parallel)
+        w_shape = data.ArrayLayout(weight_word_layout(spec, parity), parallel)
+        l_shape = data.ArrayLayout(unsigned(self.label_width + pb), parallel)
         if learner is not None:
             # The learner's memories, which it writes; the classifier only reads them.
             self.wmem, self.lmem = learner.wmem, learner.lmem
@@ -507,14 +558,14 @@ class FAMNNClassifier(wiring.Component):
             self.lmem = RegisterFile(shape=l_shape, init=l_init[0], name="lmem")
         ports = {
             "i": In(stream.Signature(input_layout(spec, tag_width))),
-            "o": Out(stream.Signature(result_layout(C, n_classes, tag_width))),
+            "o": Out(stream.Signature(result_layout(C, n_classes, tag_width, parity=parity))),
             "count": Out(unsigned(index_width(C + 1))),
         }
         if learner is not None:
             ports |= {"committed": In(unsigned(index_width(C + 1))), "threshold": In(unsigned(spec.sum_width))}
             ports |= {"busy": Out(1)}
         if host:
-            wr, rd = host_layouts(index_width=self.index_width, data_width=self.data_width)
+            wr, rd = host_layouts(index_width=self.index_width, data_width=self.data_width, parity=parity)
             ports |= {
                 "wr": In(stream.Signature(wr)),
                 "rd": In(stream.Signature(rd)),
@@ -583,11 +634,20 @@ class FAMNNClassifier(wiring.Component):
         m.d.comb += [rd_w.en.eq(~stall), rd_l.en.eq(~stall), rd_w.addr.eq(blk), rd_l.addr.eq(blk)]
 
         # The control of a block: valid, its parity and place for the fold, the tag.
-        ctl = data.StructLayout({"valid": 1, "last": 1, "par": 1, "firstp": 1, "tag": unsigned(tw)})
+        perr = {"perr": 1} if self.parity else {}  # a word of the block failed its parity check
+        ctl = data.StructLayout({"valid": 1, "last": 1, "par": 1, "firstp": 1, "tag": unsigned(tw), **perr})
         pipe = Pipeline(
             m,
             en=~stall,
-            ctl=pack(ctl, valid=issue.valid, last=blk == B - 1, par=blk[0], firstp=blk < 2, tag=issue.data.tag),
+            ctl=pack(
+                ctl,
+                valid=issue.valid,
+                last=blk == B - 1,
+                par=blk[0],
+                firstp=blk < 2,
+                tag=issue.data.tag,
+                **{k: Const(0, 1) for k in perr},
+            ),
         )
 
         # -- 1. sel: the block's categories, one per lane: the memory words and j, ok -----------
@@ -598,6 +658,17 @@ class FAMNNClassifier(wiring.Component):
             at=(data.ArrayLayout(place, P), [{"j": blk * P + k, "ok": blk * P + k < count} for k in range(P)]),
         )
         category = data.StructLayout({"W": unsigned(sw), "j": lane["j"].shape, "ok": 1, "label": unsigned(lw)})
+        # With parity, a committed category whose weight word or label word fails its check is
+        # left out of the choice (ok low), and the block is marked.
+        ok = [sel.at[k].ok for k in range(P)]
+        if self.parity:
+            bad = [rd_w.data[k].as_value().xor() | rd_l.data[k].xor() for k in range(P)]
+            pipe.ctl = pack(
+                ctl,
+                **{n: pipe.ctl[n] for n, _ in ctl if n != "perr"},
+                perr=Cat(*[o & b for o, b in zip(ok, bad)]).any(),
+            )
+            ok = [o & ~b for o, b in zip(ok, bad)]
 
         # -- 2. min and 3. sum: one MinSum per lane --------------------------------------------
         matches = []
@@ -610,7 +681,7 @@ class FAMNNClassifier(wiring.Component):
             cat=(
                 data.ArrayLayout(category, P),
                 [
-                    {"W": rd_w.data[k].norm, "j": sel.at[k].j, "ok": sel.at[k].ok, "label": rd_l.data[k]}
+                    {"W": rd_w.data[k].norm, "j": sel.at[k].j, "ok": ok[k], "label": rd_l.data[k][:lw]}
                     for k in range(P)
                 ],
             ),
@@ -650,9 +721,14 @@ class FAMNNClassifier(wiring.Component):
             ]
             return choice.a_beats_b
 
-        # ok = j < count is low only in trailing lanes of a block: the tree's trailing mask holds.
+        # ok = j < count is low only in trailing lanes of a block: the tree's trailing mask holds
+        # (not with parity, which can clear any lane's ok).
         best = reduce_tree(
-            [sums.lanes[k] for k in range(P)], better=b_beats_a, prepare=products, pipe=pipe, trailing_mask=True
+            [sums.lanes[k] for k in range(P)],
+            better=b_beats_a,
+            prepare=products,
+            pipe=pipe,
+            trailing_mask=not self.parity,
         )
 
         # -- 5. padding, so that two classifiers of one top finish together -------------------
@@ -664,16 +740,33 @@ class FAMNNClassifier(wiring.Component):
         inflight = Signal(range(self.latency + 2))
         taken, done = issue.i.valid & issue.i.ready, result.i.valid & result.i.ready
         m.d.sync += inflight.eq(inflight + taken - done)
+        theta_bad = Const(0, 1)
         if self.host:
             theta = Signal(sw, init=net.theta, reset_less=True)
+            theta_parity = None
+            if self.parity:
+                theta_parity = Signal(init=int(net.theta).bit_count() & 1, reset_less=True)
+                theta_bad = theta.xor() ^ theta_parity  # used as read, only marked
             m.d.comb += vigilance.threshold.eq(theta)
             free = (inflight == 0) & ~taken
-            self._host(m, issue=issue, free=free, stall=stall, rd_w=rd_w, rd_l=rd_l, count=count, theta=theta)
+            self._host(
+                m,
+                issue=issue,
+                free=free,
+                stall=stall,
+                rd_w=rd_w,
+                rd_l=rd_l,
+                count=count,
+                theta=theta,
+                theta_parity=theta_parity,
+            )
         if self.learner is not None:
             m.d.comb += [vigilance.threshold.eq(self.threshold), self.busy.eq((inflight != 0) | taken)]
 
-        def emit(valid, win):
+        def emit(valid, win, perr=None):
             """The result of an input into the output register (stalls when it is full)."""
+            if self.parity:
+                m.d.comb += result.i.payload.parity_error.eq(perr | theta_bad)
             m.d.comb += [
                 vigilance.s.eq(win.S),
                 result.i.valid.eq(valid),
@@ -685,7 +778,7 @@ class FAMNNClassifier(wiring.Component):
             ]
 
         if B == 1:  # every block is a whole input: the tree's winner is the result
-            emit(pipe.ctl.valid, best)
+            emit(pipe.ctl.valid, best, pipe.ctl.perr if self.parity else None)
             return m
 
         # -- the fold, B > 1: even and odd blocks go to two accumulators, each with a two-cycle
@@ -716,14 +809,26 @@ class FAMNNClassifier(wiring.Component):
             choice.s_b.eq(Mux(fp.ctl.par, acc[1].S, acc[0].S)),
         ]
         # Blocks in order, so a block's winner is only ever later than its accumulator's: with no
-        # committed category it never replaces one (and only trailing blocks lack them).
-        take = fp.ctl.firstp | (fp.cand.ok & choice.a_beats_b)
+        # committed category it never replaces one (and only trailing blocks lack them; with
+        # parity any block may, so an accumulator without a candidate takes any that has one).
+        if self.parity:
+            acc_ok = Mux(fp.ctl.par, acc[1].ok, acc[0].ok)
+            take = fp.ctl.firstp | (fp.cand.ok & (~acc_ok | choice.a_beats_b))
+        else:
+            take = fp.ctl.firstp | (fp.cand.ok & choice.a_beats_b)
         for p in (0, 1):
             with m.If(fp.ctl.valid & ~stall & (fp.ctl.par == p) & take):
                 m.d.sync += acc[p].eq(fp.cand)
 
-        done = data.StructLayout({"valid": 1, "tag": unsigned(tw)})
-        pipe.ctl = pack(done, valid=fp.ctl.valid & fp.ctl.last, tag=fp.ctl.tag)
+        done = data.StructLayout({"valid": 1, "tag": unsigned(tw), **perr})
+        perr_in = {}
+        if self.parity:  # the blocks' marks, or'ed over the input (the first block starts afresh)
+            seen = Signal(name="perr_seen")
+            first = fp.ctl.firstp & ~fp.ctl.par
+            with m.If(fp.ctl.valid & ~stall):
+                m.d.sync += seen.eq(Mux(first, 0, seen) | fp.ctl.perr)
+            perr_in = {"perr": Mux(first, 0, seen) | fp.ctl.perr}
+        pipe.ctl = pack(done, valid=fp.ctl.valid & fp.ctl.last, tag=fp.ctl.tag, **perr_in)
         pipe.stage("combine")
         m.submodules.combine_cross = cross = CrossProducts(spec=spec)
         m.d.comb += [cross.s_a.eq(acc[1].S), cross.w_a.eq(acc[1].W), cross.s_b.eq(acc[0].S), cross.w_b.eq(acc[0].W)]
@@ -745,10 +850,10 @@ class FAMNNClassifier(wiring.Component):
         m.d.comb += odd.eq(a1.ok & (~a0.ok | choice.a_beats_b | (choice.tie & (a1.j < a0.j))))
         win = Signal(held)
         m.d.comb += win.eq(Mux(odd, a1, a0))
-        emit(cp.ctl.valid, win)
+        emit(cp.ctl.valid, win, cp.ctl.perr if self.parity else None)
         return m
 
-    def _host(self, m, *, issue, free, stall, rd_w, rd_l, count, theta):
+    def _host(self, m, *, issue, free, stall, rd_w, rd_l, count, theta, theta_parity=None):
         """The host port: writes and reads of raw words between inputs (see the class docstring)."""
         P, C = self.parallel, self.capacity
         wr_w, wr_l = self.wmem.write_port(granularity=1), self.lmem.write_port(granularity=1)
@@ -758,7 +863,8 @@ class FAMNNClassifier(wiring.Component):
         m.d.comb += self.wr.ready.eq(free)
         with m.If(self.wr.valid & free):
             host_write(m, p, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P, capacity=C,
-                       word_width=self.word_width, label_width=self.label_width)  # fmt: skip
+                       word_width=self.word_width, label_width=self.label_width,
+                       theta_parity=theta_parity)  # fmt: skip
 
         # A read borrows the read ports in an idle, unstalled cycle; the word is on the read
         # registers in the next cycle, and held on rdata until it is taken.
@@ -782,8 +888,10 @@ class FAMNNClassifier(wiring.Component):
                         m.d.comb += out.eq(array[k])
             return out
 
-        word = lane_of(rd_w.data, haddr % P, weight_word_layout(self.spec))
-        label = lane_of(rd_l.data, haddr % P, unsigned(self.label_width))
+        pb = int(self.parity)
+        word = lane_of(rd_w.data, haddr % P, weight_word_layout(self.spec, self.parity))
+        label = lane_of(rd_l.data, haddr % P, unsigned(self.label_width + pb))
+        stored_theta = theta if theta_parity is None else Cat(theta, theta_parity)
         with m.If(self.rdata.valid & self.rdata.ready):
             m.d.sync += self.rdata.valid.eq(0)
         with m.If(waiting):
@@ -793,7 +901,7 @@ class FAMNNClassifier(wiring.Component):
                     Mux(
                         target == Target.W,
                         word.as_value(),
-                        Mux(target == Target.LABEL, label, Mux(target == Target.THETA, theta, count)),
+                        Mux(target == Target.LABEL, label, Mux(target == Target.THETA, stored_theta, count)),
                     )
                 ),
             ]

@@ -49,7 +49,11 @@ def check_capacity(capacity, fixed: FixedModel, *, owner: str = "FamnnNav") -> t
 def host_write_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLayout:
     """famnn_nav's host write: ``{net, target, addr, data}``; ``net`` 0 is FAMNN1, 1 is FAMNN2,
     the rest is SFAMLearner's and FAMNNClassifier's write, as wide as the wider classifier's."""
-    wr, _ = host_layouts(index_width=max(c1.index_width, c2.index_width), data_width=max(c1.data_width, c2.data_width))
+    wr, _ = host_layouts(
+        index_width=max(c1.index_width, c2.index_width),
+        data_width=max(c1.data_width, c2.data_width),
+        parity=c1.parity,
+    )
     return data.StructLayout({"net": 1, **wr.members})
 
 
@@ -87,9 +91,10 @@ def nav_input_layout(spec: FixedSpec, user_width: int = 0, *, learn: bool = Fals
     return data.StructLayout(fields)
 
 
-def nav_output_layout(spec: FixedSpec, user_width: int = 0) -> data.StructLayout:
-    """famnn_nav's output: the decision and every intermediate value a trace compares, then the
-    input's side-band bits (``user``, when ``user_width`` > 0)."""
+def nav_output_layout(spec: FixedSpec, user_width: int = 0, *, parity: bool = False) -> data.StructLayout:
+    """famnn_nav's output: the decision and every intermediate value a trace compares, with
+    ``parity`` the flag ``parity_error`` (a word read for this decision failed its parity check),
+    then the input's side-band bits (``user``, when ``user_width`` > 0)."""
     return data.StructLayout(
         {
             "action": unsigned(3),
@@ -100,6 +105,7 @@ def nav_output_layout(spec: FixedSpec, user_width: int = 0) -> data.StructLayout
             "unfamiliar_o": 1,
             "a": data.ArrayLayout(unsigned(spec.activation_width), spec.n_actions),
             "noise": data.ArrayLayout(unsigned(spec.noise_width), spec.n_actions),
+            **({"parity_error": 1} if parity else {}),
             **_user(user_width),
         }
     )
@@ -255,11 +261,18 @@ class FamnnNav(wiring.Component):
         learn: bool = False,
         user_width: int = 0,
         seed_port: bool = False,
+        parity: bool = False,
     ):
         try:
             C1, C2 = check_capacity(capacity, fixed)
             if not isinstance(learn, bool):
                 raise TypeError(f"FamnnNav learn must be a bool, not {learn!r}")
+            if not isinstance(parity, bool):
+                raise TypeError(f"FamnnNav parity must be a bool, not {parity!r}")
+            if parity and learn:
+                raise ValueError(
+                    "FamnnNav parity and learn exclude each other: the learner does not generate parity yet"
+                )
             p1 = parallel_lanes(parallel, C1, owner="FamnnNav")
             p2 = parallel_lanes(parallel, C2, owner="FamnnNav")
             if learn and min(math.ceil(C1 / p1), math.ceil(C2 / p2)) < 2:
@@ -274,7 +287,7 @@ class FamnnNav(wiring.Component):
             raise
         spec = fixed.spec
         self.fixed, self.spec, self.parallel, self.capacity = fixed, spec, parallel, (C1, C2)
-        self.learn, self.user_width = learn, user_width
+        self.learn, self.user_width, self.parity = learn, user_width, parity
         depth = max(
             FAMNNClassifier.min_depth(p1, math.ceil(C1 / p1)), FAMNNClassifier.min_depth(p2, math.ceil(C2 / p2))
         )
@@ -307,6 +320,7 @@ class FamnnNav(wiring.Component):
             capacity=C1,
             host=not learn,
             learner=self.l1,
+            parity=parity,
         )
         self.c2 = FAMNNClassifier(
             spec=spec,
@@ -318,12 +332,13 @@ class FamnnNav(wiring.Component):
             capacity=C2,
             host=not learn,
             learner=self.l2,
+            parity=parity,
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)
         ports = {
             "i": In(stream.Signature(nav_input_layout(spec, user_width, learn=learn))),
-            "o": Out(stream.Signature(nav_output_layout(spec, user_width))),
+            "o": Out(stream.Signature(nav_output_layout(spec, user_width, parity=parity))),
         }
         if learn:
             l2_result = self.l2.o.payload.shape()
@@ -341,6 +356,8 @@ class FamnnNav(wiring.Component):
         }
         if seed_port:
             ports["lfsr_seed"] = In(L.WIDTH, init=self.seed)
+        if parity:
+            ports |= {"parity_error": Out(1), "parity_errors": Out(32)}
         super().__init__(ports)
 
     @property
@@ -444,6 +461,7 @@ class FamnnNav(wiring.Component):
                 "unfamiliar_o": 1,
                 "noise": rng.noise.shape(),
                 "user": unsigned(max(1, self.user_width)),
+                **({"perr": 1} if self.parity else {}),
             }
         )
         pipe = Pipeline(m, en=Const(1))
@@ -459,6 +477,8 @@ class FamnnNav(wiring.Component):
                 "unfamiliar_o": o.unfamiliar & ~gated_none & ~gated_all,
                 "noise": rng.noise,
                 "user": t.tag if self.user_width else 0,
+                # Every input goes through both classifiers, so both marks count, gated or not.
+                **({"perr": t.parity_error | o.parity_error} if self.parity else {}),
             },
         )
         m.d.comb += [nn3.t_class.eq(stage.t_class), nn3.o_class.eq(stage.o_class), nn3.noise.eq(stage.noise)]
@@ -478,6 +498,12 @@ class FamnnNav(wiring.Component):
         m.d.comb += [p.noise[a].eq(stage.noise[a] + 1) for a in range(spec.n_actions)]
         if self.user_width:
             m.d.comb += p.user.eq(stage.user)
+        if self.parity:
+            # The status: sticky flag and count of the decisions marked since reset.
+            flag, errors = Signal(name="parity_flag"), Signal(32, name="parity_count")
+            m.d.comb += [p.parity_error.eq(stage.perr), self.parity_error.eq(flag), self.parity_errors.eq(errors)]
+            with m.If(stage.valid & stage.perr):
+                m.d.sync += [flag.eq(1), errors.eq(errors + (errors != 0xFFFF_FFFF))]
         # The FIFO never refuses: the credits keep it from filling (w_rdy is not needed).
         m.d.comb += [
             queue.w_en.eq(stage.valid),
@@ -556,6 +582,7 @@ class FamnnNav(wiring.Component):
                 c.wr.payload.target.eq(w.target),
                 c.wr.payload.addr.eq(w.addr),
                 c.wr.payload.data.eq(w.data),
+                *([c.wr.payload.inject.eq(w.inject)] if self.parity else []),
                 c.rd.valid.eq(self.rd.valid & mine_r & ~busy & ok),
                 c.rd.payload.target.eq(r.target),
                 c.rd.payload.addr.eq(r.addr),
