@@ -680,10 +680,7 @@ class FAMNNClassifier(wiring.Component):
             "min",
             cat=(
                 data.ArrayLayout(category, P),
-                [
-                    {"W": rd_w.data[k].norm, "j": sel.at[k].j, "ok": ok[k], "label": rd_l.data[k][:lw]}
-                    for k in range(P)
-                ],
+                [{"W": rd_w.data[k].norm, "j": sel.at[k].j, "ok": ok[k], "label": rd_l.data[k][:lw]} for k in range(P)],
             ),
         )
         sums = pipe.stage(

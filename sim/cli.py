@@ -1091,16 +1091,23 @@ def faults_cmd(
 )
 @seed_option("Seed of the --sample draw.")
 @SOURCE
+@click.option(
+    "--parity/--no-parity",
+    default=False,
+    show_default=True,
+    help="The memories of a core generated with --parity: detected against silent flips, and the same bits "
+    "without parity for comparison.",
+)
 @cluster_options
-def seu_map_cmd(model_dir: Path, out: Path, worlds: int, sample, seed: int, source: str, cluster):
+def seu_map_cmd(model_dir: Path, out: Path, worlds: int, sample, seed: int, source: str, parity: bool, cluster):
     """Flip every bit of every memory of the hardware, one at a time, and measure each on the fixed backend."""
     from famnn.sim.studies.plots import plot_seu_map  # see the note at the top
     from famnn.sim.studies.seu import collision_list, seu_bits, seu_map, seu_table
 
     model = TrainedModel.load(model_dir)
     with user_errors(usage=ValueError):  # a sample larger than the memories
-        seu_bits(image(training.fixed_model_for(model, source=source)), sample=sample, seed=seed)
-    report = seu_map(model, n_worlds=worlds, sample=sample, seed=seed, source=source, cluster=cluster)
+        seu_bits(image(training.fixed_model_for(model, source=source), parity=parity), sample=sample, seed=seed)
+    report = seu_map(model, n_worlds=worlds, sample=sample, seed=seed, source=source, cluster=cluster, parity=parity)
     atomic_write_text(out / "seu_collisions.txt", collision_list(report) + "\n")
     _write_report(out, "seu_map", report, seu_table(report), plot=plot_seu_map, text=True)
 

@@ -357,7 +357,8 @@ def plot_seu_map(report, path):
     One heat map per memory: bit of the word (LSB first, field boundaries marked) across, address
     down; the colour is the flip's decision disagreement (log scale; white where no decision
     changes, grey where the bit was not flipped), and a red cross marks a bit whose flip causes a
-    collision.
+    collision. A map with parity (``seu-map --parity``) says per memory how many of its flips
+    were detected, and in the title how many bits cause a collision without parity.
     """
     mems = report["memories"]
     by = {m: np.full((v["addresses"], v["width"]), np.nan) for m, v in mems.items()}
@@ -385,15 +386,26 @@ def plot_seu_map(report, path):
         if hits[m]:
             x, y = zip(*hits[m])
             ax.plot(x, y, "x", color="red", ms=3, mew=0.8)
-        ax.set_ylabel(f"{m}\naddress", fontsize=7)
+        label = f"{m}\naddress"
+        if report.get("parity"):
+            v_p = report["protection"].get(m, {"detected": 0, "bits": 0})
+            label = f"{m}\n{v_p['detected']}/{v_p['bits']} detected"
+        ax.set_ylabel(label, fontsize=7)
         ax.tick_params(axis="y", labelsize=6)
     np.atleast_1d(axes)[-1].set_xlabel("field of the word (bit positions LSB first)", fontsize=8)
     fig.colorbar(image, ax=axes, fraction=0.02, pad=0.01, label="decision disagreement (log)", extend="min")
-    fig.suptitle(
+    title = (
         f"single-bit upsets: {len(report['bits'])} bits over {report['n_worlds']} random worlds "
-        f"(red x: causes a collision, {len(report['collision_bits'])} bits)",
-        fontsize=10,
+        f"(red x: causes a collision, {len(report['collision_bits'])} bits)"
     )
+    if report.get("parity"):
+        p = report["protection"]["all"]
+        title += (
+            f"\nwith parity: {p['detected']} flips detected, {p['silent']} silent; data bits causing a collision "
+            f"{p['with_parity']['bits_causing_collisions']} with parity, "
+            f"{p['without_parity']['bits_causing_collisions']} without"
+        )
+    fig.suptitle(title, fontsize=10)
     _save(fig, path)
 
 

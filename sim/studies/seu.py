@@ -241,7 +241,12 @@ class Upset:
         self.flip = tuple(flip)
         memory, self.address, _ = self.flip
         self.net, self.kind = memory.split(".")
-        self.model = upset(img, flip)
+        flipped = img.flip(*flip)
+        self.model = flipped.fixed()
+        # With parity, a flip in a protected word is detected; in a weight or label word it leaves
+        # the category out of the choice (famnn.model.memory).
+        self.detected = flipped.parity_error()
+        self.excluded = self.detected and self.kind in ("w", "label")
         if self.kind == "w":
             net = getattr(self.model, self.net)
             self.w = net.weights_[self.address]
@@ -253,7 +258,9 @@ class Upset:
             cls = a.d.t_class if self.kind == "u" else a.d.o_class
             return cls == self.address + 1
         p, X = (a.p1, a.xt) if self.net == "famnn1" else (a.p2, a.xo[a.todo])
-        if self.kind == "w":
+        if self.excluded:  # the others keep their order: only where the category won does the winner change
+            hit = p.category == self.address
+        elif self.kind == "w":
             I = np.concatenate([X, self.model.spec.q_max - X], axis=1)
             S = np.minimum(I, self.w).sum(axis=1)
             hit = (p.category == self.address) | ~choice_beats(p.S, p.W, S, self.W)
@@ -361,7 +368,9 @@ class Stack:
       it (sequential :func:`~famnn.model.fixed.choice_beats`, ties to the lowest index);
     * a FAMNN label of category ``j``: the row's class where ``j`` wins;
     * a FAMNN threshold: the row's unfamiliar flag (``S < theta``);
-    * an NN3 column: the row's pre-activation where it reads that column (:class:`PerRowNN3`).
+    * an NN3 column: the row's pre-activation where it reads that column (:class:`PerRowNN3`);
+    * with parity, a detected flip of a weight or label word of category ``j``: on the rows where
+      ``j`` wins, the winner searched again without ``j`` (:attr:`famnn.model.fixed.IntSFAM.excluded_`).
 
     The decision of every row is then :func:`famnn.model.controller.nav_decision` over those
     answers, once for all rows. ``tests/sim/studies/test_seu.py`` checks it against each upset
@@ -373,7 +382,7 @@ class Stack:
     def __init__(self, fixed, upsets):
         self.fixed, G = fixed, len(upsets)
         self.net = np.array([self.NETS.index(u.net) for u in upsets], dtype=np.int64)
-        self.kind = [u.kind for u in upsets]
+        self.kind = ["excl" if u.excluded else u.kind for u in upsets]
         self.address = np.array([u.address for u in upsets], dtype=np.int64)
         self.w = np.zeros((G, 2 * fixed.spec.m), dtype=np.int64)
         self.W = np.zeros(G, dtype=np.int64)
@@ -388,12 +397,13 @@ class Stack:
                 self.delta[g] = getattr(u.model.nn3, attr)[:, u.address] - getattr(fixed.nn3, attr)[:, u.address]
                 continue
             net = getattr(u.model, u.net)
-            if u.kind == "w":
+            if self.kind[g] == "w":
                 self.w[g], self.W[g] = u.w, u.W
-            elif u.kind == "label":
+            elif self.kind[g] == "label":
                 self.label[g] = net.labels_[u.address]
             self.theta[g] = net.theta
-        self.is_kind = {k: np.array([x == k for x in self.kind], dtype=bool) for k in ("w", "label", "theta")}
+        kinds = ("w", "label", "theta", "excl")
+        self.is_kind = {k: np.array([x == k for x in self.kind], dtype=bool) for k in kinds}
 
     def _explain(self, c, X, g) -> IntPrediction:
         """Classifier ``c``'s answers on ``X``, row ``i`` with the upset of group ``g[i]``."""
@@ -426,6 +436,25 @@ class Stack:
                 bW[win] = Wm[win, j]
             labels[w_rows], category[w_rows], S[w_rows], W[w_rows] = net.labels_[best], best, bS, bW
             unfamiliar[w_rows] = bS < self.theta[gw]
+        x_rows = np.flatnonzero(mine & self.is_kind["excl"][g] & (category == self.address[g]))
+        if len(x_rows):  # the winner left out: search again among the others (IntSFAM.explain)
+            gx = g[x_rows]
+            I = net.complement(X[x_rows])
+            Sm = np.minimum(I[:, None, :], net.weights_[None]).sum(axis=2)
+            norms = net.weights_.sum(axis=1) if net.norms_ is None else np.asarray(net.norms_, dtype=np.int64)
+            ok = np.ones(Sm.shape, dtype=bool)
+            ok[np.arange(len(x_rows)), self.address[gx]] = False
+            best = np.zeros(len(x_rows), dtype=np.int64)
+            found = ok[:, 0].copy()
+            bS, bW = Sm[:, 0].copy(), np.full(len(x_rows), norms[0])
+            for j in range(1, Sm.shape[1]):
+                win = ok[:, j] & (~found | choice_beats(Sm[:, j], norms[j], bS, bW))
+                best[win], bS[win], bW[win] = j, Sm[win, j], norms[j]
+                found |= ok[:, j]
+            labels[x_rows] = np.where(found, net.labels_[best], 0)
+            category[x_rows] = np.where(found, best, 0)
+            S[x_rows], W[x_rows] = np.where(found, bS, 0), np.where(found, bW, 0)
+            unfamiliar[x_rows] = ~found | (bS < self.theta[gx])
         l_rows = np.flatnonzero(mine & self.is_kind["label"][g] & (category == self.address[g]))
         labels[l_rows] = self.label[g[l_rows]]
         t_rows = np.flatnonzero(mine & self.is_kind["theta"][g])
@@ -540,11 +569,15 @@ def full_run(sh: Shared, flips) -> list[dict]:
 
 
 def entries(img, bits, screened, status, ref) -> list[dict]:
-    """The map's entries (``seu_map.json`` ``bits``): per flip, from its screening and its worlds' final statuses."""
+    """The map's entries (``seu_map.json`` ``bits``): per flip, from its screening and its worlds' final statuses.
+
+    With a parity image, each entry also says whether the flip is ``detected``.
+    """
     rows = []
     for (mem, addr, bit), s, st in zip(bits, screened, np.asarray(status)):
         field, field_bit = _field(img.layouts[mem], bit)
         counts = Counter(OUTCOMES[int(x)] for x in st)
+        detected = {"detected": img.flip(mem, addr, bit).parity_error()} if img.parity else {}
         rows.append(
             {
                 "memory": mem,
@@ -557,6 +590,7 @@ def entries(img, bits, screened, status, ref) -> list[dict]:
                 "worlds_with_changed_decisions": len(s["worlds"]),
                 "outcomes_changed": int(np.sum(st != ref)),
                 "new_collisions": int(np.sum((st == COLLISION) & (ref != COLLISION))),
+                **detected,
             }
         )
     return rows
@@ -602,18 +636,26 @@ def seu_map(
     shortcut: bool = True,
     cluster=None,
     progress: bool = True,
+    parity: bool = False,
 ) -> dict:
     """Flip every bit of the memories (or a seeded sample of ``sample`` of them) and measure each (seu_map.json).
 
     ``cluster`` (:class:`famnn.sim.studies.jobs.Cluster`) runs the worlds' generation, the
     screening and the re-simulations; ``shortcut=False`` re-simulates every world of every flip.
+
+    ``parity``: the memories of a core generated with parity (:mod:`famnn.model.memory`): the
+    bits include each protected word's parity bit, each entry says whether its flip is
+    ``detected``, and the same data bits are also mapped without parity (each entry's
+    ``unprotected``; ``protection`` compares the two).
     """
+    if not isinstance(parity, bool):
+        raise TypeError(f"seu_map parity must be a bool, not {parity!r}")
     if isinstance(n_worlds, bool) or not isinstance(n_worlds, (int, np.integer)):
         raise TypeError(f"seu_map n_worlds must be a positive integer, not {n_worlds!r}")
     if n_worlds < 1:
         raise ValueError(f"seu_map n_worlds must be a positive integer, not {n_worlds!r}")
     fixed = fixed_model_for(model, source=source)
-    img = image(fixed)
+    img = image(fixed, parity=parity)
     bits = seu_bits(img, sample=sample, seed=seed)
     t = {"start": time.perf_counter()}
     with Campaign(cluster) as c:
@@ -623,23 +665,21 @@ def seu_map(
         rec = record_fault_free(fixed, scenarios, range(n_worlds))
         sh = shared_for(fixed, img, scenarios, rec)
         t["fault_free"] = time.perf_counter()
-        kw = dict(shared=sh, name=str, progress=progress)
-        if shortcut:
-            screened = c.run(screen, bits, desc="seu-map screen", chunk=FLIPS_PER_JOB, **kw)
-            t["screen"] = time.perf_counter()
-            pairs = [(f, w, r) for f, s in zip(bits, screened) for w, r in zip(s["worlds"], s["first"])]
-            done = c.run(resimulate, pairs, desc="seu-map re-simulate", chunk=PAIRS_PER_JOB, **kw)
-            status = np.repeat(rec.outcome[None], len(bits), axis=0)
-            k = {f: i for i, f in enumerate(bits)}
-            for (f, w, _), s in zip(pairs, done):
-                status[k[f], w] = s
-        else:
-            t["screen"] = time.perf_counter()
-            pairs = [(f, w) for f in bits for w in range(n_worlds)]
-            screened = c.run(full_run, bits, desc="seu-map full", chunk=10, **kw)
-            status = np.array([s["status"] for s in screened])
+        screened, status, pairs = _flips(c, sh, bits, t, shortcut=shortcut, progress=progress)
         t["resimulate"] = time.perf_counter()
+        if parity:  # the same data bits without protection, on the same worlds and fault-free run
+            plain_img = image(fixed)
+            plain_bits = [b for b in bits if b[2] < plain_img.layouts[b[0]].width]
+            plain_sh = Shared(fixed, plain_img, scenarios, rec, sh.answers)
+            t2 = {}
+            p_screened, p_status, _ = _flips(c, plain_sh, plain_bits, t2, shortcut=shortcut, progress=progress)
+            plain = dict(zip(plain_bits, entries(plain_img, plain_bits, p_screened, p_status, rec.outcome)))
+            t["unprotected"] = time.perf_counter()
     rows = entries(img, bits, screened, status, rec.outcome)
+    if parity:
+        for b, r in zip(bits, rows):
+            u = plain.get(b)
+            r["unprotected"] = None if u is None else {k: u[k] for k in UNPROTECTED_FIELDS}
     ref = rec.outcome
     ref_counts = Counter(OUTCOMES[int(x)] for x in ref)
     return {
@@ -671,7 +711,8 @@ def seu_map(
             "fault_free_run": t["fault_free"] - t["worlds"],
             "screen": t["screen"] - t["fault_free"],
             "resimulate": t["resimulate"] - t["screen"],
-            "total": t["resimulate"] - t["start"],
+            **({"unprotected_map": t["unprotected"] - t["resimulate"]} if parity else {}),
+            "total": t.get("unprotected", t["resimulate"]) - t["start"],
         },
         "definitions": {
             "disagreement": "share of the fault-free run's decisions (every vehicle-step of the worlds) at which the "
@@ -680,6 +721,7 @@ def seu_map(
             "outcomes_changed": "worlds whose final outcome differs from the fault-free one",
         },
         "summary": summarise(rows),
+        **({"parity": True, "protection": protection(rows)} if parity else {}),
         "collision_bits": [
             {k: r[k] for k in ("memory", "address", "bit", "field", "field_bit", "collision", "new_collisions")}
             for r in rows
@@ -687,6 +729,62 @@ def seu_map(
         ],
         "bits": rows,
     }
+
+
+def _flips(c, sh: Shared, bits, t: dict, *, shortcut: bool, progress: bool):
+    """Screen and re-simulate ``bits`` on the campaign ``c``: (screened, final statuses, pairs)."""
+    rec = sh.rec
+    kw = dict(shared=sh, name=str, progress=progress)
+    if shortcut:
+        screened = c.run(screen, bits, desc="seu-map screen", chunk=FLIPS_PER_JOB, **kw)
+        t["screen"] = time.perf_counter()
+        pairs = [(f, w, r) for f, s in zip(bits, screened) for w, r in zip(s["worlds"], s["first"])]
+        done = c.run(resimulate, pairs, desc="seu-map re-simulate", chunk=PAIRS_PER_JOB, **kw)
+        status = np.repeat(rec.outcome[None], len(bits), axis=0)
+        k = {f: i for i, f in enumerate(bits)}
+        for (f, w, _), s in zip(pairs, done):
+            status[k[f], w] = s
+    else:
+        t["screen"] = time.perf_counter()
+        pairs = [(f, w) for f in bits for w in range(len(sh.scenarios))]
+        screened = c.run(full_run, bits, desc="seu-map full", chunk=10, **kw)
+        status = np.array([s["status"] for s in screened])
+    return screened, status, pairs
+
+
+# What an entry of a parity map keeps of the same flip without parity (``unprotected``).
+UNPROTECTED_FIELDS = ("reached", "collision", "disagreement", "outcomes_changed", "new_collisions")
+
+
+def protection(rows) -> dict:
+    """Per memory of a parity map: flips detected and silent; over the data bits (those that exist
+    without parity too), the bits causing a collision and the mean reach and collision rates, with
+    parity and without; the parity bits' own flips apart."""
+    out = {}
+    for mem in [*dict.fromkeys(r["memory"] for r in rows), "all"]:
+        sel = [r for r in rows if mem in ("all", r["memory"])]
+        data = [r for r in sel if r["unprotected"] is not None]
+        side = {}
+        for name, get in (("with_parity", lambda r: r), ("without_parity", lambda r: r["unprotected"])):
+            side[name] = {
+                "bits_causing_collisions": sum(get(r)["new_collisions"] > 0 for r in data),
+                "bits_changing_outcomes": sum(get(r)["outcomes_changed"] > 0 for r in data),
+                "collision_mean": float(np.mean([get(r)["collision"] for r in data])) if data else None,
+                "reached_mean": float(np.mean([get(r)["reached"] for r in data])) if data else None,
+            }
+        par = [r for r in sel if r["unprotected"] is None]
+        out[mem] = {
+            "bits": len(sel),
+            "detected": sum(r["detected"] for r in sel),
+            "silent": sum(not r["detected"] for r in sel),
+            "silent_causing_collisions": sum(r["new_collisions"] > 0 for r in sel if not r["detected"]),
+            "detected_causing_collisions": sum(r["new_collisions"] > 0 for r in sel if r["detected"]),
+            "data_bits": len(data),
+            **side,
+            "parity_bits": len(par),
+            "parity_bits_causing_collisions": sum(r["new_collisions"] > 0 for r in par),
+        }
+    return out
 
 
 def summarise(rows) -> dict:
@@ -723,6 +821,25 @@ def seu_table(report: dict) -> str:
             f"{v['bits_causing_collisions']:>12}{100 * v['disagreement_max']:>12.2f}%{100 * v['collision_max']:>10.1f}%"
             f"{100 * v['reached_min']:>12.1f}%"
         )
+    if report.get("parity"):
+        lines += [
+            "",
+            "with parity (famnn verilog --parity): flips detected and silent; over the data bits, with parity and "
+            "without",
+            f"{'memory':<14}{'bits':>6}{'detected':>10}{'silent':>8}{'coll. bits':>12}{'(without)':>11}"
+            f"{'mean coll.':>12}{'(without)':>11}{'mean reached':>14}{'(without)':>11}",
+        ]
+        for mem, v in report["protection"].items():
+            w, wo = v["with_parity"], v["without_parity"]
+
+            def pct(x):
+                return "-" if x is None else f"{100 * x:.2f}%"
+
+            lines.append(
+                f"{mem:<14}{v['bits']:>6}{v['detected']:>10}{v['silent']:>8}{w['bits_causing_collisions']:>12}"
+                f"{wo['bits_causing_collisions']:>11}{pct(w['collision_mean']):>12}{pct(wo['collision_mean']):>11}"
+                f"{pct(w['reached_mean']):>14}{pct(wo['reached_mean']):>11}"
+            )
     s = report["seconds"]
     lines += [
         "",

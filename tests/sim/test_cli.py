@@ -451,3 +451,11 @@ def test_train_refuses_the_native_simulator(tmp_path):
     assert r.exit_code == 2
     assert "--hdl-sim native runs famnn_nav only; train on the learner with amaranth, verilator or icarus" in r.output
     assert not (tmp_path / "m").exists()
+
+
+def test_parity_is_a_flag_of_verilog_and_seu_map_only():
+    parity = _params("--parity")
+    assert sorted(parity) == ["seu-map", "verilog"]
+    for p in parity.values():
+        assert p.is_flag and p.default is False and p.secondary_opts == ["--no-parity"]
+    assert len(main.commands["seu-map"].params) == 9 and len(main.commands["verilog"].params) == 10
