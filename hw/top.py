@@ -499,11 +499,15 @@ class FamnnNav(wiring.Component):
         if self.user_width:
             m.d.comb += p.user.eq(stage.user)
         if self.parity:
-            # The status: sticky flag and count of the decisions marked since reset.
+            # The status: sticky flag and count of the decisions marked since reset. The count
+            # saturates; its "full" is a register, so that no 32-bit compare precedes the adder.
             flag, errors = Signal(name="parity_flag"), Signal(32, name="parity_count")
+            full = Signal(name="parity_count_full")
             m.d.comb += [p.parity_error.eq(stage.perr), self.parity_error.eq(flag), self.parity_errors.eq(errors)]
             with m.If(stage.valid & stage.perr):
-                m.d.sync += [flag.eq(1), errors.eq(errors + (errors != 0xFFFF_FFFF))]
+                m.d.sync += flag.eq(1)
+                with m.If(~full):
+                    m.d.sync += [errors.eq(errors + 1), full.eq(errors == 0xFFFF_FFFE)]
         # The FIFO never refuses: the credits keep it from filling (w_rdy is not needed).
         m.d.comb += [
             queue.w_en.eq(stage.valid),
