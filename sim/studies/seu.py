@@ -731,8 +731,37 @@ def seu_map(
     }
 
 
-def _flips(c, sh: Shared, bits, t: dict, *, shortcut: bool, progress: bool):
-    """Screen and re-simulate ``bits`` on the campaign ``c``: (screened, final statuses, pairs)."""
+def effects(img, bits) -> list[int]:
+    """For each of ``bits``, the index of the first of them whose flip gives the same upset model.
+
+    Without parity every flip is its own. With parity, a detected flip of category ``j``'s weight
+    or label word, whichever its bit, leaves the model with ``j`` excluded and nothing else
+    changed (:meth:`famnn.model.memory.Image.fixed`): all of them are one upset.
+    """
+    first, out = {}, []
+    for k, (mem, addr, bit) in enumerate(bits):
+        key = (mem, addr, bit)
+        if img.parity and mem.endswith((".w", ".label")) and img.flip(mem, addr, bit).parity_error():
+            key = (mem.split(".")[0], "excluded", addr)
+        out.append(first.setdefault(key, k))
+    return out
+
+
+def _flips(c, sh: Shared, bits, t: dict, *, shortcut: bool, progress: bool, group: bool = True):
+    """Screen and re-simulate ``bits`` on the campaign ``c``: (screened, final statuses, pairs).
+
+    With ``group``, flips that give the same upset model (:func:`effects`) are measured once and
+    their results shared; ``pairs`` are those simulated.
+    """
+    if group:
+        same = effects(sh.image, bits)
+        reps = sorted(set(same))
+        if len(reps) < len(bits):
+            screened, status, pairs = _flips(
+                c, sh, [bits[k] for k in reps], t, shortcut=shortcut, progress=progress, group=False
+            )
+            at = {k: i for i, k in enumerate(reps)}
+            return [screened[at[k]] for k in same], np.asarray(status)[[at[k] for k in same]], pairs
     rec = sh.rec
     kw = dict(shared=sh, name=str, progress=progress)
     if shortcut:
@@ -773,9 +802,15 @@ def protection(rows) -> dict:
                 "reached_mean": float(np.mean([get(r)["reached"] for r in data])) if data else None,
             }
         par = [r for r in sel if r["unprotected"] is None]
+        excluded = [r for r in sel if r["detected"] and r["memory"].endswith((".w", ".label"))]
         out[mem] = {
             "bits": len(sel),
             "detected": sum(r["detected"] for r in sel),
+            # a detected flip of a weight or label word acts as the loss of its category, whichever the bit
+            "excluded_categories": len({(r["memory"].split(".")[0], r["address"]) for r in excluded}),
+            "excluded_categories_causing_collisions": len(
+                {(r["memory"].split(".")[0], r["address"]) for r in excluded if r["new_collisions"]}
+            ),
             "silent": sum(not r["detected"] for r in sel),
             "silent_causing_collisions": sum(r["new_collisions"] > 0 for r in sel if not r["detected"]),
             "detected_causing_collisions": sum(r["new_collisions"] > 0 for r in sel if r["detected"]),

@@ -11,12 +11,14 @@ from famnn.model.memory import PROTECTED, image
 from famnn.model.training import fixed_model_for
 from famnn.sim.cli import main
 from famnn.sim.studies.evaluate import random_worlds
-from famnn.sim.studies.jobs import Cluster
+from famnn.sim.studies.jobs import Campaign, Cluster
 from famnn.sim.studies.seu import (
     DECISION_FIELDS,
     UNPROTECTED_FIELDS,
     Stack,
     Upset,
+    _flips,
+    effects,
     entries,
     full_run,
     record_fault_free,
@@ -135,3 +137,21 @@ def test_the_command_maps_with_parity(model_dir, tmp_path):
     assert report["parity"] and all("detected" in e for e in report["bits"])
     assert "with parity (famnn verilog --parity)" in r.output
     assert (out / "seu_map.png").stat().st_size > 10_000
+
+
+def test_flips_of_one_word_that_exclude_its_category_are_measured_once_and_equal(setup):
+    """effects groups a category's detected flips (any bit of its weight or label word); the map's
+    entries are the same grouped as measured one by one."""
+    _, img, _, rec, sh = setup
+    bits = [("famnn1.w", 1, b) for b in (0, 57, 112, 114)] + [("famnn1.label", 1, 0), ("famnn1.label", 1, 3)]
+    bits += [("famnn2.w", 8, 112), ("famnn2.label", 8, 2), ("famnn1.theta", 0, 2), ("nn3.u", 0, 84)]
+    same = effects(img, bits)
+    assert same == [0, 0, 0, 0, 0, 0, 6, 6, 8, 9]
+    assert effects(image(setup[0]), bits) == list(range(len(bits)))  # without parity, each its own
+    with Campaign(Cluster.here()) as c:
+        grouped = _flips(c, sh, bits, {}, shortcut=True, progress=False)
+        alone = _flips(c, sh, bits, {}, shortcut=True, progress=False, group=False)
+    assert len(grouped[2]) < len(alone[2])  # fewer pairs simulated
+    a = entries(img, bits, grouped[0], grouped[1], rec.outcome)
+    b = entries(img, bits, alone[0], alone[1], rec.outcome)
+    assert a == b and any(e["outcomes_changed"] for e in a)
