@@ -154,7 +154,9 @@ class FamnnNavTB(ClockedTB):
     ``dut`` is the simulator's top-level handle (``famnn_nav`` itself, or the
     ``famnn_hil`` wrapper whose ``nav`` instance is the design); ``desc`` is
     the parsed ``famnn_nav.json``. ``rows`` (a :class:`~famnn.hw.reference.RowCodec`) names the
-    columns of what :meth:`run` returns; they must be the fields ``desc`` gives the output payload.
+    columns of what :meth:`run` returns; they must be the fields ``desc`` gives the output payload
+    (with parity, then ``parity_error``: :attr:`columns`). Host accesses go through :meth:`write`
+    and :meth:`read`.
     """
 
     def __init__(self, dut, desc: dict):
@@ -164,7 +166,9 @@ class FamnnNavTB(ClockedTB):
         self.icodec = PayloadCodec(ports["i__payload"]["fields"])
         self.ocodec = PayloadCodec(ports["o__payload"]["fields"])
         self.rows = RowCodec(FixedSpec(**desc["spec"]["chosen"]))
-        if tuple(self.ocodec.fields) != self.rows.columns:
+        self.parity = "parity" in desc
+        self.columns = self.rows.columns + (("parity_error",) if self.parity else ())
+        if tuple(self.ocodec.fields) != self.columns:
             raise RuntimeError(
                 f"famnn_nav.json gives the output payload the fields {list(self.ocodec.fields)}, but this "
                 f"famnn's output layout has {list(self.rows.columns)}: generate the design again"
@@ -172,6 +176,31 @@ class FamnnNavTB(ClockedTB):
         self.driver = StreamDriver(dut.clk, dut.i__valid, dut.i__ready, dut.i__payload, self.icodec)
         self.monitor = StreamMonitor(dut.clk, dut.o__valid, dut.o__ready, dut.o__payload, self.ocodec)
         self.clock = None
+        if hasattr(dut, "wr__payload"):
+            rdata = [{"name": "data", "lsb": 0, "width": ports["rdata__payload"]["width"]}]
+            self.wdriver = StreamDriver(
+                dut.clk, dut.wr__valid, dut.wr__ready, dut.wr__payload, PayloadCodec(ports["wr__payload"]["fields"])
+            )
+            self.rdriver = StreamDriver(
+                dut.clk, dut.rd__valid, dut.rd__ready, dut.rd__payload, PayloadCodec(ports["rd__payload"]["fields"])
+            )
+            self.rmonitor = StreamMonitor(
+                dut.clk, dut.rdata__valid, dut.rdata__ready, dut.rdata__payload, PayloadCodec(rdata)
+            )
+
+    async def write(self, words):
+        """Host writes, each a dict of the write payload's fields (``net``, ``target``, ``addr``,
+        ``data``, with parity ``inject``)."""
+        await self.wdriver.send(list(words))
+
+    async def read(self, requests) -> list[int]:
+        """Host reads, each a dict ``{net, target, addr}``: one word each, in order."""
+        out = []
+        for r in requests:
+            await self.rdriver.send([r])
+            (got,) = await self.rmonitor.receive(1)
+            out.append(got["data"])
+        return out
 
     async def start(self):
         """Hold the host port idle (a simulator such as Icarus leaves an undriven input at z), then
@@ -205,7 +234,7 @@ class FamnnNavTB(ClockedTB):
         """Send every (xt, xo) row and collect as many decisions.
 
         Returns an integer array with one row per decision and one column per output field
-        (``self.rows.columns``). ``last_cycles`` is set to the cycles from the first accepted input
+        (:attr:`columns`). ``last_cycles`` is set to the cycles from the first accepted input
         to the last delivered output, both included.
         """
         items = self.items(XT, XO)
@@ -215,11 +244,11 @@ class FamnnNavTB(ClockedTB):
         await sender
         # Cycles from the one that accepts the first input to the one that delivers the last output.
         self.last_cycles = self.monitor.received_at[-1] - self.driver.accepted_at[0] + 1 if items else 0
-        return np.array([self.row(g) for g in got], dtype=np.int64).reshape(len(got), len(self.rows.columns))
+        return np.array([self.row(g) for g in got], dtype=np.int64).reshape(len(got), len(self.columns))
 
     def row(self, g: dict) -> list[int]:
         """One unpacked output payload as a row, by field name."""
-        return [g[c] for c in self.rows.columns]
+        return [g[c] for c in self.columns]
 
 
 class LearnerTB(ClockedTB):

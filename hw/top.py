@@ -179,6 +179,11 @@ class FamnnNav(wiring.Component):
     seed_port : bool
         False (the default): reset loads ``seed`` into the LFSR. True: a port ``lfsr_seed``
         gives the state that reset loads (``seed`` when it is 0), as famnn_axi's SEED register.
+    parity : bool
+        A parity bit per word of the classifiers' memories and thresholds, generated on every
+        host write and checked at every read (docs/hardware.md, "Parity per memory word"): a
+        category whose weight or label word fails is left out of the choice, a failing
+        threshold is used as read, and the decision is marked. Not with ``learn``.
 
     Ports
     -----
@@ -194,6 +199,11 @@ class FamnnNav(wiring.Component):
     lo : Out(stream) ``{t, o}`` - the learners' results of a learn command (``learn`` only)
     refused_t, refused_o : Out(32) - the learners' refused samples (``learn`` only)
     lfsr_seed : In(16) - the LFSR's reset state (only with ``seed_port``)
+    parity_error : Out(1) - with ``parity``: some decision since reset was marked (sticky); the
+        decision itself carries ``parity_error`` in ``o``, and ``wr`` gains ``inject`` (store
+        the word with its parity bit inverted, to test); ``rdata`` returns the word with its
+        parity bit
+    parity_errors : Out(32) - with ``parity``: the decisions marked since reset (saturating)
 
     ``noise`` is ``N_int = v + 1``. The LFSR advances once per decision, when both
     classifiers' results are joined.

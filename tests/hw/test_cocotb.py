@@ -78,6 +78,30 @@ def test_cocotb_famnn_nav(model, sim, parallel, n, n_random):
     assert log.count("bit-exact") == 5, log[-3000:]
 
 
+@pytest.mark.parametrize("sim,parallel", [pytest.param("verilator", 4, id="verilator-P4-n10")])
+def test_cocotb_famnn_nav_parity(model, sim, parallel):
+    """famnn_nav --parity on the simulator: upsets injected through the host port (inject), each
+    decision, its parity_error and the status outputs against the integer model of the image
+    (famnn.hw.cocotb_tests.test_famnn_nav_parity)."""
+    reason = cosim.unavailable(sim)
+    if reason:
+        pytest.skip(f"{sim} testbench skipped: {reason}")
+    fixed = fixed_model_for(model, spec=FixedSpec(n=10))
+    d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_nav-parity", parallel=parallel, n=10)
+    cosim.prepare(fixed, d, parallel=parallel, parity=True)
+    obs = navigation_observations(model, n_steps=100, seed=7, params=model.world_params())
+    q = Quantiser(fixed.spec)
+    write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:100]), q(obs["X_O"][:100])), n_random=10)
+    runner = cosim.build(sim, cosim.sources(d, hil=False), d / "sim_build", top="famnn_nav")
+    env = {**cosim.model_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve()}
+    tests, failed, xml = cosim.run(
+        runner, top="famnn_nav", module="test_famnn_nav_parity", build_dir=d / "sim_build", extra_env=env
+    )
+    log = (d / "sim_build" / "test_famnn_nav_parity.log").read_text()
+    assert tests == 1 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    assert log.count("decisions bit-exact") == 6, log[-3000:]
+
+
 # -- the SFAM learner's Verilog (famnn.hw.learner.SFAMLearner) against IntSFAM -----------------------
 
 LEARNER_CASES = [
