@@ -229,6 +229,9 @@ def test_an_excluded_category_takes_no_part_in_the_choice(fixed, nav_codes):
     np.testing.assert_array_equal(got.category, keep[want.category])
     np.testing.assert_array_equal(got.unfamiliar, want.unfamiliar)
     assert (got.category != j).all() and (full.category == j).any()
+    slow = img.fixed().famnn1.explain(XT, reference=True)  # the numpy search agrees
+    np.testing.assert_array_equal(slow.category, got.category)
+    np.testing.assert_array_equal(slow.unfamiliar, got.unfamiliar)
     # The image of that model writes the failing word again: it round-trips.
     again = MEM.image(img.fixed(), parity=True)
     assert again.words == img.words
