@@ -255,3 +255,12 @@ def test_learning_refuses_while_categories_are_excluded(fixed, nav_codes):
         "IntSFAM cannot learn while categories are excluded by a parity error (excluded_ is set): "
         "learning with a failed word is not modelled"
     )
+
+
+def test_an_exclusion_mask_of_the_wrong_shape_is_refused(fixed, nav_codes):
+    XT, _ = nav_codes
+    net = MEM.image(fixed, parity=True).flip("famnn1.w", 0, 1).fixed().famnn1
+    net.excluded_ = np.array([True, False])
+    with pytest.raises(ValueError) as e:
+        net.explain(XT[:2])
+    assert str(e.value) == f"IntSFAM excluded_ must be ({net.n_categories},) bools, not shape (2,)"
