@@ -29,6 +29,8 @@ from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.nn3 import column_sums
 from famnn.model.sfam import check_fit_options, check_flag, check_labels, check_real, learn_epochs
 
+_NO_NORMS = np.zeros(0, dtype=np.int64)  # IntSFAM.norms_ is None: the kernel sums the weights' rows
+
 
 def quantise_weights(w_float, spec: FixedSpec) -> np.ndarray:
     """SFAM weights in [0, 1] to ``n``-bit codes, round half up."""
@@ -167,7 +169,11 @@ class IntSFAM:
         """The search arithmetic of this SFAM (the float class's takes the input width, fixed here by the spec)."""
         return IntArithmetic(theta=self.theta, step=self.step)
 
-    def _check_codes(self, Xq) -> np.ndarray:
+    def _check_codes(self, Xq, *, values: bool = True) -> np.ndarray:
+        """``Xq`` as a 2-D int64 array of codes (no copy when it is one), or the error that names the fault.
+
+        ``values=False`` checks the dtype and the shape only: the caller checks the range (the kernel).
+        """
         Xq = np.asarray(Xq)
         if Xq.ndim == 1:
             Xq = Xq[None]
@@ -177,13 +183,13 @@ class IntSFAM:
             raise ValueError(f"IntSFAM input must be a 1-D or 2-D array, not {Xq.ndim}-D")
         if Xq.shape[1] != self.spec.m:
             raise ValueError(f"IntSFAM input width must be {self.spec.m}, not {Xq.shape[1]}")
-        if Xq.size and (Xq.min() < 0 or Xq.max() > self.spec.q_max):
+        if values and Xq.size and (Xq.min() < 0 or Xq.max() > self.spec.q_max):
             bad = np.argwhere((Xq < 0) | (Xq > self.spec.q_max))[0]
             raise ValueError(
                 f"IntSFAM input codes must lie in [0, {self.spec.q_max}]; "
                 f"element {tuple(int(i) for i in bad)} is {int(Xq[tuple(bad)])}"
             )
-        return Xq.astype(np.int64)
+        return Xq.astype(np.int64, copy=False)
 
     def complement(self, Xq) -> np.ndarray:
         return np.concatenate([Xq, self.spec.q_max - Xq], axis=1)
@@ -267,25 +273,46 @@ class IntSFAM:
         ``reference=True`` computes it with the numpy code below instead of the compiled
         :func:`famnn.model.kernels.explain`; the two agree exactly.
         """
+        labels, best, bS, bW, unfamiliar = self._winners(Xq, reference=reference, want_all=True)
+        return IntPrediction(labels=labels, category=best, S=bS, W=bW, unfamiliar=unfamiliar)
+
+    def predict(self, Xq, *, reference: bool = False) -> np.ndarray:
+        """The winners' classes (``reference`` as in :meth:`explain`)."""
+        return self._winners(Xq, reference=reference, want_all=False)[0]
+
+    def _winners(self, Xq, *, reference, want_all: bool):
+        """``(labels, category, S, W, unfamiliar)`` of :meth:`explain`; without ``want_all``, the labels alone.
+
+        The compiled path checks the codes' range and the 64-bit room (``int_ready``) in the kernel's
+        own call (:func:`famnn.model.kernels.int_explain_checked`) and copies nothing that is int64 and
+        contiguous already: on the paper's 150 samples a call's fixed cost was most of its time (issue
+        15). A code out of range is then reported by :meth:`_check_codes`, with the same message.
+        """
         reference = check_flag("IntSFAM", "reference", reference)
-        if len(self.weights_) == 0:
+        W = self.weights_
+        if len(W) == 0:
             raise RuntimeError("IntSFAM is not fitted: call fit(Xq, y) first")
+        if not reference:
+            X = self._check_codes(Xq, values=False)
+            norms = _NO_NORMS if self.norms_ is None else np.asarray(self.norms_, dtype=np.int64)
+            if W.dtype == np.int64 and norms.ndim == 1:
+                status, labels, best, _, bS, bW, unfamiliar = kernels.int_explain_checked(
+                    np.ascontiguousarray(X),
+                    np.ascontiguousarray(W),
+                    np.ascontiguousarray(norms),
+                    np.asarray(self.labels_, dtype=np.int64),
+                    kernels.IntRule(baseline=int(self.theta), step=int(self.step)),
+                    int(self.spec.q_max),
+                    want_all,
+                )
+                if status == 0:
+                    return labels, best, bS, bW, unfamiliar
+                if status == 1:
+                    self._check_codes(Xq)  # raises the message of a code out of range
         Xq = self._check_codes(Xq)
-        Wm = self.weights_.sum(axis=1) if self.norms_ is None else np.asarray(self.norms_, dtype=np.int64)  # (C,)
-        arithmetic = self.arithmetic()
-        if not reference and arithmetic.kernel_ready(2 * self.spec.m, self.weights_, Wm, np.array([self.spec.q_max])):
-            labels, best, _, bS, bW, unfamiliar = kernels.explain(
-                np.ascontiguousarray(Xq),
-                np.ascontiguousarray(self.weights_),
-                Wm,
-                np.asarray(self.labels_, dtype=np.int64),
-                arithmetic.rule(),
-                int(self.spec.q_max),
-                True,
-            )
-            return IntPrediction(labels=labels, category=best, S=bS, W=bW, unfamiliar=unfamiliar)
+        Wm = W.sum(axis=1) if self.norms_ is None else np.asarray(self.norms_, dtype=np.int64)  # (C,)
         I = self.complement(Xq)
-        Sm = np.minimum(I[:, None, :], self.weights_[None]).sum(axis=2)  # (n, C)
+        Sm = np.minimum(I[:, None, :], W[None]).sum(axis=2)  # (n, C)
         n = len(I)
         best = np.zeros(n, dtype=np.int64)
         bS, bW = Sm[:, 0].copy(), np.full(n, Wm[0])
@@ -294,11 +321,7 @@ class IntSFAM:
             best[win] = j
             bS[win] = Sm[win, j]
             bW[win] = Wm[j]
-        return IntPrediction(labels=self.labels_[best], category=best, S=bS, W=bW, unfamiliar=bS < self.theta)
-
-    def predict(self, Xq, *, reference: bool = False) -> np.ndarray:
-        """The winners' classes (``reference`` as in :meth:`explain`)."""
-        return self.explain(Xq, reference=reference).labels
+        return self.labels_[best], best, bS, bW, bS < self.theta
 
     @property
     def n_categories(self) -> int:

@@ -83,7 +83,8 @@ def float_ready(*arrays) -> bool:
 
 def int_ready(width: int, *arrays) -> bool:
     """True when every cross product of sums of ``width`` terms of these arrays fits in 64 bits, with room."""
-    top = max((int(np.abs(a).max()) for a in arrays if a.size), default=0)
+    # max |a| in Python ints: np.abs(-2**63) is -2**63 in int64, which would pass for small
+    top = max((max(int(a.max()), -int(a.min())) for a in arrays if a.size), default=0)
     return (width * top) ** 2 < 2**62
 
 
@@ -560,6 +561,97 @@ def explain(X, weights, norms, labels, rule, top, want_all):
     return lab, cat, T_out, S_out, N_out, unf
 
 
+@njit(cache=True, error_model="numpy")
+def int_explain_checked(X, weights, norms, labels, rule, top, want_all):
+    """:func:`explain` for the integer rule, with ``IntSFAM.explain``'s per-call checks in the same call.
+
+    One compiled call instead of a numpy pass per check (issue 15: on 150 samples a call's fixed
+    cost dominated the integer prediction).
+
+    Parameters
+    ----------
+    X : (n, M) int64 array, codes (not complement coded); their range is checked here
+    weights, labels : (C, 2M) and (C,) int64 arrays
+    norms : (C,) int64 array, the norms the choice uses; empty: the sums of the weights' rows
+    rule, top, want_all : as in :func:`explain`
+
+    Returns
+    -------
+    (status, labels, category, T, S, N, unfamiliar)
+        ``status`` 0: the outputs of :func:`explain`. 1: a code of ``X`` lies outside ``[0, top]``.
+        2: a cross product might not fit in 64 bits (:func:`int_ready` over the weights, the norms
+        and ``top``, at the width ``2M``) or the weights are not ``2M`` wide. On 1 and 2 nothing is
+        computed and the outputs have no rows: the caller raises its error or runs the numpy code.
+    """
+    n, M = X.shape
+    C, D = weights.shape
+    status = 0
+    for i in range(n):
+        for k in range(M):
+            x = X[i, k]
+            if x < 0 or x > top:
+                status = 1
+    if norms.shape[0] == 0:
+        N = np.empty(C, weights.dtype)
+        for j in range(C):
+            N[j] = _sum(rule, weights[j])
+    else:
+        N = norms
+    # int_ready: (width * max |a|)^2 < 2^62, i.e. width * max |a| < 2^31, without overflowing int64
+    big = top < -(2**31) or top > 2**31 or D != 2 * M or len(N) != C or len(labels) != C
+    for j in range(C):
+        for k in range(D):
+            if weights[j, k] < -(2**31) or weights[j, k] > 2**31:
+                big = True
+        if N[j] < -(2**31) or N[j] > 2**31:
+            big = True
+    if not big:
+        m = abs(top)
+        for j in range(C):
+            m = max(m, abs(N[j]))
+            for k in range(D):
+                m = max(m, abs(weights[j, k]))
+        big = D * m >= 2**31
+    if status == 0 and big:
+        status = 2
+    if status:
+        return (status,) + explain(X[:0], weights[:0], N[:0], labels[:0], rule, top, want_all)
+    return (0,) + explain(X, weights, N, labels, rule, top, want_all)
+
+
+@njit(cache=True, error_model="numpy")
+def float_explain_checked(X, weights, labels, rule, want_all):
+    """:func:`explain` for the float rule, with ``SFAM.explain``'s per-call checks in the same call.
+
+    ``X`` (n, M) float64 inputs, checked finite and in [0, 1] here; ``weights`` (C, 2M) float64,
+    whose norms are summed here as numpy sums a row (:func:`_sum`). Returns ``(status, labels,
+    category, T, S, N, unfamiliar)``: ``status`` 0, the outputs of :func:`explain`; 1, an input is
+    not finite or not in [0, 1]; 2, the kernel would not reproduce numpy (a NaN weight, rows wider
+    than :data:`MAX_WIDTH`, or weights not ``2M`` wide). On 1 and 2 the outputs have no rows.
+    """
+    n, M = X.shape
+    C, D = weights.shape
+    status = 0
+    for i in range(n):
+        for k in range(M):
+            x = X[i, k]
+            if not (0.0 <= x <= 1.0):  # NaN fails both
+                status = 1
+    big = D > MAX_WIDTH or D != 2 * M or len(labels) != C
+    for j in range(C):
+        for k in range(D):
+            if np.isnan(weights[j, k]):
+                big = True
+    if status == 0 and big:
+        status = 2
+    N = np.empty(C if status == 0 else 0)
+    if status:
+        return (status,) + explain(X[:0], weights[:0], N, labels[:0], rule, 1.0, want_all)
+    for j in range(C):
+        N[j] = _sum(rule, weights[j])
+    return (0,) + explain(X, weights, N, labels, rule, 1.0, want_all)
+
+
 def warm_up() -> None:
     """Compile every kernel for both rules (or load them from the cache), on a few samples."""
     X = np.array([[0.25, 0.5], [0.75, 0.5], [0.25, 0.5]])
@@ -571,6 +663,12 @@ def warm_up() -> None:
         I_all = np.concatenate([Xr, top - Xr], axis=1)
         W, L, *_ = learn_epochs(I_all[:0], y[:0], I_all, y, rule, 1, False, -1, -1, True)
         explain(Xr, W, W.sum(axis=1), L, rule, top, True)
+        for want_all in (True, False):
+            if isinstance(rule, IntRule):
+                int_explain_checked(Xr, W, W.sum(axis=1)[:0], L, rule, top, want_all)
+                int_explain_checked(Xr, W, W.sum(axis=1), L, rule, top, want_all)
+            else:
+                float_explain_checked(Xr, W, L, rule, want_all)
 
 
 if __name__ == "__main__":  # python -m famnn.model.kernels: fill numba's cache (make venv does)

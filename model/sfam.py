@@ -489,42 +489,48 @@ class SFAM:
         ``reference=True`` computes it with the numpy code below instead of the compiled
         :func:`famnn.model.kernels.explain`; the two agree to the bit.
         """
+        labels, J, T, match, unfamiliar = self._winners(X, reference=reference, want_all=True)
+        return Prediction(labels=labels, category=J, choice=T, match=match, unfamiliar=unfamiliar)
+
+    def predict(self, X, *, reference: bool = False) -> np.ndarray:
+        """Class of the category with the highest choice for each row of ``X`` (``reference``: see :meth:`explain`)."""
+        return self._winners(X, reference=reference, want_all=False)[0]
+
+    def _winners(self, X, *, reference, want_all: bool):
+        """``(labels, category, choice, match, unfamiliar)`` of :meth:`explain`; without ``want_all``, the labels.
+
+        The compiled path checks the inputs (finite, in [0, 1]) and the weights (no NaN) in the kernel's
+        own call (:func:`famnn.model.kernels.float_explain_checked`) and copies nothing that is float64
+        and contiguous already (issue 15: a call's fixed cost). A bad input is then reported by
+        :func:`check_unit_inputs`, with the same message.
+        """
         reference = check_flag("SFAM", "reference", reference)
         self._check_fitted()
-        X = check_unit_inputs(X)
         M = self.weights_.shape[1] // 2
+        if not reference:
+            Xf = np.asarray(X, dtype=float)
+            if Xf.ndim == 1:
+                Xf = Xf[None, :]
+            if Xf.ndim == 2 and Xf.shape[1] == M and self.weights_.dtype == np.float64:
+                status, labels, J, T, S, _, unfamiliar = kernels.float_explain_checked(
+                    np.ascontiguousarray(Xf),
+                    np.ascontiguousarray(self.weights_),
+                    self.labels_,
+                    self.arithmetic(M).rule(),
+                    want_all,
+                )
+                if status == 0:
+                    return labels, J, T, S / M, unfamiliar
+        X = check_unit_inputs(X)  # the message of a bad input
         if X.shape[1] != M:
             raise ValueError(f"SFAM input width must be {M}, not {X.shape[1]}")
-        arithmetic = self.arithmetic(M)
-        if not reference and arithmetic.kernel_ready(2 * M, self.weights_):
-            norms = self.weights_.sum(axis=1)
-            labels, J, T, S, _, unfamiliar = kernels.explain(
-                np.ascontiguousarray(X),
-                np.ascontiguousarray(self.weights_),
-                norms,
-                self.labels_,
-                arithmetic.rule(),
-                1.0,
-                True,
-            )
-            return Prediction(labels=labels, category=J, choice=T, match=S / M, unfamiliar=unfamiliar)
         I = np.concatenate([X, 1.0 - X], axis=1)
         mins = np.minimum(I[:, None, :], self.weights_[None, :, :]).sum(axis=2)
         T = mins / (self.alpha + self.weights_.sum(axis=1))[None, :]
         J = np.argmax(T, axis=1)  # argmax returns the first maximum: lowest index
         rows = np.arange(len(X))
         match = mins[rows, J] / M
-        return Prediction(
-            labels=self.labels_[J],
-            category=J,
-            choice=T[rows, J],
-            match=match,
-            unfamiliar=match < self.rho,
-        )
-
-    def predict(self, X, *, reference: bool = False) -> np.ndarray:
-        """Class of the category with the highest choice for each row of ``X`` (``reference``: see :meth:`explain`)."""
-        return self.explain(X, reference=reference).labels
+        return self.labels_[J], J, T[rows, J], match, match < self.rho
 
     def score(self, X, y) -> float:
         """Share of rows of ``X`` whose predicted class equals ``y``."""

@@ -173,6 +173,61 @@ def test_integer_products_beyond_64_bits_go_to_numpy():
     assert not kernels.int_ready(10, np.array([2**30]))
 
 
+def test_the_checked_integer_kernel_is_int_ready_at_its_edge_and_says_why_it_stops():
+    # int_ready at the width 2M = 4: 4 * top < 2^31, so top = 2^29 - 1 is ready and 2^29 is not
+    rule, L = kernels.IntRule(2, 1), np.array([1], dtype=np.int64)
+    X = np.array([[1, 2]], dtype=np.int64)
+    for top_w, ready in ((2**29 - 1, True), (2**29, False), (-(2**29), False), (2**62, False), (-(2**63), False)):
+        W = np.array([[1, 1, 1, top_w]], dtype=np.int64)
+        N = np.array([3], dtype=np.int64)  # a stored norm, so that the weight alone decides
+        assert kernels.int_ready(4, W, N, np.array([3])) == ready
+        assert kernels.int_explain_checked(X, W, N, L, rule, 3, True)[0] == (0 if ready else 2)
+    W = np.array([[1, 1, 1, 1]], dtype=np.int64)
+    assert kernels.int_explain_checked(X, W, np.array([2**29], dtype=np.int64), L, rule, 3, True)[0] == 2
+    assert kernels.int_explain_checked(X, W, W.sum(axis=1)[:0], L, rule, 2**29, True)[0] == 2
+    for bad in (-1, 4):  # a code outside [0, top]: status 1 and no rows, whatever the weights
+        status, labels, *_ = kernels.int_explain_checked(np.array([[1, bad]]), W, N[:0], L, rule, 3, False)
+        assert (status, len(labels)) == (1, 0)
+    assert kernels.int_explain_checked(X, W[:, :3], N[:0], L, rule, 3, True)[0] == 2  # not 2M wide
+
+
+def test_integer_weights_beyond_64_bits_go_to_numpy_through_predict_and_agree():
+    spec = FixedSpec()
+    net = IntSFAM(spec=spec, rho=0.25)
+    net.weights_ = np.array([[0] * (2 * spec.m), [2**40] * (2 * spec.m)], dtype=np.int64)
+    net.labels_ = np.array([1, 2], dtype=np.int64)
+    X = np.random.default_rng(12).integers(0, spec.q_max + 1, (20, spec.m))
+    assert_same_explain(net, X, FIELDS_INT)
+    assert np.array_equal(net.predict(X), net.predict(X, reference=True))
+
+
+def test_the_checked_float_kernel_refuses_bad_inputs_and_nan_weights():
+    rule = SFAM(rho=0.5).arithmetic(2).rule()
+    W, L = np.array([[0.2, 0.3, 0.4, 0.5]]), np.array([1], dtype=np.int64)
+    assert kernels.float_explain_checked(np.array([[0.0, 1.0]]), W, L, rule, True)[0] == 0
+    for bad in (np.nan, np.inf, -np.inf, -1e-300, 1.0000000000000002):
+        status, labels, *_ = kernels.float_explain_checked(np.array([[0.5, bad]]), W, L, rule, True)
+        assert (status, len(labels)) == (1, 0)
+    Wn = W.copy()
+    Wn[0, 2] = np.nan
+    assert kernels.float_explain_checked(np.array([[0.5, 0.5]]), Wn, L, rule, True)[0] == 2
+    assert kernels.float_explain_checked(np.array([[0.5, 0.5]]), np.full((1, 130), 0.5), L, rule, True)[0] == 2
+
+
+def test_predict_is_explains_labels_and_takes_any_integer_dtype_and_layout():
+    rng = np.random.default_rng(13)
+    spec = FixedSpec()
+    X = rng.integers(0, spec.q_max + 1, (200, spec.m))
+    y = rng.integers(1, 4, 200)
+    inet = IntSFAM(spec=spec, rho=0.8).fit(X, y)
+    for Xv in (X, X.astype(np.uint16), np.asfortranarray(X), X[::2], X[0]):
+        assert np.array_equal(inet.predict(Xv), inet.explain(Xv, reference=True).labels)
+    Xf = X / spec.q_max
+    net = SFAM(rho=0.8).fit(Xf, y)
+    for Xv in (Xf, np.asfortranarray(Xf), Xf[::2], Xf[0], Xf.astype(np.float32)):
+        assert np.array_equal(net.predict(Xv), net.explain(Xv, reference=True).labels)
+
+
 @pytest.mark.parametrize(
     ("call", "message"),
     [
