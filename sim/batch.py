@@ -45,7 +45,7 @@ from famnn.sim.motion import (
     settle_vehicle,
 )
 from famnn.sim.run import first_vehicle_lfsr_states, first_vehicle_seeds, lfsr_sources, noise_for
-from famnn.sim.world import oscillator_positions
+from famnn.sim.world import OscillatorPaths, oscillator_positions
 
 FAR = 1.0e6  # where the padding obstacles sit: far beyond any sensor range
 
@@ -60,7 +60,10 @@ class LFSRBank:
     A decision takes ``5 bits`` shifts. The bank leaps them at once with the GF(2) masks of
     :func:`famnn.model.core.lfsr.leap_masks`: output bit ``k`` is the parity of ``state & outs[k]``
     and the next state's bit ``k`` the parity of ``state & next[k]``, so each world's stream is
-    the one :class:`famnn.model.noise.LFSRNoise` gives it (tests/sim/test_batch.py).
+    the one :class:`famnn.model.noise.LFSRNoise` gives it (tests/sim/test_batch.py). Each value
+    and the next state are linear over GF(2) in the state's bits, so the compiled draw looks them
+    up per byte of the state, ``f(s) = f(s & 0xFF) ^ f(s & 0xFF00)`` (:func:`leap_tables`): 12
+    look-ups instead of ``5 bits + 16`` parities (issue 15).
     """
 
     def __init__(self, seeds, *, bits: int, beta: float = 1.0):
@@ -74,9 +77,7 @@ class LFSRBank:
         else:  # check_seed names the first bad one
             self.state = np.array([L.check_seed(s) for s in seeds.tolist()], dtype=np.int64)
         self.bits, self.beta = bits, float(beta)
-        outs, nxt = L.leap_masks(5 * bits)
-        self._outs = np.array(outs, dtype=np.int64)  # (5 bits,)
-        self._next = np.array(nxt, dtype=np.int64)  # (16,)
+        self._outs, self._next, self._leap = _leap(bits)
         self._idx = np.arange(len(self.state))
 
     def select(self, idx):
@@ -86,42 +87,61 @@ class LFSRBank:
         if n != len(self._idx):
             raise ValueError(f"draw for {n} vehicles, but {len(self._idx)} are selected")
         out = np.empty((n, 5), dtype=np.int64)
-        _lfsr_draw(self.state, self._idx, self._outs, self._next, self.bits, out)
+        _lfsr_draw(self.state, self._idx, self._leap, out)
         return out
 
     def draw(self, n: int) -> np.ndarray:
         return self.beta * self.draw_ints(n) / float(1 << self.bits)
 
 
-@njit(inline="always", **JIT)
-def _parity(x):
-    x = x ^ (x >> 8)
-    x = x ^ (x >> 4)
-    x = x ^ (x >> 2)
-    x = x ^ (x >> 1)
-    return x & 1
+@functools.cache
+def _leap(bits: int):
+    """The masks of :func:`famnn.model.core.lfsr.leap_masks` for one decision, and its :func:`leap_tables`."""
+    outs, nxt = L.leap_masks(5 * bits)
+    outs, nxt = np.array(outs, dtype=np.int64), np.array(nxt, dtype=np.int64)  # (5 bits,), (16,)
+    tables = leap_tables(outs, nxt, bits)
+    for a in (outs, nxt, tables):
+        a.flags.writeable = False  # shared by every bank of these bits
+    return outs, nxt, tables
+
+
+def leap_tables(outs, nxt, bits: int) -> np.ndarray:
+    """(2, 256, 6) int64: ``[h, x, a]`` is draw ``a`` (0..4: ``v``, 5: the next state) of the state ``x << 8 h``.
+
+    Draw ``a`` of a state ``s`` is ``v_a = sum_b parity(s & outs[a bits + b]) 2^(bits - 1 - b)`` and the
+    next state ``sum_k parity(s & next[k]) 2^k``: each is linear over GF(2) in the bits of ``s``, so
+    for a 16-bit state it is ``T[0, s & 0xFF, a] ^ T[1, s >> 8, a]``.
+    """
+    basis = np.zeros((L.WIDTH, 6), dtype=np.int64)  # the draws of the state 1 << i
+    for i in range(L.WIDTH):
+        for a in range(5):
+            for b in range(bits):
+                basis[i, a] = (basis[i, a] << 1) | ((int(outs[a * bits + b]) >> i) & 1)
+        basis[i, 5] = sum(((int(nxt[k]) >> i) & 1) << k for k in range(L.WIDTH))
+    T = np.zeros((2, 256, 6), dtype=np.int64)
+    for h in range(2):
+        for x in range(1, 256):
+            low = (x & -x).bit_length() - 1  # x's lowest set bit: x = (x with it cleared) ^ (1 << low)
+            T[h, x] = T[h, x & (x - 1)] ^ basis[8 * h + low]
+    return T
 
 
 @njit(**JIT)
-def _lfsr_draw(state, idx, outs, nxt, bits, out):
+def _lfsr_draw(state, idx, leap, out):
     """``N_int = v + 1`` (len(idx), 5) for the worlds ``idx``, whose states advance by one decision."""
     for j in range(len(idx)):
-        _lfsr_vehicle(state, idx[j], outs, nxt, bits, out, j)
+        _lfsr_vehicle(state, idx[j], leap, out, j)
 
 
 @njit(inline="always", **JIT)
-def _lfsr_vehicle(state, i, outs, nxt, bits, out, j):
-    """World ``i``'s draw ``N_int`` into ``out[j]`` (5,), and its state advanced by one decision."""
+def _lfsr_vehicle(state, i, leap, out, j):
+    """World ``i``'s draw ``N_int`` into ``out[j]`` (5,), and its 16-bit state advanced by one decision."""
     s = state[i]
+    lo = s & 0xFF
+    hi = (s >> 8) & 0xFF
     for a in range(5):
-        v = 0
-        for b in range(bits):
-            v = (v << 1) | _parity(s & outs[a * bits + b])
-        out[j, a] = v + 1
-    ns = 0
-    for k in range(16):
-        ns |= _parity(s & nxt[k]) << k
-    state[i] = ns
+        out[j, a] = (leap[0, lo, a] ^ leap[1, hi, a]) + 1
+    state[i] = leap[0, lo, 5] ^ leap[1, hi, 5]
 
 
 class ReferenceLFSRBank(LFSRBank):
@@ -257,7 +277,7 @@ def _act(stop, A, action_deg, turn, action, j):
 @njit(**JIT)
 def _float_step(act, atan, pos, heading, target, status, steps_taken, path_length, blocked_run, lfsr, discs,
                 discs_next, segments, ray_rel, rs, reach, action_rad, rng, gate_lo, gated, detected_max, W1, N1, L1, R1,
-                W2, N2, L2, R2, U, V, outs, nxt, bits, beta, action_deg, step_m, rotate, rotate_rad, vehicle_r,
+                W2, N2, L2, R2, U, V, leap, bits, beta, action_deg, step_m, rotate, rotate_rad, vehicle_r,
                 reach_r, patience, max_steps, o_class, action):  # fmt: skip
     """One step of the float controller (FloatController.decide) over worlds ``act``; ``o_class`` and
     ``action`` (n,) receive the decisions."""
@@ -289,7 +309,7 @@ def _float_step(act, atan, pos, heading, target, status, steps_taken, path_lengt
         if o_class[j] < 0:
             o_class[j] = lab[m]
             m += 1
-        _lfsr_vehicle(lfsr, act[j], outs, nxt, bits, noise, 0)
+        _lfsr_vehicle(lfsr, act[j], leap, noise, 0)
         o = o_class[j]
         stop[j] = o == 31
         tc = t_class[j]
@@ -314,7 +334,7 @@ def _quantise(v, Q):
 @njit(**JIT)
 def _fixed_step(act, atan, pos, heading, target, status, steps_taken, path_length, blocked_run, lfsr, discs,
                 discs_next, segments, ray_rel, rs, reach, action_rad, rng, gate_lo, gated, detected_max, W1, N1, L1, R1,
-                W2, N2, L2, R2, U, V, outs, nxt, bits, Q, action_deg, step_m, rotate, rotate_rad, vehicle_r, reach_r,
+                W2, N2, L2, R2, U, V, leap, bits, Q, action_deg, step_m, rotate, rotate_rad, vehicle_r, reach_r,
                 patience, max_steps, o_class, action):  # fmt: skip
     """One step of the fixed controller (FixedController.decide) over worlds ``act``; ``o_class`` and
     ``action`` (n,) receive the decisions. Returns the readings the quantiser saturated."""
@@ -356,7 +376,7 @@ def _fixed_step(act, atan, pos, heading, target, status, steps_taken, path_lengt
         if o_class[j] < 0:
             o_class[j] = lab[m]
             m += 1
-        _lfsr_vehicle(lfsr, act[j], outs, nxt, bits, noise, 0)
+        _lfsr_vehicle(lfsr, act[j], leap, noise, 0)
         o = o_class[j]
         stop[j] = o == 31
         tc = t_class[j]
@@ -387,6 +407,21 @@ def _pad(arrays, width, fill):
     if lengths.sum():
         out[np.arange(k)[None, :] < lengths[:, None]] = np.concatenate(arrays)
     return out
+
+
+def _oscillator_table(name: str) -> property:
+    """A BatchWorld attribute whose assignment drops the oscillators' paths and the disc table built from it."""
+    key = "_" + name
+
+    def get(self):
+        return self.__dict__[key]
+
+    def set_(self, value):
+        self.__dict__[key] = value
+        self._paths = None
+        self._disc_step = None
+
+    return property(get, set_, doc=f"The oscillators' {name} table (W, K, ...).")
 
 
 class BatchWorld(Vehicles):
@@ -427,15 +462,22 @@ class BatchWorld(Vehicles):
     def n_worlds(self) -> int:
         return self.n_vehicles
 
+    # The oscillators' tables: assigning one recomputes their paths (_oscillators); change them by
+    # assignment, not in place.
+    osc_a, osc_b, osc_speed, osc_phase = (_oscillator_table(n) for n in ("osc_a", "osc_b", "osc_speed", "osc_phase"))
+
+    def _oscillators(self) -> OscillatorPaths:
+        if self._paths is None:
+            self._paths = OscillatorPaths(self.osc_a, self.osc_b, self.osc_speed, self.osc_phase)
+        return self._paths
+
     def disc_table(self, step) -> np.ndarray:
         """The discs (W, C + K, 3) of every world after ``step`` steps: static circles, then oscillators.
 
         One table, updated in place when ``step`` changes.
         """
         if self._disc_step != step:
-            C = self.circles.shape[1]
-            op = oscillator_positions(self.osc_a, self.osc_b, self.osc_speed, self.osc_phase, step)
-            self._discs[:, C:, :2] = op
+            self._oscillators().into(step, self._discs[:, self.circles.shape[1] :, :2])
             self._disc_step = step
         return self._discs
 
@@ -505,7 +547,7 @@ class BatchWorld(Vehicles):
                 if W.shape[1] != 10 or not ar.kernel_ready(W.shape[1], W):
                     return False
                 tables += [W, W.sum(axis=1), net.labels_, ar.rule()]
-            return (_float_step, (*tables, c.model.nn3.U, c.model.nn3.V, bank._outs, bank._next, bank.bits, bank.beta))
+            return (_float_step, (*tables, c.model.nn3.U, c.model.nn3.V, bank._leap, bank.bits, bank.beta))
         if type(c) is FixedController:
             f, Q = c.fixed, int(c.fixed.spec.q_max)
             tables = []
@@ -515,7 +557,7 @@ class BatchWorld(Vehicles):
                 if W.shape[1] != 10 or not net.arithmetic().kernel_ready(10, W, Wm, np.array([Q])):
                     return False
                 tables += [W, Wm, np.asarray(net.labels_, dtype=np.int64), net.arithmetic().rule()]
-            return (_fixed_step, (*tables, f.nn3.U, f.nn3.V, bank._outs, bank._next, bank.bits, Q))
+            return (_fixed_step, (*tables, f.nn3.U, f.nn3.V, bank._leap, bank.bits, Q))
         return False
 
     def compiled_step(self, act):
@@ -539,10 +581,9 @@ class BatchWorld(Vehicles):
         if self._discs_next is None:
             self._discs_next = self._discs.copy()
         nxt = self._discs_next
-        nxt[:, self.circles.shape[1] :, :2] = oscillator_positions(
-            self.osc_a, self.osc_b, self.osc_speed, self.osc_phase, step + 1
-        )
-        d = self.target[act] - self.pos[act]
+        self._oscillators().into(step + 1, nxt[:, self.circles.shape[1] :, :2])
+        # every world active (most steps of a batch): the whole tables, without gathering them
+        d = self.target - self.pos if len(act) == len(self.pos) else self.target[act] - self.pos[act]
         atan = np.arctan2(d[:, 1], d[:, 0])
         o_class = np.empty(len(act), dtype=np.int64)
         action = np.empty(len(act), dtype=np.int64)
@@ -640,20 +681,34 @@ class ReferenceBatchWorld(BatchWorld):
 
 
 class SplitBatch:
-    """Batches of consecutive worlds, each stepped on its own thread: one batch of their worlds in all.
+    """Batches of interleaved worlds, each stepped on its own thread: one batch of their worlds in all.
 
-    Worlds never interact, so the parts need no barrier between them: each thread steps its
-    part on its own, to the end (or ``steps`` steps), and world ``k`` follows the trajectory it
-    follows in one batch, or alone. The compiled kernels release the GIL, so the parts run on
-    separate cores while they are in them.
+    Part ``p`` of ``T`` holds worlds ``p, p + T, p + 2 T, ...`` (``worlds[p]``), so that the parts
+    get alike worlds and keep alike counts of active vehicles as worlds finish: halves of
+    consecutive worlds left one thread waiting for the other (issue 15). Worlds never interact,
+    so the parts need no barrier between them: each thread steps its part on its own, to the
+    end (or ``steps`` steps), and world ``k`` follows the trajectory it follows in one batch, or
+    alone. The compiled kernels release the GIL, so the parts run on separate cores while they
+    are in them.
 
     Attributes
     ----------
-    parts : the BatchWorlds, in world order.
+    parts : the BatchWorlds.
+    worlds : per part, the (n,) int64 indices of its worlds in the whole batch.
     """
 
-    def __init__(self, parts):
+    def __init__(self, parts, worlds=None):
         self.parts = list(parts)
+        if worlds is None:  # consecutive worlds, in part order
+            ends = np.cumsum([0] + [b.n_worlds for b in self.parts])
+            worlds = [np.arange(lo, hi) for lo, hi in zip(ends[:-1], ends[1:])]
+        self.worlds = [np.asarray(w, dtype=np.int64) for w in worlds]
+        if [len(w) for w in self.worlds] != [b.n_worlds for b in self.parts]:
+            raise ValueError("SplitBatch worlds must give one index per world of each part")
+        order = np.concatenate(self.worlds) if self.worlds else np.zeros(0, dtype=np.int64)
+        if not np.array_equal(np.sort(order), np.arange(len(order))):
+            raise ValueError("SplitBatch worlds must name every world of the batch once")
+        self._order = order
 
     @property
     def n_worlds(self) -> int:
@@ -667,7 +722,11 @@ class SplitBatch:
             return sum(pool.map(lambda b: b.run(steps=steps), self.parts))
 
     def _cat(self, name):
-        return np.concatenate([getattr(b, name) for b in self.parts])
+        """The parts' arrays ``name`` as one, in the batch's world order."""
+        parts = [np.asarray(getattr(b, name)) for b in self.parts]
+        out = np.empty((len(self._order),) + parts[0].shape[1:], dtype=parts[0].dtype)
+        out[self._order] = np.concatenate(parts)
+        return out
 
     @property
     def status(self) -> np.ndarray:
@@ -682,7 +741,7 @@ class SplitBatch:
         return self._cat("path_length")
 
     def outcomes(self) -> list[str]:
-        return [o for b in self.parts for o in b.outcomes()]
+        return [OUTCOMES[s] for s in self.status.tolist()]
 
 
 def famnn_batch(
@@ -698,8 +757,8 @@ def famnn_batch(
     ----------
     backend : "float" or "fixed" (the integer model of ``fixed_model_for(model)``).
     noise : "lfsr" (every backend) or "uniform" (float only).
-    threads : the worlds are cut into this many parts of consecutive worlds, each stepped on its
-        own thread (:class:`SplitBatch`). 1: one BatchWorld.
+    threads : the worlds are dealt into this many parts, world ``k`` to part ``k % threads``, each
+        stepped on its own thread (:class:`SplitBatch`). 1: one BatchWorld.
     reference : True steps the worlds by the numpy reference arithmetic
         (:class:`ReferenceBatchWorld`, :class:`ReferenceLFSRBank`): the same trajectories, slower.
 
@@ -723,20 +782,20 @@ def famnn_batch(
     elif noise == "lfsr":
         states = first_vehicle_lfsr_states(seeds)
 
-    def part(lo, hi):
+    def part(ks):
         if noise == "uniform":
-            bank = UniformBank(first_vehicle_seeds(seeds[lo:hi]), beta=model.nn3.beta)
+            bank = UniformBank(first_vehicle_seeds(seeds[ks]), beta=model.nn3.beta)
         else:
             bank = (ReferenceLFSRBank if reference else LFSRBank)(
-                states[lo:hi], bits=fixed.spec.noise_bits, beta=model.nn3.beta
+                np.asarray(states)[ks], bits=fixed.spec.noise_bits, beta=model.nn3.beta
             )
         ctrl = FloatController(model, noise=bank) if backend == "float" else FixedController(fixed, noise=bank)
-        return (ReferenceBatchWorld if reference else BatchWorld)(scenarios[lo:hi], ctrl, noise=bank)
+        return (ReferenceBatchWorld if reference else BatchWorld)([scenarios[k] for k in ks], ctrl, noise=bank)
 
     if threads == 1:
-        return part(0, len(scenarios))
-    cuts = np.linspace(0, len(scenarios), threads + 1).round().astype(int)
-    return SplitBatch([part(lo, hi) for lo, hi in zip(cuts[:-1], cuts[1:]) if hi > lo])
+        return part(np.arange(len(scenarios)))
+    worlds = [w for w in (np.arange(p, len(scenarios), threads) for p in range(threads)) if len(w)]
+    return SplitBatch([part(w) for w in worlds], worlds)
 
 
 def fixed_batch(fixed, scenarios, seeds, *, bank=None) -> BatchWorld:

@@ -35,6 +35,39 @@ def oscillator_positions(a, b, speed, phase, step) -> np.ndarray:
     return a + frac[..., None] * (b - a)
 
 
+class OscillatorPaths:
+    """:func:`oscillator_positions` of fixed oscillators at step after step, into a table, to the bit.
+
+    The parts that do not depend on the step (``b - a``, the clamped lengths, ``2 Ls``, the start
+    ``phase Ls``) are computed once, and each step's operations write into buffers kept from one
+    step to the next: the same operations on the same doubles as :func:`oscillator_positions`,
+    without its allocations. The batched step calls it every step for every world (issue 15).
+    """
+
+    def __init__(self, a, b, speed, phase):
+        self.a = np.asarray(a, dtype=float)
+        self.ab = np.asarray(b, dtype=float) - self.a
+        self.Ls = np.maximum(np.linalg.norm(self.ab, axis=-1), 1e-12)
+        self.two_Ls = 2 * self.Ls
+        self.start = np.asarray(phase, dtype=float) * self.Ls
+        self.speed = np.asarray(speed, dtype=float)
+        self._s = np.empty_like(self.Ls)
+        self._frac = np.empty_like(self.Ls)
+        self._xy = np.empty_like(self.ab)
+
+    def into(self, step, out) -> None:
+        """``out[...] = oscillator_positions(a, b, speed, phase, step)`` (out: (..., K, 2), a view may do)."""
+        s, frac = self._s, self._frac
+        np.multiply(self.speed, step, out=s)
+        np.add(self.start, s, out=s)
+        np.mod(s, self.two_Ls, out=s)
+        np.subtract(self.two_Ls, s, out=frac)
+        np.copyto(frac, s, where=s <= self.Ls)  # np.where(s <= Ls, s, 2 Ls - s)
+        np.divide(frac, self.Ls, out=frac)
+        np.multiply(frac[..., None], self.ab, out=self._xy)
+        np.add(self.a, self._xy, out=out)
+
+
 @dataclass
 class Obstacles:
     """Obstacle tables. Circles (C, 3): x, y, r. Segments (S, 4): ax, ay, bx, by.

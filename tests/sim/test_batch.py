@@ -30,6 +30,20 @@ def test_lfsr_bank_equals_one_lfsr_per_world():
         bank.draw_ints(1)
 
 
+@pytest.mark.parametrize("bits", [1, 5, 8, 12, 16])
+def test_the_compiled_bank_draws_every_state_as_the_reference_bank(bits):
+    """The table leap (leap_tables, two look-ups per value) against the parities, from all 65,535 states."""
+    states = np.arange(1, 1 << 16)
+    a, b = LFSRBank(states, bits=bits), ReferenceLFSRBank(states, bits=bits)
+    for _ in range(2):  # the states after one decision are all the states again, in another order
+        np.testing.assert_array_equal(a.draw_ints(len(states)), b.draw_ints(len(states)))
+        np.testing.assert_array_equal(a.state, b.state)
+    one = LFSRNoise(seed=0xACE1, bits=bits)
+    c = LFSRBank([0xACE1], bits=bits)
+    for _ in range(20):
+        np.testing.assert_array_equal(c.draw_ints(1), one.draw_ints(1))
+
+
 def test_batch_equals_single_runs(model):
     params = model.world_params()
     scs = [random_world(k, params=params)[0] for k in range(16)]
@@ -119,12 +133,33 @@ def test_worlds_split_over_threads_follow_the_same_trajectories(model):
     scs = [random_world(k, params=params)[0] for k in range(9)]
     one = famnn_batch(model, scs, range(9))
     two = famnn_batch(model, scs, range(9), threads=2)
-    assert isinstance(two, SplitBatch) and [p.n_worlds for p in two.parts] == [4, 5] and two.n_worlds == 9
+    assert isinstance(two, SplitBatch) and [p.n_worlds for p in two.parts] == [5, 4] and two.n_worlds == 9
+    # interleaved: part 0 has worlds 0, 2, .., 8 and part 1 worlds 1, 3, .., 7 (alike loads as worlds finish)
+    assert [w.tolist() for w in two.worlds] == [[0, 2, 4, 6, 8], [1, 3, 5, 7]]
+    assert [p.target.tolist() for p in two.parts] == [one.target[0::2].tolist(), one.target[1::2].tolist()]
     assert two.run() == one.run()
     assert two.outcomes() == one.outcomes()
     np.testing.assert_array_equal(two.steps_taken, one.steps_taken)
     np.testing.assert_array_equal(two.path_length, one.path_length)
     np.testing.assert_array_equal(two.status, one.status)
+
+
+def test_a_split_batch_puts_every_world_back_in_its_place(model):
+    params = model.world_params()
+    scs = [random_world(k, params=params)[0] for k in range(7)]
+    one = famnn_batch(model, scs, range(7))
+    three = famnn_batch(model, scs, range(7), threads=3)
+    assert [w.tolist() for w in three.worlds] == [[0, 3, 6], [1, 4], [2, 5]]
+    assert three.run(steps=40) == one.run(steps=40)
+    for name in ("status", "steps_taken", "path_length"):
+        np.testing.assert_array_equal(getattr(three, name), getattr(one, name))
+    assert three.outcomes() == one.outcomes()
+    consecutive = SplitBatch(three.parts)  # without worlds: the parts' worlds one after the other
+    assert [w.tolist() for w in consecutive.worlds] == [[0, 1, 2], [3, 4], [5, 6]]
+    with pytest.raises(ValueError, match=r"^SplitBatch worlds must name every world of the batch once$"):
+        SplitBatch(three.parts, [[0, 3, 6], [1, 4], [2, 2]])
+    with pytest.raises(ValueError, match=r"^SplitBatch worlds must give one index per world of each part$"):
+        SplitBatch(three.parts, [[0, 3], [1, 4, 6], [2, 5]])
 
 
 def test_famnn_batch_checks_its_parameters(model):

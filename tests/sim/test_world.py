@@ -6,7 +6,7 @@ from famnn.model.core.params import WorldParams
 from famnn.model.noise import UniformNoise
 from famnn.sim.motion import COLLISION, REACHED, STOPPED, TIMEOUT
 from famnn.sim.run import run_world
-from famnn.sim.world import Obstacles, World, rect_segments
+from famnn.sim.world import Obstacles, OscillatorPaths, World, oscillator_positions, rect_segments
 
 
 def single(obstacles, controller, *, start=(0.0, 0.0), target=(0.0, 100.0), heading=90.0, **params):
@@ -66,6 +66,20 @@ def test_oscillator_triangle_wave():
     )
     xs = [ob.oscillator_positions(k)[0, 0] for k in range(8)]
     np.testing.assert_allclose(xs, [0.5, 1.0, 1.5, 2.0, 1.5, 1.0, 0.5, 0.0])
+
+
+def test_oscillator_paths_give_oscillator_positions_to_the_bit_step_after_step():
+    rng = np.random.default_rng(5)
+    a = rng.uniform(-10, 10, (40, 3, 2))
+    b = a + rng.uniform(-4, 4, (40, 3, 2))
+    b[0, 0] = a[0, 0]  # a zero-length path (the clamp of its length)
+    speed, phase = rng.uniform(0, 0.7, (40, 3)), rng.uniform(0, 1.5, (40, 3))
+    paths = OscillatorPaths(a, b, speed, phase)
+    table = np.full((40, 5, 3), np.nan)  # the batch's disc table: the paths fill a view of it
+    for step in [*range(0, 300, 7), 10**6 + 3]:
+        paths.into(step, table[:, 2:, :2])
+        assert np.array_equal(table[:, 2:, :2], oscillator_positions(a, b, speed, phase, step))
+        assert np.isnan(table[:, :2]).all() and np.isnan(table[:, 2:, 2]).all()  # nothing else written
 
 
 def test_vehicles_colliding_with_each_other(fixed_action):
