@@ -48,6 +48,7 @@ from famnn.sim.run import first_vehicle_lfsr_states, first_vehicle_seeds, lfsr_s
 from famnn.sim.world import OscillatorPaths, oscillator_positions
 
 FAR = 1.0e6  # where the padding obstacles sit: far beyond any sensor range
+TAIL_SHARE = 4  # the compiled step moves only the active worlds' oscillators once under 1 / TAIL_SHARE are left
 
 
 class LFSRBank:
@@ -419,7 +420,7 @@ def _oscillator_table(name: str) -> property:
     def set_(self, value):
         self.__dict__[key] = value
         self._paths = None
-        self._disc_step = None
+        self._disc_step = self._rows_step = None
 
     return property(get, set_, doc=f"The oscillators' {name} table (W, K, ...).")
 
@@ -455,7 +456,10 @@ class BatchWorld(Vehicles):
         self._discs = np.concatenate([self.circles, np.zeros(self.osc_a.shape[:2] + (3,))], axis=1)
         self._discs[:, self.circles.shape[1] :, 2] = self.osc_r
         self._disc_step = None
-        self._discs_next = None  # the compiled step's second table: the discs after the step
+        # The compiled step's: the step at which _discs holds the discs of every world still active
+        # (all of them when it equals _disc_step), and its second table, the discs after the step.
+        self._rows_step = None
+        self._discs_next = None
         self._tables = None  # the compiled step's arguments, or False where it does not apply
 
     @property
@@ -478,7 +482,7 @@ class BatchWorld(Vehicles):
         """
         if self._disc_step != step:
             self._oscillators().into(step, self._discs[:, self.circles.shape[1] :, :2])
-            self._disc_step = step
+            self._disc_step = self._rows_step = step
         return self._discs
 
     def discs(self, idx, step) -> np.ndarray:
@@ -577,11 +581,18 @@ class BatchWorld(Vehicles):
         p = self.params
         fn, model = self._tables
         step = self.step_index
-        discs = self.disc_table(step)
+        discs = self._discs if self._rows_step == step else self.disc_table(step)
         if self._discs_next is None:
             self._discs_next = self._discs.copy()
         nxt = self._discs_next
-        self._oscillators().into(step + 1, nxt[:, self.circles.shape[1] :, :2])
+        C = self.circles.shape[1]
+        # Few worlds left (the tail of a batch): the oscillators of theirs only; the table is then whole
+        # for them alone (_rows_step), and disc_table recomputes every world's when asked.
+        whole = len(act) * TAIL_SHARE > len(self.pos)
+        if whole:
+            self._oscillators().into(step + 1, nxt[:, C:, :2])
+        else:
+            nxt[act, C:, :2] = self._oscillators().at_rows(step + 1, act)
         # every world active (most steps of a batch): the whole tables, without gathering them
         d = self.target - self.pos if len(act) == len(self.pos) else self.target[act] - self.pos[act]
         atan = np.arctan2(d[:, 1], d[:, 0])
@@ -598,7 +609,9 @@ class BatchWorld(Vehicles):
         )  # fmt: skip
         if out is not None:  # the fixed step: readings the quantiser saturated
             self.controller.quantiser.saturated += int(out)
-        self._discs, self._discs_next, self._disc_step = nxt, discs, step + 1
+        self._discs, self._discs_next = nxt, discs
+        self._disc_step = step + 1 if whole else None
+        self._rows_step = step + 1
         self.step_index += 1
         return o_class, action
 

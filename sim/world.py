@@ -55,6 +55,13 @@ class OscillatorPaths:
         self._frac = np.empty_like(self.Ls)
         self._xy = np.empty_like(self.ab)
 
+    def at_rows(self, step, rows) -> np.ndarray:
+        """``oscillator_positions(a[rows], b[rows], speed[rows], phase[rows], step)``, to the bit."""
+        Ls, two_Ls = self.Ls[rows], self.two_Ls[rows]
+        s = np.mod(self.start[rows] + self.speed[rows] * step, two_Ls)
+        frac = np.where(s <= Ls, s, two_Ls - s) / Ls
+        return self.a[rows] + frac[..., None] * self.ab[rows]
+
     def into(self, step, out) -> None:
         """``out[...] = oscillator_positions(a, b, speed, phase, step)`` (out: (..., K, 2), a view may do)."""
         s, frac = self._s, self._frac

@@ -11,7 +11,15 @@ from hypothesis import strategies as st
 
 from famnn.model.noise import LFSRNoise
 from famnn.sim import scenario as SC
-from famnn.sim.batch import BatchWorld, LFSRBank, ReferenceBatchWorld, ReferenceLFSRBank, SplitBatch, famnn_batch
+from famnn.sim.batch import (
+    TAIL_SHARE,
+    BatchWorld,
+    LFSRBank,
+    ReferenceBatchWorld,
+    ReferenceLFSRBank,
+    SplitBatch,
+    famnn_batch,
+)
 from famnn.sim.cli import main
 from famnn.sim.randomworld import random_world
 from famnn.sim.run import TRACE_COLUMNS, make_controllers, run_world
@@ -246,7 +254,9 @@ def test_one_call_step_equals_the_step_in_parts_at_every_step(model, backend):
     a = famnn_batch(model, scs, range(20), backend=backend)
     b = _parts(famnn_batch(model, scs, range(20), backend=backend))
     assert a._step_tables() and not b._step_tables()
+    tail = 0  # steps in which the one-call step moved the active worlds' oscillators only
     while True:
+        tail += 0 < len(a.active()) * TAIL_SHARE <= a.n_worlds
         act = a.step()
         np.testing.assert_array_equal(act, b.step())
         for f in FIELDS:
@@ -255,6 +265,9 @@ def test_one_call_step_equals_the_step_in_parts_at_every_step(model, backend):
         assert a.step_index == b.step_index
         if len(act) == 0:
             break
+    assert tail > 10
+    every = np.arange(a.n_worlds)  # after the tail's partial tables, every world's discs are asked for again
+    np.testing.assert_array_equal(a.discs(every, a.step_index), b.discs(every, b.step_index))
     if backend == "fixed":
         assert a.controller.quantiser.saturated == b.controller.quantiser.saturated
     assert set(a.outcomes()) >= {"reached"}

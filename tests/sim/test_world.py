@@ -80,6 +80,9 @@ def test_oscillator_paths_give_oscillator_positions_to_the_bit_step_after_step()
         paths.into(step, table[:, 2:, :2])
         assert np.array_equal(table[:, 2:, :2], oscillator_positions(a, b, speed, phase, step))
         assert np.isnan(table[:, :2]).all() and np.isnan(table[:, 2:, 2]).all()  # nothing else written
+        rows = np.array([39, 0, 7])  # the batch's tail: some worlds only
+        got = paths.at_rows(step, rows)
+        assert np.array_equal(got, oscillator_positions(a[rows], b[rows], speed[rows], phase[rows], step))
 
 
 def test_vehicles_colliding_with_each_other(fixed_action):
