@@ -87,11 +87,20 @@ def flat_members(prefix: str, member: wiring.Member) -> dict:
     return out
 
 
-def connect_flat(m: Module, outer, prefix: str, inner) -> None:
-    """Connect the flat ports ``outer.<prefix>_<name>`` to the interface ``inner`` (same side of the bus)."""
+def connect_flat(m: Module, outer, prefix: str, inner, *, live=None) -> None:
+    """Connect the flat ports ``outer.<prefix>_<name>`` to the interface ``inner`` (same side of the bus).
+
+    ``live`` (a 1-bit value, or None): every handshake signal (``*valid``, ``*ready``), in either
+    direction, is and'ed with it, so that no channel can complete a transfer while it is low
+    (a reset: AXI4 A3.1.2)."""
     for path, member, value in inner.signature.flatten(inner):
-        port = getattr(outer, f"{prefix}_{'_'.join(path)}")
-        m.d.comb += value.eq(port) if member.flow == In else port.eq(value)
+        name = "_".join(path)
+        port = getattr(outer, f"{prefix}_{name}")
+        gate = live is not None and name.endswith(("valid", "ready"))
+        if member.flow == In:
+            m.d.comb += value.eq(port & live if gate else port)
+        else:
+            m.d.comb += port.eq(value & live if gate else value)
 
 
 class AxiLiteRegisters(wiring.Component):

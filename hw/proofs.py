@@ -28,7 +28,7 @@ import textwrap
 from fractions import Fraction
 
 import numpy as np
-from amaranth import ClockSignal, Module, Mux, ResetSignal, Signal, unsigned
+from amaranth import Cat, ClockSignal, Module, Mux, ResetSignal, Signal, unsigned
 from amaranth.asserts import AnyConst
 from amaranth.hdl import Assert, Assume, Fragment
 from amaranth.lib import data, stream, wiring
@@ -771,5 +771,113 @@ def host_port_spec(make_dut, *, count_width: int = 4, mutation: str | None = Non
         m.d.comb += pending.eq(requests + asked - words - gave)
         with m.If(~rst):
             m.d.comb += Assert((words + gave <= requests + asked) & (pending <= 1), "one_read_outstanding")
+
+    return Harness(inputs, build)
+
+
+# -- 6. famnn_axi's AXI4-Lite channels (issue 14's register block) ---------------------------------
+
+LITE_PROPERTIES = (
+    "lite_no_transfer_in_reset",
+    "bvalid_held",
+    "bresp_stable",
+    "rvalid_held",
+    "rdata_stable",
+    "lite_no_response_unasked",
+)
+# Proved by k-induction, with the lemma lite_read_accounted (_lite_lemma); the response count
+# (two counters per channel) by BMC.
+LITE_INDUCTIVE = (*LITE_PROPERTIES[:-1], "lite_read_accounted")
+_LITE_IN = {"awaddr", "awprot", "awvalid", "wdata", "wstrb", "wvalid", "bready", "araddr", "arprot", "arvalid",
+            "rready"}  # fmt: skip
+
+# Mutations, each one edit of AxiLiteRegisters.elaborate (``regs``) or FamnnAxi.elaborate
+# (``axi``): (which, how, anchor, text, the property it breaks).
+_LITE_LIVE = 'connect_flat(m, self, "s_axi", regs.bus, live=self.aresetn & ~rst_q)'
+LITE_MUTATIONS = {
+    # the write response withdrawn a cycle after it rose, taken or not
+    "bvalid_drop": ("regs", "replace", "with m.If(bvalid & bus.bready):", "with m.If(bvalid):", "bvalid_held"),
+    # a read taken while the last one's data waits on R: rdata overwritten under a stall
+    "read_over_held_data": ("regs", "replace", "bus.arready.eq(~ar_busy)", "bus.arready.eq(1)", "rdata_stable"),
+    # the channels not gated by the reset (before issue 17): a write taken in reset
+    "lite_ungated": ("axi", "replace", _LITE_LIVE, 'connect_flat(m, self, "s_axi", regs.bus)',
+                     "lite_no_transfer_in_reset"),
+    # gated by the port alone: a response from before a one-cycle aresetn pulse is withdrawn
+    "lite_port_gate_only": ("axi", "replace", _LITE_LIVE,
+                            'connect_flat(m, self, "s_axi", regs.bus, live=self.aresetn)', "bvalid_held"),
+}  # fmt: skip
+
+
+def _lite_lemma(axi):
+    """famnn_axi elaborated, and the lemma the induction of ``rdata_stable`` needs: the register
+    block's read stages (``stage1``: the address registered, ``stage2``: the memory read, and
+    ``rvalid``) hold one read at most, exactly while ``ar_busy`` is high. Without it the
+    induction starts from an unreachable state with a second read behind a stalled one."""
+    from famnn.hw import proofs_flow as flow  # it imports this module
+
+    fragment = Fragment.get(axi, None)
+    regs = flow._assigned(flow._sub(fragment, "regs"))
+    held = 0
+    for name in ("stage1", "stage2", "rvalid"):
+        held = held + flow._need(regs, name, "the AXI4-Lite register block")
+    return fragment, held == flow._need(regs, "ar_busy", "the AXI4-Lite register block")
+
+
+def axi_lite_spec(make_axi, *, count_width: int = 4, mutation: str | None = None) -> Harness:
+    """The AXI4-Lite responder contracts on famnn_axi's ``s_axi_*`` (``make_axi()``, a
+    :class:`~famnn.hw.axi.FamnnAxi`), with every input port free: the five channels, both
+    streams, and ``aresetn = ~rst``. After ARM IHI 0022 (AXI4-Lite), A3.1.2 and A3.2.1:
+
+    * ``lite_no_transfer_in_reset``: no handshake on AW, W, AR, B or R while ``aresetn`` is low;
+    * ``bvalid_held``, ``bresp_stable``, ``rvalid_held``, ``rdata_stable``: a response, once
+      offered, stays offered and unchanged (``rdata`` and ``rresp``) until it is taken (outside
+      reset: a reset may withdraw it);
+    * ``lite_no_response_unasked``: B responses never outnumber the AW and W transfers, R
+      responses never the AR transfers, since the last reset (counted modulo ``2 ** count_width``);
+    * ``lite_read_accounted``: the lemma of :func:`_lite_lemma`.
+
+    ``mutation`` (one of :data:`LITE_MUTATIONS`) builds the register block, or famnn_axi, from
+    one edit of its ``elaborate``.
+    """
+    from famnn.hw import axi as hw_axi
+    from famnn.hw.axil import AxiLiteRegisters
+
+    _check_mutation(mutation, LITE_MUTATIONS, "axi_lite_spec")
+    dut = make_axi()
+    if mutation is not None:
+        which, how, anchor, text, _ = LITE_MUTATIONS[mutation]
+        what = f"AXI4-Lite mutation {mutation!r}"
+        if which == "regs":
+            mutant = mutant_class(AxiLiteRegisters, "elaborate", how, anchor, text, what=what)
+            dut = _mutated(dut, [(hw_axi, "AxiLiteRegisters", mutant)])
+        else:
+            dut.__class__ = mutant_class(type(dut), "elaborate", how, anchor, text, what=what)
+    design, lemma = _lite_lemma(dut)
+    port = lambda name: getattr(dut, f"s_axi_{name}")  # noqa: E731
+    inputs = {f"s_axi_{k}": len(port(k)) for k in sorted(_LITE_IN)}
+    inputs |= {k: len(getattr(dut, k)) for k in ("s_axis_tdata", "s_axis_tlast", "s_axis_tvalid", "m_axis_tready")}
+
+    def build(m, h):
+        m.submodules.dut = design
+        m.d.comb += Assert(lemma, "lite_read_accounted")  # proved too: the induction needs it
+        m.d.comb += [getattr(dut, k).eq(getattr(h, k)) for k in inputs]
+        m.d.comb += [dut.aclk.eq(ClockSignal()), dut.aresetn.eq(~ResetSignal())]
+        rst = ResetSignal()
+        hs = {ch: port(f"{ch}valid") & port(f"{ch}ready") for ch in ("aw", "w", "ar", "b", "r")}
+        with m.If(rst):
+            m.d.comb += Assert(~(hs["aw"] | hs["w"] | hs["ar"] | hs["b"] | hs["r"]), "lite_no_transfer_in_reset")
+        for ch, payload in (("b", port("bresp")), ("r", Cat(port("rdata"), port("rresp")))):
+            stalled = Signal(name=f"{ch}_was_stalled")
+            was = Signal(len(payload), name=f"{ch}_was_payload")
+            m.d.sync += [stalled.eq(port(f"{ch}valid") & ~port(f"{ch}ready")), was.eq(payload)]
+            with m.If(stalled & ~rst):
+                m.d.comb += Assert(port(f"{ch}valid"), f"{ch}valid_held")
+                m.d.comb += Assert(payload == was, "bresp_stable" if ch == "b" else "rdata_stable")
+        count = {ch: Signal(count_width, name=f"n_{ch}") for ch in hs}
+        m.d.sync += [count[ch].eq(count[ch] + hs[ch]) for ch in hs]
+        now = {ch: count[ch] + hs[ch] for ch in hs}
+        with m.If(~rst):
+            ok = (now["b"] <= now["aw"]) & (now["b"] <= now["w"]) & (now["r"] <= now["ar"])
+            m.d.comb += Assert(ok, "lite_no_response_unasked")
 
     return Harness(inputs, build)

@@ -23,6 +23,8 @@ from amaranth.lib import wiring
 from tqdm import tqdm
 
 from famnn.hw import formal, proofs, proofs_flow, proofs_learner
+from famnn.hw import regmap as hw_regmap
+from famnn.hw.axi import FamnnAxi, regmap_parameters
 from famnn.hw.learner import SFAMLearner
 from famnn.hw.sfam import FAMNNClassifier
 from famnn.hw.top import FamnnNav
@@ -353,6 +355,25 @@ def _host_checks(
     ]  # fmt: skip
 
 
+LITE_BMC_DEPTH = 12  # a write answered in 2 cycles after AW and W, a read in 3: a few of each
+
+
+def _lite_checks(fixed: FixedModel, *, timeout=None) -> list[Check]:
+    """famnn_axi's AXI4-Lite channels (:func:`famnn.hw.proofs.axi_lite_spec`) at the shipped
+    model, P = all: the contracts and their lemma by k-induction, the response count and each
+    mutation of :data:`famnn.hw.proofs.LITE_MUTATIONS` by BMC."""
+    rm = hw_regmap.load(parameters=regmap_parameters(0xACE1))
+    build = lambda mu: proofs.axi_lite_spec(lambda: FamnnAxi(fixed=fixed, regmap=rm, parallel="all"), mutation=mu)  # noqa: E731
+    muts = {mu: prop for mu, (*_, prop) in proofs.LITE_MUTATIONS.items()}
+    config = f"shipped n={fixed.spec.n} P=all, streams free"
+    return [
+        Check("famnn_axi_lite", "stream", config, build, "prove", 3, muts, props=proofs.LITE_INDUCTIVE,
+              mutation_mode="bmc", mutation_depth=LITE_BMC_DEPTH, timeout=timeout),
+        Check("famnn_axi_lite", "stream", config, build, "bmc", LITE_BMC_DEPTH,
+              props=("lite_no_response_unasked",), timeout=timeout),
+    ]  # fmt: skip
+
+
 def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -> list[Check]:
     """The checks of the quick set, or with ``full`` the set of ``make formal``; each stops after
     ``timeout`` seconds.
@@ -442,6 +463,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             },
             bound_margin=4,
         )
+        out += _lite_checks(fixed, timeout=timeout)
         out += _host_checks(
             lambda: FamnnNav(fixed=fixed, parallel="all"),
             name="famnn_nav_host",

@@ -401,3 +401,49 @@ def test_learner_without_its_reset_gate_takes_a_command_in_reset(tmp_path, host_
     h = proofs.stream_contract_spec(lambda: proofs.host_mutant(host_duts["learner"](), "learner_accept_in_reset"))
     (r,) = formal.prove(h, name="learner_ungated", workdir=tmp_path, mode="bmc", depth=8, props=["no_accept_in_reset"])
     assert_fails_with_trace(r)
+
+
+# -- famnn_axi's AXI4-Lite channels (issue 14's register block) -------------------------------------
+
+
+@pytest.fixture(scope="module")
+def lite_axi(fixed):
+    from famnn.hw import regmap as hw_regmap
+    from famnn.hw.axi import FamnnAxi, regmap_parameters
+
+    rm = hw_regmap.load(parameters=regmap_parameters(0xACE1))
+    return lambda: FamnnAxi(fixed=fixed, regmap=rm, parallel="all")
+
+
+def test_famnn_axi_lite_channels_keep_their_contracts(tmp_path, lite_axi):
+    """No transfer on any channel in reset; B and R held and stable until taken (with the read
+    stages' lemma), every input port free."""
+    props = list(proofs.LITE_INDUCTIVE)
+    res = formal.prove(proofs.axi_lite_spec(lite_axi), name="lite", workdir=tmp_path, mode="prove", depth=3,
+                       props=props)  # fmt: skip
+    assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
+
+
+@pytest.mark.slow
+def test_famnn_axi_lite_answers_only_what_was_asked(tmp_path, lite_axi):
+    (r,) = formal.prove(proofs.axi_lite_spec(lite_axi), name="lite_bmc", workdir=tmp_path, mode="bmc", depth=12,
+                        props=["lite_no_response_unasked"])  # fmt: skip
+    assert r.status == "PASS", r
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mutation", proofs.LITE_MUTATIONS)
+def test_famnn_axi_lite_mutation_breaks_its_contract(tmp_path, lite_axi, mutation):
+    prop = proofs.LITE_MUTATIONS[mutation][-1]
+    h = proofs.axi_lite_spec(lite_axi, mutation=mutation)
+    (r,) = formal.prove(h, name=f"lite_{mutation}", workdir=tmp_path, mode="bmc", depth=12, props=[prop])
+    assert_fails_with_trace(r)
+
+
+def test_axi_lite_spec_refuses_an_unknown_mutation(lite_axi):
+    with pytest.raises(ValueError) as e:
+        proofs.axi_lite_spec(lite_axi, mutation="nope")
+    assert str(e.value) == (
+        "axi_lite_spec mutation must be None or one of ('bvalid_drop', 'read_over_held_data', 'lite_ungated', "
+        "'lite_port_gate_only'), not 'nope'"
+    )

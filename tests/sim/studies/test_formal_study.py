@@ -116,3 +116,13 @@ def test_full_set_proves_famnn_navs_host_port(model):
         ("bmc", 30, ("one_read_outstanding",)),
     ]
     assert host[1].mutations == {"second_read": "one_read_outstanding"}
+
+
+def test_full_set_proves_famnn_axis_lite_channels(model):
+    fixed = model.fixed["quantised"]
+    lite = [c for c in study.checks(full=True, fixed=fixed) if c.name == "famnn_axi_lite"]
+    assert [(c.mode, c.depth, c.props) for c in lite] == [
+        ("prove", 3, proofs.LITE_INDUCTIVE),
+        ("bmc", 12, ("lite_no_response_unasked",)),
+    ]
+    assert lite[0].mutations == {mu: p for mu, (*_, p) in proofs.LITE_MUTATIONS.items()}
