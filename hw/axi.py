@@ -6,7 +6,8 @@ Ports (flat, named as Vivado expects, each with its ``X_INTERFACE_INFO`` attribu
 * ``s_axis_*`` - observations, one beat each (:class:`AxiPacking`, ``tlast`` marks the last
   observation of an episode and comes out on the decision of that observation);
 * ``m_axis_*`` - decisions, one beat each, fields byte-aligned (:class:`AxiPacking`);
-* ``s_axi_*`` - AXI4-Lite, the registers of ``hw/rdl/famnn_axi.rdl`` (docs/registers.md).
+* ``s_axi_*`` - AXI4-Lite, the registers of ``hw/rdl/famnn_axi.rdl`` (docs/registers.md),
+  including a window onto famnn_nav's memories (:meth:`FamnnAxi.elaborate`, "memory window").
 
 Structure: ``aresetn`` goes through a flip-flop (so the reset net starts at a register, not at a
 port) and resets the register block and the counters; the core (famnn_nav, in its own clock
@@ -21,9 +22,10 @@ import binascii
 import dataclasses
 import json
 
-from amaranth import Cat, ClockDomain, ClockSignal, Const, DomainRenamer, Module, Mux, Signal
+from amaranth import Cat, ClockDomain, ClockSignal, Const, DomainRenamer, Elaboratable, Module, Mux, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In
+from amaranth.utils import ceil_log2
 
 from famnn.hw.axil import (
     AXI4LiteSignature,
@@ -40,7 +42,7 @@ from famnn.model.fixed import FixedModel
 
 TOP = "famnn_axi"
 ADDR_WIDTH = 12
-VERSION = (1, 0)
+VERSION = (1, 1)
 
 
 def spec_id(spec: FixedSpec) -> int:
@@ -155,6 +157,16 @@ class AxiPacking:
         }
 
 
+def _silence(*objs, depth: int = 3) -> None:
+    """Mark a refused component and the components it built as never to be elaborated (no
+    UnusedElaboratable warning for an object that raised in its constructor)."""
+    for obj in objs:
+        if isinstance(obj, Elaboratable):
+            obj._MustUse__silence = True
+            if depth:
+                _silence(*vars(obj).values(), depth=depth - 1)
+
+
 def regmap_parameters(seed: int) -> dict:
     """The parameters of famnn_axi.rdl for a build."""
     return {"LFSR_SEED": int(seed)}
@@ -194,6 +206,19 @@ class FamnnAxi(wiring.Component):
             raise TypeError(f"FamnnAxi regmap must be a RegMap, not {regmap!r}")
         self.nav = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, user_width=1, seed_port=True)
         self.fixed, self.regmap, self.parallel, self.seed = fixed, regmap, parallel, self.nav.seed
+        windows = {w.name: w for w in regmap.memories}
+        if "MEM_DATA" not in windows:
+            _silence(self, self.nav)
+            raise ValueError(f"FamnnAxi regmap must have the memory window MEM_DATA, not {sorted(windows)}")
+        #: MEM_DATA's 32-bit slices, and the bits of a memory word they hold.
+        self.slices = windows["MEM_DATA"].entries
+        self.word_width = max(self.nav.c1.data_width, self.nav.c2.data_width)
+        if self.word_width > 32 * self.slices:
+            _silence(self, self.nav)  # refused: never to be elaborated
+            raise ValueError(
+                f"FamnnAxi memory words must fit the {self.slices} MEM_DATA slices ({32 * self.slices} bits), "
+                f"not {self.word_width} bits (n = {fixed.spec.n})"
+            )
         self.packing = AxiPacking(fixed.spec)
         self._axil = AXI4LiteSignature(addr_width=ADDR_WIDTH, data_width=32)
         self._s_axis = AXI4StreamSignature(data_width=8 * self.packing.obs_bytes)
@@ -277,8 +302,7 @@ class FamnnAxi(wiring.Component):
             self.s_axis_tready.eq(nav.i.ready & live),
             nav.lfsr_seed.eq(hw.seed_seed),
         ]
-        # famnn_nav's host port is held idle: the memory window (0x800-0xFFF) is reserved.
-        m.d.comb += [nav.wr.valid.eq(0), nav.rd.valid.eq(0), nav.rdata.ready.eq(0)]
+        self._memory_window(m, hw)
 
         # The core -> m_axis: the output register's bits, re-packed into bytes.
         o = nav.o.payload
@@ -310,6 +334,13 @@ class FamnnAxi(wiring.Component):
             hw.config_p1.eq(min(p1, 255)),
             hw.config_p2.eq(min(p2, 255)),
             hw.config_interval.eq(min(nav.interval, 255)),
+            hw.capacity_c1.eq(nav.capacity[0]),
+            hw.capacity_c2.eq(nav.capacity[1]),
+            hw.committed_t.eq(nav.count_t),
+            hw.committed_o.eq(nav.count_o),
+            # Built without famnn_nav's learn mode: the core never learns, so it refuses nothing.
+            hw.refused_t.eq(0),
+            hw.refused_o.eq(0),
         ]
         took = self.s_axis_tvalid & self.s_axis_tready
         gave = self.m_axis_tvalid & self.m_axis_tready
@@ -327,3 +358,71 @@ class FamnnAxi(wiring.Component):
                 m.d.bus += c.eq(c + inc)
             m.d.comb += getattr(hw, name).eq(c)
         return m
+
+    def _memory_window(self, m, hw):
+        """famnn_nav's host port behind MEM_SEL, MEM_CMD, MEM_STATUS and the MEM_DATA slices.
+
+        MEM_DATA is a buffer of :attr:`slices` 32-bit registers (the bus domain, not reset): the
+        AXI4-Lite block writes and reads it as a memory window, and a host read fills it. A write
+        of MEM_CMD copies MEM_SEL and raises ``wr.valid`` (the buffer as ``data``) and/or
+        ``rd.valid`` (a write is taken before a read: famnn_nav's classifiers take a read only while
+        no write is offered); the word of a read arrives on ``rdata`` and is copied into the buffer.
+        The request state is in the core domain, so CTRL.soft_reset drops an access in progress.
+        """
+        nav = self.nav
+        width = self.word_width
+        bufs = [Signal(32, name=f"mem_data{k}", reset_less=True) for k in range(self.slices)]
+        port = hw.mem_data
+        flat = Cat(*bufs)
+
+        pend_w = Signal(name="mem_pend_w")
+        pend_r = Signal(name="mem_pend_r")
+        wait_r = Signal(name="mem_wait_r")
+        busy = pend_w | pend_r | wait_r
+        sel_net = Signal(name="mem_sel_net")
+        sel_target = Signal(2, name="mem_sel_target")
+        sel_addr = Signal(16, name="mem_sel_addr")
+        start = (hw.mem_cmd_write | hw.mem_cmd_read) & ~busy
+        with m.If(start):
+            m.d.core += [
+                pend_w.eq(hw.mem_cmd_write),
+                pend_r.eq(hw.mem_cmd_read),
+                sel_net.eq(hw.mem_sel_net),
+                sel_target.eq(hw.mem_sel_target),
+                sel_addr.eq(hw.mem_sel_addr),
+            ]
+        w, r = nav.wr.payload, nav.rd.payload
+        m.d.comb += [
+            nav.wr.valid.eq(pend_w),
+            w.net.eq(sel_net),
+            w.target.eq(sel_target),
+            w.addr.eq(sel_addr),
+            w.data.eq(flat[:width]),
+            nav.rd.valid.eq(pend_r),
+            r.net.eq(sel_net),
+            r.target.eq(sel_target),
+            r.addr.eq(sel_addr),
+            nav.rdata.ready.eq(1),
+            hw.mem_status_busy.eq(busy | hw.mem_cmd_write | hw.mem_cmd_read),
+            hw.mem_status_width.eq(width),
+        ]
+        with m.If(nav.wr.valid & nav.wr.ready):
+            m.d.core += pend_w.eq(0)
+        with m.If(nav.rd.valid & nav.rd.ready):
+            m.d.core += [pend_r.eq(0), wait_r.eq(1)]
+        fill = nav.rdata.valid & wait_r
+        with m.If(fill):
+            m.d.core += wait_r.eq(0)
+
+        # The AXI4-Lite side of the buffer: byte-lane writes, reads one cycle after r_en.
+        for k, b in enumerate(bufs):
+            with m.If(fill):
+                m.d.bus += b.eq(nav.rdata.payload[32 * k : 32 * (k + 1)] if 32 * k < width else 0)
+            with m.Elif(port.addr == k):
+                for lane in range(4):
+                    with m.If(port.w_en[lane]):
+                        m.d.bus += b[8 * lane : 8 * lane + 8].eq(port.w_data[8 * lane : 8 * lane + 8])
+        r_data = Signal(32, name="mem_r_data")
+        with m.If(port.r_en):
+            m.d.bus += r_data.eq(Cat(*bufs).word_select(port.addr[: max(1, ceil_log2(self.slices))], 32))
+        m.d.comb += port.r_data.eq(r_data)

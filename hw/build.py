@@ -172,6 +172,9 @@ def describe_axi(core: FamnnAxi, regmap) -> dict:
         "interval_cycles": core.interval,
         "credits": core.nav.credits,
         "lfsr_seed": core.seed,
+        "capacity": list(core.nav.capacity),
+        "memory_word_bits": core.word_width,
+        "memory_window_slices": core.slices,
         "packing": core.packing.describe(),
         "ports": ports(core),
         "registers": json.loads(regmap.to_json()),
@@ -191,6 +194,8 @@ def describe_axi_markdown(d: dict) -> str:
         f"- clock: {d['clock']}; reset: {d['reset']}",
         f"- latency: {d['latency_cycles']} cycles from s_axis transfer to m_axis_tvalid; one decision every "
         f"{d['interval_cycles']} cycle(s); at most {d['credits']} decisions in flight",
+        f"- capacity: {d['capacity'][0]}, {d['capacity'][1]} categories (FAMNN1, FAMNN2); memory words of "
+        f"{d['memory_word_bits']} bits, in MEM_DATA slices 0 .. {-(-d['memory_word_bits'] // 32) - 1}",
         f"- s_axis_tdata: {pk['s_axis_tdata_bytes']} bytes; m_axis_tdata: {pk['m_axis_tdata_bytes']} bytes; "
         "tlast of an observation comes out with its decision",
         "",

@@ -8,8 +8,11 @@
   ``dma.sendchannel``/``recvchannel``). NOT run here: there is no board and no PYNQ on this machine.
 
 Offsets come from the generated ``famnn_axi_regs.py`` (:mod:`famnn.hw.regmap`), the same file the
-testbench reads; it needs nothing but Python. ``load(model)`` and ``learn(x, label)`` of issue 14
-need the learner's memory window (issue 9), which is not in famnn_nav yet: they are not here.
+testbench reads; it needs nothing but Python. The memories are reached through the memory window
+(MEM_SEL, MEM_CMD, MEM_STATUS, MEM_DATA; docs/ip-core.md): :meth:`FamnnCore.load` writes an
+integer model's FAMNN1 and FAMNN2 words (:func:`famnn.model.memory.image`) and
+:meth:`FamnnCore.read_memories` reads them back. ``learn(x, label)`` of issue 14 needs famnn_nav's
+learn mode inside famnn_axi, which is not built (CTRL bit 1 is reserved): it is not here.
 """
 
 from __future__ import annotations
@@ -22,9 +25,14 @@ from typing import Protocol
 import numpy as np
 
 from famnn.hw.axi import AxiPacking, spec_id
+from famnn.model import memory
 from famnn.model.core.fixedpoint import FixedSpec
 
 COUNTERS = ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED")
+
+# MEM_SEL.target: the encoding of famnn.hw.sfam.Target (copied, so that a board needs no Amaranth).
+TARGETS = {"w": 0, "label": 1, "theta": 2, "count": 3}
+NETS = {"famnn1": 0, "famnn2": 1}
 
 
 class Transport(Protocol):
@@ -54,6 +62,7 @@ class FamnnCore:
             raise TypeError(f"FamnnCore spec must be a FixedSpec, not {spec!r}")
         self.t, self.regs, self.spec = transport, regs, spec
         self.packing = AxiPacking(spec)
+        self._word_width = None
 
     def _read(self, name: str) -> int:
         return self.t.read32(self.regs.OFFSETS[name])
@@ -82,7 +91,109 @@ class FamnnCore:
             "interval": self._field("CONFIG", "interval", c),
             "seed": self._read("SEED"),
             **{name.lower(): self._read(name) for name in COUNTERS},
+            "committed": self._pair("COMMITTED", "t", "o"),
+            "refused": self._pair("REFUSED", "t", "o"),
+            "capacity": self.capacity(),
         }
+
+    def _pair(self, reg: str, a: str, b: str) -> tuple[int, int]:
+        v = self._read(reg)
+        return self._field(reg, a, v), self._field(reg, b, v)
+
+    def capacity(self) -> tuple[int, int]:
+        """``(C1, C2)``: the categories FAMNN1's and FAMNN2's memories hold (CAPACITY)."""
+        return self._pair("CAPACITY", "c1", "c2")
+
+    # -- the memory window ------------------------------------------------------------------------
+
+    def _select(self, name: str, address: int) -> None:
+        net, _, target = name.partition(".")
+        if net not in NETS or target not in TARGETS:
+            names = [f"{c}.{t}" for c in NETS for t in TARGETS]
+            raise ValueError(f"FamnnCore memory must be one of {', '.join(names)}, not {name!r}")
+        if isinstance(address, bool) or not isinstance(address, (int, np.integer)) or not 0 <= address < 1 << 16:
+            raise ValueError(f"FamnnCore address must be an integer in [0, 65535], not {address!r}")
+        value = 0
+        for field, v in (("addr", int(address)), ("target", TARGETS[target]), ("net", NETS[net])):
+            value |= v << self.regs.FIELDS[("MEM_SEL", field)][0]
+        self.t.write32(self.regs.OFFSETS["MEM_SEL"], value)
+
+    def _command(self, *, write: bool = False, read: bool = False, polls: int = 1000) -> None:
+        value = (int(write) << self.regs.FIELDS[("MEM_CMD", "write")][0]) | (
+            int(read) << self.regs.FIELDS[("MEM_CMD", "read")][0]
+        )
+        self.t.write32(self.regs.OFFSETS["MEM_CMD"], value)
+        for _ in range(polls):
+            if not self._field("MEM_STATUS", "busy", self._read("MEM_STATUS")):
+                return
+        raise RuntimeError(f"FamnnCore: MEM_STATUS.busy still 1 after {polls} reads (a stalled m_axis holds it)")
+
+    @property
+    def word_width(self) -> int:
+        """Bits of a memory word (MEM_STATUS.width, read once)."""
+        if self._word_width is None:
+            self._word_width = self._field("MEM_STATUS", "width", self._read("MEM_STATUS"))
+        return self._word_width
+
+    @property
+    def word_slices(self) -> int:
+        """MEM_DATA slices that hold a memory word: ``ceil(width / 32)``."""
+        return -(-self.word_width // 32)
+
+    def write_word(self, name: str, address: int, word: int) -> None:
+        """Write ``word`` to ``(name, address)`` (``famnn1.w``, ``famnn2.label``, ``famnn1.count``, ...:
+        :mod:`famnn.model.memory`'s names, and ``count``); taken between two decisions."""
+        slices, width = self.word_slices, self.word_width
+        if isinstance(word, bool) or not isinstance(word, (int, np.integer)) or not 0 <= word < 1 << width:
+            raise ValueError(f"FamnnCore word must be an integer in [0, 2^{width}), not {word!r}")
+        self._select(name, address)
+        base = self.regs.MEMORIES["MEM_DATA"][0]
+        for k in range(slices):
+            self.t.write32(base + 4 * k, (int(word) >> (32 * k)) & 0xFFFF_FFFF)
+        self._command(write=True)
+
+    def read_word(self, name: str, address: int) -> int:
+        """The word at ``(name, address)``, read between two decisions."""
+        slices = self.word_slices
+        self._select(name, address)
+        self._command(read=True)
+        base = self.regs.MEMORIES["MEM_DATA"][0]
+        return sum(self.t.read32(base + 4 * k) << (32 * k) for k in range(slices))
+
+    def load(self, fixed) -> None:
+        """Write the FAMNN1 and FAMNN2 memories of the integer model ``fixed`` (a FixedModel of the
+        core's spec): for each classifier the count 0, every weight word (the norm as the image has
+        it) and label word of the capacity (0 beyond its categories), the threshold, then its
+        count. Decisions taken meanwhile see the classifier empty (count 0) until its count is
+        written. NN3's weights are constants of the build and are not loaded: ``fixed`` must have
+        the NN3 the core was built with."""
+        if getattr(fixed, "spec", None) is None or not hasattr(fixed, "famnn1"):
+            raise TypeError(f"FamnnCore load needs a FixedModel, not {fixed!r}")
+        if spec_id(fixed.spec) != spec_id(self.spec):
+            raise ValueError(
+                f"FamnnCore load needs a model of the core's spec (SPEC_ID {spec_id(self.spec):#010x}), "
+                f"not one with SPEC_ID {spec_id(fixed.spec):#010x}"
+            )
+        img = memory.image(fixed, capacity=self.capacity())
+        for c, _ in memory.CLASSIFIERS:
+            self.write_word(f"{c}.count", 0, 0)
+            for name in (f"{c}.w", f"{c}.label", f"{c}.theta"):
+                for address, word in enumerate(img.words[name]):
+                    self.write_word(name, address, word)
+            self.write_word(f"{c}.count", 0, img.count[c])
+
+    def read_memories(self) -> dict:
+        """Every word of the FAMNN1 and FAMNN2 memories: ``{name: [words]}`` for ``famnn1.w``,
+        ``famnn1.label``, ``famnn1.theta`` (and famnn2's), and ``count``: ``{"famnn1": k1,
+        "famnn2": k2}``, as :func:`famnn.model.memory.image` lays them out."""
+        depth = dict(zip(("famnn1", "famnn2"), self.capacity()))
+        out, count = {}, {}
+        for c, _ in memory.CLASSIFIERS:
+            for t, n in (("w", depth[c]), ("label", depth[c]), ("theta", 1)):
+                out[f"{c}.{t}"] = [self.read_word(f"{c}.{t}", a) for a in range(n)]
+            count[c] = self.read_word(f"{c}.count", 0)
+        out["count"] = count
+        return out
 
     def soft_reset(self, *, seed: int | None = None) -> None:
         """Reset the core (decisions in flight are dropped) and clear the counters; with ``seed``, the

@@ -4,7 +4,9 @@ AxiStreamSink on ``m_axis``; every decision checked against the fixed-point mode
 Started by tests/hw/test_axi.py through :mod:`famnn.hw.cosim`. It reads ``FAMNN_AXI_DESC``
 (famnn_axi.json), ``FAMNN_FIXED`` (the integer model), ``FAMNN_AXI_REGS`` (the generated
 famnn_axi_regs.py, the driver's offsets), ``FAMNN_VECTORS`` (an .npz with ``nav_xt``/``nav_xo``
-and ``random_xt``/``random_xo`` codes) and ``FAMNN_AXI_COUNT`` (observations to stream).
+and ``random_xt``/``random_xo`` codes), ``FAMNN_AXI_COUNT`` (observations to stream),
+``FAMNN_FIXED_B`` (a second integer model of the same spec, loaded over the memory window) and
+``FAMNN_AXI_LOAD_COUNT`` (observations decided with it).
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from famnn.hw.axi import AxiPacking, spec_id
 from famnn.hw.cocotb_tests.common import load_fixed
 from famnn.hw.driver import FamnnCore, load_regs
 from famnn.hw.reference import RowCodec, expected_rows
+from famnn.model import memory
+from famnn.model.fixed import FixedModel
 
 REGS = load_regs(os.environ["FAMNN_AXI_REGS"]) if "FAMNN_AXI_REGS" in os.environ else None
 
@@ -172,7 +176,7 @@ async def registers(dut):
     tb = AxiTB(dut)
     await tb.reset()
     assert await tb.read("ID") == 0x46414D4E
-    assert await tb.read("VERSION") == 1 << 16
+    assert await tb.read("VERSION") == 1 << 16 | 1
     assert await tb.read("SPEC_ID") == spec_id(tb.fixed.spec)
     config = await tb.read("CONFIG")
     par = tb.desc["parallel"]
@@ -187,7 +191,18 @@ async def registers(dut):
     assert await tb.read("CTRL") == 0  # soft_reset is a pulse and reads 0
     for name in ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED"):
         assert await tb.read(name) == 0, name
-    for addr in (0x030, 0x034, 0x800, 0xFFC):  # REFUSED, COMMITTED, memory window: reserved
+    assert await tb.read("REFUSED") == 0  # built without learn mode: nothing is refused
+    f1, f2 = tb.fixed.famnn1.n_categories, tb.fixed.famnn2.n_categories
+    assert await tb.read("COMMITTED") == f1 | f2 << 16
+    c1, c2 = tb.desc["capacity"]
+    assert await tb.read("CAPACITY") == c1 | c2 << 16
+    assert await tb.read("MEM_STATUS") == tb.desc["memory_word_bits"] << 8  # not busy
+    base, slices, _ = REGS.MEMORIES["MEM_DATA"]
+    for k in range(slices):  # the slices are plain read-write registers between commands
+        await tb.axil.write(base + 4 * k, (0x01020304 * (k + 1)).to_bytes(4, "little"))
+    for k in range(slices):
+        assert int.from_bytes((await tb.axil.read(base + 4 * k, 4)).data, "little") == 0x01020304 * (k + 1)
+    for addr in (base + 4 * slices, 0xFFC, 0x01C, 0x04C):  # past the slices, and holes: not decoded
         r = await tb.axil.read(addr, 4)
         assert r.resp == AxiResp.SLVERR and bytes(r.data) == b"\0\0\0\0", (hex(addr), r)
         w = await tb.axil.write(addr, b"\1\2\3\4")
@@ -296,5 +311,94 @@ async def driver_over_cocotb(dut):
     cols = RowCodec(fixed.spec).columns
     rows = np.array([[d[c] for c in cols] for d in got])
     np.testing.assert_array_equal(rows, expected_rows(fixed, XT, XO, 0x2468))
-    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 0), st
+    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 1), st
+    assert st["committed"] == (fixed.famnn1.n_categories, fixed.famnn2.n_categories), st
+    assert st["refused"] == (0, 0) and st["capacity"] == tuple(tb.desc["capacity"]), st
     assert st["n"] == fixed.spec.n and st["spec_id"] == spec_id(fixed.spec), st
+
+
+def load_fixed_b() -> FixedModel:
+    return FixedModel.from_dict(json.loads(Path(os.environ["FAMNN_FIXED_B"]).read_text()))
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
+async def load_a_model_and_read_it_back(dut):
+    """A core built with model A: FamnnCore.load(B) over the memory window, then every word of the
+    FAMNN1 and FAMNN2 memories read back equals B's image, COMMITTED has B's counts, and
+    FAMNN_AXI_LOAD_COUNT observations (with gaps and back-pressure) are decided bit-exact as B
+    decides them, where A decides some of them otherwise."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    a, b = tb.fixed, load_fixed_b()
+    XT, XO = vectors(int(os.environ.get("FAMNN_AXI_LOAD_COUNT", "200")))
+    seed = tb.desc["lfsr_seed"]
+    differ = int((expected_rows(a, XT, XO, seed) != expected_rows(b, XT, XO, seed)).any(axis=1).sum())
+    assert differ > 0, "models A and B decide these observations alike: the test could not fail"
+
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=b.spec)
+    await bridge(core.check)()
+    t0 = cocotb.utils.get_sim_time("ns")
+    await bridge(core.load)(b)
+    t1 = cocotb.utils.get_sim_time("ns")
+    back = await bridge(core.read_memories)()
+    t2 = cocotb.utils.get_sim_time("ns")
+    st = await bridge(core.status)()
+    load_cycles, read_cycles = (t1 - t0) // 10, (t2 - t1) // 10
+    img = memory.image(b, capacity=tuple(tb.desc["capacity"]))
+    for c, _ in memory.CLASSIFIERS:
+        for name in (f"{c}.w", f"{c}.label", f"{c}.theta"):
+            bad = [k for k, (g, w) in enumerate(zip(back[name], img.words[name])) if g != w]
+            assert len(back[name]) == len(img.words[name]) and not bad, f"{name}[{bad[:1]}] read back wrong"
+    assert back["count"] == img.count, back["count"]
+    assert st["committed"] == (img.count["famnn1"], img.count["famnn2"]), st
+    words = sum(len(v) for k, v in back.items() if k != "count") + 2
+    await tb.write("CTRL", 1)  # the LFSR from SEED again; the memories keep B
+    tb.gaps(idle=0.3, backpressure=0.3, seed=21)
+    rows, _, episodes, _, _ = await tb.stream(XT, XO, seed=4)
+    tb.gaps(idle=0, backpressure=0, seed=0)
+    want = expected_rows(b, XT, XO, seed)
+    bad = np.flatnonzero((rows != want).any(axis=1))
+    assert not len(bad), f"decision {bad[0]} got {rows[bad[0]].tolist()}, want B's {want[bad[0]].tolist()}"
+    await bridge(core.load)(a)  # the core as built again, for the tests after this one
+    dut._log.info(
+        f"loaded {words} words in {load_cycles} cycles, read them back in {read_cycles} cycles; "
+        f"{len(XT)} decisions of the loaded model bit-exact ({differ} differ from the built one) in {episodes} episodes"
+    )
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
+async def window_write_takes_effect_between_decisions(dut):
+    """A write of FAMNN1's count (1: every target is its first category's class) while observations
+    stream at full rate: the decisions are those of the old memories up to one decision and of the
+    new from the next on, never a mix; a read of a word in the stream changes no decision."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    # Enough observations that the stream outlasts 20 intervals, a read and a write (~300 cycles).
+    XT, XO = vectors(40 + 400 // tb.desc["interval_cycles"])
+    seed = tb.desc["lfsr_seed"]
+    fixed = tb.fixed
+    img = memory.image(fixed, capacity=tuple(tb.desc["capacity"]))
+    one = img.copy()
+    one.count["famnn1"] = 1
+    old, new = expected_rows(fixed, XT, XO, seed), expected_rows(one.fixed(), XT, XO, seed)
+    assert (old != new).any(axis=1).sum() > len(XT) // 4, "the change must show in the decisions"
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=fixed.spec)
+    words = [tb.packing.pack_observation(a, b) for a, b in zip(XT, XO)]
+
+    async def frames():
+        await tb.source.send(AxiStreamFrame(words))
+        return [tb.packing.unpack_decision(w) for w in (await tb.sink.recv()).tdata]
+
+    cols = RowCodec(fixed.spec).columns
+    got = cocotb.start_soon(frames())
+    await ClockCycles(dut.aclk, 20 * tb.desc["interval_cycles"])
+    read_back = await bridge(lambda: core.read_word("famnn2.w", 3))()
+    assert read_back == img.words["famnn2.w"][3]
+    await bridge(lambda: core.write_word("famnn1.count", 0, 1))()
+    rows = np.array([[d[c] for c in cols] for d in await got])
+    is_old, is_new = (rows == old).all(axis=1), (rows == new).all(axis=1)
+    k = int(np.argmin(is_old)) if not is_old.all() else len(rows)
+    assert 0 < k < len(rows), f"the write took effect at decision {k} of {len(rows)}"
+    assert is_old[:k].all() and is_new[k:].all(), f"decisions {np.flatnonzero(~(is_old | is_new))} are a mix"
+    await bridge(lambda: core.write_word("famnn1.count", 0, img.count["famnn1"]))()
+    dut._log.info(f"FAMNN1's count written during a stream: decisions 0..{k - 1} old, {k}.. new")

@@ -1,17 +1,18 @@
 """famnn_axi (famnn.hw.axi): the AXI4-Stream packing, the generated Verilog's interface attributes,
 and the cocotbext-axi testbench on Verilator and Icarus (every decision against the fixed model)."""
 
+import json
 import re
 from pathlib import Path
 
 import pytest
 
-from famnn.hw import cosim
-from famnn.hw.axi import AxiPacking, spec_id
+from famnn.hw import cosim, regmap
+from famnn.hw.axi import AxiPacking, FamnnAxi, regmap_parameters, spec_id
 from famnn.hw.axil import port_attributes
 from famnn.hw.build import generate_axi, lint
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
-from famnn.model.training import fixed_model_for
+from famnn.model.training import fixed_model_for, train
 from famnn.sim.studies.evaluate import navigation_observations
 from tests.hw.test_cocotb import write_vectors
 
@@ -79,6 +80,7 @@ def test_generation_is_reproducible(fixed, tmp_path):
 # -- cocotbext-axi on both simulators ---------------------------------------------------------------
 
 N_QUICK = {"verilator": 1500, "icarus": 200}
+N_LOAD = {"verilator": 400, "icarus": 100}  # observations decided by the loaded model B
 CASES = [
     pytest.param("verilator", 4, 10, N_QUICK["verilator"], id="verilator-P4-n10"),
     pytest.param("icarus", 4, 8, N_QUICK["icarus"], id="icarus-P4-n8"),
@@ -87,28 +89,67 @@ CASES = [
 ]
 
 
+@pytest.fixture(scope="module")
+def model_b():
+    """Model B: trained with another seed (1), so its FAMNN1/FAMNN2 weights differ from the
+    default model's (seed 0); NN3 is trained without a seed and is the same."""
+    return train(seed=1)[0]
+
+
 @pytest.mark.parametrize("sim,parallel,n,count", CASES)
-def test_cocotb_famnn_axi(model, sim, parallel, n, count):
+def test_cocotb_famnn_axi(model, model_b, sim, parallel, n, count):
     reason = cosim.unavailable(sim)
     if reason:
         pytest.skip(f"{sim} testbench skipped: {reason}")
     fixed = fixed_model_for(model, spec=FixedSpec(n=n))
+    fixed_b = fixed_model_for(model_b, spec=FixedSpec(n=n))
     d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_axi", parallel=parallel, n=n)
     cosim.prepare_axi(fixed, d, parallel=parallel, seed=0x4321)
+    (d / "fixed_b.json").write_text(json.dumps(fixed_b.to_dict(), sort_keys=True) + "\n")
     obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
     write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])))
     runner = cosim.build(sim, [d / "famnn_axi.v"], d / "sim_build", top="famnn_axi")
-    env = {**cosim.axi_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve(), "FAMNN_AXI_COUNT": count}
+    env = {
+        **cosim.axi_env(d),
+        "FAMNN_VECTORS": (d / "vectors.npz").resolve(),
+        "FAMNN_AXI_COUNT": count,
+        "FAMNN_FIXED_B": (d / "fixed_b.json").resolve(),
+        "FAMNN_AXI_LOAD_COUNT": N_LOAD[sim],
+    }
     tests, failed, xml = cosim.run(runner, top="famnn_axi", module="test_famnn_axi", build_dir=d / "sim_build",
                                    extra_env=env)  # fmt: skip
     log = (d / "sim_build" / "test_famnn_axi.log").read_text()
-    assert tests == 5 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
-    decided = sum(int(w) for w in re.findall(r"(\d+) decisions bit-exact", log))
+    assert tests == 7 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    decided = sum(int(w) for w in re.findall(r"(\d+) decisions bit-exact in", log))
     assert decided == count, log[-3000:]
+    loaded = re.findall(r"(\d+) decisions of the loaded model bit-exact", log)
+    assert loaded == [str(N_LOAD[sim])], log[-3000:]
 
 
 def test_generated_files_are_readable_by_other_users(fixed, tmp_path):
     generate_axi(fixed, tmp_path, parallel=4)
     modes = {f.name: f.stat().st_mode & 0o777 for f in tmp_path.iterdir()}
     assert set(modes.values()) == {0o644}, modes
+
+
+def _regmap_with(tmp_path, old: str, new: str):
+    rdl = tmp_path / "famnn_axi.rdl"
+    text = regmap.RDL.read_text()
+    assert old in text
+    rdl.write_text(text.replace(old, new))
+    return regmap.load(rdl, parameters=regmap_parameters(0xACE1))
+
+
+def test_famnn_axi_refuses_a_window_too_narrow_for_its_words(fixed, tmp_path):
+    rm = _regmap_with(tmp_path, "mementries = 8;", "mementries = 2;")
+    with pytest.raises(ValueError) as e:
+        FamnnAxi(fixed=fixed, regmap=rm, parallel=4)
+    assert str(e.value) == "FamnnAxi memory words must fit the 2 MEM_DATA slices (64 bits), not 114 bits (n = 10)"
+
+
+def test_famnn_axi_needs_the_memory_window(fixed, tmp_path):
+    rm = _regmap_with(tmp_path, "} MEM_DATA @ 0x800;", "} OTHER @ 0x800;")
+    with pytest.raises(ValueError) as e:
+        FamnnAxi(fixed=fixed, regmap=rm, parallel=4)
+    assert str(e.value) == "FamnnAxi regmap must have the memory window MEM_DATA, not ['OTHER']"

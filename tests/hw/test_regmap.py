@@ -22,18 +22,25 @@ def views(tmp_path_factory):
 
 def test_walk(views):
     _out, rm = views
-    assert rm.name == "famnn_axi" and rm.data_width == 32 and rm.memories == ()
+    assert rm.name == "famnn_axi" and rm.data_width == 32
+    assert rm.memories == (regmap.MemWindow("MEM_DATA", 0x800, 8, 32, rm.memories[0].desc),)
     offsets = {r.name: r.offset for r in rm.registers}
     assert offsets == {
         "ID": 0x0, "VERSION": 0x4, "SPEC_ID": 0x8, "CONFIG": 0xC, "CTRL": 0x10, "SEED": 0x14,
         "DECISIONS": 0x20, "UNFAMILIAR_T": 0x24, "UNFAMILIAR_O": 0x28, "SATURATED": 0x2C,
+        "REFUSED": 0x30, "COMMITTED": 0x34, "CAPACITY": 0x38,
+        "MEM_SEL": 0x40, "MEM_CMD": 0x44, "MEM_STATUS": 0x48,
     }  # fmt: skip
     regs = {r.name: {f.name: f for f in r.fields} for r in rm.registers}
     assert regs["CTRL"]["soft_reset"].singlepulse and regs["CTRL"]["soft_reset"].sw == "rw"
     assert (regs["SEED"]["seed"].width, regs["SEED"]["seed"].reset) == (16, 0xACE1)
     assert all(f.hw == "w" and f.sw == "r" for r in ("DECISIONS", "SATURATED") for f in regs[r].values())
-    # The reserved region (learner counters, memory window) is left free in this version.
-    assert not any(0x30 <= o < 0x38 or o >= 0x800 for o in offsets.values())
+    sel = regs["MEM_SEL"]
+    assert [(f.lsb, f.width) for f in (sel["addr"], sel["target"], sel["net"])] == [(0, 16), (16, 2), (24, 1)]
+    assert all(f.singlepulse and f.sw == "rw" for f in regs["MEM_CMD"].values())
+    assert all(f.hw == "w" and f.sw == "r" for r in ("REFUSED", "COMMITTED", "MEM_STATUS") for f in regs[r].values())
+    # CTRL bit 1 (learn mode) stays reserved: only soft_reset is decoded.
+    assert list(regs["CTRL"]) == ["soft_reset"]
 
 
 def test_the_seed_parameter_reaches_the_reset_value():
@@ -49,6 +56,7 @@ def test_python_offsets_module(views):
     spec.loader.exec_module(mod)
     assert mod.OFFSETS == {r.name: r.offset for r in rm.registers}
     assert mod.FIELDS[("CTRL", "soft_reset")] == (0, 1, "rw", 0)
+    assert mod.MEMORIES == {"MEM_DATA": (0x800, 8, 32)}
 
 
 @pytest.mark.skipif(not shutil.which("cc"), reason="no C compiler")
