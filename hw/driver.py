@@ -231,7 +231,10 @@ class PynqTransport:
     contiguous ``PynqBuffer``; ``dma.sendchannel/recvchannel.transfer(buffer)`` then ``.wait()``. The
     S2MM (receive) side completes on tlast, which famnn_axi returns with the last decision of a frame;
     the DMA's buffer-length register (Vivado, "Width of Buffer Length Register", 14 bits by default,
-    so 16 KiB) bounds a frame to 16384 / 32 = 512 beats unless it is widened.
+    so 16 KiB) bounds a frame to 16384 / 32 = 512 beats unless it is widened. The memory window
+    (:meth:`FamnnCore.load`, :meth:`FamnnCore.read_memories`) uses MMIO only: MEM_DATA at 0x800 lies
+    in the 4 KiB that famnn_axi's 12-bit ``s_axi`` address spans, the range Vivado's
+    ``assign_bd_address`` gives it and PYNQ maps.
     """
 
     def __init__(self, overlay, *, core: str = "famnn_axi_0", dma: str = "axi_dma_0"):

@@ -19,8 +19,9 @@ For each classifier ``c`` in ``famnn1``, ``famnn2`` (capacity ``C_c`` words, gen
   ``k`` at bits ``k n``; the first ``M`` are the ``x`` half, the next ``M`` the complement half),
   then its norm ``|w_j|`` (``sum_width`` bits). The norm is stored, not recomputed: the choice
   ``S_j / |w_j|`` reads it, the learner writes ``|w_J| <- S_J`` (or ``M Q`` for a new category),
-  and a host write has the hardware compute it. An upset may therefore leave a norm that is not
-  the sum of its weights, and the decoded model keeps that norm (``IntSFAM.norms_``).
+  and a host write stores the norm it is given (:func:`image` gives ``|w_j|``; the hardware does
+  not recompute it). An upset, or a host that writes another norm, may therefore leave a norm
+  that is not the sum of its weights, and the decoded model keeps that norm (``IntSFAM.norms_``).
 * ``c.label``: one word per category, its class ``1 .. K_c`` (``bits(K_c)`` bits).
 * ``c.theta``: one word, the vigilance threshold ``ceil(rho M Q)`` (``sum_width`` bits).
 

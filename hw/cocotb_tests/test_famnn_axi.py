@@ -330,7 +330,12 @@ async def load_a_model_and_read_it_back(dut):
     tb = AxiTB(dut)
     await tb.reset()
     a, b = tb.fixed, load_fixed_b()
-    XT, XO = vectors(int(os.environ.get("FAMNN_AXI_LOAD_COUNT", "200")))
+    # Random codes: A and B (trained on the same situations) decide a quarter of them apart, a
+    # recorded navigation trace only one in twenty.
+    count = int(os.environ.get("FAMNN_AXI_LOAD_COUNT", "200"))
+    z = np.load(os.environ["FAMNN_VECTORS"])
+    XT, XO = z["random_xt"][:count], z["random_xo"][:count]
+    assert len(XT) == count, f"FAMNN_VECTORS holds {len(XT)} random vectors, not {count}"
     seed = tb.desc["lfsr_seed"]
     differ = int((expected_rows(a, XT, XO, seed) != expected_rows(b, XT, XO, seed)).any(axis=1).sum())
     assert differ > 0, "models A and B decide these observations alike: the test could not fail"
