@@ -7,7 +7,10 @@ Ports (flat, named as Vivado expects, each with its ``X_INTERFACE_INFO`` attribu
   observation of an episode and comes out on the decision of that observation);
 * ``m_axis_*`` - decisions, one beat each, fields byte-aligned (:class:`AxiPacking`);
 * ``s_axi_*`` - AXI4-Lite, the registers of ``hw/rdl/famnn_axi.rdl`` (docs/registers.md),
-  including a window onto famnn_nav's memories (:meth:`FamnnAxi.elaborate`, "memory window").
+  including a window onto famnn_nav's memories (:meth:`FamnnAxi._memory_window`).
+
+Built with ``learn=True``, famnn_nav's learn mode: learn commands on ``s_axis`` (with CTRL.learn)
+and their results on ``m_axis``, in order with the decisions (:meth:`FamnnAxi._learn_output`).
 
 Structure: ``aresetn`` goes through a flip-flop (so the reset net starts at a register, not at a
 port) and resets the register block and the counters; the core (famnn_nav, in its own clock
@@ -25,7 +28,6 @@ import json
 from amaranth import Cat, ClockDomain, ClockSignal, Const, DomainRenamer, Elaboratable, Module, Mux, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In
-from amaranth.utils import ceil_log2
 
 from famnn.hw.axil import (
     AXI4LiteSignature,
@@ -37,6 +39,7 @@ from famnn.hw.axil import (
 )
 from famnn.hw.regmap import RegMap
 from famnn.hw.top import FamnnNav
+from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.fixed import FixedModel
 
@@ -100,7 +103,13 @@ class AxiPacking:
             for j, v in enumerate(("xt", "xo"))
             for k in range(M)
         )
-        self.obs_bytes = _pow2_bytes(2 * M * cb)
+        L = 2 * M * cb
+        self.learn_fields = (
+            StreamField("learn", L, 1, 2, "CTRL.learn: bit 0 FAMNN1 learns xt as t_label, bit 1 FAMNN2 xo as o_label"),
+            StreamField("t_label", L + 1, 1, 3, "the target class 1..6 that FAMNN1 learns"),
+            StreamField("o_label", L + 2, 1, 5, "the obstacle class 1..30 that FAMNN2 learns"),
+        )
+        self.obs_bytes = _pow2_bytes(L + 3)
         ab = (spec.activation_width + 7) // 8
         ab = 4 if ab <= 4 else 8
         nb = (spec.noise_bits + 7) // 8
@@ -120,26 +129,43 @@ class AxiPacking:
         ]
         self.dec_fields = tuple(fields)
         self.dec_bytes = _pow2_bytes(base + nb * A)
+        self.learn_result_fields = (
+            StreamField("outcome_t", 0, 1, 2, "FAMNN1: 0 accepted, 1 committed, 2 refused (0 when it did not learn)"),
+            StreamField("outcome_o", 1, 1, 2, "FAMNN2: 0 accepted, 1 committed, 2 refused (0 when it did not learn)"),
+            StreamField("flags", 3, 1, 4, "bit 3 set: a learn result, not a decision"),
+            StreamField("category_t", 4, 2, 16, "FAMNN1's category that learnt the sample (0 when refused)"),
+            StreamField("category_o", 6, 2, 16, "FAMNN2's category that learnt the sample (0 when refused)"),
+        )
 
     def describe(self) -> dict:
         return {
             "s_axis_tdata_bytes": self.obs_bytes,
             "m_axis_tdata_bytes": self.dec_bytes,
-            "observation": [dataclasses.asdict(f) for f in self.obs_fields],
+            "observation": [dataclasses.asdict(f) for f in self.obs_fields + self.learn_fields],
             "decision": [dataclasses.asdict(f) for f in self.dec_fields],
+            "learn_result": [dataclasses.asdict(f) for f in self.learn_result_fields],
         }
 
     # -- host side: the driver and the testbenches pack and unpack with these --------------------
 
-    def pack_observation(self, xt, xo) -> int:
-        """One ``s_axis_tdata`` word (an int) of the codes ``xt``, ``xo`` (each M values)."""
+    def pack_observation(self, xt, xo, *, learn: int = 0, t_label: int = 0, o_label: int = 0) -> int:
+        """One ``s_axis_tdata`` word (an int) of the codes ``xt``, ``xo`` (each M values) and, for a
+        learn command, the learn bits and the labels."""
         word = 0
-        for f, v in zip(self.obs_fields, [*xt, *xo]):
+        fields = self.obs_fields + self.learn_fields
+        for f, v in zip(fields, [*xt, *xo, learn, t_label, o_label], strict=True):
             v = int(v)
             if not 0 <= v < 1 << (8 * f.bytes):
                 raise ValueError(f"AxiPacking {f.name} must lie in [0, {(1 << (8 * f.bytes)) - 1}], not {v}")
             word |= v << f.lsb
         return word
+
+    def unpack_learn_result(self, word: int) -> dict | None:
+        """The fields of an ``m_axis_tdata`` word that is a learn result (flags bit 3), else None."""
+        get = {f.name: (int(word) >> f.lsb) & ((1 << (8 * f.bytes)) - 1) for f in self.learn_result_fields}
+        if not get.pop("flags") >> 3 & 1:
+            return None
+        return get
 
     def unpack_decision(self, word: int) -> dict:
         """The fields of one ``m_axis_tdata`` word, as famnn_nav's output names them (``noise`` is N_int)."""
@@ -185,6 +211,12 @@ class FamnnAxi(wiring.Component):
         The LFSR seed of a reset until SEED is written.
     capacity : (int, int), optional
         famnn_nav's classifier capacities (default 16, 64).
+    learn : bool
+        Build famnn_nav's learn mode (needs ``parallel`` below both capacities): with CTRL.learn,
+        a beat with a learn bit is a learn command, and its result leaves on ``m_axis`` in order,
+        a beat flagged as a learn result (:class:`AxiPacking`). A learn command closes
+        ``s_axis`` until its result has left, and its result waits until every earlier decision
+        has left.
     freq_hz : int
         The ``FREQ_HZ`` of the interface attributes.
 
@@ -200,11 +232,15 @@ class FamnnAxi(wiring.Component):
         parallel="all",
         seed: int = 0xACE1,
         capacity=None,
+        learn: bool = False,
         freq_hz: int = 100_000_000,
     ):
         if not isinstance(regmap, RegMap):
             raise TypeError(f"FamnnAxi regmap must be a RegMap, not {regmap!r}")
-        self.nav = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, user_width=1, seed_port=True)
+        self.learn = learn
+        self.nav = FamnnNav(
+            fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn, user_width=1, seed_port=True
+        )
         self.fixed, self.regmap, self.parallel, self.seed = fixed, regmap, parallel, self.nav.seed
         windows = {w.name: w for w in regmap.memories}
         if "MEM_DATA" not in windows:
@@ -296,12 +332,15 @@ class FamnnAxi(wiring.Component):
         # reset, and after a one-cycle aresetn pulse m_axis_tvalid rose and fell without a
         # handshake (the counterexamples of the famnn_axi stream contracts, hw/proofs.py).
         live = self.aresetn & ~rst_q & ~core_rst_q
-        m.d.comb += [
-            nav.i.payload.user.eq(self.s_axis_tlast),
-            nav.i.valid.eq(self.s_axis_tvalid & live),
-            self.s_axis_tready.eq(nav.i.ready & live),
-            nav.lfsr_seed.eq(hw.seed_seed),
-        ]
+        m.d.comb += [nav.i.payload.user.eq(self.s_axis_tlast), nav.lfsr_seed.eq(hw.seed_seed)]
+        if self.learn:
+            learning, is_learn, learn_tlast = self._learn_input(m, hw, data)
+            m.d.comb += [
+                nav.i.valid.eq(self.s_axis_tvalid & live & ~learning),
+                self.s_axis_tready.eq(nav.i.ready & live & ~learning),
+            ]
+        else:
+            m.d.comb += [nav.i.valid.eq(self.s_axis_tvalid & live), self.s_axis_tready.eq(nav.i.ready & live)]
         self._memory_window(m, hw)
 
         # The core -> m_axis: the output register's bits, re-packed into bytes.
@@ -319,12 +358,16 @@ class FamnnAxi(wiring.Component):
         for name, value in parts.items():
             f = by_name[name]
             m.d.comb += word[f.lsb : f.lsb + 8 * f.bytes].eq(value)
-        m.d.comb += [
-            self.m_axis_tdata.eq(word),
-            self.m_axis_tlast.eq(o.user[0]),
-            self.m_axis_tvalid.eq(nav.o.valid & live),
-            nav.o.ready.eq(self.m_axis_tready & live),
-        ]
+        result = Const(0, 1)  # m_axis carries a learn result in this cycle
+        if self.learn:
+            result = self._learn_output(m, word, live, is_learn, learn_tlast)
+        else:
+            m.d.comb += [
+                self.m_axis_tdata.eq(word),
+                self.m_axis_tlast.eq(o.user[0]),
+                self.m_axis_tvalid.eq(nav.o.valid & live),
+                nav.o.ready.eq(self.m_axis_tready & live),
+            ]
 
         # Identification and counters (cleared by reset and by soft reset).
         p1, p2 = nav.c1.parallel, nav.c2.parallel
@@ -338,12 +381,14 @@ class FamnnAxi(wiring.Component):
             hw.capacity_c2.eq(nav.capacity[1]),
             hw.committed_t.eq(nav.count_t),
             hw.committed_o.eq(nav.count_o),
-            # Built without famnn_nav's learn mode: the core never learns, so it refuses nothing.
-            hw.refused_t.eq(0),
-            hw.refused_o.eq(0),
+            hw.features_learn.eq(int(self.learn)),
         ]
+        if self.learn:
+            m.d.comb += [hw.refused_t.eq(nav.refused_t[:16]), hw.refused_o.eq(nav.refused_o[:16])]
+        else:  # built without famnn_nav's learn mode: the core never learns, so it refuses nothing
+            m.d.comb += [hw.refused_t.eq(0), hw.refused_o.eq(0)]
         took = self.s_axis_tvalid & self.s_axis_tready
-        gave = self.m_axis_tvalid & self.m_axis_tready
+        gave = self.m_axis_tvalid & self.m_axis_tready & ~result
         counters = {
             "decisions_count": gave,
             "unfamiliar_t_count": gave & o.unfamiliar_t,
@@ -358,6 +403,58 @@ class FamnnAxi(wiring.Component):
                 m.d.bus += c.eq(c + inc)
             m.d.comb += getattr(hw, name).eq(c)
         return m
+
+    def _learn_input(self, m, hw, data):
+        """The learn byte and the labels of a beat into famnn_nav's learn command (with CTRL.learn).
+        Returns ``learning`` (a learn command was taken and its result has not left: s_axis is
+        closed), "this beat is a learn command" and the tlast of the command taken."""
+        nav, pk = self.nav, self.packing
+        f = {x.name: data[x.lsb : x.lsb + 8] for x in pk.learn_fields}
+        bits = f["learn"][:2] & hw.ctrl_learn.replicate(2)
+        p = nav.i.payload
+        # A label byte outside 1..K becomes 0, which the learner refuses (never a wrapped class).
+        for name, top in (("t_label", S.N_TARGET_CLASSES), ("o_label", S.N_OBSTACLE_CLASSES)):
+            width = len(getattr(p, name))
+            m.d.comb += getattr(p, name).eq(Mux(f[name] > top, 0, f[name][:width]))
+        m.d.comb += [p.learn_t.eq(bits[0]), p.learn_o.eq(bits[1])]
+        learning = Signal(name="learn_pending")
+        last = Signal(name="learn_tlast")
+        with m.If(self.s_axis_tvalid & self.s_axis_tready & bits.any()):
+            m.d.core += [learning.eq(1), last.eq(self.s_axis_tlast)]
+        with m.If(nav.lo.valid & nav.lo.ready):
+            m.d.core += learning.eq(0)
+        return learning, bits.any(), last
+
+    def _learn_output(self, m, word, live, is_learn, learn_tlast):
+        """m_axis from famnn_nav's decisions and learn results, in the order of their commands:
+        a result is offered once every decision taken before its command has left (``pending``,
+        the decisions taken from s_axis and not yet given). Returns "m_axis carries a result"."""
+        nav, pk = self.nav, self.packing
+        took = self.s_axis_tvalid & self.s_axis_tready & ~is_learn
+        gave = nav.o.valid & nav.o.ready
+        pending = Signal(range(nav.credits + 4), name="decisions_pending")
+        m.d.core += pending.eq(pending + took - gave)
+        ok = nav.lo.valid & (pending == 0) & ~nav.o.valid
+        lo = nav.lo.payload
+        res = Signal(8 * pk.dec_bytes, name="learn_result_word")
+        by_name = {f.name: f for f in pk.learn_result_fields}
+        for name, value in (
+            ("outcome_t", lo.t.outcome),
+            ("outcome_o", lo.o.outcome),
+            ("flags", Const(0b1000, 4)),
+            ("category_t", lo.t.category),
+            ("category_o", lo.o.category),
+        ):
+            f = by_name[name]
+            m.d.comb += res[f.lsb : f.lsb + 8 * f.bytes].eq(value)
+        m.d.comb += [
+            self.m_axis_tdata.eq(Mux(ok, res, word)),
+            self.m_axis_tlast.eq(Mux(ok, learn_tlast, nav.o.payload.user[0])),
+            self.m_axis_tvalid.eq((nav.o.valid | ok) & live),
+            nav.o.ready.eq(self.m_axis_tready & live),
+            nav.lo.ready.eq(self.m_axis_tready & live & ok),
+        ]
+        return ok
 
     def _memory_window(self, m, hw):
         """famnn_nav's host port behind MEM_SEL, MEM_CMD, MEM_STATUS and the MEM_DATA slices.
@@ -424,5 +521,8 @@ class FamnnAxi(wiring.Component):
                         m.d.bus += b[8 * lane : 8 * lane + 8].eq(port.w_data[8 * lane : 8 * lane + 8])
         r_data = Signal(32, name="mem_r_data")
         with m.If(port.r_en):
-            m.d.bus += r_data.eq(Cat(*bufs).word_select(port.addr[: max(1, ceil_log2(self.slices))], 32))
+            with m.Switch(port.addr):
+                for k, b in enumerate(bufs):
+                    with m.Case(k):
+                        m.d.bus += r_data.eq(b)
         m.d.comb += port.r_data.eq(r_data)

@@ -172,6 +172,7 @@ def describe_axi(core: FamnnAxi, regmap) -> dict:
         "interval_cycles": core.interval,
         "credits": core.nav.credits,
         "lfsr_seed": core.seed,
+        "learn": core.learn,
         "capacity": list(core.nav.capacity),
         "memory_word_bits": core.word_width,
         "memory_window_slices": core.slices,
@@ -208,7 +209,7 @@ def describe_axi_markdown(d: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate_axi(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None) -> dict:
+def generate_axi(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False) -> dict:
     """Write famnn_axi.v, famnn_axi.json, famnn_axi.md and the register-map views (famnn_axi.h,
     registers.md, famnn_axi_regs.py, famnn_axi.regmap.json) into ``out``; return the description.
 
@@ -216,7 +217,7 @@ def generate_axi(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capaci
     """
     out = Path(out)
     rm = hw_regmap.generate_all(out, parameters=regmap_parameters(seed))
-    core = FamnnAxi(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity)
+    core = FamnnAxi(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity, learn=learn)
     text = verilog.convert(core, name=AXI_TOP, emit_src=False)
     problems = check_attributes(text, AXI_TOP, core.attributes)
     if problems:

@@ -11,8 +11,8 @@ Offsets come from the generated ``famnn_axi_regs.py`` (:mod:`famnn.hw.regmap`), 
 testbench reads; it needs nothing but Python. The memories are reached through the memory window
 (MEM_SEL, MEM_CMD, MEM_STATUS, MEM_DATA; docs/ip-core.md): :meth:`FamnnCore.load` writes an
 integer model's FAMNN1 and FAMNN2 words (:func:`famnn.model.memory.image`) and
-:meth:`FamnnCore.read_memories` reads them back. ``learn(x, label)`` of issue 14 needs famnn_nav's
-learn mode inside famnn_axi, which is not built (CTRL bit 1 is reserved): it is not here.
+:meth:`FamnnCore.read_memories` reads them back. :meth:`FamnnCore.learn` sends a learn command to
+a core built with learn mode (``famnn verilog --learn-mode``).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import numpy as np
 from famnn.hw.axi import AxiPacking, spec_id
 from famnn.model import memory
 from famnn.model.core.fixedpoint import FixedSpec
+from famnn.model.learning import Learnt
 
 COUNTERS = ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED")
 
@@ -81,7 +82,8 @@ class FamnnCore:
             raise RuntimeError(f"FamnnCore: SPEC_ID reads {got:#010x}, but the spec given has {expected:#010x}")
 
     def status(self) -> dict:
-        """Version, configuration and the counters."""
+        """Version, configuration, the counters, the learners' counts, the capacities and whether
+        the core was built with learn mode."""
         v, c = self._read("VERSION"), self._read("CONFIG")
         return {
             "version": (self._field("VERSION", "major", v), self._field("VERSION", "minor", v)),
@@ -94,6 +96,7 @@ class FamnnCore:
             "committed": self._pair("COMMITTED", "t", "o"),
             "refused": self._pair("REFUSED", "t", "o"),
             "capacity": self.capacity(),
+            "learn_mode": bool(self._field("FEATURES", "learn", self._read("FEATURES"))),
         }
 
     def _pair(self, reg: str, a: str, b: str) -> tuple[int, int]:
@@ -181,6 +184,42 @@ class FamnnCore:
                 for address, word in enumerate(img.words[name]):
                     self.write_word(name, address, word)
             self.write_word(f"{c}.count", 0, img.count[c])
+
+    def learn(self, classifier: str, x, label: int) -> Learnt:
+        """One learn command (a core built with learn mode, FEATURES.learn): ``classifier``
+        ("famnn1" or "famnn2") learns the codes ``x`` (M values) as class ``label``, as
+        :class:`famnn.model.learning.FixedLearner` does. Sets CTRL.learn, sends the command as a
+        frame of one beat and decodes the learn result that comes back; ``committed`` is read
+        from COMMITTED after it. The category of a refused sample is -1."""
+        if classifier not in NETS:
+            raise ValueError(f"FamnnCore classifier must be 'famnn1' or 'famnn2', not {classifier!r}")
+        x = np.asarray(x)
+        if x.shape != (self.spec.m,):
+            raise ValueError(f"FamnnCore learn needs x of shape ({self.spec.m},), not {x.shape}")
+        net = NETS[classifier]
+        zeros = [0] * self.spec.m
+        ctrl = self.regs.FIELDS[("CTRL", "learn")][0]
+        self.t.write32(self.regs.OFFSETS["CTRL"], 1 << ctrl)
+        word = self.packing.pack_observation(
+            x if net == 0 else zeros,
+            zeros if net == 0 else x,
+            learn=1 << net,
+            t_label=label if net == 0 else 0,
+            o_label=label if net == 1 else 0,
+        )
+        (out,) = self.t.stream([word], beat_bytes=self.packing.obs_bytes)
+        r = self.packing.unpack_learn_result(out)
+        if r is None:
+            raise RuntimeError("FamnnCore: a learn command came back as a decision (FEATURES.learn is 0?)")
+        side = "t" if net == 0 else "o"
+        outcome = r[f"outcome_{side}"]
+        committed = self._pair("COMMITTED", "t", "o")[net]
+        return Learnt(
+            category=-1 if outcome == 2 else r[f"category_{side}"],
+            created=outcome == 1,
+            refused=outcome == 2,
+            committed=committed,
+        )
 
     def read_memories(self) -> dict:
         """Every word of the FAMNN1 and FAMNN2 memories: ``{name: [words]}`` for ``famnn1.w``,

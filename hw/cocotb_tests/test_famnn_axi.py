@@ -191,7 +191,8 @@ async def registers(dut):
     assert await tb.read("CTRL") == 0  # soft_reset is a pulse and reads 0
     for name in ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED"):
         assert await tb.read(name) == 0, name
-    assert await tb.read("REFUSED") == 0  # built without learn mode: nothing is refused
+    assert await tb.read("REFUSED") == 0  # nothing learnt yet (and nothing ever without learn mode)
+    assert await tb.read("FEATURES") == int(tb.desc["learn"])
     f1, f2 = tb.fixed.famnn1.n_categories, tb.fixed.famnn2.n_categories
     assert await tb.read("COMMITTED") == f1 | f2 << 16
     c1, c2 = tb.desc["capacity"]
@@ -314,6 +315,7 @@ async def driver_over_cocotb(dut):
     assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 1), st
     assert st["committed"] == (fixed.famnn1.n_categories, fixed.famnn2.n_categories), st
     assert st["refused"] == (0, 0) and st["capacity"] == tuple(tb.desc["capacity"]), st
+    assert st["learn_mode"] is False, st
     assert st["n"] == fixed.spec.n and st["spec_id"] == spec_id(fixed.spec), st
 
 
@@ -407,3 +409,82 @@ async def window_write_takes_effect_between_decisions(dut):
     assert is_old[:k].all() and is_new[k:].all(), f"decisions {np.flatnonzero(~(is_old | is_new))} are a mix"
     await bridge(lambda: core.write_word("famnn1.count", 0, img.count["famnn1"]))()
     dut._log.info(f"FAMNN1's count written during a stream: decisions 0..{k - 1} old, {k}.. new")
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
+async def learn_over_axi(dut):
+    """A core built with learn mode (run by tests/hw/test_axi.py on that build only): FEATURES says
+    so; FamnnCore.learn presents samples to FAMNN1 and FAMNN2 (random codes and classes, until
+    FAMNN1's memory is full, and labels out of range) and every result (category, created,
+    refused, committed) equals FixedLearner's; REFUSED counts the refusals; every memory word
+    read back equals the learnt model's image; a frame that mixes decisions and a learn command
+    comes back in order, the decisions after the command decided with what it learnt."""
+    from famnn.model.learning import FixedLearner
+
+    tb = AxiTB(dut)
+    await tb.reset()
+    assert tb.desc["learn"], "run learn_over_axi on a famnn_axi built with learn=True"
+    assert await tb.read("FEATURES") == 1
+    fixed, spec = tb.fixed, tb.fixed.spec
+    cap = tuple(tb.desc["capacity"])
+    ref = FixedLearner(fixed, capacity=cap)
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=spec)
+    rng = np.random.default_rng(int(os.environ.get("FAMNN_AXI_LEARN_SEED", "3")))
+    # Random samples until FAMNN1's memory is full and refuses (with seed 3, at capacity 16, the
+    # 23rd fills it); then FAMNN2, and labels out of range (31 and 0), refused before any search.
+    n1 = 3 * cap[0]
+    samples = [("famnn1", rng.integers(0, spec.q_max + 1, spec.m), int(rng.integers(1, 7))) for _ in range(n1)]
+    samples += [("famnn2", rng.integers(0, spec.q_max + 1, spec.m), int(rng.integers(1, 31))) for _ in range(8)]
+    samples += [("famnn2", rng.integers(0, spec.q_max + 1, spec.m), 31), ("famnn1", samples[0][1], 0)]
+    refused = {"famnn1": 0, "famnn2": 0}
+    for k, (c, x, label) in enumerate(samples):
+        got = await bridge(core.learn)(c, x, label)
+        want = ref.learn(c, x, label)
+        assert got == want, f"sample {k} ({c}, label {label}): got {got}, want {want}"
+        refused[c] += want.refused
+    assert ref.categories("famnn1") == cap[0] and refused["famnn1"] >= 2 and refused["famnn2"] >= 1, refused
+    assert await tb.read("REFUSED") == refused["famnn1"] | refused["famnn2"] << 16
+    learnt = ref.state()
+    img = memory.image(learnt, capacity=cap)
+    back = await bridge(core.read_memories)()
+    for name in img.words:
+        if name in back:
+            assert back[name] == img.words[name], f"{name} differs from the learnt model's image"
+    assert back["count"] == img.count
+
+    # In order: decisions, a learn command, decisions with what it learnt.
+    XT, XO = vectors(12)
+    x_new, label_new = rng.integers(0, spec.q_max + 1, spec.m), 2
+    ref2 = FixedLearner(learnt, capacity=cap)
+    want_learnt = ref2.learn("famnn2", x_new, label_new)
+    seed = tb.desc["lfsr_seed"]
+    await tb.write("CTRL", 1)  # the LFSR from SEED (CTRL.learn 0 now)
+    await tb.write("CTRL", 2)  # CTRL.learn 1
+    words = [tb.packing.pack_observation(a, b) for a, b in zip(XT[:6], XO[:6])]
+    words.append(tb.packing.pack_observation([0] * spec.m, x_new, learn=2, o_label=label_new))
+    words += [tb.packing.pack_observation(a, b) for a, b in zip(XT[6:], XO[6:])]
+    tb.gaps(idle=0.3, backpressure=0.3, seed=31)
+    await tb.source.send(AxiStreamFrame(words))
+    beats = []
+    while len(beats) < len(words):
+        beats += list((await tb.sink.recv()).tdata)  # the learn result ends a frame when its beat had tlast
+    tb.gaps(idle=0, backpressure=0, seed=0)
+    results = [tb.packing.unpack_learn_result(w) for w in beats]
+    assert len(beats) == len(words), f"{len(words)} beats sent, {len(beats)} came back"
+    where = [i for i, r in enumerate(results) if r is not None]
+    assert where == [6], f"learn results at {where} of {len(results)} beats, not at 6: {results}"
+    r = results[6]
+    assert (r["category_o"], r["outcome_o"]) == (want_learnt.category, 0 if not want_learnt.created else 1), r
+    cols = RowCodec(spec).columns
+    rows = np.array(
+        [[d[c] for c in cols] for d in (tb.packing.unpack_decision(w) for i, w in enumerate(beats) if i != 6)]
+    )
+    # The LFSR advances once per decision, not per learn command: expected_rows over the 12.
+    before = expected_rows(learnt, XT, XO, seed)
+    after = expected_rows(ref2.state(), XT, XO, seed)
+    np.testing.assert_array_equal(rows[:6], before[:6])
+    np.testing.assert_array_equal(rows[6:], after[6:])
+    dut._log.info(
+        f"learnt {len(samples)} samples over AXI as FixedLearner ({refused['famnn1']} + {refused['famnn2']} refused), "
+        f"memories read back equal; a learn command in a frame kept its place"
+    )

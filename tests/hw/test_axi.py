@@ -42,6 +42,18 @@ def test_packing_round_trips_an_observation_and_a_decision():
     assert d["a[0]"] == 12345 and d["noise[0]"] == 256
 
 
+def test_packing_of_a_learn_command_and_of_a_learn_result():
+    pk = AxiPacking(FixedSpec(n=10))
+    assert [(f.name, f.byte) for f in pk.learn_fields] == [("learn", 20), ("t_label", 21), ("o_label", 22)]
+    word = pk.pack_observation([0] * 5, [7] * 5, learn=2, o_label=30)
+    assert (word >> 160) & 0xFF == 2 and (word >> 176) & 0xFF == 30 and (word >> 80) & 0xFFFF == 7
+    assert AxiPacking(FixedSpec(n=8)).learn_fields[0].byte == 10
+    assert pk.unpack_learn_result(0b1000 << 24 | 1 << 8 | 2 | 12 << 48 | 5 << 32) == {
+        "outcome_t": 2, "outcome_o": 1, "category_t": 5, "category_o": 12
+    }  # fmt: skip
+    assert pk.unpack_learn_result(0b0111 << 24) is None  # a decision
+
+
 def test_packing_refuses_a_code_wider_than_its_field():
     with pytest.raises(ValueError) as e:
         AxiPacking(FixedSpec(n=10)).pack_observation([65536, 0, 0, 0, 0], [0] * 5)
@@ -81,6 +93,16 @@ def test_generation_is_reproducible(fixed, tmp_path):
 
 N_QUICK = {"verilator": 1500, "icarus": 200}
 N_LOAD = {"verilator": 400, "icarus": 100}  # observations decided by the loaded model B
+# The cocotb tests of a build without learn mode: all but learn_over_axi.
+INFERENCE_TESTS = [
+    "reset_holds_tready_low",
+    "registers",
+    "stream_with_gaps",
+    "seed_and_soft_reset",
+    "driver_over_cocotb",
+    "load_a_model_and_read_it_back",
+    "window_write_takes_effect_between_decisions",
+]
 CASES = [
     pytest.param("verilator", 4, 10, N_QUICK["verilator"], id="verilator-P4-n10"),
     pytest.param("icarus", 4, 8, N_QUICK["icarus"], id="icarus-P4-n8"),
@@ -118,13 +140,42 @@ def test_cocotb_famnn_axi(model, model_b, sim, parallel, n, count):
         "FAMNN_AXI_LOAD_COUNT": N_LOAD[sim],
     }
     tests, failed, xml = cosim.run(runner, top="famnn_axi", module="test_famnn_axi", build_dir=d / "sim_build",
-                                   extra_env=env)  # fmt: skip
+                                   extra_env=env, testcase=INFERENCE_TESTS)  # fmt: skip
     log = (d / "sim_build" / "test_famnn_axi.log").read_text()
-    assert tests == 7 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    failures = f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    assert tests == len(INFERENCE_TESTS) and failed == 0, failures
     decided = sum(int(w) for w in re.findall(r"(\d+) decisions bit-exact in", log))
     assert decided == count, log[-3000:]
     loaded = re.findall(r"(\d+) decisions of the loaded model bit-exact", log)
     assert loaded == [str(N_LOAD[sim])], log[-3000:]
+
+
+LEARN_CASES = [
+    pytest.param("verilator", 4, 10, id="verilator-P4-n10-learn"),
+    pytest.param("icarus", 4, 8, id="icarus-P4-n8-learn"),
+]
+
+
+@pytest.mark.parametrize("sim,parallel,n", LEARN_CASES)
+def test_cocotb_famnn_axi_learns_over_axi(model, sim, parallel, n):
+    """famnn_axi built with learn mode: the registers, and learn_over_axi (FamnnCore.learn against
+    FixedLearner, the memories read back, a learn command in order among decisions)."""
+    reason = cosim.unavailable(sim)
+    if reason:
+        pytest.skip(f"{sim} testbench skipped: {reason}")
+    fixed = fixed_model_for(model, spec=FixedSpec(n=n))
+    d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_axi_learn", parallel=parallel, n=n)
+    cosim.prepare_axi(fixed, d, parallel=parallel, seed=0x4321, learn=True)
+    obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
+    q = Quantiser(fixed.spec)
+    write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])), n_random=100)
+    runner = cosim.build(sim, [d / "famnn_axi.v"], d / "sim_build", top="famnn_axi")
+    env = {**cosim.axi_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve()}
+    tests, failed, xml = cosim.run(runner, top="famnn_axi", module="test_famnn_axi", build_dir=d / "sim_build",
+                                   extra_env=env, testcase=["registers", "learn_over_axi"])  # fmt: skip
+    log = (d / "sim_build" / "test_famnn_axi.log").read_text()
+    assert tests == 2 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    assert "a learn command in a frame kept its place" in log, log[-3000:]
 
 
 def test_generated_files_are_readable_by_other_users(fixed, tmp_path):

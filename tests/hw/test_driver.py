@@ -102,3 +102,13 @@ def test_a_window_that_stays_busy_is_reported(regs, fixed):
     with pytest.raises(RuntimeError) as e:
         core.read_word("famnn1.theta", 0)
     assert str(e.value) == "FamnnCore: MEM_STATUS.busy still 1 after 1000 reads (a stalled m_axis holds it)"
+
+
+def test_learn_refusals_name_the_parameter(regs, fixed):
+    core = FamnnCore(Recorder(regs, width=114), regs, spec=fixed.spec)
+    with pytest.raises(ValueError) as e:
+        core.learn("nn3", [0] * 5, 1)
+    assert str(e.value) == "FamnnCore classifier must be 'famnn1' or 'famnn2', not 'nn3'"
+    with pytest.raises(ValueError) as e:
+        core.learn("famnn1", [0] * 4, 1)
+    assert str(e.value) == "FamnnCore learn needs x of shape (5,), not (4,)"

@@ -28,7 +28,7 @@ def test_walk(views):
     assert offsets == {
         "ID": 0x0, "VERSION": 0x4, "SPEC_ID": 0x8, "CONFIG": 0xC, "CTRL": 0x10, "SEED": 0x14,
         "DECISIONS": 0x20, "UNFAMILIAR_T": 0x24, "UNFAMILIAR_O": 0x28, "SATURATED": 0x2C,
-        "REFUSED": 0x30, "COMMITTED": 0x34, "CAPACITY": 0x38,
+        "REFUSED": 0x30, "COMMITTED": 0x34, "CAPACITY": 0x38, "FEATURES": 0x3C,
         "MEM_SEL": 0x40, "MEM_CMD": 0x44, "MEM_STATUS": 0x48,
     }  # fmt: skip
     regs = {r.name: {f.name: f for f in r.fields} for r in rm.registers}
@@ -39,8 +39,8 @@ def test_walk(views):
     assert [(f.lsb, f.width) for f in (sel["addr"], sel["target"], sel["net"])] == [(0, 16), (16, 2), (24, 1)]
     assert all(f.singlepulse and f.sw == "rw" for f in regs["MEM_CMD"].values())
     assert all(f.hw == "w" and f.sw == "r" for r in ("REFUSED", "COMMITTED", "MEM_STATUS") for f in regs[r].values())
-    # CTRL bit 1 (learn mode) stays reserved: only soft_reset is decoded.
-    assert list(regs["CTRL"]) == ["soft_reset"]
+    assert (regs["CTRL"]["learn"].lsb, regs["CTRL"]["learn"].sw, regs["CTRL"]["learn"].singlepulse) == (1, "rw", False)
+    assert regs["FEATURES"]["learn"].hw == "w"
 
 
 def test_the_seed_parameter_reaches_the_reset_value():

@@ -451,3 +451,13 @@ def test_train_refuses_the_native_simulator(tmp_path):
     assert r.exit_code == 2
     assert "--hdl-sim native runs famnn_nav only; train on the learner with amaranth, verilator or icarus" in r.output
     assert not (tmp_path / "m").exists()
+
+
+def test_cli_verilog_learn_mode_builds_both_tops_with_learning(model_dir, tmp_path):
+    """--learn-mode reaches famnn_axi too: its description says learn, as FEATURES will."""
+    out = tmp_path / "v"
+    args = ["verilog", "--model", str(model_dir), "--out", str(out), "--parallel", "8", "--learn-mode", "--no-lint"]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "famnn_nav.json").read_text())["learn"] is True
+    assert json.loads((out / "famnn_axi.json").read_text())["learn"] is True
