@@ -203,6 +203,17 @@ async def registers(dut):
         await tb.axil.write(base + 4 * k, (0x01020304 * (k + 1)).to_bytes(4, "little"))
     for k in range(slices):
         assert int.from_bytes((await tb.axil.read(base + 4 * k, 4)).data, "little") == 0x01020304 * (k + 1)
+    # MEM_CMD = 3: FAMNN1's threshold written (with its own value) and read back into the slices.
+    theta = tb.fixed.famnn1.theta
+    await tb.write("MEM_SEL", 2 << 16)  # net 0, target 2 (theta)
+    await tb.axil.write(base, int(theta).to_bytes(4, "little"))
+    for k in range(1, slices):
+        await tb.axil.write(base + 4 * k, b"\xff\xff\xff\xff")
+    await tb.write("MEM_CMD", 3)
+    while await tb.read("MEM_STATUS") & 1:
+        pass
+    got = [int.from_bytes((await tb.axil.read(base + 4 * k, 4)).data, "little") for k in range(slices)]
+    assert got == [theta] + [0] * (slices - 1), got  # the threshold's bits, 0 above them
     for addr in (base + 4 * slices, 0xFFC, 0x01C, 0x04C):  # past the slices, and holes: not decoded
         r = await tb.axil.read(addr, 4)
         assert r.resp == AxiResp.SLVERR and bytes(r.data) == b"\0\0\0\0", (hex(addr), r)
