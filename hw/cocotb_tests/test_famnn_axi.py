@@ -282,6 +282,30 @@ async def seed_and_soft_reset(dut):
     np.testing.assert_array_equal(rows, expected_rows(tb.fixed, XT[5:], XO[5:], 0x1357))
 
 
+@cocotb.test(timeout_time=20, timeout_unit="ms")
+async def stalled_sink_holds_the_window_and_soft_reset_ends_it(dut):
+    """With m_axis stalled, the core's FIFO full and an observation waiting, a window read stays
+    busy (the core is never quiet); a soft reset drops it (busy falls) and the window works again."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    XT, XO = vectors(tb.desc["credits"] + 4)
+    tb.sink.pause = True
+    await tb.source.send(AxiStreamFrame([tb.packing.pack_observation(a, b) for a, b in zip(XT, XO)]))
+    await ClockCycles(dut.aclk, tb.desc["latency_cycles"] + tb.desc["credits"] * tb.desc["interval_cycles"] + 20)
+    await tb.write("MEM_SEL", 2 << 16)
+    await tb.write("MEM_CMD", 2)
+    await ClockCycles(dut.aclk, 200)
+    assert await tb.read("MEM_STATUS") & 1, "the read was taken while decisions were stuck in the core"
+    await tb.write("CTRL", 1)
+    assert not await tb.read("MEM_STATUS") & 1, "a soft reset must end the access"
+    tb.sink.pause = False
+    await tb.source.wait()  # the rest of the frame, taken after the soft reset
+    await ClockCycles(dut.aclk, tb.desc["latency_cycles"] + 8 * tb.desc["interval_cycles"])
+    tb.sink.clear()  # their decisions, which end the frame
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=tb.fixed.spec)
+    assert await bridge(core.read_word)("famnn1.theta", 0) == tb.fixed.famnn1.theta
+
+
 class CocotbTransport:
     """famnn.hw.driver's Transport over cocotbext-axi; call it only from a ``bridge``d function."""
 

@@ -102,6 +102,7 @@ INFERENCE_TESTS = [
     "driver_over_cocotb",
     "load_a_model_and_read_it_back",
     "window_write_takes_effect_between_decisions",
+    "stalled_sink_holds_the_window_and_soft_reset_ends_it",
 ]
 CASES = [
     pytest.param("verilator", 4, 10, N_QUICK["verilator"], id="verilator-P4-n10"),
