@@ -38,6 +38,7 @@ from famnn.hw.driver import FamnnCore, load_regs
 from famnn.hw.reference import RowCodec, expected_rows
 from famnn.model import memory
 from famnn.model.fixed import FixedModel
+from famnn.model.learning import FixedLearner
 
 REGS = load_regs(os.environ["FAMNN_AXI_REGS"]) if "FAMNN_AXI_REGS" in os.environ else None
 
@@ -454,8 +455,6 @@ async def learn_over_axi(dut):
     refused, committed) equals FixedLearner's; REFUSED counts the refusals; every memory word
     read back equals the learnt model's image; a frame that mixes decisions and a learn command
     comes back in order, the decisions after the command decided with what it learnt."""
-    from famnn.model.learning import FixedLearner
-
     tb = AxiTB(dut)
     await tb.reset()
     assert tb.desc["learn"], "run learn_over_axi on a famnn_axi built with learn=True"
