@@ -186,6 +186,10 @@ def describe_axi(core: FamnnAxi, regmap) -> dict:
         "interval_cycles": core.interval,
         "credits": core.nav.credits,
         "lfsr_seed": core.seed,
+        "learn": core.learn,
+        "capacity": list(core.nav.capacity),
+        "memory_word_bits": core.word_width,
+        "memory_window_slices": core.slices,
         "packing": core.packing.describe(),
         "ports": ports(core),
         "registers": json.loads(regmap.to_json()),
@@ -205,6 +209,8 @@ def describe_axi_markdown(d: dict) -> str:
         f"- clock: {d['clock']}; reset: {d['reset']}",
         f"- latency: {d['latency_cycles']} cycles from s_axis transfer to m_axis_tvalid; one decision every "
         f"{d['interval_cycles']} cycle(s); at most {d['credits']} decisions in flight",
+        f"- capacity: {d['capacity'][0]}, {d['capacity'][1]} categories (FAMNN1, FAMNN2); memory words of "
+        f"{d['memory_word_bits']} bits, in MEM_DATA slices 0 .. {-(-d['memory_word_bits'] // 32) - 1}",
         f"- s_axis_tdata: {pk['s_axis_tdata_bytes']} bytes; m_axis_tdata: {pk['m_axis_tdata_bytes']} bytes; "
         "tlast of an observation comes out with its decision",
         "",
@@ -217,7 +223,7 @@ def describe_axi_markdown(d: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate_axi(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None) -> dict:
+def generate_axi(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False) -> dict:
     """Write famnn_axi.v, famnn_axi.json, famnn_axi.md and the register-map views (famnn_axi.h,
     registers.md, famnn_axi_regs.py, famnn_axi.regmap.json) into ``out``; return the description.
 
@@ -225,7 +231,7 @@ def generate_axi(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capaci
     """
     out = Path(out)
     rm = hw_regmap.generate_all(out, parameters=regmap_parameters(seed))
-    core = FamnnAxi(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity)
+    core = FamnnAxi(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity, learn=learn)
     text = verilog.convert(core, name=AXI_TOP, emit_src=False)
     problems = check_attributes(text, AXI_TOP, core.attributes)
     if problems:

@@ -4,7 +4,9 @@ AxiStreamSink on ``m_axis``; every decision checked against the fixed-point mode
 Started by tests/hw/test_axi.py through :mod:`famnn.hw.cosim`. It reads ``FAMNN_AXI_DESC``
 (famnn_axi.json), ``FAMNN_FIXED`` (the integer model), ``FAMNN_AXI_REGS`` (the generated
 famnn_axi_regs.py, the driver's offsets), ``FAMNN_VECTORS`` (an .npz with ``nav_xt``/``nav_xo``
-and ``random_xt``/``random_xo`` codes) and ``FAMNN_AXI_COUNT`` (observations to stream).
+and ``random_xt``/``random_xo`` codes), ``FAMNN_AXI_COUNT`` (observations to stream),
+``FAMNN_FIXED_B`` (a second integer model of the same spec, loaded over the memory window) and
+``FAMNN_AXI_LOAD_COUNT`` (observations decided with it).
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from famnn.hw.axi import AxiPacking, spec_id
 from famnn.hw.cocotb_tests.common import load_fixed
 from famnn.hw.driver import FamnnCore, load_regs
 from famnn.hw.reference import RowCodec, expected_rows
+from famnn.model import memory
+from famnn.model.fixed import FixedModel
+from famnn.model.learning import FixedLearner
 
 REGS = load_regs(os.environ["FAMNN_AXI_REGS"]) if "FAMNN_AXI_REGS" in os.environ else None
 
@@ -172,7 +177,7 @@ async def registers(dut):
     tb = AxiTB(dut)
     await tb.reset()
     assert await tb.read("ID") == 0x46414D4E
-    assert await tb.read("VERSION") == 1 << 16
+    assert await tb.read("VERSION") == 1 << 16 | 1
     assert await tb.read("SPEC_ID") == spec_id(tb.fixed.spec)
     config = await tb.read("CONFIG")
     par = tb.desc["parallel"]
@@ -187,7 +192,30 @@ async def registers(dut):
     assert await tb.read("CTRL") == 0  # soft_reset is a pulse and reads 0
     for name in ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED"):
         assert await tb.read(name) == 0, name
-    for addr in (0x030, 0x034, 0x800, 0xFFC):  # REFUSED, COMMITTED, memory window: reserved
+    assert await tb.read("REFUSED") == 0  # nothing learnt yet (and nothing ever without learn mode)
+    assert await tb.read("FEATURES") == int(tb.desc["learn"])
+    f1, f2 = tb.fixed.famnn1.n_categories, tb.fixed.famnn2.n_categories
+    assert await tb.read("COMMITTED") == f1 | f2 << 16
+    c1, c2 = tb.desc["capacity"]
+    assert await tb.read("CAPACITY") == c1 | c2 << 16
+    assert await tb.read("MEM_STATUS") == tb.desc["memory_word_bits"] << 8  # not busy
+    base, slices, _ = REGS.MEMORIES["MEM_DATA"]
+    for k in range(slices):  # the slices are plain read-write registers between commands
+        await tb.axil.write(base + 4 * k, (0x01020304 * (k + 1)).to_bytes(4, "little"))
+    for k in range(slices):
+        assert int.from_bytes((await tb.axil.read(base + 4 * k, 4)).data, "little") == 0x01020304 * (k + 1)
+    # MEM_CMD = 3: FAMNN1's threshold written (with its own value) and read back into the slices.
+    theta = tb.fixed.famnn1.theta
+    await tb.write("MEM_SEL", 2 << 16)  # net 0, target 2 (theta)
+    await tb.axil.write(base, int(theta).to_bytes(4, "little"))
+    for k in range(1, slices):
+        await tb.axil.write(base + 4 * k, b"\xff\xff\xff\xff")
+    await tb.write("MEM_CMD", 3)
+    while await tb.read("MEM_STATUS") & 1:
+        pass
+    got = [int.from_bytes((await tb.axil.read(base + 4 * k, 4)).data, "little") for k in range(slices)]
+    assert got == [theta] + [0] * (slices - 1), got  # the threshold's bits, 0 above them
+    for addr in (base + 4 * slices, 0xFFC, 0x01C, 0x04C):  # past the slices, and holes: not decoded
         r = await tb.axil.read(addr, 4)
         assert r.resp == AxiResp.SLVERR and bytes(r.data) == b"\0\0\0\0", (hex(addr), r)
         w = await tb.axil.write(addr, b"\1\2\3\4")
@@ -255,6 +283,30 @@ async def seed_and_soft_reset(dut):
     np.testing.assert_array_equal(rows, expected_rows(tb.fixed, XT[5:], XO[5:], 0x1357))
 
 
+@cocotb.test(timeout_time=20, timeout_unit="ms")
+async def stalled_sink_holds_the_window_and_soft_reset_ends_it(dut):
+    """With m_axis stalled, the core's FIFO full and an observation waiting, a window read stays
+    busy (the core is never quiet); a soft reset drops it (busy falls) and the window works again."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    XT, XO = vectors(tb.desc["credits"] + 4)
+    tb.sink.pause = True
+    await tb.source.send(AxiStreamFrame([tb.packing.pack_observation(a, b) for a, b in zip(XT, XO)]))
+    await ClockCycles(dut.aclk, tb.desc["latency_cycles"] + tb.desc["credits"] * tb.desc["interval_cycles"] + 20)
+    await tb.write("MEM_SEL", 2 << 16)
+    await tb.write("MEM_CMD", 2)
+    await ClockCycles(dut.aclk, 200)
+    assert await tb.read("MEM_STATUS") & 1, "the read was taken while decisions were stuck in the core"
+    await tb.write("CTRL", 1)
+    assert not await tb.read("MEM_STATUS") & 1, "a soft reset must end the access"
+    tb.sink.pause = False
+    await tb.source.wait()  # the rest of the frame, taken after the soft reset
+    await ClockCycles(dut.aclk, tb.desc["latency_cycles"] + 8 * tb.desc["interval_cycles"])
+    tb.sink.clear()  # their decisions, which end the frame
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=tb.fixed.spec)
+    assert await bridge(core.read_word)("famnn1.theta", 0) == tb.fixed.famnn1.theta
+
+
 class CocotbTransport:
     """famnn.hw.driver's Transport over cocotbext-axi; call it only from a ``bridge``d function."""
 
@@ -296,5 +348,177 @@ async def driver_over_cocotb(dut):
     cols = RowCodec(fixed.spec).columns
     rows = np.array([[d[c] for c in cols] for d in got])
     np.testing.assert_array_equal(rows, expected_rows(fixed, XT, XO, 0x2468))
-    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 0), st
+    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 1), st
+    assert st["committed"] == (fixed.famnn1.n_categories, fixed.famnn2.n_categories), st
+    assert st["refused"] == (0, 0) and st["capacity"] == tuple(tb.desc["capacity"]), st
+    assert st["learn_mode"] is False, st
     assert st["n"] == fixed.spec.n and st["spec_id"] == spec_id(fixed.spec), st
+
+
+def load_fixed_b() -> FixedModel:
+    return FixedModel.from_dict(json.loads(Path(os.environ["FAMNN_FIXED_B"]).read_text()))
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
+async def load_a_model_and_read_it_back(dut):
+    """A core built with model A: FamnnCore.load(B) over the memory window, then every word of the
+    FAMNN1 and FAMNN2 memories read back equals B's image, COMMITTED has B's counts, and
+    FAMNN_AXI_LOAD_COUNT observations (with gaps and back-pressure) are decided bit-exact as B
+    decides them, where A decides some of them otherwise."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    a, b = tb.fixed, load_fixed_b()
+    # Random codes: A and B (trained on the same situations) decide a quarter of them apart, a
+    # recorded navigation trace only one in twenty.
+    count = int(os.environ.get("FAMNN_AXI_LOAD_COUNT", "200"))
+    z = np.load(os.environ["FAMNN_VECTORS"])
+    XT, XO = z["random_xt"][:count], z["random_xo"][:count]
+    assert len(XT) == count, f"FAMNN_VECTORS holds {len(XT)} random vectors, not {count}"
+    seed = tb.desc["lfsr_seed"]
+    differ = int((expected_rows(a, XT, XO, seed) != expected_rows(b, XT, XO, seed)).any(axis=1).sum())
+    assert differ > 0, "models A and B decide these observations alike: the test could not fail"
+
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=b.spec)
+    await bridge(core.check)()
+    t0 = cocotb.utils.get_sim_time("ns")
+    await bridge(core.load)(b)
+    t1 = cocotb.utils.get_sim_time("ns")
+    back = await bridge(core.read_memories)()
+    t2 = cocotb.utils.get_sim_time("ns")
+    st = await bridge(core.status)()
+    load_cycles, read_cycles = (t1 - t0) // 10, (t2 - t1) // 10
+    img = memory.image(b, capacity=tuple(tb.desc["capacity"]))
+    for c, _ in memory.CLASSIFIERS:
+        for name in (f"{c}.w", f"{c}.label", f"{c}.theta"):
+            bad = [k for k, (g, w) in enumerate(zip(back[name], img.words[name])) if g != w]
+            assert len(back[name]) == len(img.words[name]) and not bad, f"{name}[{bad[:1]}] read back wrong"
+    assert back["count"] == img.count, back["count"]
+    assert st["committed"] == (img.count["famnn1"], img.count["famnn2"]), st
+    words = sum(len(v) for k, v in back.items() if k != "count") + 2
+    await tb.write("CTRL", 1)  # the LFSR from SEED again; the memories keep B
+    tb.gaps(idle=0.3, backpressure=0.3, seed=21)
+    rows, _, episodes, _, _ = await tb.stream(XT, XO, seed=4)
+    tb.gaps(idle=0, backpressure=0, seed=0)
+    want = expected_rows(b, XT, XO, seed)
+    bad = np.flatnonzero((rows != want).any(axis=1))
+    assert not len(bad), f"decision {bad[0]} got {rows[bad[0]].tolist()}, want B's {want[bad[0]].tolist()}"
+    await bridge(core.load)(a)  # the core as built again, for the tests after this one
+    dut._log.info(
+        f"loaded {words} words in {load_cycles} cycles, read them back in {read_cycles} cycles; "
+        f"{len(XT)} decisions of the loaded model bit-exact ({differ} differ from the built one) in {episodes} episodes"
+    )
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
+async def window_write_takes_effect_between_decisions(dut):
+    """A write of FAMNN1's count (1: every target is its first category's class) while observations
+    stream at full rate: the decisions are those of the old memories up to one decision and of the
+    new from the next on, never a mix; a read of a word in the stream changes no decision."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    # Enough observations that the stream outlasts 20 intervals, a read and a write (~300 cycles).
+    XT, XO = vectors(40 + 400 // tb.desc["interval_cycles"])
+    seed = tb.desc["lfsr_seed"]
+    fixed = tb.fixed
+    img = memory.image(fixed, capacity=tuple(tb.desc["capacity"]))
+    one = img.copy()
+    one.count["famnn1"] = 1
+    old, new = expected_rows(fixed, XT, XO, seed), expected_rows(one.fixed(), XT, XO, seed)
+    assert (old != new).any(axis=1).sum() > len(XT) // 4, "the change must show in the decisions"
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=fixed.spec)
+    words = [tb.packing.pack_observation(a, b) for a, b in zip(XT, XO)]
+
+    async def frames():
+        await tb.source.send(AxiStreamFrame(words))
+        return [tb.packing.unpack_decision(w) for w in (await tb.sink.recv()).tdata]
+
+    cols = RowCodec(fixed.spec).columns
+    got = cocotb.start_soon(frames())
+    await ClockCycles(dut.aclk, 20 * tb.desc["interval_cycles"])
+    read_back = await bridge(lambda: core.read_word("famnn2.w", 3))()
+    assert read_back == img.words["famnn2.w"][3]
+    await bridge(lambda: core.write_word("famnn1.count", 0, 1))()
+    rows = np.array([[d[c] for c in cols] for d in await got])
+    is_old, is_new = (rows == old).all(axis=1), (rows == new).all(axis=1)
+    k = int(np.argmin(is_old)) if not is_old.all() else len(rows)
+    assert 0 < k < len(rows), f"the write took effect at decision {k} of {len(rows)}"
+    assert is_old[:k].all() and is_new[k:].all(), f"decisions {np.flatnonzero(~(is_old | is_new))} are a mix"
+    await bridge(lambda: core.write_word("famnn1.count", 0, img.count["famnn1"]))()
+    dut._log.info(f"FAMNN1's count written during a stream: decisions 0..{k - 1} old, {k}.. new")
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
+async def learn_over_axi(dut):
+    """A core built with learn mode (run by tests/hw/test_axi.py on that build only): FEATURES says
+    so; FamnnCore.learn presents samples to FAMNN1 and FAMNN2 (random codes and classes, until
+    FAMNN1's memory is full, and labels out of range) and every result (category, created,
+    refused, committed) equals FixedLearner's; REFUSED counts the refusals; every memory word
+    read back equals the learnt model's image; a frame that mixes decisions and a learn command
+    comes back in order, the decisions after the command decided with what it learnt."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    assert tb.desc["learn"], "run learn_over_axi on a famnn_axi built with learn=True"
+    assert await tb.read("FEATURES") == 1
+    fixed, spec = tb.fixed, tb.fixed.spec
+    cap = tuple(tb.desc["capacity"])
+    ref = FixedLearner(fixed, capacity=cap)
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=spec)
+    rng = np.random.default_rng(int(os.environ.get("FAMNN_AXI_LEARN_SEED", "3")))
+    # Random samples until FAMNN1's memory is full and refuses (with seed 3, at capacity 16, the
+    # 23rd fills it); then FAMNN2, and labels out of range (31 and 0), refused before any search.
+    n1 = 3 * cap[0]
+    samples = [("famnn1", rng.integers(0, spec.q_max + 1, spec.m), int(rng.integers(1, 7))) for _ in range(n1)]
+    samples += [("famnn2", rng.integers(0, spec.q_max + 1, spec.m), int(rng.integers(1, 31))) for _ in range(8)]
+    samples += [("famnn2", rng.integers(0, spec.q_max + 1, spec.m), 31), ("famnn1", samples[0][1], 0)]
+    refused = {"famnn1": 0, "famnn2": 0}
+    for k, (c, x, label) in enumerate(samples):
+        got = await bridge(core.learn)(c, x, label)
+        want = ref.learn(c, x, label)
+        assert got == want, f"sample {k} ({c}, label {label}): got {got}, want {want}"
+        refused[c] += want.refused
+    assert ref.categories("famnn1") == cap[0] and refused["famnn1"] >= 2 and refused["famnn2"] >= 1, refused
+    assert await tb.read("REFUSED") == refused["famnn1"] | refused["famnn2"] << 16
+    learnt = ref.state()
+    img = memory.image(learnt, capacity=cap)
+    back = await bridge(core.read_memories)()
+    for name in img.words:
+        if name in back:
+            assert back[name] == img.words[name], f"{name} differs from the learnt model's image"
+    assert back["count"] == img.count
+
+    # In order: decisions, a learn command, decisions with what it learnt.
+    XT, XO = vectors(12)
+    x_new, label_new = rng.integers(0, spec.q_max + 1, spec.m), 2
+    ref2 = FixedLearner(learnt, capacity=cap)
+    want_learnt = ref2.learn("famnn2", x_new, label_new)
+    seed = tb.desc["lfsr_seed"]
+    await tb.write("CTRL", 1)  # the LFSR from SEED (CTRL.learn 0 now)
+    await tb.write("CTRL", 2)  # CTRL.learn 1
+    words = [tb.packing.pack_observation(a, b) for a, b in zip(XT[:6], XO[:6])]
+    words.append(tb.packing.pack_observation([0] * spec.m, x_new, learn=2, o_label=label_new))
+    words += [tb.packing.pack_observation(a, b) for a, b in zip(XT[6:], XO[6:])]
+    tb.gaps(idle=0.3, backpressure=0.3, seed=31)
+    await tb.source.send(AxiStreamFrame(words))
+    beats = []
+    while len(beats) < len(words):
+        beats += list((await tb.sink.recv()).tdata)  # the learn result ends a frame when its beat had tlast
+    tb.gaps(idle=0, backpressure=0, seed=0)
+    results = [tb.packing.unpack_learn_result(w) for w in beats]
+    assert len(beats) == len(words), f"{len(words)} beats sent, {len(beats)} came back"
+    where = [i for i, r in enumerate(results) if r is not None]
+    assert where == [6], f"learn results at {where} of {len(results)} beats, not at 6: {results}"
+    r = results[6]
+    assert (r["category_o"], r["outcome_o"]) == (want_learnt.category, 0 if not want_learnt.created else 1), r
+    cols = RowCodec(spec).columns
+    rows = np.array(
+        [[d[c] for c in cols] for d in (tb.packing.unpack_decision(w) for i, w in enumerate(beats) if i != 6)]
+    )
+    # The LFSR advances once per decision, not per learn command: expected_rows over the 12.
+    before = expected_rows(learnt, XT, XO, seed)
+    after = expected_rows(ref2.state(), XT, XO, seed)
+    np.testing.assert_array_equal(rows[:6], before[:6])
+    np.testing.assert_array_equal(rows[6:], after[6:])
+    dut._log.info(
+        f"learnt {len(samples)} samples over AXI as FixedLearner ({refused['famnn1']} + {refused['famnn2']} refused), "
+        f"memories read back equal; a learn command in a frame kept its place"
+    )

@@ -459,3 +459,13 @@ def test_parity_is_a_flag_of_verilog_and_seu_map_only():
     for p in parity.values():
         assert p.is_flag and p.default is False and p.secondary_opts == ["--no-parity"]
     assert len(main.commands["seu-map"].params) == 9 and len(main.commands["verilog"].params) == 10
+
+
+def test_cli_verilog_learn_mode_builds_both_tops_with_learning(model_dir, tmp_path):
+    """--learn-mode reaches famnn_axi too: its description says learn, as FEATURES will."""
+    out = tmp_path / "v"
+    args = ["verilog", "--model", str(model_dir), "--out", str(out), "--parallel", "8", "--learn-mode", "--no-lint"]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "famnn_nav.json").read_text())["learn"] is True
+    assert json.loads((out / "famnn_axi.json").read_text())["learn"] is True
