@@ -11,6 +11,9 @@ Ports (flat, named as Vivado expects, each with its ``X_INTERFACE_INFO`` attribu
 
 Built with ``learn=True``, famnn_nav's learn mode: learn commands on ``s_axis`` (with CTRL.learn)
 and their results on ``m_axis``, in order with the decisions (:meth:`FamnnAxi._learn_output`).
+Built with ``parity=True``, famnn_nav's parity (docs/hardware.md): each decision's flags carry its
+``parity_error``, PARITY and PARITY_ERRORS the sticky flag and the count, MEM_CMD.inject reaches
+famnn_nav's ``wr.inject``.
 
 Structure: ``aresetn`` goes through a flip-flop (so the reset net starts at a register, not at a
 port) and resets the register block and the counters; the core (famnn_nav, in its own clock
@@ -45,7 +48,7 @@ from famnn.model.fixed import FixedModel
 
 TOP = "famnn_axi"
 ADDR_WIDTH = 12
-VERSION = (1, 1)
+VERSION = (1, 2)
 
 
 def spec_id(spec: FixedSpec) -> int:
@@ -84,9 +87,11 @@ class AxiPacking:
 
     Decision (``m_axis_tdata``, :attr:`dec_bytes` bytes): byte 0 action (0 stop, 1..5), byte 1
     t_class (1..6), byte 2 o_class (0 no obstacle, 1..30, 31 all blocked), byte 3 flags (bit 0
-    stop, bit 1 unfamiliar_t, bit 2 unfamiliar_o), then ``a0..a4`` (the activations, 4 bytes each
-    up to 32 bits), then ``v0..v4``, the LFSR values of the decision (``noise_bits`` bits each,
-    ``N_int = v + 1``); the remaining bytes are 0.
+    stop, bit 1 unfamiliar_t, bit 2 unfamiliar_o, bit 3 0 (1 marks a learn result), bit 4
+    parity_error: a word the decision read failed its parity check, always 0 in a core built
+    without parity), then ``a0..a4`` (the activations, 4 bytes each up to 32 bits), then
+    ``v0..v4``, the LFSR values of the decision (``noise_bits`` bits each, ``N_int = v + 1``);
+    the remaining bytes are 0.
 
     Both widths are rounded up to a power of two bytes (at least 4), as AXI DMA wants.
     """
@@ -118,7 +123,7 @@ class AxiPacking:
             StreamField("action", 0, 1, 3, "0 stop, 1..5 the action"),
             StreamField("t_class", 1, 1, 3, "target class 1..6"),
             StreamField("o_class", 2, 1, 5, "obstacle class: 0 none, 1..30, 31 all blocked"),
-            StreamField("flags", 3, 1, 3, "bit 0 stop, bit 1 unfamiliar_t, bit 2 unfamiliar_o"),
+            StreamField("flags", 3, 1, 5, "bit 0 stop, 1 unfamiliar_t, 2 unfamiliar_o, 4 parity_error (0: no parity)"),
         ]
         fields += [
             StreamField(f"a{k}", 4 + ab * k, ab, spec.activation_width, f"activation A{k + 1}") for k in range(A)
@@ -178,6 +183,7 @@ class AxiPacking:
             "stop": get["flags"] & 1,
             "unfamiliar_t": (get["flags"] >> 1) & 1,
             "unfamiliar_o": (get["flags"] >> 2) & 1,
+            "parity_error": (get["flags"] >> 4) & 1,
             **{f"a[{k}]": get[f"a{k}"] for k in range(A)},
             **{f"noise[{k}]": get[f"v{k}"] + 1 for k in range(A)},
         }
@@ -217,6 +223,10 @@ class FamnnAxi(wiring.Component):
         a beat flagged as a learn result (:class:`AxiPacking`). A learn command closes
         ``s_axis`` until its result has left, and its result waits until every earlier decision
         has left.
+    parity : bool
+        Build famnn_nav with parity (``FamnnNav(parity=True)``; not with ``learn``): flags bit 4 of
+        each decision, PARITY, PARITY_ERRORS and MEM_CMD.inject act, FEATURES.parity reads 1.
+        Without it those read 0 and inject is ignored.
     freq_hz : int
         The ``FREQ_HZ`` of the interface attributes.
 
@@ -233,14 +243,27 @@ class FamnnAxi(wiring.Component):
         seed: int = 0xACE1,
         capacity=None,
         learn: bool = False,
+        parity: bool = False,
         freq_hz: int = 100_000_000,
     ):
         if not isinstance(regmap, RegMap):
             raise TypeError(f"FamnnAxi regmap must be a RegMap, not {regmap!r}")
         self.learn = learn
-        self.nav = FamnnNav(
-            fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn, user_width=1, seed_port=True
-        )
+        try:
+            self.nav = FamnnNav(
+                fixed=fixed,
+                parallel=parallel,
+                seed=seed,
+                capacity=capacity,
+                learn=learn,
+                parity=parity,
+                user_width=1,
+                seed_port=True,
+            )
+        except (TypeError, ValueError):
+            _silence(self)  # refused by famnn_nav (its message names the parameter)
+            raise
+        self.parity = parity
         self.fixed, self.regmap, self.parallel, self.seed = fixed, regmap, parallel, self.nav.seed
         windows = {w.name: w for w in regmap.memories}
         if "MEM_DATA" not in windows:
@@ -349,12 +372,13 @@ class FamnnAxi(wiring.Component):
 
         # The core -> m_axis: the output register's bits, re-packed into bytes.
         o = nav.o.payload
+        perr = o.parity_error if self.parity else Const(0, 1)  # flags bit 4; bit 3 marks a learn result
         by_name = {f.name: f for f in pk.dec_fields}
         parts = {
             "action": o.action,
             "t_class": o.t_class,
             "o_class": o.o_class,
-            "flags": Cat(o.stop, o.unfamiliar_t, o.unfamiliar_o),
+            "flags": Cat(o.stop, o.unfamiliar_t, o.unfamiliar_o, Const(0, 1), perr),
             **{f"a{k}": o.a[k] for k in range(spec.n_actions)},
             **{f"v{k}": (o.noise[k] - 1)[: spec.noise_bits] for k in range(spec.n_actions)},
         }
@@ -386,7 +410,12 @@ class FamnnAxi(wiring.Component):
             hw.committed_t.eq(nav.count_t),
             hw.committed_o.eq(nav.count_o),
             hw.features_learn.eq(int(self.learn)),
+            hw.features_parity.eq(int(self.parity)),
         ]
+        if self.parity:  # famnn_nav's, in the core domain: cleared by reset and by soft reset
+            m.d.comb += [hw.parity_error.eq(nav.parity_error), hw.parity_errors_count.eq(nav.parity_errors)]
+        else:  # no parity bits to check: nothing is ever marked
+            m.d.comb += [hw.parity_error.eq(0), hw.parity_errors_count.eq(0)]
         if self.learn:
             m.d.comb += [hw.refused_t.eq(nav.refused_t[:16]), hw.refused_o.eq(nav.refused_o[:16])]
         else:  # built without famnn_nav's learn mode: the core never learns, so it refuses nothing
@@ -469,6 +498,8 @@ class FamnnAxi(wiring.Component):
         ``rd.valid`` (a write is taken before a read: famnn_nav's classifiers take a read only while
         no write is offered); the word of a read arrives on ``rdata`` and is copied into the buffer.
         The request state is in the core domain, so CTRL.soft_reset drops an access in progress.
+        With parity, MEM_CMD.inject (written with write) is copied with MEM_SEL to ``wr.inject``;
+        without, it is ignored.
         """
         nav = self.nav
         width = self.word_width
@@ -483,6 +514,7 @@ class FamnnAxi(wiring.Component):
         sel_net = Signal(name="mem_sel_net")
         sel_target = Signal(2, name="mem_sel_target")
         sel_addr = Signal(16, name="mem_sel_addr")
+        sel_inject = Signal(name="mem_sel_inject")
         start = (hw.mem_cmd_write | hw.mem_cmd_read) & ~busy
         with m.If(start):
             m.d.core += [
@@ -491,6 +523,7 @@ class FamnnAxi(wiring.Component):
                 sel_net.eq(hw.mem_sel_net),
                 sel_target.eq(hw.mem_sel_target),
                 sel_addr.eq(hw.mem_sel_addr),
+                sel_inject.eq(hw.mem_cmd_inject & hw.mem_cmd_write),
             ]
         w, r = nav.wr.payload, nav.rd.payload
         m.d.comb += [
@@ -499,6 +532,7 @@ class FamnnAxi(wiring.Component):
             w.target.eq(sel_target),
             w.addr.eq(sel_addr),
             w.data.eq(flat[:width]),
+            *([w.inject.eq(sel_inject)] if self.parity else []),
             nav.rd.valid.eq(pend_r),
             r.net.eq(sel_net),
             r.target.eq(sel_target),

@@ -187,6 +187,7 @@ def describe_axi(core: FamnnAxi, regmap) -> dict:
         "credits": core.nav.credits,
         "lfsr_seed": core.seed,
         "learn": core.learn,
+        "parity": core.parity,
         "capacity": list(core.nav.capacity),
         "memory_word_bits": core.word_width,
         "memory_window_slices": core.slices,
@@ -223,15 +224,18 @@ def describe_axi_markdown(d: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate_axi(fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False) -> dict:
+def generate_axi(
+    fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False, parity: bool = False
+) -> dict:
     """Write famnn_axi.v, famnn_axi.json, famnn_axi.md and the register-map views (famnn_axi.h,
     registers.md, famnn_axi_regs.py, famnn_axi.regmap.json) into ``out``; return the description.
+    ``parity``: famnn_nav built with parity (``FamnnAxi(parity=True)``, docs/ip-core.md).
 
     The interface attributes are checked in the written Verilog (Amaranth #1616 can move them).
     """
     out = Path(out)
     rm = hw_regmap.generate_all(out, parameters=regmap_parameters(seed))
-    core = FamnnAxi(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity, learn=learn)
+    core = FamnnAxi(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity, learn=learn, parity=parity)
     text = verilog.convert(core, name=AXI_TOP, emit_src=False)
     problems = check_attributes(text, AXI_TOP, core.attributes)
     if problems:

@@ -233,10 +233,12 @@ def model_env(directory: Path) -> dict:
     return {"FAMNN_DESC": directory / f"{TOP}.json", "FAMNN_FIXED": directory / "fixed.json"}
 
 
-def prepare_axi(fixed, directory: Path, *, parallel, seed: int = 0xACE1, learn: bool = False) -> dict:
+def prepare_axi(
+    fixed, directory: Path, *, parallel, seed: int = 0xACE1, learn: bool = False, parity: bool = False
+) -> dict:
     """Write famnn_axi.v with its description and register-map views, and fixed.json; return the description."""
     directory = Path(directory)
-    desc = generate_axi(fixed, directory, parallel=parallel, seed=seed, learn=learn)
+    desc = generate_axi(fixed, directory, parallel=parallel, seed=seed, learn=learn, parity=parity)
     write_if_changed(directory / "fixed.json", json.dumps(fixed.to_dict(), sort_keys=True) + "\n")
     return desc
 

@@ -82,9 +82,10 @@ class FamnnCore:
             raise RuntimeError(f"FamnnCore: SPEC_ID reads {got:#010x}, but the spec given has {expected:#010x}")
 
     def status(self) -> dict:
-        """Version, configuration, the counters, the learners' counts, the capacities and whether
-        the core was built with learn mode."""
-        v, c = self._read("VERSION"), self._read("CONFIG")
+        """Version, configuration, the counters, the learners' counts, the capacities, whether
+        the core was built with learn mode and with parity, and the parity status: ``parity_error``
+        (PARITY.error, sticky) and ``parity_errors`` (PARITY_ERRORS), both 0 without parity."""
+        v, c, f = self._read("VERSION"), self._read("CONFIG"), self._read("FEATURES")
         return {
             "version": (self._field("VERSION", "major", v), self._field("VERSION", "minor", v)),
             "spec_id": self._read("SPEC_ID"),
@@ -96,7 +97,10 @@ class FamnnCore:
             "committed": self._pair("COMMITTED", "t", "o"),
             "refused": self._pair("REFUSED", "t", "o"),
             "capacity": self.capacity(),
-            "learn_mode": bool(self._field("FEATURES", "learn", self._read("FEATURES"))),
+            "learn_mode": bool(self._field("FEATURES", "learn", f)),
+            "parity_mode": bool(self._field("FEATURES", "parity", f)),
+            "parity_error": bool(self._field("PARITY", "error", self._read("PARITY"))),
+            "parity_errors": self._read("PARITY_ERRORS"),
         }
 
     def _pair(self, reg: str, a: str, b: str) -> tuple[int, int]:
@@ -121,10 +125,10 @@ class FamnnCore:
             value |= v << self.regs.FIELDS[("MEM_SEL", field)][0]
         self.t.write32(self.regs.OFFSETS["MEM_SEL"], value)
 
-    def _command(self, *, write: bool = False, read: bool = False, polls: int = 1000) -> None:
-        value = (int(write) << self.regs.FIELDS[("MEM_CMD", "write")][0]) | (
-            int(read) << self.regs.FIELDS[("MEM_CMD", "read")][0]
-        )
+    def _command(self, *, write: bool = False, read: bool = False, inject: bool = False, polls: int = 1000) -> None:
+        value = 0
+        for field, v in (("write", write), ("read", read), ("inject", inject)):
+            value |= int(v) << self.regs.FIELDS[("MEM_CMD", field)][0]
         self.t.write32(self.regs.OFFSETS["MEM_CMD"], value)
         for _ in range(polls):
             if not self._field("MEM_STATUS", "busy", self._read("MEM_STATUS")):
@@ -143,9 +147,14 @@ class FamnnCore:
         """MEM_DATA slices that hold a memory word: ``ceil(width / 32)``."""
         return -(-self.word_width // 32)
 
-    def write_word(self, name: str, address: int, word: int) -> None:
+    def write_word(self, name: str, address: int, word: int, *, inject: bool = False) -> None:
         """Write ``word`` to ``(name, address)`` (``famnn1.w``, ``famnn2.label``, ``famnn1.count``, ...:
-        :mod:`famnn.model.memory`'s names, and ``count``); taken between two decisions."""
+        :mod:`famnn.model.memory`'s names, and ``count``); taken between two decisions. A core built
+        with parity stores the word's parity bit as it computes it from the data (the bit given in
+        ``word`` is not used); ``inject`` stores it inverted (MEM_CMD.inject), so that every read of
+        the word fails its check: an upset, to test. A core without parity ignores ``inject``."""
+        if not isinstance(inject, bool):
+            raise TypeError(f"FamnnCore inject must be a bool, not {inject!r}")
         slices, width = self.word_slices, self.word_width
         if isinstance(word, bool) or not isinstance(word, (int, np.integer)) or not 0 <= word < 1 << width:
             raise ValueError(f"FamnnCore word must be an integer in [0, 2^{width}), not {word!r}")
@@ -153,7 +162,7 @@ class FamnnCore:
         base = self.regs.MEMORIES["MEM_DATA"][0]
         for k in range(slices):
             self.t.write32(base + 4 * k, (int(word) >> (32 * k)) & 0xFFFF_FFFF)
-        self._command(write=True)
+        self._command(write=True, inject=inject)
 
     def read_word(self, name: str, address: int) -> int:
         """The word at ``(name, address)``, read between two decisions."""

@@ -6,7 +6,8 @@ Started by tests/hw/test_axi.py through :mod:`famnn.hw.cosim`. It reads ``FAMNN_
 famnn_axi_regs.py, the driver's offsets), ``FAMNN_VECTORS`` (an .npz with ``nav_xt``/``nav_xo``
 and ``random_xt``/``random_xo`` codes), ``FAMNN_AXI_COUNT`` (observations to stream),
 ``FAMNN_FIXED_B`` (a second integer model of the same spec, loaded over the memory window) and
-``FAMNN_AXI_LOAD_COUNT`` (observations decided with it).
+``FAMNN_AXI_LOAD_COUNT`` (observations decided with it), ``FAMNN_AXI_PARITY_COUNT`` (observations
+per phase of :func:`parity_upset_and_scrub`, on a core built with parity).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from famnn.hw.reference import RowCodec, expected_rows
 from famnn.model import memory
 from famnn.model.fixed import FixedModel
 from famnn.model.learning import FixedLearner
+from famnn.model.noise import LFSRNoise
 
 REGS = load_regs(os.environ["FAMNN_AXI_REGS"]) if "FAMNN_AXI_REGS" in os.environ else None
 
@@ -177,7 +179,7 @@ async def registers(dut):
     tb = AxiTB(dut)
     await tb.reset()
     assert await tb.read("ID") == 0x46414D4E
-    assert await tb.read("VERSION") == 1 << 16 | 1
+    assert await tb.read("VERSION") == 1 << 16 | 2
     assert await tb.read("SPEC_ID") == spec_id(tb.fixed.spec)
     config = await tb.read("CONFIG")
     par = tb.desc["parallel"]
@@ -193,7 +195,8 @@ async def registers(dut):
     for name in ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED"):
         assert await tb.read(name) == 0, name
     assert await tb.read("REFUSED") == 0  # nothing learnt yet (and nothing ever without learn mode)
-    assert await tb.read("FEATURES") == int(tb.desc["learn"])
+    assert await tb.read("FEATURES") == int(tb.desc["learn"]) | int(tb.desc["parity"]) << 1
+    assert (await tb.read("PARITY"), await tb.read("PARITY_ERRORS")) == (0, 0)
     f1, f2 = tb.fixed.famnn1.n_categories, tb.fixed.famnn2.n_categories
     assert await tb.read("COMMITTED") == f1 | f2 << 16
     c1, c2 = tb.desc["capacity"]
@@ -204,8 +207,11 @@ async def registers(dut):
         await tb.axil.write(base + 4 * k, (0x01020304 * (k + 1)).to_bytes(4, "little"))
     for k in range(slices):
         assert int.from_bytes((await tb.axil.read(base + 4 * k, 4)).data, "little") == 0x01020304 * (k + 1)
-    # MEM_CMD = 3: FAMNN1's threshold written (with its own value) and read back into the slices.
+    # MEM_CMD = 3: FAMNN1's threshold written (with its own value) and read back into the slices:
+    # its bits, with the parity bit above them in a core built with parity.
     theta = tb.fixed.famnn1.theta
+    stored = memory.image(tb.fixed, capacity=tuple(tb.desc["capacity"]), parity=tb.desc["parity"])
+    stored = stored.words["famnn1.theta"][0]
     await tb.write("MEM_SEL", 2 << 16)  # net 0, target 2 (theta)
     await tb.axil.write(base, int(theta).to_bytes(4, "little"))
     for k in range(1, slices):
@@ -214,7 +220,13 @@ async def registers(dut):
     while await tb.read("MEM_STATUS") & 1:
         pass
     got = [int.from_bytes((await tb.axil.read(base + 4 * k, 4)).data, "little") for k in range(slices)]
-    assert got == [theta] + [0] * (slices - 1), got  # the threshold's bits, 0 above them
+    assert got == [stored] + [0] * (slices - 1), got  # the threshold's word, 0 above it
+    if not tb.desc["parity"]:  # MEM_CMD.inject is ignored: the word reads back as written
+        await tb.write("MEM_CMD", 0b111)
+        while await tb.read("MEM_STATUS") & 1:
+            pass
+        assert int.from_bytes((await tb.axil.read(base, 4)).data, "little") == theta
+        assert (await tb.read("PARITY"), await tb.read("PARITY_ERRORS")) == (0, 0)
     for addr in (base + 4 * slices, 0xFFC, 0x01C, 0x04C):  # past the slices, and holes: not decoded
         r = await tb.axil.read(addr, 4)
         assert r.resp == AxiResp.SLVERR and bytes(r.data) == b"\0\0\0\0", (hex(addr), r)
@@ -348,10 +360,11 @@ async def driver_over_cocotb(dut):
     cols = RowCodec(fixed.spec).columns
     rows = np.array([[d[c] for c in cols] for d in got])
     np.testing.assert_array_equal(rows, expected_rows(fixed, XT, XO, 0x2468))
-    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 1), st
+    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 2), st
     assert st["committed"] == (fixed.famnn1.n_categories, fixed.famnn2.n_categories), st
     assert st["refused"] == (0, 0) and st["capacity"] == tuple(tb.desc["capacity"]), st
-    assert st["learn_mode"] is False, st
+    assert st["learn_mode"] is False and st["parity_mode"] is tb.desc["parity"], st
+    assert st["parity_error"] is False and st["parity_errors"] == 0, st
     assert st["n"] == fixed.spec.n and st["spec_id"] == spec_id(fixed.spec), st
 
 
@@ -521,4 +534,72 @@ async def learn_over_axi(dut):
     dut._log.info(
         f"learnt {len(samples)} samples over AXI as FixedLearner ({refused['famnn1']} + {refused['famnn2']} refused), "
         f"memories read back equal; a learn command in a frame kept its place"
+    )
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
+async def parity_upset_and_scrub(dut):
+    """A core built with parity (run by tests/hw/test_axi.py on that build only): an upset written
+    through the window (a data bit of FAMNN1's most frequent winner's weight word flipped, its
+    parity bit left, with FamnnCore.write_word(inject=True)) reads back as the upset word; every
+    decision of a stream (with gaps and back-pressure), its flags bit 4 included, is the integer
+    model's of the upset image (the category left out of the choice); PARITY and PARITY_ERRORS
+    count them. After a scrub (the word rewritten without inject) the decisions are the fault-free
+    model's and unmarked, PARITY stays 1 and PARITY_ERRORS does not move (sticky); a soft reset
+    clears both."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    assert tb.desc["parity"], "run parity_upset_and_scrub on a famnn_axi built with parity=True"
+    fixed = tb.fixed
+    n = int(os.environ.get("FAMNN_AXI_PARITY_COUNT", "100"))
+    XT, XO = vectors(n)
+    assert len(XT) == n, f"FAMNN_VECTORS holds {len(XT)} vectors, not {n}"
+    cap = tuple(tb.desc["capacity"])
+    img = memory.image(fixed, capacity=cap, parity=True)
+    assert not img.parity_error()
+    j = int(np.bincount(fixed.famnn1.explain(XT).category).argmax())  # FAMNN1's most frequent winner
+    upset = img.flip("famnn1.w", j, 0)  # bit 0 of weight 0; the parity bit is left as it was
+    assert upset.failing()["famnn1.w"] == [j] and upset.parity_error()
+    seed = tb.desc["lfsr_seed"]
+    noise = LFSRNoise(seed=seed, bits=fixed.spec.noise_bits).draw_ints(2 * n)
+    want_upset = expected_rows(upset.fixed(), XT, XO, seed, n_int=noise[:n])
+    want_clean = expected_rows(fixed, XT, XO, seed, n_int=noise[n:])
+    differ = int((want_upset != expected_rows(fixed, XT, XO, seed, n_int=noise[:n])).any(axis=1).sum())
+    assert differ > 0, "the upset changes no decision: the test could not fail"
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=fixed.spec)
+    cols = RowCodec(fixed.spec).columns
+
+    async def decide(tag):
+        tb.gaps(idle=0.2, backpressure=0.2, seed=tag)
+        await tb.source.send(AxiStreamFrame([tb.packing.pack_observation(a, b) for a, b in zip(XT, XO)]))
+        got = [tb.packing.unpack_decision(w) for w in (await tb.sink.recv()).tdata]
+        tb.gaps(idle=0, backpressure=0, seed=0)
+        return np.array([[d[c] for c in cols] for d in got]), np.array([d["parity_error"] for d in got])
+
+    word = upset.words["famnn1.w"][j]
+    await bridge(lambda: core.write_word("famnn1.w", j, word, inject=bool(memory.parity(word))))()
+    assert await bridge(lambda: core.read_word("famnn1.w", j))() == word
+    await tb.write("CTRL", 1)  # the LFSR from SEED, the parity status cleared
+    assert (await tb.read("PARITY"), await tb.read("PARITY_ERRORS")) == (0, 0)
+    rows, flags = await decide(41)
+    bad = np.flatnonzero((rows != want_upset).any(axis=1))
+    assert not len(bad), f"upset: decision {bad[0]} got {rows[bad[0]].tolist()}, want {want_upset[bad[0]].tolist()}"
+    assert flags.all(), f"upset: decisions {np.flatnonzero(flags == 0)[:5].tolist()} not marked parity_error"
+    assert (await tb.read("PARITY"), await tb.read("PARITY_ERRORS")) == (1, n)
+    st = await bridge(core.status)()
+    assert (st["parity_mode"], st["parity_error"], st["parity_errors"]) == (True, True, n), st
+
+    clean = img.words["famnn1.w"][j]
+    await bridge(lambda: core.write_word("famnn1.w", j, clean))()  # the scrub
+    assert await bridge(lambda: core.read_word("famnn1.w", j))() == clean
+    rows, flags = await decide(43)
+    bad = np.flatnonzero((rows != want_clean).any(axis=1))
+    assert not len(bad), f"scrubbed: decision {bad[0]} got {rows[bad[0]].tolist()}, want {want_clean[bad[0]].tolist()}"
+    assert not flags.any(), f"scrubbed: decisions {np.flatnonzero(flags)[:5].tolist()} marked parity_error"
+    assert (await tb.read("PARITY"), await tb.read("PARITY_ERRORS")) == (1, n), "sticky until a soft reset"
+    await tb.write("CTRL", 1)
+    assert (await tb.read("PARITY"), await tb.read("PARITY_ERRORS")) == (0, 0)
+    dut._log.info(
+        f"parity: {n} decisions of the upset image bit-exact and marked ({differ} differ from the fault-free "
+        f"model), {n} after the scrub bit-exact and unmarked; PARITY_ERRORS {n}, cleared by soft reset"
     )

@@ -179,6 +179,53 @@ def test_cocotb_famnn_axi_learns_over_axi(model, sim, parallel, n):
     assert "a learn command in a frame kept its place" in log, log[-3000:]
 
 
+PARITY_CASES = [
+    pytest.param("verilator", 4, 10, 300, id="verilator-P4-n10-parity"),
+    pytest.param("icarus", 4, 8, 100, id="icarus-P4-n8-parity"),
+]
+
+
+@pytest.mark.parametrize("sim,parallel,n,count", PARITY_CASES)
+def test_cocotb_famnn_axi_parity_upset_and_scrub(model, sim, parallel, n, count):
+    """famnn_axi built with parity: the registers (VERSION, FEATURES.parity, PARITY, PARITY_ERRORS at
+    0), and parity_upset_and_scrub (an upset injected through the window, decisions and their flag
+    against the integer model of the upset image, the counter, the sticky flag, the scrub)."""
+    reason = cosim.unavailable(sim)
+    if reason:
+        pytest.skip(f"{sim} testbench skipped: {reason}")
+    fixed = fixed_model_for(model, spec=FixedSpec(n=n))
+    d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_axi_parity", parallel=parallel, n=n)
+    cosim.prepare_axi(fixed, d, parallel=parallel, seed=0x4321, parity=True)
+    obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
+    q = Quantiser(fixed.spec)
+    write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])), n_random=100)
+    runner = cosim.build(sim, [d / "famnn_axi.v"], d / "sim_build", top="famnn_axi")
+    env = {**cosim.axi_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve(), "FAMNN_AXI_PARITY_COUNT": count}
+    tests, failed, xml = cosim.run(runner, top="famnn_axi", module="test_famnn_axi", build_dir=d / "sim_build",
+                                   extra_env=env, testcase=["registers", "parity_upset_and_scrub"])  # fmt: skip
+    log = (d / "sim_build" / "test_famnn_axi.log").read_text()
+    assert tests == 2 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    assert f"parity: {count} decisions of the upset image bit-exact and marked" in log, log[-3000:]
+
+
+def test_famnn_axi_passes_parity_to_famnn_nav_and_marks_flags_bit_4(fixed, tmp_path):
+    plain = generate_axi(fixed, tmp_path / "plain", parallel=4)
+    d = generate_axi(fixed, tmp_path / "parity", parallel=4, parity=True)
+    assert (plain["parity"], d["parity"]) == (False, True)
+    assert d["memory_word_bits"] == plain["memory_word_bits"] + 1  # a weight word with its parity bit
+    flags = {f.name: f for f in AxiPacking(fixed.spec).dec_fields}["flags"]
+    assert flags.width == 5 and "4 parity_error" in flags.meaning
+    assert AxiPacking(fixed.spec).unpack_decision(0b10001 << 24)["parity_error"] == 1
+    assert AxiPacking(fixed.spec).unpack_decision(0b01111 << 24)["parity_error"] == 0
+
+
+def test_famnn_axi_refuses_parity_with_learn_as_famnn_nav_does(fixed, tmp_path):
+    rm = regmap.load(parameters=regmap_parameters(0xACE1))
+    with pytest.raises(ValueError) as e:
+        FamnnAxi(fixed=fixed, regmap=rm, parallel=4, parity=True, learn=True)
+    assert str(e.value) == "FamnnNav parity and learn exclude each other: the learner does not generate parity yet"
+
+
 def test_generated_files_are_readable_by_other_users(fixed, tmp_path):
     generate_axi(fixed, tmp_path, parallel=4)
     modes = {f.name: f.stat().st_mode & 0o777 for f in tmp_path.iterdir()}

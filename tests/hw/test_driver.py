@@ -112,3 +112,30 @@ def test_learn_refusals_name_the_parameter(regs, fixed):
     with pytest.raises(ValueError) as e:
         core.learn("famnn1", [0] * 4, 1)
     assert str(e.value) == "FamnnCore learn needs x of shape (5,), not (4,)"
+
+
+def test_write_word_with_inject_sets_mem_cmd_inject_with_write(regs, fixed):
+    t = Recorder(regs, width=115)
+    core = FamnnCore(t, regs, spec=fixed.spec)
+    core.write_word("famnn1.w", 3, 0x1234, inject=True)
+    core.write_word("famnn1.w", 3, 0x1234)
+    assert commands(regs, t.writes) == [(3, 0x1234, 0b101), (3, 0x1234, 0b001)]
+    with pytest.raises(TypeError) as e:
+        core.write_word("famnn1.w", 3, 0x1234, inject=1)
+    assert str(e.value) == "FamnnCore inject must be a bool, not 1"
+
+
+def test_status_reports_features_and_the_parity_registers(regs, fixed):
+    class Parity(Recorder):
+        def read32(self, offset):
+            o = self.regs.OFFSETS
+            values = {o["FEATURES"]: 0b10, o["PARITY"]: 1, o["PARITY_ERRORS"]: 0xFFFF_FFFF, o["VERSION"]: 1 << 16 | 2}
+            return values.get(offset, super().read32(offset))
+
+    st = FamnnCore(Parity(regs, width=115), regs, spec=fixed.spec).status()
+    assert (st["learn_mode"], st["parity_mode"], st["parity_error"], st["parity_errors"]) == (
+        False, True, True, 0xFFFF_FFFF
+    )  # fmt: skip
+    assert st["version"] == (1, 2)
+    st = FamnnCore(Recorder(regs, width=114), regs, spec=fixed.spec).status()
+    assert (st["parity_mode"], st["parity_error"], st["parity_errors"]) == (False, False, 0)

@@ -29,7 +29,7 @@ def test_walk(views):
         "ID": 0x0, "VERSION": 0x4, "SPEC_ID": 0x8, "CONFIG": 0xC, "CTRL": 0x10, "SEED": 0x14,
         "DECISIONS": 0x20, "UNFAMILIAR_T": 0x24, "UNFAMILIAR_O": 0x28, "SATURATED": 0x2C,
         "REFUSED": 0x30, "COMMITTED": 0x34, "CAPACITY": 0x38, "FEATURES": 0x3C,
-        "MEM_SEL": 0x40, "MEM_CMD": 0x44, "MEM_STATUS": 0x48,
+        "MEM_SEL": 0x40, "MEM_CMD": 0x44, "MEM_STATUS": 0x48, "PARITY": 0x50, "PARITY_ERRORS": 0x54,
     }  # fmt: skip
     regs = {r.name: {f.name: f for f in r.fields} for r in rm.registers}
     assert regs["CTRL"]["soft_reset"].singlepulse and regs["CTRL"]["soft_reset"].sw == "rw"
@@ -41,6 +41,10 @@ def test_walk(views):
     assert all(f.hw == "w" and f.sw == "r" for r in ("REFUSED", "COMMITTED", "MEM_STATUS") for f in regs[r].values())
     assert (regs["CTRL"]["learn"].lsb, regs["CTRL"]["learn"].sw, regs["CTRL"]["learn"].singlepulse) == (1, "rw", False)
     assert regs["FEATURES"]["learn"].hw == "w"
+    assert (regs["FEATURES"]["parity"].lsb, regs["FEATURES"]["parity"].hw) == (1, "w")
+    assert (regs["MEM_CMD"]["inject"].lsb, regs["MEM_CMD"]["inject"].singlepulse) == (2, True)
+    assert (regs["PARITY"]["error"].lsb, regs["PARITY"]["error"].width) == (0, 1)
+    assert (regs["PARITY_ERRORS"]["count"].width, regs["PARITY_ERRORS"]["count"].sw) == (32, "r")
 
 
 def test_the_seed_parameter_reaches_the_reset_value():

@@ -469,3 +469,14 @@ def test_cli_verilog_learn_mode_builds_both_tops_with_learning(model_dir, tmp_pa
     assert r.exit_code == 0, r.output
     assert json.loads((out / "famnn_nav.json").read_text())["learn"] is True
     assert json.loads((out / "famnn_axi.json").read_text())["learn"] is True
+
+
+def test_cli_verilog_parity_builds_both_tops_with_parity(model_dir, tmp_path):
+    """--parity reaches famnn_axi too: its description says parity, as FEATURES.parity will."""
+    out = tmp_path / "v"
+    args = ["verilog", "--model", str(model_dir), "--out", str(out), "--parallel", "8", "--parity", "--no-lint"]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    assert "parity" in json.loads((out / "famnn_nav.json").read_text())
+    assert json.loads((out / "famnn_axi.json").read_text())["parity"] is True
+    assert json.loads((out / "famnn_axi.json").read_text())["memory_word_bits"] == 115  # n = 10, with parity
