@@ -213,6 +213,8 @@ def test_famnn_axi_passes_parity_to_famnn_nav_and_marks_flags_bit_4(fixed, tmp_p
     d = generate_axi(fixed, tmp_path / "parity", parallel=4, parity=True)
     assert (plain["parity"], d["parity"]) == (False, True)
     assert d["memory_word_bits"] == plain["memory_word_bits"] + 1  # a weight word with its parity bit
+    r = lint(tmp_path / "parity" / "famnn_axi.v", top="famnn_axi")
+    assert r.returncode == 0, r.stderr[-3000:]
     flags = {f.name: f for f in AxiPacking(fixed.spec).dec_fields}["flags"]
     assert flags.width == 5 and "4 parity_error" in flags.meaning
     assert AxiPacking(fixed.spec).unpack_decision(0b10001 << 24)["parity_error"] == 1

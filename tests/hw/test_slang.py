@@ -14,9 +14,21 @@ def verilog(fixed, tmp_path_factory):
     return d
 
 
+@pytest.fixture(scope="module")
+def verilog_parity(fixed, tmp_path_factory):
+    d = tmp_path_factory.mktemp("vp")
+    generate_axi(fixed, d, parallel=4, parity=True)
+    return d
+
+
 @pytest.mark.parametrize("top", ["famnn_nav", "famnn_axi"])
 def test_slang_finds_nothing_beyond_the_waivers(verilog, top):
     found = slang_lint(verilog / f"{top}.v")
+    assert found == [], found[:5]
+
+
+def test_slang_finds_nothing_in_famnn_axi_with_parity(verilog_parity):
+    found = slang_lint(verilog_parity / "famnn_axi.v")
     assert found == [], found[:5]
 
 
