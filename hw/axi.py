@@ -331,7 +331,7 @@ class FamnnAxi(wiring.Component):
         # Every AXI4-Lite handshake is gated by aresetn and the bus reset flip-flop, as the streams
         # are below: no channel transfers while aresetn is low (A3.1.2), and a response held from
         # before a one-cycle aresetn pulse is not withdrawn without its handshake (the
-        # counterexamples of axi_lite_spec, hw/proofs.py).
+        # counterexamples of axi_lite_spec, hw/proofs_ports.py).
         connect_flat(m, self, "s_axi", regs.bus, live=self.aresetn & ~rst_q)
         hw = regs.hw
         m.d.por += [rst_q.eq(~self.aresetn), core_rst_q.eq(rst_q | hw.ctrl_soft_reset)]

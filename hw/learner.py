@@ -328,7 +328,7 @@ class SFAMLearner(wiring.Component):
             with m.State("IDLE"):
                 m.d.sync += vd.eq(0)
                 # Nothing is taken while reset is high: a host write would change a memory,
-                # which reset does not clear (host_no_accept_in_reset, hw/proofs.py).
+                # which reset does not clear (host_no_accept_in_reset, hw/proofs_ports.py).
                 with m.If(ResetSignal()):
                     pass
                 with m.Elif(self.wr.valid):

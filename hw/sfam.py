@@ -863,7 +863,7 @@ class FAMNNClassifier(wiring.Component):
         idle = ~issue.valid
         p = self.wr.payload
         # No request is taken while reset is high: a write would change a memory, which reset
-        # does not clear (host_no_accept_in_reset, hw/proofs.py).
+        # does not clear (host_no_accept_in_reset, hw/proofs_ports.py).
         live = free & ~ResetSignal()
         m.d.comb += self.wr.ready.eq(live)
         with m.If(self.wr.valid & live):

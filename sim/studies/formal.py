@@ -22,7 +22,7 @@ from pathlib import Path
 from amaranth.lib import wiring
 from tqdm import tqdm
 
-from famnn.hw import formal, proofs, proofs_flow, proofs_learner
+from famnn.hw import formal, proofs, proofs_flow, proofs_learner, proofs_ports
 from famnn.hw import regmap as hw_regmap
 from famnn.hw.axi import FamnnAxi, regmap_parameters
 from famnn.hw.learner import SFAMLearner
@@ -339,13 +339,13 @@ HOST_BMC_DEPTH = 12  # a read answered in 2 cycles (classifier, learner): a doze
 
 
 def _host_checks(
-    make_dut, *, name, config, mutations, bound=HOST_BMC_DEPTH, inductive=proofs.HOST_INDUCTIVE, timeout=None
+    make_dut, *, name, config, mutations, bound=HOST_BMC_DEPTH, inductive=proofs_ports.HOST_INDUCTIVE, timeout=None
 ) -> list[Check]:
-    """The host port's stream contracts (:func:`famnn.hw.proofs.host_port_spec`): the word on
+    """The host port's stream contracts (:func:`famnn.hw.proofs_ports.host_port_spec`): the word on
     ``rdata`` held and stable, no request taken in reset, by k-induction; one read outstanding by
-    BMC to ``bound``; each of ``mutations`` (of :data:`famnn.hw.proofs.HOST_MUTATIONS`) by BMC."""
-    build = lambda mu: proofs.host_port_spec(make_dut, mutation=mu)  # noqa: E731
-    muts = {mu: proofs.HOST_MUTATIONS[mu][-1] for mu in mutations}
+    BMC to ``bound``; each of ``mutations`` (of :data:`famnn.hw.proofs_ports.HOST_MUTATIONS`) by BMC."""
+    build = lambda mu: proofs_ports.host_port_spec(make_dut, mutation=mu)  # noqa: E731
+    muts = {mu: proofs_ports.HOST_MUTATIONS[mu][-1] for mu in mutations}
     return [
         Check(name, "host", config, build, "prove", 3, {mu: p for mu, p in muts.items() if p in inductive},
               props=inductive, mutation_mode="bmc", mutation_depth=bound, timeout=timeout),
@@ -359,15 +359,15 @@ LITE_BMC_DEPTH = 12  # a write answered in 2 cycles after AW and W, a read in 3:
 
 
 def _lite_checks(fixed: FixedModel, *, timeout=None) -> list[Check]:
-    """famnn_axi's AXI4-Lite channels (:func:`famnn.hw.proofs.axi_lite_spec`) at the shipped
+    """famnn_axi's AXI4-Lite channels (:func:`famnn.hw.proofs_ports.axi_lite_spec`) at the shipped
     model, P = all: the contracts and their lemma by k-induction, the response count and each
-    mutation of :data:`famnn.hw.proofs.LITE_MUTATIONS` by BMC."""
+    mutation of :data:`famnn.hw.proofs_ports.LITE_MUTATIONS` by BMC."""
     rm = hw_regmap.load(parameters=regmap_parameters(0xACE1))
-    build = lambda mu: proofs.axi_lite_spec(lambda: FamnnAxi(fixed=fixed, regmap=rm, parallel="all"), mutation=mu)  # noqa: E731
-    muts = {mu: prop for mu, (*_, prop) in proofs.LITE_MUTATIONS.items()}
+    build = lambda mu: proofs_ports.axi_lite_spec(lambda: FamnnAxi(fixed=fixed, regmap=rm, parallel="all"), mutation=mu)  # noqa: E731
+    muts = {mu: prop for mu, (*_, prop) in proofs_ports.LITE_MUTATIONS.items()}
     config = f"shipped n={fixed.spec.n} P=all, streams free"
     return [
-        Check("famnn_axi_lite", "stream", config, build, "prove", 3, muts, props=proofs.LITE_INDUCTIVE,
+        Check("famnn_axi_lite", "stream", config, build, "prove", 3, muts, props=proofs_ports.LITE_INDUCTIVE,
               mutation_mode="bmc", mutation_depth=LITE_BMC_DEPTH, timeout=timeout),
         Check("famnn_axi_lite", "stream", config, build, "bmc", LITE_BMC_DEPTH,
               props=("lite_no_response_unasked",), timeout=timeout),
@@ -415,7 +415,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
         bound=16,  # a command and its result take a few cycles at C = 4, P = 2: a dozen commands
         extra_mutations={
             "learner_accept_in_reset": (
-                lambda: proofs.host_mutant(learner(), "learner_accept_in_reset"),
+                lambda: proofs_ports.host_mutant(learner(), "learner_accept_in_reset"),
                 "no_accept_in_reset",
             )
         },
@@ -470,7 +470,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             config=f"shipped n={fs.n} P=all",
             mutations=("second_read",),
             bound=30,
-            inductive=proofs.HOST_NAV_INDUCTIVE,
+            inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,
         )
         c1 = fixed.famnn1.n_categories

@@ -12,7 +12,7 @@ from amaranth.hdl import Assert
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In
 
-from famnn.hw import formal, proofs
+from famnn.hw import formal, proofs, proofs_ports
 from famnn.hw.learner import SFAMLearner
 from famnn.hw.sfam import FAMNNClassifier
 from famnn.hw.top import FamnnNav
@@ -336,15 +336,15 @@ HOST_DESIGNS = ["classifier", "learner", pytest.param("famnn_nav", marks=pytest.
 
 @pytest.mark.parametrize("design", HOST_DESIGNS)
 def test_host_port_contracts_hold(tmp_path, host_duts, design):
-    h = proofs.host_port_spec(host_duts[design])
-    props = list(proofs.HOST_NAV_INDUCTIVE if design == "famnn_nav" else proofs.HOST_INDUCTIVE)
+    h = proofs_ports.host_port_spec(host_duts[design])
+    props = list(proofs_ports.HOST_NAV_INDUCTIVE if design == "famnn_nav" else proofs_ports.HOST_INDUCTIVE)
     res = formal.prove(h, name=f"host_{design}", workdir=tmp_path, mode="prove", depth=3, props=props)
     assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
 
 
 @pytest.mark.parametrize("design", ["classifier", "learner"])
 def test_host_port_answers_one_read_at_a_time(tmp_path, host_duts, design):
-    h = proofs.host_port_spec(host_duts[design])
+    h = proofs_ports.host_port_spec(host_duts[design])
     (r,) = formal.prove(h, name=f"host1_{design}", workdir=tmp_path, mode="bmc", depth=12,
                         props=["one_read_outstanding"])  # fmt: skip
     assert r.status == "PASS", r
@@ -361,8 +361,8 @@ def test_host_port_answers_one_read_at_a_time(tmp_path, host_duts, design):
     ],
 )
 def test_host_mutation_breaks_its_contract(tmp_path, host_duts, design, mutation):
-    prop = proofs.HOST_MUTATIONS[mutation][-1]
-    h = proofs.host_port_spec(host_duts[design], mutation=mutation)
+    prop = proofs_ports.HOST_MUTATIONS[mutation][-1]
+    h = proofs_ports.host_port_spec(host_duts[design], mutation=mutation)
     depth = 12 if design != "famnn_nav" else bmc_depth(host_duts[design])
     (r,) = formal.prove(h, name=f"host_{mutation}", workdir=tmp_path, mode="bmc", depth=depth, props=[prop])
     assert_fails_with_trace(r)
@@ -370,7 +370,7 @@ def test_host_mutation_breaks_its_contract(tmp_path, host_duts, design, mutation
 
 def test_host_port_spec_refuses_an_unknown_mutation(host_duts):
     with pytest.raises(ValueError) as e:
-        proofs.host_port_spec(host_duts["classifier"], mutation="nope")
+        proofs_ports.host_port_spec(host_duts["classifier"], mutation="nope")
     assert str(e.value) == (
         "host_port_spec mutation must be None or one of ('accept_in_reset', 'read_over_held_word', 'rdata_drop', "
         "'learner_accept_in_reset', 'second_read'), not 'nope'"
@@ -379,7 +379,7 @@ def test_host_port_spec_refuses_an_unknown_mutation(host_duts):
 
 def test_a_host_mutation_of_another_design_is_an_error(host_duts):
     with pytest.raises(TypeError) as e:
-        proofs.host_port_spec(host_duts["learner"], mutation="second_read")
+        proofs_ports.host_port_spec(host_duts["learner"], mutation="second_read")
     assert str(e.value) == (
         "host_port_spec mutation 'second_read' edits FamnnNav._host, which SFAMLearner does not hold"
     )
@@ -398,7 +398,7 @@ def test_learner_command_and_result_streams_keep_the_contracts(tmp_path, host_du
 
 
 def test_learner_without_its_reset_gate_takes_a_command_in_reset(tmp_path, host_duts):
-    h = proofs.stream_contract_spec(lambda: proofs.host_mutant(host_duts["learner"](), "learner_accept_in_reset"))
+    h = proofs.stream_contract_spec(lambda: proofs_ports.host_mutant(host_duts["learner"](), "learner_accept_in_reset"))
     (r,) = formal.prove(h, name="learner_ungated", workdir=tmp_path, mode="bmc", depth=8, props=["no_accept_in_reset"])
     assert_fails_with_trace(r)
 
@@ -418,31 +418,31 @@ def lite_axi(fixed):
 def test_famnn_axi_lite_channels_keep_their_contracts(tmp_path, lite_axi):
     """No transfer on any channel in reset; B and R held and stable until taken (with the read
     stages' lemma), every input port free."""
-    props = list(proofs.LITE_INDUCTIVE)
-    res = formal.prove(proofs.axi_lite_spec(lite_axi), name="lite", workdir=tmp_path, mode="prove", depth=3,
+    props = list(proofs_ports.LITE_INDUCTIVE)
+    res = formal.prove(proofs_ports.axi_lite_spec(lite_axi), name="lite", workdir=tmp_path, mode="prove", depth=3,
                        props=props)  # fmt: skip
     assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
 
 
 @pytest.mark.slow
 def test_famnn_axi_lite_answers_only_what_was_asked(tmp_path, lite_axi):
-    (r,) = formal.prove(proofs.axi_lite_spec(lite_axi), name="lite_bmc", workdir=tmp_path, mode="bmc", depth=12,
+    (r,) = formal.prove(proofs_ports.axi_lite_spec(lite_axi), name="lite_bmc", workdir=tmp_path, mode="bmc", depth=12,
                         props=["lite_no_response_unasked"])  # fmt: skip
     assert r.status == "PASS", r
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mutation", proofs.LITE_MUTATIONS)
+@pytest.mark.parametrize("mutation", proofs_ports.LITE_MUTATIONS)
 def test_famnn_axi_lite_mutation_breaks_its_contract(tmp_path, lite_axi, mutation):
-    prop = proofs.LITE_MUTATIONS[mutation][-1]
-    h = proofs.axi_lite_spec(lite_axi, mutation=mutation)
+    prop = proofs_ports.LITE_MUTATIONS[mutation][-1]
+    h = proofs_ports.axi_lite_spec(lite_axi, mutation=mutation)
     (r,) = formal.prove(h, name=f"lite_{mutation}", workdir=tmp_path, mode="bmc", depth=12, props=[prop])
     assert_fails_with_trace(r)
 
 
 def test_axi_lite_spec_refuses_an_unknown_mutation(lite_axi):
     with pytest.raises(ValueError) as e:
-        proofs.axi_lite_spec(lite_axi, mutation="nope")
+        proofs_ports.axi_lite_spec(lite_axi, mutation="nope")
     assert str(e.value) == (
         "axi_lite_spec mutation must be None or one of ('bvalid_drop', 'read_over_held_data', 'lite_ungated', "
         "'lite_port_gate_only'), not 'nope'"

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from famnn.hw import proofs, proofs_flow, proofs_learner
+from famnn.hw import proofs, proofs_flow, proofs_learner, proofs_ports
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.sim import cli
 from famnn.sim.studies import formal as study
@@ -66,10 +66,10 @@ def test_quick_set_covers_every_kind_and_every_mutation():
         *proofs.STREAM_MUTATION_TARGETS,
         *proofs_learner.LEARNER_PROPERTIES,
         "conserved",
-        *proofs.HOST_INDUCTIVE,
+        *proofs_ports.HOST_INDUCTIVE,
     }
     host = {mu for c in items if c.group == "host" for mu in c.mutations}
-    assert host == set(proofs.HOST_MUTATIONS) - {"second_read"}  # famnn_nav's runs in the full set
+    assert host == set(proofs_ports.HOST_MUTATIONS) - {"second_read"}  # famnn_nav's runs in the full set
     conservation = [c for c in items if c.props == proofs_flow.FLOW_PROPERTIES]
     assert [(c.name, c.mode, bool(c.mutations)) for c in conservation] == [
         ("classifier", "prove", True),
@@ -112,7 +112,7 @@ def test_full_set_proves_famnn_navs_host_port(model):
     fixed = model.fixed["quantised"]
     host = [c for c in study.checks(full=True, fixed=fixed) if c.name == "famnn_nav_host"]
     assert [(c.mode, c.depth, c.props) for c in host] == [
-        ("prove", 3, proofs.HOST_NAV_INDUCTIVE),
+        ("prove", 3, proofs_ports.HOST_NAV_INDUCTIVE),
         ("bmc", 30, ("one_read_outstanding",)),
     ]
     assert host[1].mutations == {"second_read": "one_read_outstanding"}
@@ -122,7 +122,7 @@ def test_full_set_proves_famnn_axis_lite_channels(model):
     fixed = model.fixed["quantised"]
     lite = [c for c in study.checks(full=True, fixed=fixed) if c.name == "famnn_axi_lite"]
     assert [(c.mode, c.depth, c.props) for c in lite] == [
-        ("prove", 3, proofs.LITE_INDUCTIVE),
+        ("prove", 3, proofs_ports.LITE_INDUCTIVE),
         ("bmc", 12, ("lite_no_response_unasked",)),
     ]
-    assert lite[0].mutations == {mu: p for mu, (*_, p) in proofs.LITE_MUTATIONS.items()}
+    assert lite[0].mutations == {mu: p for mu, (*_, p) in proofs_ports.LITE_MUTATIONS.items()}
