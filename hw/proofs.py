@@ -59,6 +59,28 @@ class Harness(wiring.Component):
         return m
 
 
+HOST_STREAMS = (("i", "wr", "rd"), ("o", "rdata"))  # a design with a host port: streams in, streams out
+
+
+def free_stream_inputs(dut, streams=HOST_STREAMS) -> dict:
+    """The :class:`Harness` inputs that drive ``dut``'s streams freely: ``<s>_valid`` and
+    ``<s>_payload`` of each input stream, ``<s>_ready`` of each output stream (see :func:`drive_streams`)."""
+    ins, outs = streams
+    inputs = {}
+    for s in ins:
+        inputs |= {f"{s}_valid": 1, f"{s}_payload": unsigned(len(getattr(dut, s).payload.as_value()))}
+    return inputs | {f"{s}_ready": 1 for s in outs}
+
+
+def drive_streams(m, h, dut, streams=HOST_STREAMS) -> None:
+    """Drive ``dut``'s streams from the harness ``h``'s inputs of :func:`free_stream_inputs`."""
+    ins, outs = streams
+    for s in ins:
+        port = getattr(dut, s)
+        m.d.comb += [port.valid.eq(getattr(h, f"{s}_valid")), port.payload.eq(getattr(h, f"{s}_payload"))]
+    m.d.comb += [getattr(dut, s).ready.eq(getattr(h, f"{s}_ready")) for s in outs]
+
+
 def _check_mutation(mutation, allowed, owner):
     if mutation is not None and mutation not in allowed:
         raise ValueError(f"{owner} mutation must be None or one of {tuple(allowed)}, not {mutation!r}")

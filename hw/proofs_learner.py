@@ -40,7 +40,15 @@ from amaranth.asserts import AnyConst
 from amaranth.hdl import Assert, Assume
 
 from famnn.hw.learner import Outcome, SFAMLearner
-from famnn.hw.proofs import Harness, MutationAnchorError, _check_mutation, edit_source, mutant_class
+from famnn.hw.proofs import (
+    Harness,
+    MutationAnchorError,
+    _check_mutation,
+    drive_streams,
+    edit_source,
+    free_stream_inputs,
+    mutant_class,
+)
 
 LEARNER_PROPERTIES = (
     "weight_never_increases",
@@ -128,29 +136,11 @@ def learner_spec(*, mutation: str | None = None, **learner_kw) -> Harness:
     # observation: the word and the label of one category, any one (a free constant)
     w_port = dut.wmem.read_port(domain="comb")
     l_port = dut.lmem.read_port(domain="comb")
-    inputs = {
-        "i_valid": 1,
-        "i_payload": dut.i.payload.shape(),
-        "o_ready": 1,
-        "wr_valid": 1,
-        "wr_payload": dut.wr.payload.shape(),
-        "rd_valid": 1,
-        "rd_payload": dut.rd.payload.shape(),
-        "rdata_ready": 1,
-    }
+    inputs = free_stream_inputs(dut)
 
     def build(m, h):
         m.submodules.dut = dut
-        m.d.comb += [
-            dut.i.valid.eq(h.i_valid),
-            dut.i.payload.eq(h.i_payload),
-            dut.o.ready.eq(h.o_ready),
-            dut.wr.valid.eq(h.wr_valid),
-            dut.wr.payload.eq(h.wr_payload),
-            dut.rd.valid.eq(h.rd_valid),
-            dut.rd.payload.eq(h.rd_payload),
-            dut.rdata.ready.eq(h.rdata_ready),
-        ]
+        drive_streams(m, h, dut)
         # ``j``: any lane of the memories, the unused ones of the last word included
         j = Signal(range(B * P), name="tracked")
         m.d.comb += [j.eq(AnyConst(j.shape())), Assume(j < B * P)]

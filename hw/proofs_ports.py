@@ -15,7 +15,7 @@ proved with the properties.
 
 from __future__ import annotations
 
-from amaranth import Cat, ClockSignal, ResetSignal, Signal, unsigned
+from amaranth import Cat, ClockSignal, ResetSignal, Signal
 from amaranth.hdl import Assert, Fragment
 
 from famnn.hw import axi as hw_axi
@@ -23,7 +23,7 @@ from famnn.hw import proofs_flow as flow
 from famnn.hw import top as hw_top
 from famnn.hw.axil import AxiLiteRegisters
 from famnn.hw.learner import SFAMLearner
-from famnn.hw.proofs import Harness, _check_mutation, _mutated, mutant_class
+from famnn.hw.proofs import Harness, _check_mutation, _mutated, drive_streams, free_stream_inputs, mutant_class
 from famnn.hw.sfam import FAMNNClassifier
 
 # -- 1. the host port of the memories (issue 13) -----------------------------------------------------
@@ -146,31 +146,13 @@ def host_port_spec(make_dut, *, count_width: int = 4, mutation: str | None = Non
     design, lemma = dut, None
     if isinstance(dut, hw_top.FamnnNav):
         design, lemma = _nav_host_lemma(dut)
-    inputs = {
-        "i_valid": 1,
-        "i_payload": unsigned(len(dut.i.payload.as_value())),
-        "o_ready": 1,
-        "wr_valid": 1,
-        "wr_payload": unsigned(len(dut.wr.payload.as_value())),
-        "rd_valid": 1,
-        "rd_payload": unsigned(len(dut.rd.payload.as_value())),
-        "rdata_ready": 1,
-    }
+    inputs = free_stream_inputs(dut)
 
     def build(m, h):
         m.submodules.dut = design
         if lemma is not None:  # proved too (an assert, not an assumption): the induction needs it
             m.d.comb += Assert(lemma, "host_read_accounted")
-        m.d.comb += [
-            dut.i.valid.eq(h.i_valid),
-            dut.i.payload.eq(h.i_payload),
-            dut.o.ready.eq(h.o_ready),
-            dut.wr.valid.eq(h.wr_valid),
-            dut.wr.payload.eq(h.wr_payload),
-            dut.rd.valid.eq(h.rd_valid),
-            dut.rd.payload.eq(h.rd_payload),
-            dut.rdata.ready.eq(h.rdata_ready),
-        ]
+        drive_streams(m, h, dut)
         rst = ResetSignal()
         was_stalled = Signal(name="rdata_was_stalled")
         was_word = Signal.like(dut.rdata.payload, name="rdata_was_word")
