@@ -53,7 +53,7 @@ bench: $(STAMP)
 # Writes formal_report.json and .md.
 formal: $(STAMP)
 	test -f $(DEMO)/model/model.json || $(BIN)/famnn train --out $(DEMO)/model
-	$(BIN)/famnn formal --model $(DEMO)/model --out $(DEMO)/formal --full
+	$(BIN)/famnn formal --model $(DEMO)/model --out $(DEMO)/formal --full --jobs 2
 
 # The layers of docs/architecture.md: lint-imports checks the contract in pyproject.toml.
 test: $(STAMP)

@@ -1144,13 +1144,24 @@ def bench_cmd(model_dir: Path, out: Path, repeats: int, quick: bool, cluster):
 @click.option("--solver", default="boolector", show_default=True, type=click.Choice(["boolector", "z3"]))
 @click.option("--timeout", default=600, show_default=True, type=click.IntRange(min=1), help="Seconds per slow proof.")
 @click.option("--no-mutations", is_flag=True, help="Skip the mutation runs (each proof's check that it can fail).")
-def formal_cmd(out: Path, model_dir: Path | None, full: bool, solver: str, timeout: int, no_mutations: bool):
+@click.option(
+    "--jobs",
+    default=1,
+    show_default=True,
+    type=click.IntRange(min=1),
+    help="Proofs run at once (one yowasp-sby process each; --timeout is wall time, so keep it <= the free cores).",
+)
+def formal_cmd(out: Path, model_dir: Path | None, full: bool, solver: str, timeout: int, no_mutations: bool, jobs: int):
     """Prove the hardware's properties with yowasp-sby; write formal_report.json and formal_report.md."""
     from famnn.sim.studies.formal import checks, formal_table, run_checks, write_formal  # see the note at the top
 
     fixed = None if model_dir is None else TrainedModel.load(model_dir).fixed["quantised"]
     report = run_checks(
-        checks(full=full, fixed=fixed, timeout=timeout), out=out, solver=solver, mutations=not no_mutations
+        checks(full=full, fixed=fixed, timeout=timeout),
+        out=out,
+        solver=solver,
+        mutations=not no_mutations,
+        jobs=jobs,
     )
     write_formal(report, out)
     click.echo(formal_table(report))

@@ -16,9 +16,12 @@ import dataclasses
 import functools
 import json
 import math
+import threading
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
+from amaranth.back import rtlil
 from amaranth.lib import wiring
 from tqdm import tqdm
 
@@ -525,30 +528,54 @@ def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason:
     }
 
 
+def _job_name(check: Check, mu: str | None) -> str:
+    """The file name of a run's work files (``work/<name>*``)."""
+    key = f"{check.group}_{check.name}_{check.config}_{'_'.join(check.props or ())}"
+    key = key.replace(" ", "_").replace("=", "")
+    key = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in key)
+    return key + (f"__{mu}" if mu else "")
+
+
 def run_checks(
-    items: list[Check], *, out, solver: str = "boolector", mutations: bool = True, progress: bool = True
+    items: list[Check],
+    *,
+    out,
+    solver: str = "boolector",
+    mutations: bool = True,
+    progress: bool = True,
+    jobs: int = 1,
 ) -> dict:
     """Prove every property of every check, then each mutation (only its target property).
 
     Returns ``{"rows": [...], "summary": {...}}``; a row is one property of one run, with the
     status it is expected to have (``PASS``; ``FAIL`` for a known failing property and for the
-    target of a mutation) and ``ok`` when it has it.
+    target of a mutation) and ``ok`` when it has it. ``jobs`` runs that many yowasp-sby proofs at
+    once (threads: each proof is a subprocess; elaboration and RTLIL conversion hold a lock); the
+    rows keep the order of the runs whatever the order they finish in.
     """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"run_checks jobs must be a positive integer, not {jobs!r}")
     out = Path(out)
     work = out / "work"
-    rows = []
-    jobs = [(c, None) for c in items] + ([(c, mu) for c in items for mu in c.mutations] if mutations else [])
-    for check, mu in tqdm(jobs, desc="formal", unit="proof", disable=not progress):
-        key = f"{check.group}_{check.name}_{check.config}_{'_'.join(check.props or ())}"
-        key = key.replace(" ", "_").replace("=", "")
-        key = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in key)
-        job = key + (f"__{mu}" if mu else "")
+    runs = [(c, None) for c in items] + ([(c, mu) for c in items for mu in c.mutations] if mutations else [])
+    build_lock = threading.Lock()
+
+    names = [_job_name(check, mu) for check, mu in runs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"run_checks: two runs would share the work files of {twice}; give them different configs")
+
+    def one(i: int) -> list[dict]:
+        (check, mu), job = runs[i], names[i]
         props = [check.mutations[mu]] if mu else check.props
         mode, depth = check.mode, check.depth
         if mu:
             mode, depth = check.mutation_mode or mode, check.mutation_depth or depth
+        with build_lock:
+            il = rtlil.convert(check.build(mu))
         results = formal.prove(
-            check.build(mu),
+            None,
+            il=il,
             name=job,
             workdir=work,
             mode=mode,
@@ -557,6 +584,7 @@ def run_checks(
             timeout=check.timeout,
             props=props,
         )
+        rows = []
         for r in results:
             if mu:
                 expected, reason = "FAIL", f"mutation {mu} must break {r.prop}"
@@ -567,6 +595,26 @@ def run_checks(
             else:
                 expected, reason = "PASS", None
             rows.append(_row(check, mu, r, expected, reason, out))
+        return rows
+
+    if runs:  # the shims and the yowasp tools' first-call banner, once before the threads start
+        work.mkdir(parents=True, exist_ok=True)
+        formal.warm_up(str(work.resolve() / "bin"))
+    done: list[list[dict] | None] = [None] * len(runs)
+    with (
+        ThreadPoolExecutor(max_workers=jobs) as pool,
+        tqdm(total=len(runs), desc="formal", unit="proof", disable=not progress) as bar,
+    ):
+        futures = {pool.submit(one, i): i for i in range(len(runs))}
+        try:
+            for fut in as_completed(futures):
+                done[futures[fut]] = fut.result()
+                bar.update()
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+    rows = [row for part in done for row in part]
     summary = {
         "properties": sum(1 for r in rows if r["mutation"] is None),
         "proved": sum(1 for r in rows if r["mutation"] is None and r["status"] == "PASS"),

@@ -14,12 +14,12 @@ from famnn.sim.studies import formal as study
 SPEC = FixedSpec(n=4, m=2)
 
 
-def vigilance_check(*, broken=False, known_failing=None):
+def vigilance_check(*, broken=False, known_failing=None, config="n=4 M=2 rho=0.5"):
     """A cheap check: the vigilance test against its reference, or (``broken``) its off-by-one mutant."""
     return study.Check(
         "vigilance",
         "reference",
-        "n=4 M=2 rho=0.5",
+        config,
         lambda mu: proofs.vigilance_spec(SPEC, rho=0.5, mutation="off_by_one" if broken else mu),
         "bmc",
         1,
@@ -126,3 +126,32 @@ def test_full_set_proves_famnn_axis_lite_channels(model):
         ("bmc", 12, ("lite_no_response_unasked",)),
     ]
     assert lite[0].mutations == {mu: p for mu, (*_, p) in proofs_ports.LITE_MUTATIONS.items()}
+
+
+def test_jobs_run_proofs_at_once_and_keep_the_order_of_the_runs(tmp_path):
+    broken = vigilance_check(broken=True, known_failing={"vigilance": "a reason"}, config="broken")
+    rep = study.run_checks([broken, vigilance_check()], out=tmp_path, progress=False, jobs=2)
+    runs = [(r["config"], r["mutation"], r["status"]) for r in rep["rows"]]
+    assert runs == [
+        ("broken", None, "FAIL"),
+        ("n=4 M=2 rho=0.5", None, "PASS"),
+        ("n=4 M=2 rho=0.5", "off_by_one", "FAIL"),
+    ]
+    assert rep["summary"]["unexpected"] == 0
+
+
+def test_two_runs_may_not_share_their_work_files(tmp_path):
+    with pytest.raises(ValueError, match=r"two runs would share the work files of \['reference_vigilance_n4_M2"):
+        study.run_checks([vigilance_check(), vigilance_check()], out=tmp_path, progress=False)
+
+
+def test_every_run_of_the_full_set_has_its_own_work_files(model):
+    items = study.checks(full=True, fixed=model.fixed["quantised"])
+    names = [study._job_name(c, mu) for c in items for mu in (None, *c.mutations)]
+    assert len(names) == len(set(names)) > 90
+
+
+@pytest.mark.parametrize("jobs", [0, True, 1.5])
+def test_jobs_must_be_a_positive_integer(tmp_path, jobs):
+    with pytest.raises(ValueError, match=r"run_checks jobs must be a positive integer, not "):
+        study.run_checks([vigilance_check()], out=tmp_path, progress=False, jobs=jobs)
