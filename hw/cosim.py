@@ -79,9 +79,10 @@ def has_header(name: str) -> bool:
     return r.returncode == 0
 
 
-def build_dir_for(root: Path, *, sim: str, top: str, parallel, n: int, waves: str | None = None) -> Path:
-    tag = f"{sim}-{top}-P{parallel}-n{n}" + (f"-{waves}" if waves else "")
-    return Path(root) / tag
+def build_dir_for(root: Path, *, sim: str, top: str, parallel, n: int, waves: str | None = None, capacity=None) -> Path:
+    """``capacity``: ``(C1, C2)`` of a design not built at the default 16, 64 (named in the folder), or None."""
+    tag = f"{sim}-{top}-P{parallel}-n{n}" + (f"-C{capacity[0]}-{capacity[1]}" if capacity else "")
+    return Path(root) / (tag + (f"-{waves}" if waves else ""))
 
 
 def hil_wrapper(desc: dict) -> str:

@@ -97,8 +97,9 @@ class HilSession:
     def learner(self, *, capacity=None):
         """The learner of a run that learns on this session (``famnn run --backend hdl --learn``)."""
         raise ValueError(
-            f"the hdl backend learns on --hdl-sim amaranth only (its famnn_nav's memories are written "
-            f"through the host port as the hardware learner learns), not on {self.simulator}"
+            f"the hdl backend learns on --hdl-sim amaranth, verilator or icarus (their famnn_nav's memories are "
+            f"written through the host port as the hardware learner learns), not on {self.simulator}: "
+            f"its harness has no host-write path"
         )
 
     def stats(self) -> dict:
@@ -241,11 +242,16 @@ class AmaranthHil(HilSession):
 
 
 class CocotbHil(HilSession):
-    """famnn_nav's Verilog under cocotb, in a simulator process that serves decisions.
+    """famnn_nav's Verilog under cocotb, in a simulator process that serves decisions and host writes.
 
     ``waves``: "vcd" or "fst" (Verilator), "fst" (Icarus); ``wave_path``: where to copy the dump when
     the session closes. ``root``: the folder of build folders (one per parametrisation).
+    ``capacity``: ``(C1, C2)`` of famnn_nav's memories (None: 16, 64); a learning run's learner must
+    have the same (:meth:`learner`). ``learner_root``: the build folders of the learner's Verilog
+    (default ``root``).
     """
+
+    can_learn = True
 
     def __init__(
         self,
@@ -257,6 +263,8 @@ class CocotbHil(HilSession):
         waves=None,
         wave_path=None,
         startup_timeout_s: float = 900.0,
+        capacity=None,
+        learner_root=None,
     ):
         super().__init__(fixed, parallel)
         if simulator not in cosim.SIMULATORS:
@@ -265,10 +273,18 @@ class CocotbHil(HilSession):
             raise ValueError("cocotb's Icarus flow writes FST waveforms: use --fst")
         self.simulator = simulator
         self.waves, self.wave_path = waves, Path(wave_path) if wave_path else None
+        self.capacity = capacity_pair(fixed, capacity)
+        self.learner_root = Path(learner_root or root)
         d = cosim.build_dir_for(
-            Path(root), sim=simulator, top=cosim.HIL_TOP, parallel=parallel, n=fixed.spec.n, waves=waves
+            Path(root),
+            sim=simulator,
+            top=cosim.HIL_TOP,
+            parallel=parallel,
+            n=fixed.spec.n,
+            waves=waves,
+            capacity=None if self.capacity == capacity_pair(fixed, None) else self.capacity,
         )
-        cosim.prepare(fixed, d, parallel=parallel, hil=True)
+        cosim.prepare(fixed, d, parallel=parallel, hil=True, capacity=self.capacity)
         self.build_dir = (d / "sim_build").resolve()
         t = time.perf_counter()
         self._runner = cosim.build(
@@ -314,15 +330,37 @@ class CocotbHil(HilSession):
     def _failure(self, what: str) -> str:
         return cosim.server_failure(self.build_dir / "hil_server.log", self._result.get("error", ""), what)
 
-    def _decide(self, XT, XO, state, step, vehicle):
+    def _call(self, *msg):
         try:
-            self._conn.send(("decide", XT.tolist(), XO.tolist(), state, step, vehicle))
-            kind, rows, state, cycles = self._conn.recv()
+            self._conn.send(msg)
+            kind, *answer = self._conn.recv()
         except (EOFError, OSError):
             raise RuntimeError(self._failure("the simulator process stopped")) from None
         if kind != "ok":
-            raise RuntimeError(f"the HIL server answered {kind}: {rows}")
+            raise RuntimeError(f"the HIL server answered {kind}: {answer[0]}")
+        return answer
+
+    def _decide(self, XT, XO, state, step, vehicle):
+        rows, state, cycles = self._call("decide", XT.tolist(), XO.tolist(), state, step, vehicle)
         return np.array(rows, dtype=np.int64).reshape(len(XT), len(self.codec.columns)), state, cycles
+
+    def host_write(self, words) -> int:
+        """Write ``(net, target, addr, data)`` words through famnn_nav's host port; the cycles it took."""
+        words = [(int(n), int(Target(t).value), int(a), int(d)) for n, t, a, d in words]
+        return self._call("write", words)[0]
+
+    def learner(self, *, capacity=None) -> NavLearner:
+        """A :class:`NavLearner` on this session's simulator (the learner's Verilog, built under
+        ``learner_root``) that writes what it learns into this session's famnn_nav.
+
+        famnn_nav is built when the session opens, so ``capacity`` must be the session's."""
+        want = capacity_pair(self.fixed, capacity)
+        if want != self.capacity:
+            raise ValueError(
+                f"the {self.simulator} session's famnn_nav holds capacity {self.capacity}, its learner asks for "
+                f"{want}: open the session with capacity={want}"
+            )
+        return NavLearner(self, capacity=capacity, simulator=self.simulator, root=self.learner_root)
 
     def close(self):
         if getattr(self, "_conn", None) is not None:
@@ -430,12 +468,19 @@ class HdlBatchController:
         return fixed_decision(self.session.codec.decision(rows), spec, xt_q=xt_q, xo_q=xo_q, cycles=cycles)
 
 
+def capacity_pair(fixed, capacity) -> tuple[int, int]:
+    """``capacity`` (None, a pair or a dict, as :func:`famnn.model.memory.layouts` takes it) as ``(C1, C2)``."""
+    lay = layouts(fixed.spec, capacity=capacity)
+    return tuple(lay[f"{c}.w"].depth for c in CLASSIFIERS)
+
+
 class NavLearner(HardwareLearner):
-    """The hardware learner of a run that learns on an :class:`AmaranthHil` session.
+    """The hardware learner of a run that learns on a session with a host port (Amaranth or cocotb).
 
     A :class:`~famnn.hw.learning.HardwareLearner` (one simulated SFAMLearner per classifier, booted
-    with the session's model) that, after each sample it learns, writes the category that learnt
-    it into the session's famnn_nav through its host port: the word (weights and norm, as the
+    with the session's model, on ``simulator``: the session's own) that, after each sample it learns,
+    writes the category that learnt it into the session's famnn_nav through its host port
+    (``session.host_write``): the word (weights and norm, as the
     learner stored it and the read-back checked), the label and the committed count. So the
     decisions of the session's controllers are those of the learnt model from the next decision
     on, as the fixed backend's are of :class:`~famnn.model.learning.FixedLearner`'s.
@@ -443,8 +488,8 @@ class NavLearner(HardwareLearner):
     (:class:`~famnn.hw.top.FamnnNav`, "Host accesses"), which it is between two decisions.
     """
 
-    def __init__(self, session: AmaranthHil, *, capacity=None):
-        super().__init__(session.fixed, capacity=capacity, simulator="amaranth")
+    def __init__(self, session: HilSession, *, capacity=None, simulator: str = "amaranth", root="build/hil"):
+        super().__init__(session.fixed, capacity=capacity, simulator=simulator, root=root)
         self.session = session
         self._layouts = layouts(session.fixed.spec, capacity=self.capacity)
         self.host_writes = 0
@@ -473,8 +518,13 @@ class NavLearner(HardwareLearner):
 SESSIONS = {"amaranth": AmaranthHil, "verilator": CocotbHil, "icarus": CocotbHil, "native": NativeHil}
 
 
-def open_session(fixed, *, simulator="amaranth", parallel="all", vcd=None, fst=None, root="build/hil") -> HilSession:
-    """A session on ``simulator`` with optional waveforms (``vcd`` / ``fst``: output paths)."""
+def open_session(
+    fixed, *, simulator="amaranth", parallel="all", vcd=None, fst=None, root="build/hil", capacity=None
+) -> HilSession:
+    """A session on ``simulator`` with optional waveforms (``vcd`` / ``fst``: output paths).
+
+    ``capacity``: famnn_nav's memories, ``(C1, C2)`` (None: 16, 64); a learning run's learner must have
+    the same. The native harness builds the default capacity only."""
     if simulator not in SIMULATORS:
         raise ValueError(f"HDL simulator must be one of {', '.join(SIMULATORS)}, not {simulator!r}")
     if vcd and fst:
@@ -486,9 +536,17 @@ def open_session(fixed, *, simulator="amaranth", parallel="all", vcd=None, fst=N
     if simulator == "amaranth":
         if fst:
             raise ValueError("the Amaranth simulator writes VCD only: use --vcd, or --hdl-sim verilator for FST")
-        return AmaranthHil(fixed, parallel=parallel, vcd=vcd)
+        return AmaranthHil(fixed, parallel=parallel, vcd=vcd, capacity=capacity)
     waves = "vcd" if vcd else "fst" if fst else None
-    return CocotbHil(fixed, parallel=parallel, simulator=simulator, root=root, waves=waves, wave_path=vcd or fst)
+    return CocotbHil(
+        fixed,
+        parallel=parallel,
+        simulator=simulator,
+        root=root,
+        waves=waves,
+        wave_path=vcd or fst,
+        capacity=capacity,
+    )
 
 
 class HdlController:

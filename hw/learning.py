@@ -616,14 +616,22 @@ class HardwareLearner:
                     f"below the {net.n_categories} categories the model holds"
                 )
             net.capacity, net.n_classes = self.capacity[c], N_CLASSES[c]
+        configs = {
+            c: LearnerConfig.for_net(
+                getattr(self.fixed, c), capacity=self.capacity[c], n_classes=N_CLASSES[c], parallel=parallel
+            )
+            for c in CLASSIFIERS
+        }
+        # Both learners open (and build) at once: under cocotb, two simulator processes start side by side.
+        with ThreadPoolExecutor(len(configs)) as pool:
+            futures = {c: pool.submit(open_learner, cfg, simulator=simulator, root=root) for c, cfg in configs.items()}
         try:
-            for c in CLASSIFIERS:
-                net = getattr(self.fixed, c)
-                config = LearnerConfig.for_net(
-                    net, capacity=self.capacity[c], n_classes=N_CLASSES[c], parallel=parallel
-                )
-                self.sessions[c] = open_learner(config, simulator=simulator, root=root)
-                self.sessions[c].load(net)
+            for c, fut in futures.items():  # every session that opened is closed, even when another failed
+                if fut.exception() is None:
+                    self.sessions[c] = fut.result()
+            for c, fut in futures.items():
+                fut.result()
+                self.sessions[c].load(getattr(self.fixed, c))
         except BaseException:
             self.close()
             raise

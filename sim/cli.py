@@ -393,8 +393,9 @@ class HdlOptions:
 
         return SESSIONS[self.simulator].can_learn
 
-    def session(self, backend: str, model, *, bits, source: str):
-        """The hardware session of the hdl backend (a null context for the other backends)."""
+    def session(self, backend: str, model, *, bits, source: str, capacity=None):
+        """The hardware session of the hdl backend (a null context for the other backends); ``capacity``:
+        famnn_nav's memories (a learning run's ``--capacity``)."""
         if backend != "hdl":
             return nullcontext()
         from famnn.hw.hil import open_session  # see the note at the top
@@ -402,7 +403,13 @@ class HdlOptions:
         fixed = training.fixed_model_for(model, spec=_spec(bits), source=source)
         with user_errors(usage=ValueError, failure=RuntimeError):  # refused options; a simulator that is missing
             return open_session(
-                fixed, simulator=self.simulator, parallel=self.parallel, vcd=self.vcd, fst=self.fst, root=self.build
+                fixed,
+                simulator=self.simulator,
+                parallel=self.parallel,
+                vcd=self.vcd,
+                fst=self.fst,
+                root=self.build,
+                capacity=capacity,
             )
 
 
@@ -629,7 +636,8 @@ def run(scenario: str, model_dir: Path, out: Path, seed: int, backend: str, nois
             learn.check(backend, hdl_can_learn=backend == "hdl" and hdl.can_learn())
     model = TrainedModel.load(model_dir)
     sc = SC.load(scenario, base=model.world_params())
-    with hdl.session(backend, model, bits=bits, source=source) as session:
+    capacity = learn.capacity if learn is not None else None
+    with hdl.session(backend, model, bits=bits, source=source, capacity=capacity) as session:
         kw = dict(noise=noise, spec=_spec(bits), fixed_source=source, hdl=session)
         if learn is None:
             ctrls, learning = make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, **kw), None

@@ -2,6 +2,8 @@
 
 Protocol (pickled tuples over ``multiprocessing.connection``):
 ``("decide", xt_rows, xo_rows, lfsr_state, step, vehicle)`` -> ``("ok", rows, lfsr_state, cycles)``;
+``("write", words)`` -> ``("ok", cycles, None, None)``: host writes through famnn_nav's ``wr`` port, each word a
+``(net, target, addr, data)`` tuple, ``cycles`` from the cycle the first is offered to the one the last is taken;
 ``("close",)`` -> ``("closed",)``, and the test ends. An exception is answered with
 ``("error", text, None, None)`` and fails the test.
 """
@@ -14,11 +16,22 @@ from multiprocessing.connection import Listener
 
 import cocotb
 import numpy as np
+from cocotb.triggers import FallingEdge
 
 from famnn.hw.cocotb_tests.common import load_desc
-from famnn.hw.tb import FamnnNavTB
+from famnn.hw.tb import FamnnNavTB, sim_cycle
 
 AUTHKEY = b"famnn-hil"
+
+
+async def host_write(tb: FamnnNavTB, words) -> int:
+    """Write ``(net, target, addr, data)`` words through ``wr``; the cycles, counted as AmaranthHil counts them
+    (one per word when ``wr.ready`` is high, more while famnn_nav is busy)."""
+    await FallingEdge(tb.dut.clk)
+    start = sim_cycle()  # the driver offers the first word at the next falling edge, in cycle start + 1
+    tb.wdriver.accepted_at = []
+    await tb.write([{"net": n, "target": t, "addr": a, "data": d} for n, t, a, d in words])
+    return tb.wdriver.accepted_at[-1] - start if words else 0
 
 
 @cocotb.test()
@@ -35,6 +48,9 @@ async def serve(dut):
                     conn.send(("closed",))
                     return
                 try:
+                    if msg[0] == "write":
+                        conn.send(("ok", await host_write(tb, msg[1]), None, None))
+                        continue
                     _, xt, xo, state, step, vehicle = msg
                     dut.world_step.value = step
                     dut.vehicle.value = vehicle

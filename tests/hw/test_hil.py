@@ -1,5 +1,6 @@
 """Hardware in the loop: the hdl backend's traces equal the fixed backend's, field for field."""
 
+import dataclasses
 import json
 import re
 from contextlib import nullcontext
@@ -10,13 +11,14 @@ import pytest
 from click.testing import CliRunner
 
 from famnn.hw import cosim
-from famnn.hw.hil import AmaranthHil, CocotbHil, open_session
+from famnn.hw.hil import AmaranthHil, CocotbHil, NativeHil, open_session
 from famnn.hw.reference import expected_rows
 from famnn.model.faults import flip_bits
 from famnn.sim import scenario as SC
 from famnn.sim.cli import main
 from famnn.sim.run import HDL_CANNOT_LEARN, LearnOptions, learning_run, make_controllers, run_world, trace_csv
 from famnn.sim.studies.compare import compare_scenario
+from tests.hw.test_cocotb import ROOT as COCOTB_ROOT
 
 SCENARIOS = ("static", "vehicles", "oscillating", "complex")
 
@@ -144,6 +146,31 @@ def test_cli_run_and_compare_on_the_hdl_backend(model_dir, tmp_path):
     assert "identical decisions: 100.00 %" in c.output and (tmp_path / "c" / "trace_hdl.csv").exists()
 
 
+def test_cli_run_learns_under_icarus_at_a_capacity_as_on_the_fixed_backend(model_dir, tmp_path):
+    """``--hdl-sim icarus --learn --capacity 12,40``: famnn_nav's Verilog is built at the learner's capacity
+    (its own build folder), and the trace and the learnt model equal the fixed backend's."""
+    reason = cosim.unavailable("icarus")
+    if reason:
+        pytest.fail(f"icarus is part of this machine's toolchain: {reason}")
+    cli = CliRunner()
+    build = tmp_path / "b"
+    hdl = ["--hdl-sim", "icarus", "--hdl-build", str(build)]
+    for backend, extra in (("fixed", []), ("hdl", hdl)):
+        args = ["run", "static", "--model", str(model_dir), "--out", str(tmp_path / backend), "--backend", backend]
+        r = cli.invoke(main, [*args, *extra, "--learn", "--capacity", "12,40"])
+        assert r.exit_code == 0, r.output
+    assert (tmp_path / "hdl" / "trace.csv").read_text() == (tmp_path / "fixed" / "trace.csv").read_text()
+    learnt = [json.loads((tmp_path / b / "model.json").read_text())["payload"]["fixed"] for b in ("fixed", "hdl")]
+    assert learnt[0] == learnt[1]
+    summary = json.loads((tmp_path / "hdl" / "summary.json").read_text())
+    assert summary["hdl"]["simulator"] == "icarus" and summary["learning"]["capacity"] == {"famnn1": 12, "famnn2": 40}
+    assert (build / "icarus-famnn_hil-P1-n10-C12-40").is_dir()
+    assert sorted(p.name for p in build.glob("icarus-sfam_learner-C*")) == [
+        "icarus-sfam_learner-C12-K6-theta2046-step1-P1-n10-m5-sw14",
+        "icarus-sfam_learner-C40-K30-theta1279-step1-P1-n10-m5-sw14",
+    ]
+
+
 @pytest.mark.parametrize(
     "args,message",
     [
@@ -171,11 +198,17 @@ def test_unavailable_simulator_is_a_clear_error(model_dir, tmp_path, monkeypatch
 # -- famnn run --learn on the hdl backend (issue 13, item 4) -----------------------------------------
 
 
-def learning_trace(model, fixed, name, backend, *, capacity=None, codes=None):
+def learning_trace(model, fixed, name, backend, *, capacity=None, codes=None, session=None, max_steps=None):
     """A run of ``name`` that learns on every input: (trace, learning summary, learnt model, learner,
-    and on hdl the session's decisions on ``codes`` after the run)."""
+    and on hdl the session's decisions on ``codes`` after the run). ``session``: the hdl backend's
+    (default an AmaranthHil at P = 4); ``max_steps``: a shorter run."""
     sc = SC.load(name, base=model.world_params())
-    session = AmaranthHil(fixed, parallel=4) if backend == "hdl" else nullcontext()
+    if max_steps is not None:
+        sc = dataclasses.replace(sc, params=dataclasses.replace(sc.params, max_steps=max_steps))
+    if backend != "hdl":
+        session = nullcontext()
+    elif session is None:
+        session = AmaranthHil(fixed, parallel=4)
     with session as s:
         options = LearnOptions(capacity=capacity)
         ctrls, learning = learning_run(model, n=sc.n_vehicles, seed=0, backend=backend, options=options, hdl=s)
@@ -207,6 +240,55 @@ def test_a_learning_run_on_the_hdl_backend_has_the_fixed_backends_trace(model, f
     np.testing.assert_array_equal(after, expected_rows(learnt, XT, XO, 0xACE1))
 
 
+@pytest.mark.parametrize("sim", cosim.SIMULATORS)
+def test_a_learning_run_under_cocotb_has_the_fixed_backends_trace(model, fixed, nav_codes, sim):
+    """The same check on famnn_nav's Verilog under cocotb, with the learner's Verilog on the same simulator:
+    the learner learns each sample, the category goes into famnn_nav through the HIL server's host writes,
+    and the trace (categories included), the summary and the learnt model equal the fixed backend's.
+    A short run (40 steps) at the default capacity, whose learner builds famnn train's share."""
+    reason = cosim.unavailable(sim)
+    if reason:
+        pytest.fail(f"{sim} is part of this machine's toolchain: {reason}")
+    XT, XO = nav_codes[0][:50], nav_codes[1][:50]
+    f = learning_trace(model, fixed, "static", "fixed", max_steps=40)
+    session = CocotbHil(fixed, parallel=1, simulator=sim, root=cosim_root(), learner_root=COCOTB_ROOT)
+    h = learning_trace(model, fixed, "static", "hdl", codes=(XT, XO), session=session, max_steps=40)
+    assert h[0] == f[0]
+    assert h[1:3] == f[1:3]
+    summary, lr, after = h[1], h[3], h[4]
+    assert summary["famnn1"]["created"] + summary["famnn2"]["created"] > 0
+    assert {s.simulator for s in lr.sessions.values()} == {sim}
+    assert lr.stats()["famnn_nav_host"]["writes"] > 0
+    assert lr.stats()["famnn_nav_host"]["cycles"] >= lr.stats()["famnn_nav_host"]["writes"]
+    learnt = lr.state()
+    assert learnt.to_dict() != fixed.to_dict()
+    np.testing.assert_array_equal(after, expected_rows(learnt, XT, XO, 0xACE1))
+
+
+def test_a_cocotb_session_refuses_a_learner_of_another_capacity(fixed):
+    """famnn_nav's Verilog is built when the session opens: the learner must have its capacity (checked
+    before any learner is built)."""
+    s = CocotbHil.__new__(CocotbHil)  # no build: learner() checks before it opens anything
+    s.fixed, s.simulator, s.capacity = fixed, "verilator", (16, 64)
+    with pytest.raises(ValueError) as e:
+        s.learner(capacity=(12, 40))
+    assert str(e.value) == (
+        "the verilator session's famnn_nav holds capacity (16, 64), its learner asks for (12, 40): "
+        "open the session with capacity=(12, 40)"
+    )
+
+
+def test_the_native_session_has_no_learner(fixed):
+    s = NativeHil.__new__(NativeHil)  # no build: the refusal needs none
+    with pytest.raises(ValueError) as e:
+        s.learner()
+    assert str(e.value) == (
+        "the hdl backend learns on --hdl-sim amaranth, verilator or icarus (their famnn_nav's memories are "
+        "written through the host port as the hardware learner learns), not on native: its harness has no "
+        "host-write path"
+    )
+
+
 def test_cli_run_learns_on_the_hdl_backend_as_on_the_fixed_one(model_dir, tmp_path):
     cli = CliRunner()
     out = {}
@@ -218,5 +300,5 @@ def test_cli_run_learns_on_the_hdl_backend_as_on_the_fixed_one(model_dir, tmp_pa
     assert out["hdl"] == out["fixed"]
     learnt = [json.loads((tmp_path / b / "model.json").read_text())["payload"]["fixed"] for b in ("fixed", "hdl")]
     assert learnt[0] == learnt[1]
-    r = cli.invoke(main, [*args, "--learn", "--hdl-sim", "verilator"])
+    r = cli.invoke(main, [*args, "--learn", "--hdl-sim", "native"])
     assert r.exit_code == 2 and r.output.endswith(f"Error: {HDL_CANNOT_LEARN}\n")
