@@ -334,8 +334,8 @@ def test_bits_and_parallel_are_checked_alike_everywhere():
 def test_the_hdl_options_reach_a_command_as_one(model_dir, tmp_path, monkeypatch):
     got = {}
 
-    def session(self, backend, model, *, bits, source):
-        got.update(hdl=self, backend=backend, bits=bits, source=source)
+    def session(self, backend, model, *, bits, source, capacity=None):
+        got.update(hdl=self, backend=backend, bits=bits, source=source, capacity=capacity)
         raise click.ClickException("stop here")
 
     monkeypatch.setattr(HdlOptions, "session", session)
@@ -347,8 +347,13 @@ def test_the_hdl_options_reach_a_command_as_one(model_dir, tmp_path, monkeypatch
         "backend": "hdl",
         "bits": 8,
         "source": "quantised",
+        "capacity": None,
     }
     assert got["hdl"].waveform == tmp_path / "w.vcd"
+    # a learning run's --capacity is famnn_nav's too: its Verilog is built at the learner's capacity
+    r = CliRunner().invoke(main, ["run", "static", *args, "--hdl-sim", "icarus", "--learn", "--capacity", "12,40"])
+    assert r.exit_code == 1 and r.output == "Error: stop here\n"
+    assert got["capacity"] == (12, 40)
 
 
 def test_learn_study_writes_its_report_table_and_figure(model_dir, tmp_path):
