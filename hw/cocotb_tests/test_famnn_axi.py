@@ -538,6 +538,71 @@ async def learn_over_axi(dut):
 
 
 @cocotb.test(timeout_time=1, timeout_unit="sec")
+async def reset_in_the_middle_of_learning(dut):
+    """A core built with learn mode: a learn command to both classifiers, and aresetn pulled low three
+    cycles after its beat is taken, while the learners search. No result comes out; each classifier has
+    learnt the sample wholly or not at all (its memory words and count read back equal the model's
+    image before the sample or after it); the samples after the reset learn on top, result by result,
+    as FixedLearner does from that model."""
+    tb = AxiTB(dut)
+    await tb.reset()
+    assert tb.desc["learn"], "run reset_in_the_middle_of_learning on a famnn_axi built with learn=True"
+    fixed, spec = tb.fixed, tb.fixed.spec
+    cap = tuple(tb.desc["capacity"])
+    core = FamnnCore(CocotbTransport(tb), REGS, spec=spec)
+    await bridge(core.load)(fixed)  # the memories outlive a reset: a test before this one may have learnt
+    rng = np.random.default_rng(17)
+    before = FixedLearner(fixed, capacity=cap)
+    for k in range(6):  # a few categories more, so that the searches take several passes
+        c, label = ("famnn1", int(rng.integers(1, 7))) if k % 2 else ("famnn2", int(rng.integers(1, 31)))
+        x = rng.integers(0, spec.q_max + 1, spec.m)
+        got, want = await bridge(core.learn)(c, x, label), before.learn(c, x, label)
+        assert got == want, f"sample {k} before the reset ({c}, label {label}): got {got}, want {want}"
+    xt, xo = rng.integers(0, spec.q_max + 1, spec.m), rng.integers(0, spec.q_max + 1, spec.m)
+    lt, lo = 2, 5
+    after = FixedLearner(before.state(), capacity=cap)
+    after.learn("famnn1", xt, lt)
+    after.learn("famnn2", xo, lo)
+    await tb.write("CTRL", 2)  # CTRL.learn
+    await tb.source.send(AxiStreamFrame([tb.packing.pack_observation(xt, xo, learn=3, t_label=lt, o_label=lo)]))
+    await tb.source.wait()  # the beat is taken
+    await ClockCycles(dut.aclk, 3)
+    await tb.reset()
+    await ClockCycles(dut.aclk, 100)  # longer than any search here: an aborted result would be out by now
+    assert tb.sink.empty(), "a result came out of a learn command aborted by the reset"
+    back = await bridge(core.read_memories)()
+    ref = FixedLearner(before.state(), capacity=cap)
+    took = {}
+    for c, x, label in (("famnn1", xt, lt), ("famnn2", xo, lo)):
+        mine = {n: w for n, w in back.items() if n.startswith(c)}
+        mine["count"] = back["count"][c]
+        branches = []
+        for name, lr in (("not learnt", before), ("learnt", after)):
+            img = memory.image(lr.state(), capacity=cap)
+            want = {n: w for n, w in img.words.items() if n.startswith(c) and n in back}
+            branches.append((name, {**want, "count": img.count[c]}))
+        took[c] = next((name for name, want in branches if want == mine), None)
+        assert took[c] is not None, f"{c} after the reset is neither the model before the sample nor after it"
+        if took[c] == "learnt":
+            ref.learn(c, x, label)
+    for k in range(6):
+        c, label = ("famnn1", int(rng.integers(1, 7))) if k % 2 else ("famnn2", int(rng.integers(1, 31)))
+        x = rng.integers(0, spec.q_max + 1, spec.m)
+        got, want = await bridge(core.learn)(c, x, label), ref.learn(c, x, label)
+        assert got == want, f"sample {k} after the reset ({c}, label {label}): got {got}, want {want}"
+    img = memory.image(ref.state(), capacity=cap)
+    back = await bridge(core.read_memories)()
+    for name in img.words:
+        if name in back:
+            assert back[name] == img.words[name], f"{name} after the reset differs from FixedLearner's image"
+    assert back["count"] == img.count
+    dut._log.info(
+        f"reset mid-learning: famnn1 {took['famnn1']}, famnn2 {took['famnn2']} (wholly or not at all), "
+        f"no result; 6 samples after it as FixedLearner"
+    )
+
+
+@cocotb.test(timeout_time=1, timeout_unit="sec")
 async def parity_upset_and_scrub(dut):
     """A core built with parity (run by tests/hw/test_axi.py on that build only): an upset written
     through the window (a data bit of FAMNN1's most frequent winner's weight word flipped, its

@@ -262,3 +262,123 @@ async def vigilance_boundary(dut):
     assert outcomes == [[COMMITTED, ACCEPTED, ACCEPTED], [COMMITTED, COMMITTED, ACCEPTED]], outcomes
     await tb.write([(THETA, 0, case.theta)])
     dut._log.info(f"vigilance boundary at S = {S}: theta = S accepts, theta = S + 1 commits; bit-exact")
+
+
+def tracking_steps(net: IntSFAM, x, label: int) -> int:
+    """The match-tracking steps IntSFAM's search makes for ``(x, label)`` on ``net`` as it is: the
+    wrong-label categories that resonate before the search ends (0 for a refused label)."""
+    if net.n_categories == 0 or not 1 <= label <= net.n_classes:
+        return 0
+    I = net.complement(np.asarray(x)[None])[0]
+    W = net.weights_
+    S = np.minimum(W, I).sum(axis=1)
+    a = net.arithmetic()
+    thr, steps = a.baseline, 0
+    for J in a.order(S, W.sum(axis=1)):
+        if S[J] < thr:
+            continue
+        if net.labels_[J] == label:
+            return steps
+        thr, steps = S[J] + a.step, steps + 1
+    return steps
+
+
+@cocotb.test()
+async def match_tracking_chains(dut):
+    """Overlapping inputs with labels over every class, at run-time thresholds for rho 0, 0.3 and 0.8:
+    searches that track through two or more wrong-label categories before one accepts (or none does),
+    every result, count and memory word equal to IntSFAM's."""
+    case = Case()
+    tb = LearnerTB(dut, case.desc)
+    await tb.start()
+    chains = 0
+    for rho in (0.0, 0.3, 0.8):
+        theta = case.spec.vigilance_threshold(rho)
+        await clear(tb, case)
+        await tb.write([(THETA, 0, theta)])
+        X, y = case.random_stream(11, 3 * case.C, bad_labels=False)
+        net = case.net()
+        net.theta = theta
+        steps, want = [], []
+        for k in range(len(X)):
+            steps.append(tracking_steps(net, X[k], int(y[k])))
+            want += expected(net, X[k : k + 1], y[k : k + 1])
+        rows, _ = await tb.commands([([int(v) for v in X[k]], int(y[k]), 1) for k in range(len(X))])
+        msg = first_difference(rows, want)
+        assert msg is None, f"match tracking at rho {rho}: {msg}"
+        words, labels, count = await read_memories(tb, case)
+        assert (words, labels, count) == (*case.memories(net), net.n_categories), f"memories at rho {rho}"
+        chains += sum(s >= 2 for s in steps)
+    assert chains > 0, "the streams must make searches that track through two or more categories"
+    await tb.write([(THETA, 0, case.theta)])
+    dut._log.info(f"match tracking: {chains} searches tracked through 2 or more categories; bit-exact")
+
+
+@cocotb.test()
+async def tie_goes_to_the_lower_index(dut):
+    """Two identical categories with labels 1 and 2, written through the host port: a sample of label 1
+    is learnt by category 0 (the lower index of the tie); one of label 2 tracks past category 0, and
+    the raised threshold is above its twin's equal match, so a new category is committed."""
+    case = Case()
+    tb = LearnerTB(dut, case.desc)
+    await tb.start()
+    Q, m = case.spec.q_max, case.spec.m
+    w = np.concatenate([np.full(m, Q // 5), np.full(m, Q - 3 * Q // 5)])
+    theta = case.spec.vigilance_threshold(0.2)
+    x = np.full(m, 2 * Q // 5)
+    outcomes = []
+    for label in (1, 2):
+        await clear(tb, case)
+        await tb.write([(W, j, case.word(w)) for j in (0, 1)] + [(LABEL, 0, 1), (LABEL, 1, 2)])
+        await tb.write([(THETA, 0, theta), (COUNT, 0, 2)])
+        net = case.net()
+        net.theta = theta
+        net.weights_, net.labels_ = np.array([w, w]), np.array([1, 2])
+        rows, _ = await tb.commands([([int(v) for v in x], label, 1)])
+        msg = first_difference(rows, expected(net, x[None], np.array([label])))
+        assert msg is None, f"a tie, label {label}: {msg}"
+        outcomes.append((rows[0][0], rows[0][2]))
+    assert outcomes == [(0, ACCEPTED), (2, COMMITTED)], outcomes
+    await tb.write([(THETA, 0, case.theta)])
+    dut._log.info("a tie goes to the lower index, and match tracking skips its twin; bit-exact")
+
+
+@cocotb.test()
+async def host_write_waits_for_the_command_in_flight(dut):
+    """A label write offered in the cycle after a command is taken waits for that command's result: the
+    search answers with the old label, ``wr.ready`` stays low until the result has left, and the next
+    command sees the new label."""
+    case = Case()
+    tb = LearnerTB(dut, case.desc)
+    await tb.start()
+    await clear(tb, case)
+    X, y = case.random_stream(9, 2 * case.C, bad_labels=False)
+    net = case.net()
+    rows, _ = await tb.commands([([int(v) for v in X[k]], int(y[k]), 1) for k in range(len(X))])
+    assert first_difference(rows, expected(net, X, y)) is None, "the model learnt before the write"
+    probe = X[0]
+    J = int(net.explain(probe[None]).category[0])
+    old, new = int(net.labels_[J]), 1 + int(net.labels_[J]) % case.K
+    await tb.driver.send([tb.item(probe, 0, 0)])  # returns on the falling edge after it was taken
+    dut.wr__payload.value = tb.wdriver.codec.pack({"target": LABEL, "addr": J, "data": new})
+    dut.wr__valid.value = 1
+    dut.o__ready.value = 1
+    first, taken_before_result, waited = None, None, 0
+    budget = (case.C + 1) * (case.C + 4) + 100  # a search's worst case, with margin: a hang fails here
+    while True:
+        await ReadOnly()
+        if int(dut.wr__ready.value):  # taken on the next edge
+            taken_before_result = first is None
+            break
+        if int(dut.o__valid.value):
+            first = tb.monitor.codec.unpack(int(dut.o__payload.value))["label"]
+        waited += 1
+        assert waited < budget, f"the host write was not taken within {budget} cycles"
+        await FallingEdge(dut.clk)
+    await FallingEdge(dut.clk)
+    dut.wr__valid.value = 0
+    dut.o__ready.value = 0
+    (second,), _ = await tb.commands([([int(v) for v in probe], 0, 0)])
+    seen = {"first": first, "taken_before_result": taken_before_result, "second": second[1]}
+    assert seen == {"first": old, "taken_before_result": False, "second": new}, seen
+    dut._log.info(f"a host write waited {waited} cycles for the command in flight; results bit-exact")

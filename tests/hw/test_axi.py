@@ -157,10 +157,14 @@ LEARN_CASES = [
 ]
 
 
+LEARN_TESTS = ["registers", "learn_over_axi", "reset_in_the_middle_of_learning"]
+
+
 @pytest.mark.parametrize("sim,parallel,n", LEARN_CASES)
 def test_cocotb_famnn_axi_learns_over_axi(model, sim, parallel, n):
-    """famnn_axi built with learn mode: the registers, and learn_over_axi (FamnnCore.learn against
-    FixedLearner, the memories read back, a learn command in order among decisions)."""
+    """famnn_axi built with learn mode: the registers, learn_over_axi (FamnnCore.learn against
+    FixedLearner, the memories read back, a learn command in order among decisions), and a reset in
+    the middle of a learn command."""
     reason = cosim.unavailable(sim)
     if reason:
         pytest.skip(f"{sim} testbench skipped: {reason}")
@@ -173,10 +177,13 @@ def test_cocotb_famnn_axi_learns_over_axi(model, sim, parallel, n):
     runner = cosim.build(sim, [d / "famnn_axi.v"], d / "sim_build", top="famnn_axi")
     env = {**cosim.axi_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve()}
     tests, failed, xml = cosim.run(runner, top="famnn_axi", module="test_famnn_axi", build_dir=d / "sim_build",
-                                   extra_env=env, testcase=["registers", "learn_over_axi"])  # fmt: skip
+                                   extra_env=env, testcase=LEARN_TESTS)  # fmt: skip
     log = (d / "sim_build" / "test_famnn_axi.log").read_text()
-    assert tests == 2 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    assert tests == len(LEARN_TESTS) and failed == 0, (
+        f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    )
     assert "a learn command in a frame kept its place" in log, log[-3000:]
+    assert "(wholly or not at all), no result; 6 samples after it as FixedLearner" in log, log[-3000:]
 
 
 PARITY_CASES = [

@@ -110,7 +110,7 @@ LEARNER_CASES = [
     pytest.param("verilator", "famnn1", 5, id="verilator-famnn1-P5"),
     pytest.param("icarus", "famnn1", 1, id="icarus-famnn1-P1"),
 ]
-LEARNER_TESTS = 8  # the cocotb tests of famnn.hw.cocotb_tests.test_sfam_learner
+LEARNER_TESTS = 11  # the cocotb tests of famnn.hw.cocotb_tests.test_sfam_learner
 
 
 @pytest.mark.parametrize("sim,name,parallel", LEARNER_CASES)
