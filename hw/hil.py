@@ -97,9 +97,8 @@ class HilSession:
     def learner(self, *, capacity=None):
         """The learner of a run that learns on this session (``famnn run --backend hdl --learn``)."""
         raise ValueError(
-            f"the hdl backend learns on --hdl-sim amaranth, verilator or icarus (their famnn_nav's memories are "
-            f"written through the host port as the hardware learner learns), not on {self.simulator}: "
-            f"its harness has no host-write path"
+            f"the {self.simulator} hdl session has no learner: a learning run writes what the hardware learner "
+            f"learns into famnn_nav's memories through the session's host port"
         )
 
     def stats(self) -> dict:
@@ -395,20 +394,43 @@ class NativeHil(HilSession):
     The library is built once per configuration under ``root`` (minutes at P = all, with a progress
     bar) and reused. ``decide`` streams a vehicle's rows from its LFSR state; ``decide_vehicles`` and
     :meth:`batch` stream one decision per vehicle, each from its own state, at full rate.
+    ``capacity``: ``(C1, C2)`` of famnn_nav's memories (None: 16, 64); a learning run's learner must
+    have the same (:meth:`learner`). ``learner_root``: the build folders of that learner (default ``root``).
     """
 
     simulator = "native"
+    can_learn = True
 
-    def __init__(self, fixed, *, parallel="all", root="build/hil", progress: bool = True):
+    def __init__(
+        self, fixed, *, parallel="all", root="build/hil", progress: bool = True, capacity=None, learner_root=None
+    ):
         super().__init__(fixed, parallel)
+        self.capacity = capacity_pair(fixed, capacity)
+        self.learner_root = Path(learner_root or root)
         t = time.perf_counter()
-        self.library = build_native(fixed, parallel=parallel, root=root, progress=progress)
+        self.library = build_native(fixed, parallel=parallel, root=root, progress=progress, capacity=self.capacity)
         self.build_dir = self.library.parent
         self.build_seconds = time.perf_counter() - t
         self.nav = NativeNav(self.library, fixed.spec)
 
     def _decide(self, XT, XO, state, step, vehicle):
         return self.nav.decide(XT, XO, state)
+
+    def host_write(self, words) -> int:
+        """Write ``(net, target, addr, data)`` words through famnn_nav's host port; the cycles it took."""
+        return self.nav.write((int(n), int(Target(t).value), int(a), int(d)) for n, t, a, d in words)
+
+    def learner(self, *, capacity=None) -> NavLearner:
+        """A :class:`NavLearner` whose learners are the learner's Verilog under Verilator (cocotb, built
+        under ``learner_root``): the native harness runs famnn_nav only. famnn_nav is built when the
+        session opens, so ``capacity`` must be the session's."""
+        want = capacity_pair(self.fixed, capacity)
+        if want != self.capacity:
+            raise ValueError(
+                f"the native session's famnn_nav holds capacity {self.capacity}, its learner asks for "
+                f"{want}: open the session with capacity={want}"
+            )
+        return NavLearner(self, capacity=capacity, simulator="verilator", root=self.learner_root)
 
     def decide_vehicles(self, xt_q, xo_q, states):
         """Rows (n, 5) of codes, row ``k`` a vehicle's from LFSR ``states[k]``: (rows, new states, cycles)."""
@@ -524,7 +546,7 @@ def open_session(
     """A session on ``simulator`` with optional waveforms (``vcd`` / ``fst``: output paths).
 
     ``capacity``: famnn_nav's memories, ``(C1, C2)`` (None: 16, 64); a learning run's learner must have
-    the same. The native harness builds the default capacity only."""
+    the same."""
     if simulator not in SIMULATORS:
         raise ValueError(f"HDL simulator must be one of {', '.join(SIMULATORS)}, not {simulator!r}")
     if vcd and fst:
@@ -532,7 +554,7 @@ def open_session(
     if simulator == "native":
         if vcd or fst:
             raise ValueError("the native harness writes no waveforms: use --hdl-sim verilator (or amaranth) for them")
-        return NativeHil(fixed, parallel=parallel, root=root)
+        return NativeHil(fixed, parallel=parallel, root=root, capacity=capacity)
     if simulator == "amaranth":
         if fst:
             raise ValueError("the Amaranth simulator writes VCD only: use --vcd, or --hdl-sim verilator for FST")

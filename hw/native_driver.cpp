@@ -12,7 +12,10 @@
 // samples both after settling the clock-low half of the cycle, so it follows the design's ready and valid,
 // whatever its latency or interval.
 //
-// Compiled with -DFAMNN_IN_BITS=.. -DFAMNN_OUT_BITS=.. and the root members of the LFSR's state and advance
+// Host writes (famnn_write) go through the wrapper's wr_payload/wr_valid/wr_ready, a register slice in front of
+// famnn_nav's wr stream, when famnn_nav has one (-DFAMNN_WR_BITS=.., 0 when it has none).
+//
+// Compiled with -DFAMNN_IN_BITS=.. -DFAMNN_OUT_BITS=.. -DFAMNN_WR_BITS=.. and the root members of the LFSR's state and advance
 // registers (-DFAMNN_LFSR_MEMBER=.., -DFAMNN_ADVANCE_MEMBER=..), made public by native.vlt.
 #include <cstdint>
 
@@ -23,6 +26,7 @@
 namespace {
 constexpr int IN_WORDS = (FAMNN_IN_BITS + 31) / 32;
 constexpr int OUT_WORDS = (FAMNN_OUT_BITS + 31) / 32;
+constexpr int WR_WORDS = (FAMNN_WR_BITS + 31) / 32;
 
 struct Handle {
     VerilatedContext* ctx;
@@ -30,14 +34,14 @@ struct Handle {
     uint64_t cycles;
 };
 
-template <typename P>
+template <int WORDS = IN_WORDS, typename P>
 inline void set_words(P& port, const uint32_t* w) {
-    if constexpr (IN_WORDS == 1) {
+    if constexpr (WORDS == 1) {
         port = w[0];
-    } else if constexpr (IN_WORDS == 2) {
+    } else if constexpr (WORDS == 2) {
         port = (static_cast<uint64_t>(w[1]) << 32) | w[0];
     } else {
-        for (int k = 0; k < IN_WORDS; ++k) port[k] = w[k];
+        for (int k = 0; k < WORDS; ++k) port[k] = w[k];
     }
 }
 
@@ -74,6 +78,7 @@ int famnn_in_bits() { return FAMNN_IN_BITS; }
 int famnn_out_bits() { return FAMNN_OUT_BITS; }
 int famnn_in_words() { return IN_WORDS; }
 int famnn_out_words() { return OUT_WORDS; }
+int famnn_wr_words() { return WR_WORDS; }
 
 void* famnn_create() {
     auto* h = new Handle;
@@ -83,6 +88,9 @@ void* famnn_create() {
     h->top->clk = 0;
     h->top->rst = 0;
     h->top->in_valid = 0;
+#if FAMNN_WR_BITS
+    h->top->wr_valid = 0;
+#endif
     h->top->eval();
     return h;
 }
@@ -189,5 +197,43 @@ int64_t famnn_run_vehicles(void* p, int64_t n, const uint32_t* in_words, uint32_
     }
     t->in_valid = 0;
     return n ? last - first + 1 : 0;
+}
+
+// Host writes: n words (WR_WORDS each) through the wrapper's wr slice into famnn_nav's wr stream, in order.
+// Returns once famnn_nav has taken the last (the slice is empty again, so a decision sent next comes after
+// it): the cycles from the one that offered the first word to the one whose edge famnn_nav took the last,
+// or -1 when max_cycles passed first. famnn_nav takes a write only when quiet (between decisions).
+int64_t famnn_write(void* p, int64_t n, const uint32_t* words, int64_t max_cycles) {
+#if FAMNN_WR_BITS
+    auto* h = static_cast<Handle*>(p);
+    Vfamnn_native* t = h->top;
+    int64_t sent = 0, cyc = 0;
+    if (n > 0) set_words<WR_WORDS>(t->wr_payload, words);
+    while (true) {
+        t->wr_valid = sent < n;
+        t->clk = 0;
+        t->eval();
+        const bool taken = t->wr_ready;  // the slice takes the word offered, or famnn_nav its entry, at this edge
+        t->clk = 1;
+        t->eval();
+        h->cycles++;
+        ++cyc;
+        if (taken) {
+            if (sent == n) break;  // valid low: famnn_nav took the slice's last word at this edge
+            if (++sent < n) set_words<WR_WORDS>(t->wr_payload, words + sent * WR_WORDS);
+        }
+        if (cyc > max_cycles) {
+            t->wr_valid = 0;
+            return -1;
+        }
+    }
+    t->wr_valid = 0;
+    return n ? cyc : 0;
+#else
+    (void)p;
+    (void)words;
+    (void)max_cycles;
+    return n ? -1 : 0;
+#endif
 }
 }

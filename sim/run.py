@@ -145,10 +145,9 @@ def _controllers(model, fixed, *, n, seed, backend, noise, spec, source):
 
 SHARES = ("fleet", "vehicle")
 HDL_CANNOT_LEARN = (
-    "the hdl backend learns on --hdl-sim amaranth, verilator or icarus, not native: there the hardware learner "
-    "writes what it learns into famnn_nav's memories through the host port (HilSession.learner, issue 13), and "
-    "the native harness holds that port idle (it has no host-write path); learn with --hdl-sim amaranth, "
-    "verilator or icarus, or with --backend float or fixed"
+    "the hdl backend's session on this simulator has no learner: a learning run writes what the hardware "
+    "learner learns into famnn_nav's memories through the session's host port (HilSession.learner, issue 13); "
+    "learn with --hdl-sim amaranth, verilator, icarus or native, or with --backend float or fixed"
 )
 
 

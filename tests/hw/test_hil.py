@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from famnn.hw import cosim
-from famnn.hw.hil import AmaranthHil, CocotbHil, NativeHil, open_session
+from famnn.hw.hil import SESSIONS, AmaranthHil, CocotbHil, HilSession, NativeHil, open_session
 from famnn.hw.reference import expected_rows
 from famnn.model.faults import flip_bits
 from famnn.sim import scenario as SC
@@ -171,6 +171,23 @@ def test_cli_run_learns_under_icarus_at_a_capacity_as_on_the_fixed_backend(model
     ]
 
 
+def test_cli_run_learns_on_the_native_harness_as_on_the_fixed_backend(model_dir, tmp_path):
+    """``famnn run --hdl-sim native --learn``: famnn_nav's library with its host-write slice, the learner's
+    Verilog under Verilator (both under --hdl-build, here the cocotb builds' folder); the trace and the
+    learnt model equal the fixed backend's."""
+    cli = CliRunner()
+    hdl = ["--hdl-sim", "native", "--hdl-build", str(COCOTB_ROOT)]
+    for backend, extra in (("fixed", []), ("hdl", hdl)):
+        args = ["run", "static", "--model", str(model_dir), "--out", str(tmp_path / backend), "--backend", backend]
+        r = cli.invoke(main, [*args, *extra, "--learn"])
+        assert r.exit_code == 0, r.output
+    assert (tmp_path / "hdl" / "trace.csv").read_text() == (tmp_path / "fixed" / "trace.csv").read_text()
+    learnt = [json.loads((tmp_path / b / "model.json").read_text())["payload"]["fixed"] for b in ("fixed", "hdl")]
+    assert learnt[0] == learnt[1]
+    summary = json.loads((tmp_path / "hdl" / "summary.json").read_text())
+    assert summary["hdl"]["simulator"] == "native"
+
+
 @pytest.mark.parametrize(
     "args,message",
     [
@@ -240,24 +257,28 @@ def test_a_learning_run_on_the_hdl_backend_has_the_fixed_backends_trace(model, f
     np.testing.assert_array_equal(after, expected_rows(learnt, XT, XO, 0xACE1))
 
 
-@pytest.mark.parametrize("sim", cosim.SIMULATORS)
-def test_a_learning_run_under_cocotb_has_the_fixed_backends_trace(model, fixed, nav_codes, sim):
-    """The same check on famnn_nav's Verilog under cocotb, with the learner's Verilog on the same simulator:
-    the learner learns each sample, the category goes into famnn_nav through the HIL server's host writes,
-    and the trace (categories included), the summary and the learnt model equal the fixed backend's.
-    A short run (40 steps) at the default capacity, whose learner builds famnn train's share."""
-    reason = cosim.unavailable(sim)
+@pytest.mark.parametrize("sim", [*cosim.SIMULATORS, "native"])
+def test_a_learning_run_on_verilog_has_the_fixed_backends_trace(model, fixed, nav_codes, sim):
+    """The same check on famnn_nav's Verilog under cocotb (the learner's Verilog on the same simulator) and
+    on the native harness (the learner's Verilog under Verilator): the learner learns each sample, the
+    category goes into famnn_nav through the session's host writes (the HIL server's, the native driver's
+    famnn_write), and the trace (categories included), the summary and the learnt model equal the fixed
+    backend's. A short run (40 steps) at the default capacity, whose learner builds famnn train's share."""
+    reason = cosim.unavailable("verilator" if sim == "native" else sim)
     if reason:
         pytest.fail(f"{sim} is part of this machine's toolchain: {reason}")
     XT, XO = nav_codes[0][:50], nav_codes[1][:50]
     f = learning_trace(model, fixed, "static", "fixed", max_steps=40)
-    session = CocotbHil(fixed, parallel=1, simulator=sim, root=cosim_root(), learner_root=COCOTB_ROOT)
+    if sim == "native":
+        session = NativeHil(fixed, parallel=1, root=cosim_root(), learner_root=COCOTB_ROOT, progress=False)
+    else:
+        session = CocotbHil(fixed, parallel=1, simulator=sim, root=cosim_root(), learner_root=COCOTB_ROOT)
     h = learning_trace(model, fixed, "static", "hdl", codes=(XT, XO), session=session, max_steps=40)
     assert h[0] == f[0]
     assert h[1:3] == f[1:3]
     summary, lr, after = h[1], h[3], h[4]
     assert summary["famnn1"]["created"] + summary["famnn2"]["created"] > 0
-    assert {s.simulator for s in lr.sessions.values()} == {sim}
+    assert {s.simulator for s in lr.sessions.values()} == {"verilator" if sim == "native" else sim}
     assert lr.stats()["famnn_nav_host"]["writes"] > 0
     assert lr.stats()["famnn_nav_host"]["cycles"] >= lr.stats()["famnn_nav_host"]["writes"]
     learnt = lr.state()
@@ -278,14 +299,30 @@ def test_a_cocotb_session_refuses_a_learner_of_another_capacity(fixed):
     )
 
 
-def test_the_native_session_has_no_learner(fixed):
-    s = NativeHil.__new__(NativeHil)  # no build: the refusal needs none
+def test_a_session_without_a_learner_is_refused(model, fixed):
+    """Every session of famnn.hw.hil learns; one without (HilSession's default) is refused by its learner()
+    and, before any work, by a learning run."""
+    s = HilSession(fixed, 1)
     with pytest.raises(ValueError) as e:
         s.learner()
     assert str(e.value) == (
-        "the hdl backend learns on --hdl-sim amaranth, verilator or icarus (their famnn_nav's memories are "
-        "written through the host port as the hardware learner learns), not on native: its harness has no "
-        "host-write path"
+        "the ? hdl session has no learner: a learning run writes what the hardware learner learns into "
+        "famnn_nav's memories through the session's host port"
+    )
+    with pytest.raises(ValueError) as e:
+        learning_run(model, n=1, seed=0, backend="hdl", options=LearnOptions(), hdl=s)
+    assert str(e.value) == HDL_CANNOT_LEARN
+    assert all(cls.can_learn for cls in SESSIONS.values())
+
+
+def test_a_native_session_refuses_a_learner_of_another_capacity(fixed):
+    s = NativeHil.__new__(NativeHil)  # no build: learner() checks before it opens anything
+    s.fixed, s.capacity = fixed, (16, 64)
+    with pytest.raises(ValueError) as e:
+        s.learner(capacity=(12, 40))
+    assert str(e.value) == (
+        "the native session's famnn_nav holds capacity (16, 64), its learner asks for (12, 40): "
+        "open the session with capacity=(12, 40)"
     )
 
 
@@ -300,5 +337,3 @@ def test_cli_run_learns_on_the_hdl_backend_as_on_the_fixed_one(model_dir, tmp_pa
     assert out["hdl"] == out["fixed"]
     learnt = [json.loads((tmp_path / b / "model.json").read_text())["payload"]["fixed"] for b in ("fixed", "hdl")]
     assert learnt[0] == learnt[1]
-    r = cli.invoke(main, [*args, "--learn", "--hdl-sim", "native"])
-    assert r.exit_code == 2 and r.output.endswith(f"Error: {HDL_CANNOT_LEARN}\n")

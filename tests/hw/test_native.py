@@ -65,6 +65,21 @@ def test_the_wrapper_finds_the_streams_and_holds_every_other_input_at_zero(desc)
     assert ".s_obs__payload(pay_q)" in native.wrapper_verilog(renamed)
 
 
+def test_the_wrapper_puts_a_register_slice_before_the_host_write_stream(desc):
+    """famnn_nav's wr stream reaches the driver (famnn_write) through a slice; rd/rdata stay held idle. A
+    famnn_nav without a wr stream gets a wrapper without one."""
+    v = native.wrapper_verilog(desc)
+    ww = desc["ports"]["wr__payload"]["width"]
+    assert native.write_stream(desc) == "wr__"
+    assert f"input wire [{ww - 1}:0] wr_payload" in v and "output wire wr_ready" in v
+    assert ".wr__payload(wr_q), .wr__valid(wr_v), .wr__ready(nav_wr_ready)" in v
+    assert "assign wr_ready = !wr_v || nav_wr_ready;" in v and "if (wr_valid) wr_q <= wr_payload;" in v
+    assert ".rd__valid(1'd0)" in v and ".rdata__ready(1'd0)" in v
+    bare = copy.deepcopy(desc)
+    bare["ports"] = {k: p for k, p in desc["ports"].items() if not k.startswith("wr__")}
+    assert native.write_stream(bare) is None and "wr_" not in native.wrapper_verilog(bare)
+
+
 def test_the_wrapper_refuses_a_top_without_exactly_one_observation_stream(desc):
     none = copy.deepcopy(desc)
     none["ports"] = {k: p for k, p in desc["ports"].items() if not k.startswith("i__")}
