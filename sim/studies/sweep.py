@@ -65,9 +65,13 @@ def measure_cycles(fixed, parallel, *, stream: int = 8, seed: int = 0) -> dict:
 
 
 def measure_learn_cycles(fixed, data, parallel, *, capacity=None) -> dict | None:
-    """Cycles of each learn command through ``FamnnNav(learn=True)``, at full rate, for each
-    classifier's training set (``data``, quantised with ``fixed.spec``) learnt from its first
-    sample; None where learn mode needs two blocks per classifier and ``parallel`` gives one.
+    """Cycles of each learn command through ``FamnnNav(learn=True)`` for each classifier's training
+    set (``data``, quantised with ``fixed.spec``) learnt from its first sample; None where learn mode
+    needs two blocks per classifier and ``parallel`` gives one.
+
+    Each command is offered only after the previous result is out (:func:`learn_command_cycles`):
+    the top's input skid buffer takes the next command while one runs, so in a stream the cycles
+    from acceptance to result would include the wait behind the previous command.
 
     Per classifier: ``best``, ``median``, ``worst``, ``mean`` cycles over the samples after the
     first, the bound ``ceil(C / P) + 10`` of the issue for a first-candidate acceptance, the
@@ -95,18 +99,9 @@ def measure_learn_cycles(fixed, data, parallel, *, capacity=None) -> dict | None
             | {bit: 1, xs: [int(v) for v in x], lab: int(c)}
             for x, c in zip(X[1:], y[1:])
         ]
-        got = {}
         port = dut.lo.payload.t if k == 0 else dut.lo.payload.o
-
-        async def testbench(ctx, dut=dut, items=items, port=port, got=got):
-            got["t"] = await transfer(ctx, SimpleNamespace(i=dut.i, o=dut.lo), items, fields=[port.outcome])
-
-        sim = Simulator(dut)
-        sim.add_clock(CLOCK_PERIOD_S)
-        sim.add_testbench(testbench)
-        sim.run()
-        t = got["t"]
-        cycles = np.array([d - a + 1 for a, d in zip(t.accepted, t.delivered)])
+        cycles, outcomes = learn_command_cycles(dut, items, port)
+        cycles = np.array(cycles)
         want = [Outcome.REFUSED if J < 0 else Outcome.COMMITTED if new else Outcome.ACCEPTED for _, J, new in history]
         out[name] = {
             "samples": len(cycles),
@@ -118,9 +113,28 @@ def measure_learn_cycles(fixed, data, parallel, *, capacity=None) -> dict | None
             "capacity": C[k],
             "lanes": P[k],
             "categories": ref.n_categories,
-            "outcomes_match_intsfam": [Outcome(o) for (o,) in t.rows] == want,
+            "outcomes_match_intsfam": outcomes == want,
         }
     return out
+
+
+def learn_command_cycles(dut: FamnnNav, items, port) -> tuple[list[int], list[Outcome]]:
+    """Send learn commands to a learn-mode ``dut`` one at a time, each once the previous result has left
+    ``lo``: per command, the cycles from the one that accepts it to the one that delivers its result (both
+    included) and the outcome on ``port`` (``dut.lo.payload.t`` or ``.o``)."""
+    cycles, outcomes = [], []
+
+    async def testbench(ctx):
+        for item in items:
+            t = await transfer(ctx, SimpleNamespace(i=dut.i, o=dut.lo), [item], fields=[port.outcome])
+            cycles.append(t.delivered[0] - t.accepted[0] + 1)
+            outcomes.append(Outcome(t.rows[0][0]))
+
+    sim = Simulator(dut)
+    sim.add_clock(CLOCK_PERIOD_S)
+    sim.add_testbench(testbench)
+    sim.run()
+    return cycles, outcomes
 
 
 def synth_figures(rep: dict) -> dict:

@@ -1,12 +1,19 @@
 """famnn sweep-hw: every point built, synthesised and simulated; Pareto marks; the cache; the command."""
 
+import copy
 import json
 
+import numpy as np
+import pytest
 from click.testing import CliRunner
 
+from famnn.hw.learner import SFAMLearner, learning_cycles
+from famnn.hw.top import FamnnNav
+from famnn.model.core.fixedpoint import Quantiser
+from famnn.model.fixed import IntSFAM
 from famnn.sim.cli import main
 from famnn.sim.studies.jobs import Cluster
-from famnn.sim.studies.sweep import pareto, sweep_hw, sweep_table, write_sweep
+from famnn.sim.studies.sweep import learn_command_cycles, pareto, sweep_hw, sweep_table, write_sweep
 
 
 def test_pareto_marks_dominated_points_per_width():
@@ -54,3 +61,42 @@ def test_command_refuses_bad_lists(model_dir, tmp_path):
     assert r.exit_code == 2 and "positive integer" in r.output
     r = cli.invoke(main, ["sweep-hw", "--model", str(tmp_path / "none"), "--out", str(tmp_path)])
     assert r.exit_code == 1
+
+
+# The cycles the learn-mode top adds to the learner's (docs/learning-hw.md: it takes the command into
+# its skid buffer and a register, hands it to the learner, and registers the result).
+TOP_LEARN_OVERHEAD = 4
+
+
+@pytest.mark.parametrize("parallel", [1, 4])
+def test_learn_cycles_through_the_top_are_the_learners_plus_a_constant(trained, parallel):
+    """sweep-hw's learn cycles, one command at a time through FamnnNav(learn=True), on FAMNN1's training
+    set: every sample takes the standalone learner's cycles plus the same overhead. (Streamed, the top's
+    skid buffer takes the next command early, and its wait would count too.)"""
+    model, data = trained
+    fixed = model.fixed["quantised"]
+    X, y = Quantiser(fixed.spec)(data["famnn1"][0]), np.asarray(data["famnn1"][1])
+    f = fixed.famnn1
+    net = IntSFAM(spec=fixed.spec, rho=f.rho, epsilon=f.epsilon, capacity=16, n_classes=6).fit(X[:1], y[:1])
+    boot = copy.deepcopy(fixed)
+    boot.famnn1 = net
+    dut = FamnnNav(fixed=boot, parallel=parallel, capacity=(16, 64), learn=True)
+    zero = [0] * fixed.spec.m
+    items = [
+        {"xt": [int(v) for v in x], "xo": zero, "learn_t": 1, "learn_o": 0, "t_label": int(c), "o_label": 0}
+        for x, c in zip(X[1:], y[1:])
+    ]
+    top, _ = learn_command_cycles(dut, items, dut.lo.payload.t)
+    alone = SFAMLearner(
+        spec=fixed.spec,
+        capacity=16,
+        n_classes=6,
+        theta=net.theta,
+        step=net.step,
+        parallel=parallel,
+        weights=net.weights_,
+        labels=net.labels_,
+    )
+    want = np.array(learning_cycles(alone, X[1:], y[1:])["cycles"]) + TOP_LEARN_OVERHEAD
+    np.testing.assert_array_equal(top, want)
+    assert len(set(top)) > 3  # the set has searches of several lengths
