@@ -232,6 +232,29 @@ def test_latency_is_the_design_figure(parallel):
     assert max(expected) > -(-C // parallel) + 5  # some samples track through more than one pass
 
 
+@pytest.mark.parametrize(("capacity", "parallel"), [(16, 1), (16, 16), (64, 1)])
+def test_the_worst_case_is_measured(capacity, parallel):
+    """The worst case of docs/learning-hw.md, measured: a full memory of identical categories of label 1
+    and a sample of label 2 that every one of them resonates with. With epsilon = 0 (step 0) match
+    tracking leaves the threshold at the twins' equal match, so the search tries all C, one pass each,
+    and one more pass finds none: C + 1 passes, then a refusal, 2 + (C + 1)(ceil(C/P) + 2) cycles."""
+    w = np.concatenate([np.full(SPEC.m, 200), np.full(SPEC.m, SPEC.q_max - 600)])
+    net = IntSFAM(spec=SPEC, rho=0.2, epsilon=0.0, capacity=capacity, n_classes=2)
+    assert net.step == 0
+    net.weights_, net.labels_ = np.tile(w, (capacity, 1)), np.ones(capacity, dtype=np.int64)
+    dut = learner_for(net, capacity=capacity, n_classes=2, boot=True, parallel=parallel)
+    X, y = np.array([[400] * SPEC.m]), np.array([2])
+    assert search_passes(net, net.complement(X)[0], 2) == capacity + 1
+    history = []
+    net.partial_fit(X, y, history=history)
+    assert history == [(0, -1, False)] and net.n_refused_ == 1
+    r = learning_cycles(dut, X, y)
+    want = 2 + (capacity + 1) * (-(-capacity // parallel) + 2)
+    formula = learn_latency(count=capacity, passes=capacity + 1, outcome=Outcome.REFUSED, parallel=parallel)
+    assert r["outcome"] == ["refused"]
+    assert r["cycles"] == [want] == [formula]
+
+
 # -- corner cases by name --------------------------------------------------------------------------
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from famnn.hw.learner import SFAMLearner, learning_cycles
+from famnn.hw.learner import Outcome, SFAMLearner, learning_cycles
 from famnn.hw.top import FamnnNav
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import IntSFAM
@@ -100,3 +100,23 @@ def test_learn_cycles_through_the_top_are_the_learners_plus_a_constant(trained, 
     want = np.array(learning_cycles(alone, X[1:], y[1:])["cycles"]) + TOP_LEARN_OVERHEAD
     np.testing.assert_array_equal(top, want)
     assert len(set(top)) > 3  # the set has searches of several lengths
+
+
+@pytest.mark.parametrize("parallel", [1, 4])
+def test_the_worst_learn_case_through_the_top_is_measured(model, parallel):
+    """FAMNN2 full (64 identical categories of label 1, epsilon = 0 so match tracking keeps the twins'
+    equal match) and a sample of label 2 that all resonate with: 65 passes, then a refusal, in
+    6 + 65 (ceil(64/P) + 2) cycles through the learn-mode top (the learner's worst case plus 4)."""
+    fixed = model.fixed["quantised"]
+    spec = fixed.spec
+    w = np.concatenate([np.full(spec.m, 200), np.full(spec.m, spec.q_max - 600)])
+    net = IntSFAM(spec=spec, rho=0.2, epsilon=0.0, capacity=64, n_classes=30)
+    net.weights_, net.labels_ = np.tile(w, (64, 1)), np.ones(64, dtype=np.int64)
+    boot = copy.deepcopy(fixed)
+    boot.famnn2 = net
+    dut = FamnnNav(fixed=boot, parallel=parallel, capacity=(16, 64), learn=True)
+    zero = [0] * spec.m
+    item = {"xt": zero, "xo": [400] * spec.m, "learn_t": 0, "learn_o": 1, "t_label": 0, "o_label": 2}
+    cycles, outcomes = learn_command_cycles(dut, [item], dut.lo.payload.o)
+    assert outcomes == [Outcome.REFUSED]
+    assert cycles == [6 + 65 * (-(-64 // parallel) + 2)]  # 4,296 at P = 1, 1,176 at P = 4
