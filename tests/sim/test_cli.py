@@ -394,6 +394,7 @@ COCOTB_BUILD = Path(__file__).resolve().parents[2] / "build" / "cocotb"  # share
         pytest.param("amaranth", "1", id="amaranth-P1"),
         pytest.param("amaranth", "5", id="amaranth-P5"),
         pytest.param("verilator", "1", id="verilator-P1"),
+        pytest.param("icarus", "1", id="icarus-P1"),
     ],
 )
 def test_train_on_the_hardware_learner_writes_the_model_famnn_train_writes(model, tmp_path, sim, parallel):
