@@ -208,15 +208,23 @@ def _test(runner, module, top, build_dir, extra_env, waves, testcase, test_args,
 
 
 def prepare(
-    fixed, directory: Path, *, parallel, seed: int = 0xACE1, hil: bool = False, capacity=None, parity: bool = False
+    fixed,
+    directory: Path,
+    *,
+    parallel,
+    seed: int = 0xACE1,
+    hil: bool = False,
+    capacity=None,
+    parity: bool = False,
+    learn: bool = False,
 ) -> dict:
     """Write famnn_nav.v (+ .json, .md), fixed.json, and with ``hil`` the famnn_hil.v wrapper; return the description.
 
-    ``capacity`` and ``parity`` as :func:`famnn.hw.build.generate`'s. Files are rewritten only when
+    ``capacity``, ``parity`` and ``learn`` as :func:`famnn.hw.build.generate`'s. Files are rewritten only when
     their content changes, so simulator builds stay incremental.
     """
     directory = Path(directory)
-    desc = generate(fixed, directory, parallel=parallel, seed=seed, capacity=capacity, parity=parity)
+    desc = generate(fixed, directory, parallel=parallel, seed=seed, capacity=capacity, parity=parity, learn=learn)
     write_if_changed(directory / "fixed.json", json.dumps(fixed.to_dict(), sort_keys=True) + "\n")
     if hil:
         write_if_changed(directory / f"{HIL_TOP}.v", hil_wrapper(desc))

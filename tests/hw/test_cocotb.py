@@ -102,6 +102,41 @@ def test_cocotb_famnn_nav_parity(model, sim, parallel):
     assert log.count("decisions bit-exact") == 6, log[-3000:]
 
 
+@pytest.mark.parametrize(
+    "sim,parallel", [pytest.param("verilator", 4, id="verilator-P4-n10"), pytest.param("icarus", 4, id="icarus-P4-n10")]
+)
+def test_cocotb_famnn_nav_learn_mode(trained, sim, parallel):
+    """famnn_nav built in learn mode, on its own ports (famnn.hw.cocotb_tests.test_famnn_nav_learn): the
+    paper's training sets learnt through i from emptied memories, each result on lo, the memories read back
+    and the decisions after, against IntSFAM and the learnt integer model."""
+    reason = cosim.unavailable(sim)
+    if reason:
+        pytest.fail(f"{sim} is part of this machine's toolchain: {reason}")
+    model, data = trained
+    fixed = fixed_model_for(model, spec=FixedSpec(n=10))
+    d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_nav-learn", parallel=parallel, n=10)
+    cosim.prepare(fixed, d, parallel=parallel, learn=True)
+    q = Quantiser(fixed.spec)
+    obs = navigation_observations(model, n_steps=100, seed=7, params=model.world_params())
+    np.savez(
+        d / "learn_vectors.npz",
+        t_x=q(data["famnn1"][0]),
+        t_y=np.asarray(data["famnn1"][1]),
+        o_x=q(data["famnn2"][0]),
+        o_y=np.asarray(data["famnn2"][1]),
+        nav_xt=q(obs["X_T"][:100]),
+        nav_xo=q(obs["X_O"][:100]),
+    )
+    runner = cosim.build(sim, cosim.sources(d, hil=False), d / "sim_build", top="famnn_nav")
+    env = {**cosim.model_env(d), "FAMNN_LEARN_VECTORS": (d / "learn_vectors.npz").resolve()}
+    tests, failed, xml = cosim.run(
+        runner, top="famnn_nav", module="test_famnn_nav_learn", build_dir=d / "sim_build", extra_env=env
+    )
+    log = (d / "sim_build" / "test_famnn_nav_learn.log").read_text()
+    assert tests == 1 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    assert "24 + 150 results, the memories (6 + 31 categories) and 100 decisions bit-exact" in log, log[-3000:]
+
+
 # -- the SFAM learner's Verilog (famnn.hw.learner.SFAMLearner) against IntSFAM -----------------------
 
 LEARNER_CASES = [
