@@ -10,6 +10,7 @@ other and a second run reuses the first's compiled model.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -150,6 +151,10 @@ def build(sim: str, sources: list[Path], build_dir: Path, *, top: str, waves: st
     build_dir = Path(build_dir)
     build_dir.mkdir(parents=True, exist_ok=True)
     log = Path(log or build_dir / "build.log")
+    # Tests in several processes (pytest -n) share build folders (a learner's, famnn_hil's): one builds at a
+    # time, and the others then find the build done.
+    lock = open(build_dir / ".build.lock", "w")  # noqa: SIM115 (held across the build, closed below)
+    fcntl.flock(lock, fcntl.LOCK_EX)
     try:
         runner.build(
             sources=[str(s) for s in sources],
@@ -164,6 +169,8 @@ def build(sim: str, sources: list[Path], build_dir: Path, *, top: str, waves: st
     except (RuntimeError, SystemExit) as e:
         tail = log.read_text()[-2500:] if log.exists() else ""
         raise RuntimeError(f"the {sim} build of {top} failed ({e}); log {log}:\n{tail}") from None
+    finally:
+        lock.close()  # releases the lock
     return runner
 
 
