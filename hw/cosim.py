@@ -10,6 +10,7 @@ other and a second run reuses the first's compiled model.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -79,9 +80,10 @@ def has_header(name: str) -> bool:
     return r.returncode == 0
 
 
-def build_dir_for(root: Path, *, sim: str, top: str, parallel, n: int, waves: str | None = None) -> Path:
-    tag = f"{sim}-{top}-P{parallel}-n{n}" + (f"-{waves}" if waves else "")
-    return Path(root) / tag
+def build_dir_for(root: Path, *, sim: str, top: str, parallel, n: int, waves: str | None = None, capacity=None) -> Path:
+    """``capacity``: ``(C1, C2)`` of a design not built at the default 16, 64 (named in the folder), or None."""
+    tag = f"{sim}-{top}-P{parallel}-n{n}" + (f"-C{capacity[0]}-{capacity[1]}" if capacity else "")
+    return Path(root) / (tag + (f"-{waves}" if waves else ""))
 
 
 def hil_wrapper(desc: dict) -> str:
@@ -149,6 +151,10 @@ def build(sim: str, sources: list[Path], build_dir: Path, *, top: str, waves: st
     build_dir = Path(build_dir)
     build_dir.mkdir(parents=True, exist_ok=True)
     log = Path(log or build_dir / "build.log")
+    # Tests in several processes (pytest -n) share build folders (a learner's, famnn_hil's): one builds at a
+    # time, and the others then find the build done.
+    lock = open(build_dir / ".build.lock", "w")  # noqa: SIM115 (held across the build, closed below)
+    fcntl.flock(lock, fcntl.LOCK_EX)
     try:
         runner.build(
             sources=[str(s) for s in sources],
@@ -163,6 +169,8 @@ def build(sim: str, sources: list[Path], build_dir: Path, *, top: str, waves: st
     except (RuntimeError, SystemExit) as e:
         tail = log.read_text()[-2500:] if log.exists() else ""
         raise RuntimeError(f"the {sim} build of {top} failed ({e}); log {log}:\n{tail}") from None
+    finally:
+        lock.close()  # releases the lock
     return runner
 
 
@@ -207,15 +215,23 @@ def _test(runner, module, top, build_dir, extra_env, waves, testcase, test_args,
 
 
 def prepare(
-    fixed, directory: Path, *, parallel, seed: int = 0xACE1, hil: bool = False, capacity=None, parity: bool = False
+    fixed,
+    directory: Path,
+    *,
+    parallel,
+    seed: int = 0xACE1,
+    hil: bool = False,
+    capacity=None,
+    parity: bool = False,
+    learn: bool = False,
 ) -> dict:
     """Write famnn_nav.v (+ .json, .md), fixed.json, and with ``hil`` the famnn_hil.v wrapper; return the description.
 
-    ``capacity`` and ``parity`` as :func:`famnn.hw.build.generate`'s. Files are rewritten only when
+    ``capacity``, ``parity`` and ``learn`` as :func:`famnn.hw.build.generate`'s. Files are rewritten only when
     their content changes, so simulator builds stay incremental.
     """
     directory = Path(directory)
-    desc = generate(fixed, directory, parallel=parallel, seed=seed, capacity=capacity, parity=parity)
+    desc = generate(fixed, directory, parallel=parallel, seed=seed, capacity=capacity, parity=parity, learn=learn)
     write_if_changed(directory / "fixed.json", json.dumps(fixed.to_dict(), sort_keys=True) + "\n")
     if hil:
         write_if_changed(directory / f"{HIL_TOP}.v", hil_wrapper(desc))

@@ -1,12 +1,19 @@
 """famnn sweep-hw: every point built, synthesised and simulated; Pareto marks; the cache; the command."""
 
+import copy
 import json
 
+import numpy as np
+import pytest
 from click.testing import CliRunner
 
+from famnn.hw.learner import Outcome, SFAMLearner, learning_cycles
+from famnn.hw.top import FamnnNav
+from famnn.model.core.fixedpoint import Quantiser
+from famnn.model.fixed import IntSFAM
 from famnn.sim.cli import main
 from famnn.sim.studies.jobs import Cluster
-from famnn.sim.studies.sweep import pareto, sweep_hw, sweep_table, write_sweep
+from famnn.sim.studies.sweep import learn_command_cycles, pareto, sweep_hw, sweep_table, write_sweep
 
 
 def test_pareto_marks_dominated_points_per_width():
@@ -54,3 +61,62 @@ def test_command_refuses_bad_lists(model_dir, tmp_path):
     assert r.exit_code == 2 and "positive integer" in r.output
     r = cli.invoke(main, ["sweep-hw", "--model", str(tmp_path / "none"), "--out", str(tmp_path)])
     assert r.exit_code == 1
+
+
+# The cycles the learn-mode top adds to the learner's (docs/learning-hw.md: it takes the command into
+# its skid buffer and a register, hands it to the learner, and registers the result).
+TOP_LEARN_OVERHEAD = 4
+
+
+@pytest.mark.parametrize("parallel", [1, 4])
+def test_learn_cycles_through_the_top_are_the_learners_plus_a_constant(trained, parallel):
+    """sweep-hw's learn cycles, one command at a time through FamnnNav(learn=True), on FAMNN1's training
+    set: every sample takes the standalone learner's cycles plus the same overhead. (Streamed, the top's
+    skid buffer takes the next command early, and its wait would count too.)"""
+    model, data = trained
+    fixed = model.fixed["quantised"]
+    X, y = Quantiser(fixed.spec)(data["famnn1"][0]), np.asarray(data["famnn1"][1])
+    f = fixed.famnn1
+    net = IntSFAM(spec=fixed.spec, rho=f.rho, epsilon=f.epsilon, capacity=16, n_classes=6).fit(X[:1], y[:1])
+    boot = copy.deepcopy(fixed)
+    boot.famnn1 = net
+    dut = FamnnNav(fixed=boot, parallel=parallel, capacity=(16, 64), learn=True)
+    zero = [0] * fixed.spec.m
+    items = [
+        {"xt": [int(v) for v in x], "xo": zero, "learn_t": 1, "learn_o": 0, "t_label": int(c), "o_label": 0}
+        for x, c in zip(X[1:], y[1:])
+    ]
+    top, _ = learn_command_cycles(dut, items, dut.lo.payload.t)
+    alone = SFAMLearner(
+        spec=fixed.spec,
+        capacity=16,
+        n_classes=6,
+        theta=net.theta,
+        step=net.step,
+        parallel=parallel,
+        weights=net.weights_,
+        labels=net.labels_,
+    )
+    want = np.array(learning_cycles(alone, X[1:], y[1:])["cycles"]) + TOP_LEARN_OVERHEAD
+    np.testing.assert_array_equal(top, want)
+    assert len(set(top)) > 3  # the set has searches of several lengths
+
+
+@pytest.mark.parametrize("parallel", [1, 4])
+def test_the_worst_learn_case_through_the_top_is_measured(model, parallel):
+    """FAMNN2 full (64 identical categories of label 1, epsilon = 0 so match tracking keeps the twins'
+    equal match) and a sample of label 2 that all resonate with: 65 passes, then a refusal, in
+    6 + 65 (ceil(64/P) + 2) cycles through the learn-mode top (the learner's worst case plus 4)."""
+    fixed = model.fixed["quantised"]
+    spec = fixed.spec
+    w = np.concatenate([np.full(spec.m, 200), np.full(spec.m, spec.q_max - 600)])
+    net = IntSFAM(spec=spec, rho=0.2, epsilon=0.0, capacity=64, n_classes=30)
+    net.weights_, net.labels_ = np.tile(w, (64, 1)), np.ones(64, dtype=np.int64)
+    boot = copy.deepcopy(fixed)
+    boot.famnn2 = net
+    dut = FamnnNav(fixed=boot, parallel=parallel, capacity=(16, 64), learn=True)
+    zero = [0] * spec.m
+    item = {"xt": zero, "xo": [400] * spec.m, "learn_t": 0, "learn_o": 1, "t_label": 0, "o_label": 2}
+    cycles, outcomes = learn_command_cycles(dut, [item], dut.lo.payload.o)
+    assert outcomes == [Outcome.REFUSED]
+    assert cycles == [6 + 65 * (-(-64 // parallel) + 2)]  # 4,296 at P = 1, 1,176 at P = 4
