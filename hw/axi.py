@@ -48,7 +48,7 @@ from famnn.model.fixed import FixedModel
 
 TOP = "famnn_axi"
 ADDR_WIDTH = 12
-VERSION = (1, 2)
+VERSION = (1, 3)
 
 
 def spec_id(spec: FixedSpec) -> int:
@@ -271,7 +271,7 @@ class FamnnAxi(wiring.Component):
             raise ValueError(f"FamnnAxi regmap must have the memory window MEM_DATA, not {sorted(windows)}")
         #: MEM_DATA's 32-bit slices, and the bits of a memory word they hold.
         self.slices = windows["MEM_DATA"].entries
-        self.word_width = max(self.nav.c1.data_width, self.nav.c2.data_width)
+        self.word_width = self.nav.rdata.payload.shape().width
         if self.word_width > 32 * self.slices:
             _silence(self, self.nav)  # refused: never to be elaborated
             raise ValueError(
@@ -511,7 +511,7 @@ class FamnnAxi(wiring.Component):
         pend_r = Signal(name="mem_pend_r")
         wait_r = Signal(name="mem_wait_r")
         busy = pend_w | pend_r | wait_r
-        sel_net = Signal(name="mem_sel_net")
+        sel_net = Signal(2, name="mem_sel_net")
         sel_target = Signal(2, name="mem_sel_target")
         sel_addr = Signal(16, name="mem_sel_addr")
         sel_inject = Signal(name="mem_sel_inject")

@@ -26,14 +26,17 @@ import numpy as np
 
 from famnn.hw.axi import AxiPacking, spec_id
 from famnn.model import memory
+from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.learning import Learnt
 
 COUNTERS = ("DECISIONS", "UNFAMILIAR_T", "UNFAMILIAR_O", "SATURATED")
 
-# MEM_SEL.target: the encoding of famnn.hw.sfam.Target (copied, so that a board needs no Amaranth).
+# MEM_SEL.net and .target: the encoding of famnn.hw.top's host port and famnn.hw.sfam.Target
+# (copied, so that a board needs no Amaranth): a memory name "<net>.<target>".
+NETS = {"famnn1": 0, "famnn2": 1, "nn3": 2}
 TARGETS = {"w": 0, "label": 1, "theta": 2, "count": 3}
-NETS = {"famnn1": 0, "famnn2": 1}
+NN3_TARGETS = {"u": 0, "v": 1}
 
 
 class Transport(Protocol):
@@ -115,13 +118,14 @@ class FamnnCore:
 
     def _select(self, name: str, address: int) -> None:
         net, _, target = name.partition(".")
-        if net not in NETS or target not in TARGETS:
-            names = [f"{c}.{t}" for c in NETS for t in TARGETS]
+        targets = NN3_TARGETS if net == "nn3" else TARGETS
+        if net not in NETS or target not in targets:
+            names = [f"{c}.{t}" for c in NETS for t in (NN3_TARGETS if c == "nn3" else TARGETS)]
             raise ValueError(f"FamnnCore memory must be one of {', '.join(names)}, not {name!r}")
         if isinstance(address, bool) or not isinstance(address, (int, np.integer)) or not 0 <= address < 1 << 16:
             raise ValueError(f"FamnnCore address must be an integer in [0, 65535], not {address!r}")
         value = 0
-        for field, v in (("addr", int(address)), ("target", TARGETS[target]), ("net", NETS[net])):
+        for field, v in (("addr", int(address)), ("target", targets[target]), ("net", NETS[net])):
             value |= v << self.regs.FIELDS[("MEM_SEL", field)][0]
         self.t.write32(self.regs.OFFSETS["MEM_SEL"], value)
 
@@ -176,9 +180,8 @@ class FamnnCore:
         """Write the FAMNN1 and FAMNN2 memories of the integer model ``fixed`` (a FixedModel of the
         core's spec): for each classifier the count 0, every weight word (the norm as the image has
         it) and label word of the capacity (0 beyond its categories), the threshold, then its
-        count. Decisions taken meanwhile see the classifier empty (count 0) until its count is
-        written. NN3's weights are constants of the build and are not loaded: ``fixed`` must have
-        the NN3 the core was built with."""
+        count; then NN3's tables ``nn3.u`` and ``nn3.v``. Decisions taken meanwhile see the
+        classifier empty (count 0) until its count is written, and NN3's columns as written so far."""
         if getattr(fixed, "spec", None) is None or not hasattr(fixed, "famnn1"):
             raise TypeError(f"FamnnCore load needs a FixedModel, not {fixed!r}")
         if spec_id(fixed.spec) != spec_id(self.spec):
@@ -193,6 +196,9 @@ class FamnnCore:
                 for address, word in enumerate(img.words[name]):
                     self.write_word(name, address, word)
             self.write_word(f"{c}.count", 0, img.count[c])
+        for name in ("nn3.u", "nn3.v"):
+            for address, word in enumerate(img.words[name]):
+                self.write_word(name, address, word)
 
     def learn(self, classifier: str, x, label: int) -> Learnt:
         """One learn command (a core built with learn mode, FEATURES.learn): ``classifier``
@@ -231,15 +237,18 @@ class FamnnCore:
         )
 
     def read_memories(self) -> dict:
-        """Every word of the FAMNN1 and FAMNN2 memories: ``{name: [words]}`` for ``famnn1.w``,
-        ``famnn1.label``, ``famnn1.theta`` (and famnn2's), and ``count``: ``{"famnn1": k1,
-        "famnn2": k2}``, as :func:`famnn.model.memory.image` lays them out."""
+        """Every word of the FAMNN1 and FAMNN2 memories and NN3's tables: ``{name: [words]}`` for
+        ``famnn1.w``, ``famnn1.label``, ``famnn1.theta`` (and famnn2's), ``nn3.u`` and ``nn3.v``,
+        and ``count``: ``{"famnn1": k1, "famnn2": k2}``, as :func:`famnn.model.memory.image` lays
+        them out."""
         depth = dict(zip(("famnn1", "famnn2"), self.capacity()))
         out, count = {}, {}
         for c, _ in memory.CLASSIFIERS:
             for t, n in (("w", depth[c]), ("label", depth[c]), ("theta", 1)):
                 out[f"{c}.{t}"] = [self.read_word(f"{c}.{t}", a) for a in range(n)]
             count[c] = self.read_word(f"{c}.count", 0)
+        for name, depth in (("nn3.u", S.N_TARGET_CLASSES), ("nn3.v", S.N_OBSTACLE_CLASSES)):
+            out[name] = [self.read_word(name, a) for a in range(depth)]
         out["count"] = count
         return out
 

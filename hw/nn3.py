@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from amaranth import Array, Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import data, wiring
+from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from famnn.hw.pipeline import Pipeline, pack, reduce_tree
@@ -24,6 +25,12 @@ class NN3(wiring.Component):
         ten pairwise compares, all loaded when ``en`` is high (latency 3 enabled cycles); a
         one-hot encode of the compares follows the third (issue 14: the tree's three 25-bit
         compares in series were the critical path on ECP5).
+    tables : bool
+        False: ``U`` and ``V`` are constants of the netlist. True: they are two memories
+        (``amaranth.lib.memory.Memory``, initialised from ``U`` and ``V``): ``nn3.u``, a word per
+        target class, and ``nn3.v``, a word per obstacle class (:mod:`famnn.model.memory`'s words:
+        action ``i`` at bits ``i * weight_width``, two's complement), written through ``w_*`` and
+        read through ``r_*`` (famnn_nav's host port, net 2).
 
     Ports
     -----
@@ -34,6 +41,12 @@ class NN3(wiring.Component):
     a : Out(ArrayLayout(unsigned(activation_width), 5)) - ``A_int``, 0 when stopped
     action : Out(3) - 1..5, 0 when stopped
     stop : Out(1)
+    w_en, w_table, w_addr, w_data : In - with ``tables``: write ``w_data`` (a word) to table
+        ``w_table`` (0 ``nn3.u``, 1 ``nn3.v``) at ``w_addr`` (``class - 1``; an address beyond the
+        table is ignored) at the clock edge; a decision whose classes are looked up in that cycle
+        reads the old word
+    r_table, r_addr : In, r_data : Out - with ``tables``: the word at ``(r_table, r_addr)``, read
+        combinationally (0 beyond the table)
 
     Logic: two table look-ups, five adders, five ``relu_width`` x ``noise_width``
     multipliers, and the 5-way argmax (ties to the lowest index, as ``numpy.argmax``): a
@@ -41,11 +54,12 @@ class NN3(wiring.Component):
     ``i`` wins when ``a_i > a_j`` for every ``j < i`` and ``a_i >= a_j`` for every ``j > i``).
     """
 
-    def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False):
+    def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False, tables: bool = False):
         self.spec = spec
         self.U = [[int(v) for v in row] for row in U]
         self.V = [[int(v) for v in row] for row in V]
         self.pipelined = bool(pipelined)
+        self.tables = bool(tables)
         A = spec.n_actions
         ports = {
             "t_class": In(3),
@@ -57,7 +71,31 @@ class NN3(wiring.Component):
         }
         if self.pipelined:
             ports["en"] = In(1)
+        if self.tables:
+            ports |= {
+                "w_en": In(1),
+                "w_table": In(1),
+                "w_addr": In(5),
+                "w_data": In(self.word_width),
+                "r_table": In(1),
+                "r_addr": In(5),
+                "r_data": Out(self.word_width),
+            }
         super().__init__(ports)
+
+    @property
+    def word_width(self) -> int:
+        """Bits of a table word: ``n_actions * weight_width``."""
+        return self.spec.n_actions * self.spec.weight_width
+
+    def words(self, table: str) -> list[int]:
+        """The initial words of ``table`` ("u" or "v"): column ``c`` of ``U`` or ``V`` at address ``c``."""
+        cols = self.U if table == "u" else self.V
+        ww = self.spec.weight_width
+        return [
+            sum((cols[i][c] & ((1 << ww) - 1)) << (i * ww) for i in range(self.spec.n_actions))
+            for c in range(len(cols[0]))
+        ]
 
     @property
     def latency(self) -> int:
@@ -72,12 +110,17 @@ class NN3(wiring.Component):
         stop = Signal()
         m.d.comb += stop.eq(self.o_class == S.ALL_BLOCKED)
         has_o = (self.o_class >= 1) & (self.o_class <= S.N_OBSTACLE_CLASSES)
+        if self.tables:
+            us, vs = self._tables(m, has_o)
         pre, n_int = [], []
         for i in range(A):
-            u = Array([Const(0, signed(ww))] + [Const(v, signed(ww)) for v in self.U[i]])[self.t_class]
-            v = Array([Const(0, signed(ww))] + [Const(x, signed(ww)) for x in self.V[i]] + [Const(0, signed(ww))])[
-                self.o_class
-            ]
+            if self.tables:
+                u, v = us[i], vs[i]
+            else:
+                u = Array([Const(0, signed(ww))] + [Const(v, signed(ww)) for v in self.U[i]])[self.t_class]
+                v = Array([Const(0, signed(ww))] + [Const(x, signed(ww)) for x in self.V[i]] + [Const(0, signed(ww))])[
+                    self.o_class
+                ]
             pre.append(u + Mux(has_o, v, 0))
             n_int.append(self.noise[i] + 1)
         sums = pipe.stage(
@@ -116,3 +159,30 @@ class NN3(wiring.Component):
         best = reduce_tree(lanes, better=lambda pair: pair.b.A > pair.a.A, pipe=Pipeline(m), name="argmax")
         m.d.comb += [self.stop.eq(acts.stop), self.action.eq(Mux(acts.stop, 0, best.action))]
         return m
+
+    def _tables(self, m, has_o):
+        """The two memories, their look-ups at the classes (as the constant tables: class 0 reads
+        0, a target class of 7 the last column) and the host's write and read."""
+        ww, A = self.spec.weight_width, self.spec.n_actions
+        m.submodules.u_mem = um = Memory(shape=unsigned(self.word_width), depth=len(self.U[0]), init=self.words("u"))
+        m.submodules.v_mem = vm = Memory(shape=unsigned(self.word_width), depth=len(self.V[0]), init=self.words("v"))
+        ur, vr = um.read_port(domain="comb"), vm.read_port(domain="comb")
+        t = self.t_class
+        m.d.comb += [
+            ur.addr.eq(Mux(t >= um.depth, um.depth - 1, t - 1)),
+            vr.addr.eq(self.o_class - 1),
+        ]
+        us = [Mux(t == 0, 0, ur.data.word_select(i, ww).as_signed()) for i in range(A)]
+        vs = [Mux(has_o, vr.data.word_select(i, ww).as_signed(), 0) for i in range(A)]
+        for k, mem in enumerate((um, vm)):
+            wp = mem.write_port()
+            hr = mem.read_port(domain="comb")
+            m.d.comb += [
+                wp.addr.eq(self.w_addr),
+                wp.data.eq(self.w_data),
+                wp.en.eq(self.w_en & (self.w_table == k) & (self.w_addr < mem.depth)),
+                hr.addr.eq(self.r_addr),
+            ]
+            with m.If((self.r_table == k) & (self.r_addr < mem.depth)):
+                m.d.comb += self.r_data.eq(hr.data)
+        return us, vs

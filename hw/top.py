@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 
-from amaranth import Cat, Const, Module, Mux, Signal, unsigned
+from amaranth import Array, Cat, Const, Module, Mux, ResetSignal, Signal, unsigned
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.fifo import SyncFIFO
 from amaranth.lib.wiring import In, Out
@@ -46,21 +46,31 @@ def check_capacity(capacity, fixed: FixedModel, *, owner: str = "FamnnNav") -> t
     return int(capacity[0]), int(capacity[1])
 
 
-def host_write_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLayout:
-    """famnn_nav's host write: ``{net, target, addr, data}``; ``net`` 0 is FAMNN1, 1 is FAMNN2,
-    the rest is SFAMLearner's and FAMNNClassifier's write, as wide as the wider classifier's."""
+# famnn_nav's host port: the ``net`` of an access (two bits).
+NET_FAMNN1, NET_FAMNN2, NET_NN3 = 0, 1, 2
+
+
+def host_word_width(c1: FAMNNClassifier, c2: FAMNNClassifier, nn3: NN3) -> int:
+    """Bits of famnn_nav's host data: the widest word of the classifiers' and NN3's memories."""
+    return max(c1.data_width, c2.data_width, nn3.word_width)
+
+
+def host_write_layout(c1: FAMNNClassifier, c2: FAMNNClassifier, nn3: NN3) -> data.StructLayout:
+    """famnn_nav's host write: ``{net, target, addr, data}``; ``net`` 0 is FAMNN1, 1 FAMNN2 (the
+    rest is SFAMLearner's and FAMNNClassifier's write), 2 NN3 (``target`` 0 ``nn3.u``, 1 ``nn3.v``);
+    ``data`` as wide as the widest word (:func:`host_word_width`)."""
     wr, _ = host_layouts(
-        index_width=max(c1.index_width, c2.index_width),
-        data_width=max(c1.data_width, c2.data_width),
+        index_width=max(c1.index_width, c2.index_width, 5),
+        data_width=host_word_width(c1, c2, nn3),
         parity=c1.parity,
     )
-    return data.StructLayout({"net": 1, **wr.members})
+    return data.StructLayout({"net": 2, **wr.members})
 
 
 def host_read_layout(c1: FAMNNClassifier, c2: FAMNNClassifier) -> data.StructLayout:
     """famnn_nav's host read request: ``{net, target, addr}``."""
-    _, rd = host_layouts(index_width=max(c1.index_width, c2.index_width), data_width=1)
-    return data.StructLayout({"net": 1, **rd.members})
+    _, rd = host_layouts(index_width=max(c1.index_width, c2.index_width, 5), data_width=1)
+    return data.StructLayout({"net": 2, **rd.members})
 
 
 def _user(user_width: int) -> dict:
@@ -192,7 +202,9 @@ class FamnnNav(wiring.Component):
     o : Out(stream.Signature(nav_output_layout)) - ``{action, t_class, o_class, stop,
         unfamiliar_t, unfamiliar_o, a: 5 x activation_width, noise: 5 x noise_width[, user]}``
     wr : In(stream.Signature(host_write_layout)) - ``{net, target: Target, addr, data}``: a host
-        write of a raw memory word of FAMNN1 (``net = 0``) or FAMNN2 (``net = 1``)
+        write of a raw memory word of FAMNN1 (``net = 0``), FAMNN2 (``net = 1``) or NN3
+        (``net = 2``: ``target`` 0 ``nn3.u`` at ``addr = t - 1``, 1 ``nn3.v`` at ``o - 1``; NN3's
+        words carry no parity bit); net 3, and targets 2 and 3 of net 2, read 0 and ignore writes
     rd : In(stream.Signature(host_read_layout)) - ``{net, target, addr}``: a host read request
     rdata : Out(stream.Signature(data)) - the word read
     count_t, count_o : Out - FAMNN1's and FAMNN2's committed categories
@@ -221,10 +233,12 @@ class FamnnNav(wiring.Component):
     * the access is taken once the skid buffer is empty (what it held has been admitted, on
       credit as ever), neither classifier holds an input (every input it took has reached its
       output register, where the memories, the count and the threshold have all been read) and,
-      in learn mode, no learn command is running.
+      in learn mode, no learn command is running;
+    * an access to NN3's tables (net 2) also waits until neither classifier's output register
+      holds a result: NN3 looks its classes up in the tables in the next cycle.
 
-    Decisions past the classifiers (the join, NN3, the FIFO, the output register) have read
-    everything they need and are not waited for, so back-pressure on ``o`` holds a host access
+    Decisions past that point (the join's register, NN3's stages, the FIFO, the output register)
+    have read everything they need and are not waited for, so back-pressure on ``o`` holds a host access
     back only when the FIFO is full and an input is still waiting in the skid buffer. A host that
     holds ``rd.valid`` high while leaving ``rdata`` untaken stalls the inputs.
 
@@ -344,7 +358,7 @@ class FamnnNav(wiring.Component):
             learner=self.l2,
             parity=parity,
         )
-        self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
+        self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True, tables=True)
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)
         ports = {
             "i": In(stream.Signature(nav_input_layout(spec, user_width, learn=learn))),
@@ -358,9 +372,9 @@ class FamnnNav(wiring.Component):
                 "refused_o": Out(32),
             }
         ports |= {
-            "wr": In(stream.Signature(host_write_layout(self.c1, self.c2))),
+            "wr": In(stream.Signature(host_write_layout(self.c1, self.c2, self.nn3))),
             "rd": In(stream.Signature(host_read_layout(self.c1, self.c2))),
-            "rdata": Out(stream.Signature(unsigned(max(self.c1.data_width, self.c2.data_width)))),
+            "rdata": Out(stream.Signature(unsigned(host_word_width(self.c1, self.c2, self.nn3)))),
             "count_t": Out(self.c1.count.shape()),
             "count_o": Out(self.c2.count.shape()),
         }
@@ -431,7 +445,10 @@ class FamnnNav(wiring.Component):
         if not self.learn:
             m.d.comb += [fork.i.valid.eq(skid.o.valid & credit), skid.o.ready.eq(fork.i.ready & credit)]
             quiet = hold & ~skid.o.valid  # and, inside each classifier, no input in it
-            self._host(m, c1, c2, ok=quiet)
+            # NN3 reads its tables one cycle after a classifier's result leaves its output
+            # register: a write waits until no result is there either.
+            tables_ok = c1.wr.ready & c2.wr.ready & ~c1.o.valid & ~c2.o.valid
+            self._host(m, c1, c2, ok=quiet, tables_ok=tables_ok)
         else:
             self._learn(m, skid, fork, c1, c2, credit, hold)
         took = fork.i.valid & fork.i.ready
@@ -577,17 +594,19 @@ class FamnnNav(wiring.Component):
                     m.next = "IDLE"
         # The host waits for the commands taken before it: the skid buffer empty, no learn running.
         quiet = hold & ~skid.o.valid & fsm.ongoing("IDLE") & empty
-        self._host(m, l1, l2, ok=quiet)
+        self._host(m, l1, l2, ok=quiet, tables_ok=~c1.o.valid & ~c2.o.valid)
         w = self.wr.payload
         for k, th in enumerate(theta):
             with m.If(self.wr.valid & self.wr.ready & (w.net == k) & (w.target == Target.THETA)):
                 m.d.sync += th.eq(w.data[:sw])
 
-    def _host(self, m, c1, c2, *, ok):
-        """Route the host port to the classifier (or learner) ``net`` names, when ``ok``; one read
-        outstanding at a time."""
+    def _host(self, m, c1, c2, *, ok, tables_ok):
+        """Route the host port to the classifier (or learner) ``net`` names, or to NN3's tables
+        (net 2, when ``tables_ok``), when ``ok``; one read outstanding at a time. Net 3, and
+        targets 2 and 3 of net 2, read as 0 and ignore writes."""
         m.d.comb += [self.count_t.eq(c1.count), self.count_o.eq(c2.count)]
         w, r = self.wr.payload, self.rd.payload
+        nn3 = self.nn3
         busy = Signal(name="host_read_busy")  # a read was taken and its word not yet delivered on rdata
         for k, c in enumerate((c1, c2)):
             mine_w, mine_r = w.net == k, r.net == k
@@ -602,12 +621,33 @@ class FamnnNav(wiring.Component):
                 c.rd.payload.addr.eq(r.addr),
                 c.rdata.ready.eq(self.rdata.ready),
             ]
+        # NN3's tables (net 2; net 3 reads 0): read into a register, held until taken.
+        # No access is taken while reset is high: reset does not clear the tables.
+        t_ok = ok & tables_ok & ~ResetSignal()
+        t_word = Signal(nn3.word_width, name="tables_rdata")
+        t_valid = Signal(name="tables_rdata_valid")
+        t_w = self.wr.valid & (w.net >= NET_NN3) & t_ok
         m.d.comb += [
-            self.wr.ready.eq(Mux(w.net, c2.wr.ready, c1.wr.ready) & ok),
-            self.rd.ready.eq(Mux(r.net, c2.rd.ready, c1.rd.ready) & ~busy & ok),
-            self.rdata.valid.eq(c1.rdata.valid | c2.rdata.valid),
-            self.rdata.payload.eq(Mux(c2.rdata.valid, c2.rdata.payload, c1.rdata.payload)),
+            nn3.w_en.eq(t_w & (w.net == NET_NN3) & (w.target.as_value() < 2)),
+            nn3.w_table.eq(w.target.as_value()[0]),
+            nn3.w_addr.eq(w.addr),
+            nn3.w_data.eq(w.data),
+            nn3.r_table.eq(r.target.as_value()[0]),
+            nn3.r_addr.eq(r.addr),
         ]
+        ready_w = Array([c1.wr.ready & ok, c2.wr.ready & ok, t_ok, t_ok])[w.net]
+        ready_r = Array([c1.rd.ready & ok, c2.rd.ready & ok, t_ok, t_ok])[r.net] & ~busy
+        m.d.comb += [
+            self.wr.ready.eq(ready_w),
+            self.rd.ready.eq(ready_r),
+            self.rdata.valid.eq(c1.rdata.valid | c2.rdata.valid | t_valid),
+            self.rdata.payload.eq(Mux(t_valid, t_word, Mux(c2.rdata.valid, c2.rdata.payload, c1.rdata.payload))),
+        ]
+        with m.If(self.rd.valid & self.rd.ready & (r.net >= NET_NN3)):
+            live = (r.net == NET_NN3) & (r.target.as_value() < 2)
+            m.d.sync += [t_valid.eq(1), t_word.eq(Mux(live, nn3.r_data, 0))]
+        with m.If(t_valid & self.rdata.ready):
+            m.d.sync += t_valid.eq(0)
         with m.If(self.rd.valid & self.rd.ready):
             m.d.sync += busy.eq(1)
         with m.If(self.rdata.valid & self.rdata.ready):

@@ -179,7 +179,7 @@ async def registers(dut):
     tb = AxiTB(dut)
     await tb.reset()
     assert await tb.read("ID") == 0x46414D4E
-    assert await tb.read("VERSION") == 1 << 16 | 2
+    assert await tb.read("VERSION") == 1 << 16 | 3
     assert await tb.read("SPEC_ID") == spec_id(tb.fixed.spec)
     config = await tb.read("CONFIG")
     par = tb.desc["parallel"]
@@ -360,7 +360,7 @@ async def driver_over_cocotb(dut):
     cols = RowCodec(fixed.spec).columns
     rows = np.array([[d[c] for c in cols] for d in got])
     np.testing.assert_array_equal(rows, expected_rows(fixed, XT, XO, 0x2468))
-    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 2), st
+    assert st["decisions"] == len(XT) and st["seed"] == 0x2468 and st["version"] == (1, 3), st
     assert st["committed"] == (fixed.famnn1.n_categories, fixed.famnn2.n_categories), st
     assert st["refused"] == (0, 0) and st["capacity"] == tuple(tb.desc["capacity"]), st
     assert st["learn_mode"] is False and st["parity_mode"] is tb.desc["parity"], st
@@ -375,7 +375,7 @@ def load_fixed_b() -> FixedModel:
 @cocotb.test(timeout_time=1, timeout_unit="sec")
 async def load_a_model_and_read_it_back(dut):
     """A core built with model A: FamnnCore.load(B) over the memory window, then every word of the
-    FAMNN1 and FAMNN2 memories read back equals B's image, COMMITTED has B's counts, and
+    FAMNN1 and FAMNN2 memories and of NN3's tables read back equals B's image, COMMITTED has B's counts, and
     FAMNN_AXI_LOAD_COUNT observations (with gaps and back-pressure) are decided bit-exact as B
     decides them, where A decides some of them otherwise."""
     tb = AxiTB(dut)
@@ -401,10 +401,11 @@ async def load_a_model_and_read_it_back(dut):
     st = await bridge(core.status)()
     load_cycles, read_cycles = (t1 - t0) // 10, (t2 - t1) // 10
     img = memory.image(b, capacity=tuple(tb.desc["capacity"]))
-    for c, _ in memory.CLASSIFIERS:
-        for name in (f"{c}.w", f"{c}.label", f"{c}.theta"):
-            bad = [k for k, (g, w) in enumerate(zip(back[name], img.words[name])) if g != w]
-            assert len(back[name]) == len(img.words[name]) and not bad, f"{name}[{bad[:1]}] read back wrong"
+    names = [f"{c}.{t}" for c, _ in memory.CLASSIFIERS for t in ("w", "label", "theta")] + ["nn3.u", "nn3.v"]
+    assert img.words["nn3.u"] != memory.image(a).words["nn3.u"], "A and B share NN3: its load is not tested"
+    for name in names:
+        bad = [k for k, (g, w) in enumerate(zip(back[name], img.words[name])) if g != w]
+        assert len(back[name]) == len(img.words[name]) and not bad, f"{name}[{bad[:1]}] read back wrong"
     assert back["count"] == img.count, back["count"]
     assert st["committed"] == (img.count["famnn1"], img.count["famnn2"]), st
     words = sum(len(v) for k, v in back.items() if k != "count") + 2

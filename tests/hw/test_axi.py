@@ -1,10 +1,12 @@
 """famnn_axi (famnn.hw.axi): the AXI4-Stream packing, the generated Verilog's interface attributes,
 and the cocotbext-axi testbench on Verilator and Icarus (every decision against the fixed model)."""
 
+import copy
 import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from famnn.hw import cosim, regmap
@@ -12,6 +14,7 @@ from famnn.hw.axi import AxiPacking, FamnnAxi, regmap_parameters, spec_id
 from famnn.hw.axil import port_attributes
 from famnn.hw.build import generate_axi, lint
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
+from famnn.model.fixed import IntNN3
 from famnn.model.training import fixed_model_for, train
 from famnn.sim.studies.evaluate import navigation_observations
 from tests.hw.test_cocotb import write_vectors
@@ -115,8 +118,17 @@ CASES = [
 @pytest.fixture(scope="module")
 def model_b():
     """Model B: trained with another seed (1), so its FAMNN1/FAMNN2 weights differ from the
-    default model's (seed 0); NN3 is trained without a seed and is the same."""
+    default model's (seed 0); NN3 is trained without a seed and is the same (the test gives B
+    another NN3: :func:`with_other_nn3`)."""
     return train(seed=1)[0]
+
+
+def with_other_nn3(fixed):
+    """``fixed`` with NN3's actions in reverse order in U and V's columns rotated by one, so that a
+    load must write NN3's tables too (NN3 is trained without a seed: A and B share it)."""
+    fixed = copy.deepcopy(fixed)
+    fixed.nn3 = IntNN3(spec=fixed.spec, U=fixed.nn3.U[::-1].copy(), V=np.roll(fixed.nn3.V, 1, axis=1))
+    return fixed
 
 
 @pytest.mark.parametrize("sim,parallel,n,count", CASES)
@@ -125,7 +137,7 @@ def test_cocotb_famnn_axi(model, model_b, sim, parallel, n, count):
     if reason:
         pytest.skip(f"{sim} testbench skipped: {reason}")
     fixed = fixed_model_for(model, spec=FixedSpec(n=n))
-    fixed_b = fixed_model_for(model_b, spec=FixedSpec(n=n))
+    fixed_b = with_other_nn3(fixed_model_for(model_b, spec=FixedSpec(n=n)))
     d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_axi", parallel=parallel, n=n)
     cosim.prepare_axi(fixed, d, parallel=parallel, seed=0x4321)
     (d / "fixed_b.json").write_text(json.dumps(fixed_b.to_dict(), sort_keys=True) + "\n")

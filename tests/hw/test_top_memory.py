@@ -1,8 +1,9 @@
 # amaranth: UnusedElaboratable=no
 # (Amaranth's own linter option, as in its test suite: the error tests build refused components.)
-"""famnn_nav's memories (famnn.hw.top, famnn.hw.sfam): the capacity, the committed count, the host
-port's writes and read-backs in famnn.model.memory's words, a write during inference (it takes
-effect between decisions), and a reset that keeps what the host wrote."""
+"""famnn_nav's memories (famnn.hw.top, famnn.hw.sfam, famnn.hw.nn3): the capacity, the committed
+count, the host port's writes and read-backs in famnn.model.memory's words (the classifiers' and
+NN3's tables), a write during inference (it takes effect between decisions), and a reset that
+keeps what the host wrote."""
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from tests.hw.conftest import traffic
 from tests.hw.top import top_fields, top_inputs
 
 NETS = (("famnn1", 0), ("famnn2", 1))
+TABLES = (("nn3.u", 0), ("nn3.v", 1))  # net 2, target 0 and 1
 
 
 async def host_write(ctx, dut, net: int, target, addr: int, data: int):
@@ -52,6 +54,9 @@ async def write_image(ctx, dut, img: memory.Image):
             await host_write(ctx, dut, net, Target.LABEL, a, w)
         await host_write(ctx, dut, net, Target.THETA, 0, img.words[f"{c}.theta"][0])
         await host_write(ctx, dut, net, Target.COUNT, 0, img.count[c])
+    for name, target in TABLES:
+        for a, w in enumerate(img.words[name]):
+            await host_write(ctx, dut, 2, target, a, w)
 
 
 async def read_image(ctx, dut, capacity) -> dict:
@@ -61,6 +66,8 @@ async def read_image(ctx, dut, capacity) -> dict:
         out[f"{c}.label"] = [await host_read(ctx, dut, net, Target.LABEL, a) for a in range(C)]
         out[f"{c}.theta"] = [await host_read(ctx, dut, net, Target.THETA, 0)]
         out[f"{c}.count"] = await host_read(ctx, dut, net, Target.COUNT, 0)
+    for name, target in TABLES:
+        out[name] = [await host_read(ctx, dut, 2, target, a) for a in range(len(dut.nn3.words(name[-1])))]
     return out
 
 
@@ -80,6 +87,17 @@ def other_image(fixed, capacity, seed: int) -> memory.Image:
             img = img.write(f"{c}.label", a, lay_l.pack(label=int(rng.integers(1, K + 1))))
         img.count[c] = count
         img = img.write(f"{c}.theta", 0, img.layouts[f"{c}.theta"].pack(theta=int(spec.vigilance_threshold(0.3))))
+    return other_tables(img, rng)
+
+
+def other_tables(img: memory.Image, rng) -> memory.Image:
+    """``img`` with random NN3 weights in [-2^(ww-2), 2^(ww-2)) (the sums stay in range)."""
+    ww = img.spec.weight_width
+    for name, _ in TABLES:
+        lay = img.layouts[name]
+        for a in range(len(img.words[name])):
+            col = rng.integers(-(1 << (ww - 2)), 1 << (ww - 2), img.spec.n_actions)
+            img = img.write(name, a, lay.pack(**{f"a{i}": int(v) for i, v in enumerate(col)}))
     return img
 
 
@@ -111,8 +129,7 @@ def test_host_writes_an_image_reads_it_back_and_decides_with_it_after_a_reset(fi
     sim.run()
 
     def words(img):
-        d = {k: v for k, v in img.words.items() if not k.startswith("nn3")}
-        return d | {f"{c}.count": img.count[c] for c, _ in NETS}
+        return dict(img.words) | {f"{c}.count": img.count[c] for c, _ in NETS}
 
     assert got["boot"] == words(boot)
     assert got["back"] == words(new) and got["after_reset"] == words(new)
@@ -177,6 +194,83 @@ def test_a_write_during_inference_takes_effect_between_decisions(fixed, nav_code
     expected = np.array([rows[e][k] for k, e in enumerate(era)])
     np.testing.assert_array_equal(np.array(t.rows), expected)
     assert not np.array_equal(rows[0], rows[2])  # the writes change decisions
+
+
+@pytest.mark.parametrize("parallel", [2, "all"])
+def test_a_write_of_nn3s_tables_takes_effect_between_decisions(fixed, nav_codes, parallel):
+    """A stream runs at full rate while the host writes one column of U and one of V: every
+    decision accepted before a write uses the old column, every one after it the new."""
+    XT, XO = top_inputs(fixed, nav_codes, k=80)
+    capacity = (16, 64)
+    dut = FamnnNav(fixed=fixed, parallel=parallel, seed=0x5555, capacity=capacity)
+    boot = memory.image(fixed, capacity=capacity)
+    rows0 = expected_rows(boot.fixed(), XT, XO, 0x5555)
+    t_most = int(np.bincount(rows0[:, 1]).argmax())  # the most frequent target class, column t - 1
+    obstacles = rows0[(rows0[:, 2] >= 1) & (rows0[:, 2] <= S.N_OBSTACLE_CLASSES), 2]
+    o_most = int(np.bincount(obstacles).argmax())
+    ww, A = fixed.spec.weight_width, fixed.spec.n_actions
+    # The column makes its last action win by far: the decisions change.
+    col = [0] * (A - 1) + [(1 << (ww - 2)) - 1]
+    img = [boot]
+    for name, a in (("nn3.u", t_most - 1), ("nn3.v", o_most - 1)):
+        img.append(img[-1].write(name, a, img[-1].layouts[name].pack(**{f"a{i}": v for i, v in enumerate(col)})))
+    rows = [expected_rows(i.fixed(), XT, XO, 0x5555) for i in img]
+    writes, out = [], {}
+
+    async def host(ctx):
+        cycle = 0
+        step = 12 * dut.interval + dut.latency
+        for (name, a), target in zip((("nn3.u", t_most - 1), ("nn3.v", o_most - 1)), (0, 1)):
+            at = (writes[-1] if writes else 0) + step
+            while cycle < at:
+                await ctx.tick()
+                cycle += 1
+            word = img[len(writes) + 1].words[name][a]
+            ctx.set(dut.wr.payload, {"net": 2, "target": target, "addr": a, "data": word})
+            ctx.set(dut.wr.valid, 1)
+            while True:
+                ready = ctx.get(dut.wr.ready)
+                await ctx.tick()
+                cycle += 1
+                if ready:
+                    break
+            writes.append(cycle - 1)
+            ctx.set(dut.wr.valid, 0)
+
+    async def stream(ctx):
+        out["t"] = await streams.transfer(ctx, dut, streams.payloads(xt=XT, xo=XO), fields=top_fields(dut))
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(host)
+    sim.add_testbench(stream)
+    sim.run()
+    t = out["t"]
+    era = [sum(a > w for w in writes) for a in t.accepted]
+    assert len(writes) == 2 and 0 < era.count(1) and 0 < era.count(2) and 0 < era.count(0)
+    np.testing.assert_array_equal(np.array(t.rows), np.array([rows[e][k] for k, e in enumerate(era)]))
+    assert not np.array_equal(rows[0], rows[1]) and not np.array_equal(rows[1], rows[2])
+
+
+def test_unmapped_host_words_read_zero_and_ignore_writes(fixed):
+    """Net 3, and targets 2 and 3 of net 2, read 0; a write there changes no table; an address
+    beyond a table reads 0 and is ignored."""
+    dut = FamnnNav(fixed=fixed, parallel="all")
+    boot = memory.image(fixed)
+    got = {}
+
+    async def tb(ctx):
+        for net, target, addr in ((3, 0, 0), (2, 2, 0), (2, 3, 1), (2, 0, 6), (2, 1, 30)):
+            await host_write(ctx, dut, net, target, addr, (1 << 85) - 1)
+            got[net, target, addr] = await host_read(ctx, dut, net, target, addr)
+        got["tables"] = [await host_read(ctx, dut, 2, t, a) for name, t in TABLES for a in range(len(boot.words[name]))]
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(tb)
+    sim.run()
+    assert {k: v for k, v in got.items() if k != "tables"} == dict.fromkeys(got.keys() - {"tables"}, 0)
+    assert got["tables"] == boot.words["nn3.u"] + boot.words["nn3.v"]
 
 
 def test_categories_beyond_the_count_never_win(fixed, nav_codes):
