@@ -115,9 +115,10 @@ def describe(top: FamnnNav) -> dict:
         "spec": spec.describe(),
         "weights": "FAMNN1's and FAMNN2's weights, norms and labels in memories (famnn1.wmem/lmem, famnn2.wmem/lmem: "
         "ceil(C/P) words of P categories), booted with the trained model; the thresholds and the committed-category "
-        "counts in registers; the NN3 tables are elaboration-time constants",
+        "counts in registers; the NN3 tables U and V in memories (nn3.u_mem, nn3.v_mem), booted with the model",
         "host_port": "wr {net, target, addr, data} writes and rd {net, target, addr} -> rdata reads a raw word of "
-        "famnn.model.memory: net 0 FAMNN1, 1 FAMNN2; target 0 c.w (2M weights of n bits, component k at bit k n, "
+        "famnn.model.memory: net 0 FAMNN1, 1 FAMNN2, 2 NN3 (target 0 nn3.u, 1 nn3.v; net 3 reads 0); "
+        "target 0 c.w (2M weights of n bits, component k at bit k n, "
         "then the norm, stored as written), 1 c.label, 2 c.theta, 3 the count (clamped to the capacity); "
         "while wr or rd is valid, i takes no input, and a write is taken once no decision is in flight, "
         "so it takes effect between decisions",

@@ -206,7 +206,7 @@ class FamnnCore:
         :class:`famnn.model.learning.FixedLearner` does. Sets CTRL.learn, sends the command as a
         frame of one beat and decodes the learn result that comes back; ``committed`` is read
         from COMMITTED after it. The category of a refused sample is -1."""
-        if classifier not in NETS:
+        if classifier not in ("famnn1", "famnn2"):
             raise ValueError(f"FamnnCore classifier must be 'famnn1' or 'famnn2', not {classifier!r}")
         x = np.asarray(x)
         if x.shape != (self.spec.m,):

@@ -32,7 +32,8 @@ HOST_PROPERTIES = ("rdata_valid_held", "rdata_payload_stable", "host_no_accept_i
 # Proved by k-induction; one_read_outstanding counts requests against words in a register of the
 # harness, which the induction does not relate to the design's own state, so it is checked by BMC.
 HOST_INDUCTIVE = ("rdata_valid_held", "rdata_payload_stable", "host_no_accept_in_reset")
-# famnn_nav's induction needs a lemma on its two classifiers' read registers (_nav_host_lemma).
+# famnn_nav's induction needs a lemma on its read registers: its two classifiers' and NN3's tables'
+# (_nav_host_lemma).
 HOST_NAV_INDUCTIVE = (*HOST_INDUCTIVE, "host_read_accounted")
 
 # Mutations of the host port, each one edit of a method: (the class, the method, how, anchor,
@@ -84,6 +85,15 @@ HOST_MUTATIONS = {
         "c.rd.valid.eq(self.rd.valid & mine_r & ok),",
         "one_read_outstanding",
     ),
+    # famnn_nav: the word of a read of NN3's tables cleared in the cycle after it rose, taken or not.
+    "tables_rdata_drop": (
+        hw_top.FamnnNav,
+        "_host",
+        "replace",
+        "with m.If(t_valid & self.rdata.ready):",
+        "with m.If(t_valid):",
+        "rdata_valid_held",
+    ),
 }
 
 
@@ -112,12 +122,14 @@ def host_mutant(dut, mutation: str):
 def _nav_host_lemma(nav):
     """famnn_nav elaborated, and the lemma its host-port induction needs: ``host_read_busy`` is
     high exactly while one classifier holds the word of the read taken (on its read registers,
-    ``waiting``, or on its ``rdata``), and never two. Without it the induction starts from a state
+    ``waiting``, or on its ``rdata``) or NN3's tables' read register holds it
+    (``tables_rdata_valid``), and never two. Without it the induction starts from a state
     where a word waits on rdata with ``busy`` low, takes a read from the other classifier and
     switches the word under a stall: unreachable, but not excluded by 3 cycles of history."""
     fragment = Fragment.get(nav, None)
-    busy = flow._need(flow._assigned(fragment), "host_read_busy", "famnn_nav")
-    held = 0
+    top = flow._assigned(fragment)
+    busy = flow._need(top, "host_read_busy", "famnn_nav")
+    held = flow._need(top, "tables_rdata_valid", "famnn_nav")
     for name in ("famnn1", "famnn2"):
         own = flow._assigned(flow._sub(fragment, name))
         held = held + flow._need(own, "waiting", name) + flow._need(own, "rdata__valid", name)

@@ -22,8 +22,8 @@ of the choice, as if not committed (:attr:`famnn.model.fixed.IntSFAM.excluded_`,
 :meth:`Image.fixed` sets); a threshold that fails is used as read. Every decision made while some
 live word fails carries the flag ``parity_error`` (:meth:`Image.parity_error`): every committed
 word and both thresholds are read for every decision, so the flag is a property of the image. The
-NN3 tables are constants of the netlist (:class:`famnn.hw.nn3.NN3`), not memories the core
-writes: they carry no parity, and a flip there is silent.
+NN3 tables are memories of the core too (:class:`famnn.hw.nn3.NN3` with ``tables``, the host
+port's net 2), but carry no parity bit: a flip there is silent.
 
 The memories
 ------------

@@ -471,7 +471,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             lambda: FamnnNav(fixed=fixed, parallel="all"),
             name="famnn_nav_host",
             config=f"shipped n={fs.n} P=all",
-            mutations=("second_read",),
+            mutations=("second_read", "tables_rdata_drop"),
             bound=30,
             inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,

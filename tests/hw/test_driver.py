@@ -51,7 +51,7 @@ def commands(regs, writes):
     return out
 
 
-def test_load_writes_count_zero_then_every_word_then_the_count(regs, fixed):
+def test_load_writes_count_zero_then_every_word_then_the_count_then_nn3s_tables(regs, fixed):
     t = Recorder(regs, width=114)
     FamnnCore(t, regs, spec=fixed.spec).load(fixed)
     got = commands(regs, t.writes)
@@ -62,6 +62,8 @@ def test_load_writes_count_zero_then_every_word_then_the_count(regs, fixed):
         for target, name in ((0, "w"), (1, "label"), (2, "theta")):
             want += [(net << 24 | target << 16 | a, w, 1) for a, w in enumerate(img.words[f"{c}.{name}"])]
         want.append((net << 24 | 3 << 16, img.count[c], 1))
+    for target, name in ((0, "nn3.u"), (1, "nn3.v")):
+        want += [(2 << 24 | target << 16 | a, w, 1) for a, w in enumerate(img.words[name])]
     assert got == want
     assert max(o for o, _ in t.writes) == 0x800 + 4 * 3  # 114 bits: slices 0..3
 
@@ -84,10 +86,10 @@ def test_load_refuses_a_model_of_another_spec(regs, fixed):
 def test_window_refusals_name_the_parameter(regs, fixed):
     core = FamnnCore(Recorder(regs, width=114), regs, spec=fixed.spec)
     with pytest.raises(ValueError) as e:
-        core.write_word("nn3.u", 0, 1)
+        core.write_word("nn3.w", 0, 1)
     assert str(e.value) == (
         "FamnnCore memory must be one of famnn1.w, famnn1.label, famnn1.theta, famnn1.count, famnn2.w, "
-        "famnn2.label, famnn2.theta, famnn2.count, not 'nn3.u'"
+        "famnn2.label, famnn2.theta, famnn2.count, nn3.u, nn3.v, not 'nn3.w'"
     )
     with pytest.raises(ValueError) as e:
         core.read_word("famnn1.w", -1)

@@ -358,6 +358,7 @@ def test_host_port_answers_one_read_at_a_time(tmp_path, host_duts, design):
         ("classifier", "rdata_drop"),
         ("learner", "learner_accept_in_reset"),
         pytest.param("famnn_nav", "second_read", marks=pytest.mark.slow),
+        pytest.param("famnn_nav", "tables_rdata_drop", marks=pytest.mark.slow),
     ],
 )
 def test_host_mutation_breaks_its_contract(tmp_path, host_duts, design, mutation):
@@ -373,7 +374,7 @@ def test_host_port_spec_refuses_an_unknown_mutation(host_duts):
         proofs_ports.host_port_spec(host_duts["classifier"], mutation="nope")
     assert str(e.value) == (
         "host_port_spec mutation must be None or one of ('accept_in_reset', 'read_over_held_word', 'rdata_drop', "
-        "'learner_accept_in_reset', 'second_read'), not 'nope'"
+        "'learner_accept_in_reset', 'second_read', 'tables_rdata_drop'), not 'nope'"
     )
 
 

@@ -115,6 +115,7 @@ def test_full_set_proves_famnn_navs_host_port(model):
         ("prove", 3, proofs_ports.HOST_NAV_INDUCTIVE),
         ("bmc", 30, ("one_read_outstanding",)),
     ]
+    assert host[0].mutations == {"tables_rdata_drop": "rdata_valid_held"}
     assert host[1].mutations == {"second_read": "one_read_outstanding"}
 
 
