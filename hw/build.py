@@ -88,7 +88,7 @@ def describe(top: FamnnNav) -> dict:
         "parallel": {"requested": top.parallel, "famnn1": top.c1.parallel, "famnn2": top.c2.parallel},
         "latency_cycles": top.latency,
         "interval_cycles": top.interval,
-        "timing": "latency = max(B1, B2) + D + 8 cycles from the accepting cycle to the first valid cycle, "
+        "timing": "latency = max(B1, B2) + D + 9 cycles from the accepting cycle to the first valid cycle, "
         "with B = ceil(C/P) blocks and D the classifiers' common pipeline depth "
         "(3 + 2 ceil(log2 P), plus 3 for the fold when B > 1, the larger of the two); "
         "one decision every max(B1, B2) cycles",

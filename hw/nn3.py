@@ -20,10 +20,11 @@ class NN3(wiring.Component):
     U, V : integer tables (5 x 6, 5 x 30) in the ``weight_frac`` format
     pipelined : bool
         False: all combinational (latency 0), the argmax a :func:`~famnn.hw.pipeline.reduce_tree`.
-        True: a stage after the sums, a stage after the products, and a stage of the argmax's
-        ten pairwise compares, all loaded when ``en`` is high (latency 3 enabled cycles); a
-        one-hot encode of the compares follows the third (issue 14: the tree's three 25-bit
-        compares in series were the critical path on ECP5).
+        True: a stage after the sums, one after the ReLU (the multipliers' input registers), one
+        after the products, and a stage of the argmax's ten pairwise compares, all loaded when
+        ``en`` is high (latency 4 enabled cycles); a one-hot encode of the compares follows
+        the fourth (issue 14: the tree's three 25-bit compares in series were the critical path
+        on ECP5).
 
     Ports
     -----
@@ -61,7 +62,7 @@ class NN3(wiring.Component):
 
     @property
     def latency(self) -> int:
-        return 3 if self.pipelined else 0
+        return 4 if self.pipelined else 0
 
     def elaborate(self, platform):
         m = Module()
@@ -86,11 +87,16 @@ class NN3(wiring.Component):
             pre=(data.ArrayLayout(signed(pw), A), pre),
             n_int=(data.ArrayLayout(unsigned(spec.noise_width), A), n_int),
         )
-        prods = []
-        for i in range(A):
-            relu = Mux(sums.pre[i] > 0, sums.pre[i][: spec.relu_width], 0)
-            prods.append(Mux(sums.stop, 0, relu * sums.n_int[i]))
-        acts = pipe.stage("acts", stop=(1, sums.stop), a=(self.a.shape(), prods))
+        # The ReLU, 0 when stopped, in a stage of its own: the multipliers read registers only.
+        relu = [Mux(~sums.stop & (sums.pre[i] > 0), sums.pre[i][: spec.relu_width], 0) for i in range(A)]
+        relus = pipe.stage(
+            "relus",
+            stop=(1, sums.stop),
+            relu=(data.ArrayLayout(unsigned(spec.relu_width), A), relu),
+            n_int=(data.ArrayLayout(unsigned(spec.noise_width), A), [sums.n_int[i] for i in range(A)]),
+        )
+        prods = [relus.relu[i] * relus.n_int[i] for i in range(A)]
+        acts = pipe.stage("acts", stop=(1, relus.stop), a=(self.a.shape(), prods))
 
         if self.pipelined:
             # The argmax as ten compares in parallel, registered, then a one-hot encode: one

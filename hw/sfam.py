@@ -210,6 +210,10 @@ class MinSum(wiring.Component):
     pipelined : bool
         False: combinational. True: a register after the 2M minima, loaded when ``en`` is high;
         the adder tree follows it.
+    split : bool
+        With ``pipelined``: also a register after the first ``floor(L / 2)`` of the adder tree's
+        ``L = ceil(log2(2M))`` levels (the partial sums), loaded when ``en`` is high (issue 14:
+        the whole tree after the minima was the critical path on ECP5).
 
     Ports
     -----
@@ -219,11 +223,13 @@ class MinSum(wiring.Component):
     s : Out(unsigned(sum_width)) - ``S``
 
     Logic: 2M comparators, then an adder tree of depth ``ceil(log2(2M))``.
-    Latency (:attr:`latency`): 0, or 1 enabled cycle with ``pipelined``.
+    Latency (:attr:`latency`): 0, or 1 enabled cycle with ``pipelined``, 2 with ``split``.
     """
 
-    def __init__(self, *, spec: FixedSpec, pipelined: bool = False):
-        self.spec, self.pipelined = spec, bool(pipelined)
+    def __init__(self, *, spec: FixedSpec, pipelined: bool = False, split: bool = False):
+        if split and not pipelined:
+            raise ValueError("MinSum split needs pipelined=True: its register is a pipeline stage")
+        self.spec, self.pipelined, self.split = spec, bool(pipelined), bool(split)
         row = data.ArrayLayout(unsigned(spec.n), 2 * spec.m)
         ports = {"i": In(row), "w": In(row), "s": Out(unsigned(spec.sum_width))}
         if self.pipelined:
@@ -232,18 +238,25 @@ class MinSum(wiring.Component):
 
     @property
     def latency(self) -> int:
-        return 1 if self.pipelined else 0
+        return int(self.pipelined) + int(self.split)
 
     def elaborate(self, platform):
         m = Module()
-        M2 = 2 * self.spec.m
+        M2, n = 2 * self.spec.m, self.spec.n
         pipe = Pipeline(m, en=self.en if self.pipelined else None)
         mins = pipe.register(
             "mins",
-            data.ArrayLayout(unsigned(self.spec.n), M2),
+            data.ArrayLayout(unsigned(n), M2),
             [Mux(self.i[k] < self.w[k], self.i[k], self.w[k]) for k in range(M2)],
         )
-        m.d.comb += self.s.eq(adder_tree(mins[k] for k in range(M2)))
+        terms = [mins[k] for k in range(M2)]
+        if self.split:
+            first = (M2 - 1).bit_length() // 2
+            for _ in range(first):
+                terms = [adder_tree(terms[j : j + 2]) for j in range(0, len(terms), 2)]
+            part = pipe.register("partial", data.ArrayLayout(unsigned(n + first), len(terms)), terms)
+            terms = [part[k] for k in range(len(terms))]
+        m.d.comb += self.s.eq(adder_tree(terms))
         return m
 
 
@@ -451,7 +464,8 @@ class FAMNNClassifier(wiring.Component):
     1. ``sel``: the complement-coded input (:class:`ComplementCoder`), ``j`` and ``ok =
        j < count``; the block's words are read from the memories in the same cycle (the
        read ports' data registers are this stage's weights, norms ``W_j`` and labels);
-    2. ``min``: the minima, inside each lane's :class:`MinSum` (``pipelined``);
+    2. ``min``: the minima, inside each lane's :class:`MinSum` (``pipelined``), then ``part``:
+       its partial sums (``split``);
     3. ``sum``: each lane ``{S, W, j, ok, label}``;
     4. for each of the ``L = ceil(log2 P)`` levels of the comparator tree
        (:func:`~famnn.hw.pipeline.reduce_tree`), a stage of :class:`CrossProducts` and a stage
@@ -459,11 +473,16 @@ class FAMNNClassifier(wiring.Component):
     5. padding up to ``depth``.
 
     With ``B > 1`` the block winners are folded into two accumulators, even and odd blocks,
-    each with a two-cycle loop (products, compare); after the last block the two are combined
-    (products, compare; ties to the lower category). A block with no committed category never
-    replaces an accumulator that holds one. The winner's ``S`` goes through the
-    :class:`VigilanceTest`, and the label, category and flag into the
-    :class:`~famnn.hw.pipeline.OutputRegister`.
+    each with a two-cycle loop (``fin``: the block's winner and its accumulator; ``fprod``: their
+    cross products; compare and select into ``fin``); after the last block the two are combined
+    (``combine``, ``cprod``: products, compare; ties to the lower category). A block with no
+    committed category never replaces an accumulator that holds one. The winner's (with ``B >
+    1``, each accumulator's, before the select) ``S`` goes through a :class:`VigilanceTest`,
+    and the label, category and flag into the :class:`~famnn.hw.pipeline.OutputRegister`.
+
+    Every multiplier (:class:`CrossProducts`) reads registers and is read by a register, with
+    no logic between (issue 14: so that the tools can put both in the DSP block, and the
+    multiplier's path on a Lattice ECP5, which has none there, is register - DSP - register).
 
     * latency: ``B + depth + 1`` cycles from the cycle an input is accepted to the first cycle
       its result is valid (:attr:`latency`);
@@ -580,9 +599,10 @@ class FAMNNClassifier(wiring.Component):
 
     @staticmethod
     def min_depth(parallel: int, blocks: int = 1) -> int:
-        """Registers from issue to the output register: weights, minima, sums, two per
-        comparator-tree level, and, when there are several blocks, three for the fold."""
-        return 3 + 2 * (parallel - 1).bit_length() + (3 if blocks > 1 else 0)
+        """Registers from issue to the output register: weights, minima, partial sums, sums, two
+        per comparator-tree level, and, when there are several blocks, four for the fold (fin,
+        fprod, combine, cprod)."""
+        return 4 + 2 * (parallel - 1).bit_length() + (4 if blocks > 1 else 0)
 
     @property
     def latency(self) -> int:
@@ -625,9 +645,19 @@ class FAMNNClassifier(wiring.Component):
 
         m.submodules.issue = issue = BlockIssue(layout=self.i.payload.shape(), blocks=B)
         m.submodules.coder = coder = ComplementCoder(spec=spec)
-        m.submodules.vigilance = vigilance = VigilanceTest(
-            spec=spec, theta=None if self.host or self.learner is not None else net.theta
-        )
+        threshold = Signal(sw, name="threshold")  # the host's register or the learner's
+        tests = itertools.count()
+
+        def vigilance(s):
+            """``S >= theta`` for the match ``s``, by a :class:`VigilanceTest` of its own."""
+            variable = self.host or self.learner is not None
+            k = next(tests)
+            m.submodules[f"vigilance{k or ''}"] = test = VigilanceTest(spec=spec, theta=None if variable else net.theta)
+            m.d.comb += test.s.eq(s)
+            if variable:
+                m.d.comb += test.threshold.eq(threshold)
+            return test.resonant
+
         m.submodules.result = result = OutputRegister(layout=self.o.payload.shape())
         wiring.connect(m, wiring.flipped(self.i), issue.i)
         wiring.connect(m, result.o, wiring.flipped(self.o))
@@ -678,7 +708,7 @@ class FAMNNClassifier(wiring.Component):
         # -- 2. min and 3. sum: one MinSum per lane --------------------------------------------
         matches = []
         for k in range(P):
-            m.submodules[f"minsum{k}"] = minsum = MinSum(spec=spec, pipelined=True)
+            m.submodules[f"minsum{k}"] = minsum = MinSum(spec=spec, pipelined=True, split=True)
             m.d.comb += [minsum.i.eq(sel.i), minsum.w.eq(rd_w.data[k].w), minsum.en.eq(~stall)]
             matches.append(minsum.s)
         mid = pipe.stage(
@@ -688,6 +718,7 @@ class FAMNNClassifier(wiring.Component):
                 [{"W": rd_w.data[k].norm, "j": sel.at[k].j, "ok": ok[k], "label": rd_l.data[k][:lw]} for k in range(P)],
             ),
         )
+        mid = pipe.stage("part", cat=(data.ArrayLayout(category, P), mid.cat))  # beside MinSum's partial sums
         sums = pipe.stage(
             "sum",
             lanes=(
@@ -749,8 +780,11 @@ class FAMNNClassifier(wiring.Component):
             if self.parity:
                 theta_parity = Signal(init=int(net.theta).bit_count() & 1, reset_less=True)
                 theta_bad = theta.xor() ^ theta_parity  # used as read, only marked
-            m.d.comb += vigilance.threshold.eq(theta)
-            free = (inflight == 0) & ~taken
+            m.d.comb += threshold.eq(theta)
+            # With none in flight the issue stage is idle and the pipeline unstalled, so an input
+            # offered is an input taken: testing its valid, not its transfer, keeps the issue
+            # logic (block index, stall) off the path to the memories' write ports (issue 14).
+            free = (inflight == 0) & ~issue.i.valid
             self._host(
                 m,
                 issue=issue,
@@ -763,43 +797,47 @@ class FAMNNClassifier(wiring.Component):
                 theta_parity=theta_parity,
             )
         if self.learner is not None:
-            m.d.comb += [vigilance.threshold.eq(self.threshold), self.busy.eq((inflight != 0) | taken)]
+            m.d.comb += [threshold.eq(self.threshold), self.busy.eq((inflight != 0) | taken)]
 
-        def emit(valid, win, perr=None):
+        def emit(valid, win, resonant, perr=None):
             """The result of an input into the output register (stalls when it is full)."""
             if self.parity:
                 m.d.comb += result.i.payload.parity_error.eq(perr | theta_bad)
             m.d.comb += [
-                vigilance.s.eq(win.S),
                 result.i.valid.eq(valid),
                 result.i.payload.label.eq(Mux(win.ok, win.label, 0)),
                 result.i.payload.category.eq(Mux(win.ok, win.j, 0)),
-                result.i.payload.unfamiliar.eq(~vigilance.resonant | ~win.ok),
+                result.i.payload.unfamiliar.eq(~resonant | ~win.ok),
                 result.i.payload.tag.eq(pipe.ctl.tag),
                 stall.eq(valid & ~result.i.ready),
             ]
 
         if B == 1:  # every block is a whole input: the tree's winner is the result
-            emit(pipe.ctl.valid, best, pipe.ctl.perr if self.parity else None)
+            emit(pipe.ctl.valid, best, vigilance(best.S), pipe.ctl.perr if self.parity else None)
             return m
 
-        # -- the fold, B > 1: even and odd blocks go to two accumulators, each with a two-cycle
-        # loop (products, then compare), and the two are combined after the last block.
+        # -- the fold, B > 1: the block winners go to two accumulators, even and odd blocks,
+        # each a two-cycle loop through the registers of the fold: ``fin`` (the block's winner
+        # and its accumulator, the multipliers' input registers), then ``fprod`` (their cross
+        # products, the multipliers' output registers), whose compare and select load the
+        # accumulator into ``fin`` again two blocks later. After the last block the two are
+        # combined the same way: ``combine`` (inputs), ``cprod`` (products), compare.
         held = data.StructLayout(
             {"S": unsigned(sw), "W": unsigned(sw), "j": lane["j"].shape, "ok": 1, "label": unsigned(lw)}
         )
-        acc = [signals(held, name=f"acc{p}") for p in (0, 1)]
-        par = pipe.ctl.par
+        nacc = signals(held, name="fold_acc")  # the accumulator after the block in fprod
+        fin = pipe.stage("fin", cand=(held, best), acc=(held, nacc))
         m.submodules.fold_cross = cross = CrossProducts(spec=spec)
         m.d.comb += [
-            cross.s_a.eq(best.S),
-            cross.w_a.eq(best.W),
-            cross.s_b.eq(Mux(par, acc[1].S, acc[0].S)),
-            cross.w_b.eq(Mux(par, acc[1].W, acc[0].W)),
+            cross.s_a.eq(fin.cand.S),
+            cross.w_a.eq(fin.cand.W),
+            cross.s_b.eq(fin.acc.S),
+            cross.w_b.eq(fin.acc.W),
         ]
         fp = pipe.stage(
             "fprod",
-            cand=(held, best),
+            cand=(held, fin.cand),
+            acc=(held, fin.acc),
             x_a=(unsigned(pw), cross.x_a),
             x_b=(unsigned(pw), cross.x_b),
         )
@@ -808,19 +846,19 @@ class FAMNNClassifier(wiring.Component):
             choice.x_a.eq(fp.x_a),
             choice.x_b.eq(fp.x_b),
             choice.s_a.eq(fp.cand.S),
-            choice.s_b.eq(Mux(fp.ctl.par, acc[1].S, acc[0].S)),
+            choice.s_b.eq(fp.acc.S),
         ]
         # Blocks in order, so a block's winner is only ever later than its accumulator's: with no
         # committed category it never replaces one (and only trailing blocks lack them; with
         # parity any block may, so an accumulator without a candidate takes any that has one).
+        # The first two blocks of an input start the accumulators afresh. The blocks of an input
+        # are issued in consecutive advancing cycles, so block b + 2 is in fin when b's
+        # accumulator is loaded there.
         if self.parity:
-            acc_ok = Mux(fp.ctl.par, acc[1].ok, acc[0].ok)
-            take = fp.ctl.firstp | (fp.cand.ok & (~acc_ok | choice.a_beats_b))
+            take = fp.ctl.firstp | (fp.cand.ok & (~fp.acc.ok | choice.a_beats_b))
         else:
             take = fp.ctl.firstp | (fp.cand.ok & choice.a_beats_b)
-        for p in (0, 1):
-            with m.If(fp.ctl.valid & ~stall & (fp.ctl.par == p) & take):
-                m.d.sync += acc[p].eq(fp.cand)
+        m.d.comb += nacc.eq(Mux(take, fp.cand, fp.acc))
 
         done = data.StructLayout({"valid": 1, "tag": unsigned(tw), **perr})
         perr_in = {}
@@ -830,13 +868,23 @@ class FAMNNClassifier(wiring.Component):
             with m.If(fp.ctl.valid & ~stall):
                 m.d.sync += seen.eq(Mux(first, 0, seen) | fp.ctl.perr)
             perr_in = {"perr": Mux(first, 0, seen) | fp.ctl.perr}
+        # With the last block in fprod, the other accumulator (block B - 2's) is in fin and this
+        # one is nacc: both are loaded into combine, the combine's multipliers' input registers.
         pipe.ctl = pack(done, valid=fp.ctl.valid & fp.ctl.last, tag=fp.ctl.tag, **perr_in)
-        pipe.stage("combine")
+        cb = pipe.stage("combine", acc=(data.ArrayLayout(held, 2), [fin.acc, nacc]))
         m.submodules.combine_cross = cross = CrossProducts(spec=spec)
-        m.d.comb += [cross.s_a.eq(acc[1].S), cross.w_a.eq(acc[1].W), cross.s_b.eq(acc[0].S), cross.w_b.eq(acc[0].W)]
+        m.d.comb += [
+            cross.s_a.eq(cb.acc[1].S),
+            cross.w_a.eq(cb.acc[1].W),
+            cross.s_b.eq(cb.acc[0].S),
+            cross.w_b.eq(cb.acc[0].W),
+        ]
+        # The vigilance test of both accumulators here, so that it does not follow the select.
+        resonant = [vigilance(cb.acc[p].S) for p in (0, 1)]
         cp = pipe.stage(
             "cprod",
-            acc=(data.ArrayLayout(held, 2), acc),
+            acc=(data.ArrayLayout(held, 2), cb.acc),
+            resonant=(data.ArrayLayout(1, 2), resonant),
             x_a=(unsigned(pw), cross.x_a),
             x_b=(unsigned(pw), cross.x_b),
         )
@@ -852,7 +900,7 @@ class FAMNNClassifier(wiring.Component):
         m.d.comb += odd.eq(a1.ok & (~a0.ok | choice.a_beats_b | (choice.tie & (a1.j < a0.j))))
         win = Signal(held)
         m.d.comb += win.eq(Mux(odd, a1, a0))
-        emit(cp.ctl.valid, win, cp.ctl.perr if self.parity else None)
+        emit(cp.ctl.valid, win, Mux(odd, cp.resonant[1], cp.resonant[0]), cp.ctl.perr if self.parity else None)
         return m
 
     def _host(self, m, *, issue, free, stall, rd_w, rd_l, count, theta, theta_parity=None):
@@ -866,6 +914,8 @@ class FAMNNClassifier(wiring.Component):
         # does not clear (host_no_accept_in_reset, hw/proofs_ports.py).
         live = free & ~ResetSignal()
         m.d.comb += self.wr.ready.eq(live)
+        # The write address whether or not a write is taken (only the enables depend on it).
+        m.d.comb += [wr_w.addr.eq(p.addr // P), wr_l.addr.eq(p.addr // P)]
         with m.If(self.wr.valid & live):
             host_write(m, p, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P, capacity=C,
                        word_width=self.word_width, label_width=self.label_width,

@@ -234,7 +234,7 @@ class FamnnNav(wiring.Component):
     FAMNN1 and FAMNN2 (:class:`~famnn.hw.sfam.FAMNNClassifier`, weights and labels in
     memories) -> the join (the earlier classifier's result waits in a register for the later
     one) -> a stage of the classes, flags and noise (:class:`~famnn.hw.lfsr.NoiseLFSR`) ->
-    :class:`~famnn.hw.nn3.NN3`'s three stages -> a FIFO of :attr:`credits` entries ->
+    :class:`~famnn.hw.nn3.NN3`'s four stages -> a FIFO of :attr:`credits` entries ->
     :class:`~famnn.hw.pipeline.OutputRegister` -> ``o``. In learn mode a learn command leaves
     the skid buffer for the learners instead of the fork.
 
@@ -254,9 +254,9 @@ class FamnnNav(wiring.Component):
     together on each accepted input and have the same pipeline depth ``D`` (the deeper one's), so
     they finish ``B2 - B1`` cycles apart.
 
-    * latency: ``max(B1, B2) + D + 8`` cycles from the accepting cycle to the first cycle the
+    * latency: ``max(B1, B2) + D + 9`` cycles from the accepting cycle to the first cycle the
       decision is valid (:attr:`latency`): the skid buffer 1, the classifier ``B + D + 1``, the
-      join register 1, NN3 3, the FIFO 1 and the output register 1;
+      join register 1, NN3 4, the FIFO 1 and the output register 1;
     * throughput: one decision every ``max(B1, B2)`` cycles (:attr:`interval`), so one
       per clock when ``P`` covers every category.
     """
@@ -455,7 +455,7 @@ class FamnnNav(wiring.Component):
             t, o = (held, c2.o.payload) if early is c1 else (c1.o.payload, held)
             fire = late.o.valid
 
-        # After the join: J (classes, flags, noise) -> NN3's three stages -> the FIFO.
+        # After the join: J (classes, flags, noise) -> NN3's four stages -> the FIFO.
         m.d.comb += [rng.advance.eq(fire), nn3.en.eq(1)]
         if rng.loadable:
             m.d.comb += rng.reset_seed.eq(self.lfsr_seed)

@@ -1003,13 +1003,21 @@ def timing_cmd(directory: Path, seeds: tuple, freq: float):
 @parallel_option(default="1,2,4,8,16,all", many=True)
 @bits_option(many=True, default="8,10,12")
 @SOURCE
+@click.option(
+    "--timing/--no-timing",
+    default=False,
+    show_default=True,
+    help="Also place and route each point on ECP5 with nextpnr (famnn timing, seed 1): an Fmax column. Slow.",
+)
 @cluster_options
-def sweep_hw_cmd(model_dir: Path, out: Path, parallel: tuple, bits: tuple, source: str, cluster):
-    """Synthesise and simulate famnn_nav over P x n: LUT/FF/DSP/BRAM, logic levels, cycles, Pareto figure."""
+def sweep_hw_cmd(model_dir: Path, out: Path, parallel: tuple, bits: tuple, source: str, timing: bool, cluster):
+    """Synthesise and simulate famnn_nav over P x n: LUT/FF/DSP/BRAM, logic levels, cycles, Pareto figure.
+
+    With --timing, also Fmax on a Lattice ECP5 by place and route (minutes per point; not Xilinx sign-off)."""
     from famnn.sim.studies.sweep import sweep_hw, sweep_table, write_sweep  # see the note at the top
 
     TrainedModel.load(model_dir)  # a clear error before any worker starts
-    report = sweep_hw(model_dir, out, parallel=parallel, widths=bits, source=source, cluster=cluster)
+    report = sweep_hw(model_dir, out, parallel=parallel, widths=bits, source=source, cluster=cluster, timing=timing)
     write_sweep(report, out)
     click.echo(sweep_table(report))
     click.echo(f"report: {out / 'sweep_hw.json'}, figure: {out / 'sweep_hw.png'}")

@@ -64,8 +64,8 @@ def test_famnn_nav_conserves_every_input(tmp_path, fixed, parallel):
 def test_occupancy_counts_each_stage_of_the_classifier(net):
     dut = classifier(net, 2)()
     (terms,), lemmas = proofs_flow.occupancy(dut, Fragment.get(dut, None))
-    # issue, sel, min, sum, the tree (prep, level), fprod, combine, cprod, the output register
-    assert len(terms) == 10 and len(lemmas) == 1
+    # issue, sel, min, part, sum, the tree (prep, level), fin, fprod, combine, cprod, the output register
+    assert len(terms) == 12 and len(lemmas) == 1
 
 
 @pytest.mark.parametrize("parallel", [1, "all"])
@@ -77,7 +77,7 @@ def test_occupancy_of_famnn_nav_counts_through_the_later_classifier(fixed, paral
     late_terms, _ = proofs_flow.classifier_occupancy(
         proofs_flow._sub(fragment, "famnn1" if late is dut.c1 else "famnn2"), late.blocks
     )
-    # the skid buffer's two registers, the later classifier's, j0..j3, the FIFO level, the output register
+    # the skid buffer's two registers, the later classifier's, j0..j4, the FIFO level, the output register
     assert len(terms) == 2 + len(late_terms) + dut.nn3.latency + 1 + 2
     # the issue block's range, then the credit counter's three
     assert len(lemmas) == 4

@@ -86,6 +86,39 @@ def test_pipelined_min_sum_as_the_classifier_uses_it():
     sim.run()
 
 
+def test_split_min_sum_registers_the_partial_sums():
+    """With split, the partial sums are a second register: S follows two enabled cycles later, and holds
+    while en is low; split without pipelined is refused."""
+    dut = MinSum(spec=SPEC, pipelined=True, split=True)
+    assert dut.latency == 2
+    cases = minsum_cases(60)
+
+    async def tb(ctx):
+        queue = []  # the sums loaded into the minima register, not yet out of the second register
+        out = None
+        for n, (i, w) in enumerate(cases):
+            ctx.set(dut.i, [int(v) for v in i])
+            ctx.set(dut.w, [int(v) for v in w])
+            en = n % 3 != 2
+            ctx.set(dut.en, en)
+            await ctx.tick()
+            if en:
+                queue.append(int(np.minimum(i, w).sum()))
+                if len(queue) > 2:
+                    queue.pop(0)
+                out = queue[0] if len(queue) == 2 else None
+            if out is not None:
+                assert ctx.get(dut.s) == out, n
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(tb)
+    sim.run()
+    with pytest.raises(ValueError) as e:
+        MinSum(spec=SPEC, split=True)
+    assert str(e.value) == "MinSum split needs pipelined=True: its register is a pipeline stage"
+
+
 class Choice(wiring.Component):
     """CrossProducts into ChoiceCompare, as the classifier wires them (without its register)."""
 
@@ -232,11 +265,11 @@ def test_parameter_errors(fixed):
             TypeError,
             "FAMNNClassifier parallel must be an integer in [1, 6] (the capacity), not 'all'",
         ),
-        (dict(parallel=4, depth=6), ValueError, "FAMNNClassifier depth must be an integer >= 10 for parallel=4, not 6"),
+        (dict(parallel=4, depth=6), ValueError, "FAMNNClassifier depth must be an integer >= 12 for parallel=4, not 6"),
         (
             dict(parallel=4, depth=10.0),
             TypeError,
-            "FAMNNClassifier depth must be an integer >= 10 for parallel=4, not 10.0",
+            "FAMNNClassifier depth must be an integer >= 12 for parallel=4, not 10.0",
         ),
         (
             dict(parallel=1, capacity=5),

@@ -276,7 +276,8 @@ def test_timing_report_from_nextpnr(fixed, tmp_path):
 
 def test_timing_report_from_a_recorded_nextpnr_run(fixed, tmp_path, monkeypatch):
     """famnn timing's parsing and report on nextpnr's own --report output (P = 4, n = 10, seed 1, recorded
-    from this design), with the two tools replaced by a stand-in that writes it."""
+    from this design before issue 14's multiplier registers), with the two tools replaced by a stand-in
+    that writes it."""
     import subprocess
 
     from famnn.hw import timing as T

@@ -461,6 +461,14 @@ def test_parity_is_a_flag_of_verilog_and_seu_map_only():
     assert len(main.commands["seu-map"].params) == 9 and len(main.commands["verilog"].params) == 10
 
 
+def test_timing_is_a_flag_of_sweep_hw_only():
+    timing = _params("--timing")
+    assert sorted(timing) == ["sweep-hw"]
+    (p,) = timing.values()
+    assert p.is_flag and p.default is False and p.secondary_opts == ["--no-timing"]
+    assert len(main.commands["sweep-hw"].params) == 8
+
+
 def test_cli_verilog_learn_mode_builds_both_tops_with_learning(model_dir, tmp_path):
     """--learn-mode reaches famnn_axi too: its description says learn, as FEATURES will."""
     out = tmp_path / "v"

@@ -54,3 +54,45 @@ def test_command_refuses_bad_lists(model_dir, tmp_path):
     assert r.exit_code == 2 and "positive integer" in r.output
     r = cli.invoke(main, ["sweep-hw", "--model", str(tmp_path / "none"), "--out", str(tmp_path)])
     assert r.exit_code == 1
+
+
+def test_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypatch):
+    """--timing: each point's row gets famnn timing's Fmax and critical path, and the table a column.
+    nextpnr and its Yosys run are replaced by a stand-in that writes a recorded nextpnr report (P = 4,
+    n = 10, seed 1); the point's Xilinx synthesis and its simulation are real."""
+    import subprocess
+    from pathlib import Path
+
+    recorded = (Path(__file__).parents[2] / "hw" / "data" / "nextpnr_report_P4_n10_seed1.json").read_text()
+    real, calls = subprocess.run, []
+
+    def fake_run(cmd, *args, cwd=None, **kw):
+        cmd = [str(c) for c in cmd]
+        if "nextpnr" in Path(cmd[0]).name:
+            calls.append("nextpnr")
+            (Path(cwd) / cmd[cmd.index("--report") + 1]).write_text(recorded)
+            return subprocess.CompletedProcess(cmd, 0, "", "")
+        if any("synth_ecp5" in c for c in cmd):
+            calls.append("synth_ecp5")
+            return subprocess.CompletedProcess(cmd, 0, "", "")
+        return real(cmd, *args, cwd=cwd, **kw)
+
+    monkeypatch.setattr(subprocess, "run", fake_run)
+    report = sweep_hw(
+        model_dir, tmp_path, parallel=(3,), widths=(6,), cluster=Cluster.here(), progress=False, timing=True
+    )
+    (row,) = report["rows"]
+    assert calls == ["synth_ecp5", "nextpnr"] and report["timing"]
+    t = row["timing"]
+    assert t["fmax_mhz"] == 91.12 and t["seeds"] == [1] and not t["meets_goal"] and t["goal_mhz"] == 100.0
+    assert t["critical_path"]["total_ns"] == 10.974 and t["critical_path"]["start"].startswith("dut.famnn2.")
+    table = sweep_table(report)
+    assert "Fmax ECP5 MHz (seed 1) | critical path |" in table.splitlines()[0]
+    assert "| 91.12 | 10.974 ns," in table
+    # a second run keeps the report of unchanged Verilog; without --timing there is no column
+    again = sweep_hw(
+        model_dir, tmp_path, parallel=(3,), widths=(6,), cluster=Cluster.here(), progress=False, timing=True
+    )
+    assert again["rows"][0]["seconds"]["timing_cached"] and calls == ["synth_ecp5", "nextpnr"]
+    plain = sweep_hw(model_dir, tmp_path, parallel=(3,), widths=(6,), cluster=Cluster.here(), progress=False)
+    assert plain["rows"][0]["timing"] is None and "Fmax" not in sweep_table(plain)
