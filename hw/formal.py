@@ -192,12 +192,16 @@ def prove(
     timeout: int | None = None,
     props=None,
     il: str | None = None,
+    split_after_timeout: bool = True,
 ) -> list[ProofResult]:
     """Prove each named assert of ``spec`` (an Amaranth elaboratable) and return one result each.
 
     ``mode``: ``prove`` (k-induction of depth ``depth``: the property holds in every reachable
     state) or ``bmc`` (no counterexample within ``depth`` cycles from reset). ``props`` selects
-    asserts by name (default: all). Work files go to ``workdir/name*``.
+    asserts by name (default: all). Work files go to ``workdir/name*``. With several properties,
+    one run proves them all together first; if it fails, each is run on its own. If it times out,
+    each is run on its own too, unless ``split_after_timeout`` is False (a feasibility probe:
+    every property is then reported TIMEOUT, and the probe costs one timeout, not one per property).
     """
     if mode not in MODES:
         raise ValueError(f"prove mode must be one of {MODES}, not {mode!r}")
@@ -228,7 +232,7 @@ def prove(
         # that run's time, ``shared``). Otherwise each property is run on its own, for its status,
         # depth, time and trace.
         r, _ = _run_task(name, "all", workdir, env, mode=mode, depth=depth, solver=solver, timeout=timeout)
-        if r.status == "PASS":
+        if r.status == "PASS" or (r.status == "TIMEOUT" and not split_after_timeout):
             return [dataclasses.replace(r, prop=p, shared=True) for p in props]
     # One sby call per task: with several tasks in one call, sby hung here after a task failed.
     for p in props:

@@ -583,6 +583,7 @@ def run_checks(
             solver=solver,
             timeout=check.timeout,
             props=props,
+            split_after_timeout=not check.probe,
         )
         rows = []
         for r in results:

@@ -448,3 +448,15 @@ def test_axi_lite_spec_refuses_an_unknown_mutation(lite_axi):
         "axi_lite_spec mutation must be None or one of ('bvalid_drop', 'read_over_held_data', 'lite_ungated', "
         "'lite_port_gate_only'), not 'nope'"
     )
+
+
+def test_a_probe_reports_the_timeout_of_its_joint_run_and_stops(tmp_path):
+    """The joint run of the properties times out (BMC to 60 cycles in 20 s: a 10-bit classifier at
+    P = 6 against P = 1). A probe (``split_after_timeout=False``) reports that timeout for each and
+    runs nothing more; without it each property would be tried on its own, at one timeout each."""
+    big = FixedSpec(n=10, m=5)
+    h = proofs.p_equivalence_spec(big, proofs.random_net(big, n_categories=6, n_classes=6, seed=1), n_classes=6,
+                                  parallel=6)  # fmt: skip
+    res = formal.prove(h, name="slow", workdir=tmp_path, mode="bmc", depth=60, timeout=20, split_after_timeout=False)
+    assert len(res) >= 3 and {r.status for r in res} == {"TIMEOUT"} and all(r.shared for r in res)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir() and p.name.startswith("slow_")) == ["slow_all"]
