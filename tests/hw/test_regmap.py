@@ -36,7 +36,7 @@ def test_walk(views):
     assert (regs["SEED"]["seed"].width, regs["SEED"]["seed"].reset) == (16, 0xACE1)
     assert all(f.hw == "w" and f.sw == "r" for r in ("DECISIONS", "SATURATED") for f in regs[r].values())
     sel = regs["MEM_SEL"]
-    assert [(f.lsb, f.width) for f in (sel["addr"], sel["target"], sel["net"])] == [(0, 16), (16, 2), (24, 1)]
+    assert [(f.lsb, f.width) for f in (sel["addr"], sel["target"], sel["net"])] == [(0, 16), (16, 2), (24, 2)]
     assert all(f.singlepulse and f.sw == "rw" for f in regs["MEM_CMD"].values())
     assert all(f.hw == "w" and f.sw == "r" for r in ("REFUSED", "COMMITTED", "MEM_STATUS") for f in regs[r].values())
     assert (regs["CTRL"]["learn"].lsb, regs["CTRL"]["learn"].sw, regs["CTRL"]["learn"].singlepulse) == (1, "rw", False)
