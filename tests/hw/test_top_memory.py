@@ -136,6 +136,52 @@ def test_host_writes_an_image_reads_it_back_and_decides_with_it_after_a_reset(fi
     np.testing.assert_array_equal(np.array(got["rows"]), expected_rows(new.fixed(), XT, XO, 0x2222))
 
 
+def writes_during_a_stream(dut, XT, XO, writes, rows, **gaps):
+    """Stream ``XT``, ``XO`` through ``dut`` while the host makes the ``writes`` (``{net, target,
+    addr, data}`` each), a dozen decisions apart. Every write waits for a quiet core: never taken
+    in its request's first cycle, and no input taken from the next cycle on until it is. Each
+    decision must be ``rows[k]``'s, ``k`` the writes taken before its input was accepted, and
+    every era must have decisions."""
+    taken, out = [], {}
+
+    async def host(ctx):
+        cycle = 0
+        step = 12 * dut.interval + dut.latency
+        for w in writes:
+            at = (taken[-1] if taken else 0) + step
+            while cycle < at:
+                await ctx.tick()
+                cycle += 1
+            ctx.set(dut.wr.payload, w)
+            ctx.set(dut.wr.valid, 1)
+            first = True
+            while True:
+                ready, i_ready = ctx.get(dut.wr.ready), ctx.get(dut.i.ready)
+                # In the request's first cycle the input may still take one (before the write).
+                assert first or not i_ready
+                assert not (first and ready)  # the write waits for the core to be quiet
+                first = False
+                await ctx.tick()
+                cycle += 1
+                if ready:
+                    break
+            taken.append(cycle - 1)
+            ctx.set(dut.wr.valid, 0)
+
+    async def stream(ctx):
+        out["t"] = await streams.transfer(ctx, dut, streams.payloads(xt=XT, xo=XO), fields=top_fields(dut), **gaps)
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(host)
+    sim.add_testbench(stream)
+    sim.run()
+    t = out["t"]
+    era = [sum(a > w for w in taken) for a in t.accepted]
+    assert len(taken) == len(writes) and all(era.count(e) > 0 for e in range(len(writes) + 1)), era
+    np.testing.assert_array_equal(np.array(t.rows), np.array([rows[e][k] for k, e in enumerate(era)]))
+
+
 @pytest.mark.parametrize("parallel", [1, "all"])
 @pytest.mark.parametrize(("idle", "backpressure"), [(0.0, 0.0), (0.3, 0.4)], ids=["full-rate", "idle+backpressure"])
 def test_a_write_during_inference_takes_effect_between_decisions(fixed, nav_codes, parallel, idle, backpressure):
@@ -150,49 +196,11 @@ def test_a_write_during_inference_takes_effect_between_decisions(fixed, nav_code
     theta = img[0].layouts["famnn1.theta"].pack(theta=int(fixed.spec.sum_max))  # FAMNN1: every input unfamiliar
     img.append(img[1].write("famnn1.theta", 0, theta))
     rows = [expected_rows(i.fixed(), XT, XO, 0x3333) for i in img]
-    writes, out = [], {}
-
-    async def host(ctx):
-        cycle = 0
-        # A write waits for the decisions in flight: leave a dozen decisions between the two.
-        step = 12 * dut.interval + dut.latency
-        for net, target, data in ((1, Target.COUNT, 4), (0, Target.THETA, theta)):
-            at = (writes[-1] if writes else 0) + step
-            while cycle < at:
-                await ctx.tick()
-                cycle += 1
-            ctx.set(dut.wr.payload, {"net": net, "target": target, "addr": 0, "data": data})
-            ctx.set(dut.wr.valid, 1)
-            first = True
-            while True:
-                ready, i_ready = ctx.get(dut.wr.ready), ctx.get(dut.i.ready)
-                # From the cycle after the request on, no input is taken while the write waits;
-                # in the request's first cycle the input may still take one (before the write).
-                assert first or not i_ready
-                assert not (first and ready)  # the write waits for the core to be quiet
-                first = False
-                await ctx.tick()
-                cycle += 1
-                if ready:
-                    break
-            writes.append(cycle - 1)
-            ctx.set(dut.wr.valid, 0)
-
-    async def stream(ctx):
-        out["t"] = await streams.transfer(
-            ctx, dut, streams.payloads(xt=XT, xo=XO), fields=top_fields(dut), **traffic(idle, backpressure, 9)
-        )
-
-    sim = Simulator(dut)
-    sim.add_clock(streams.CLOCK_PERIOD_S)
-    sim.add_testbench(host)
-    sim.add_testbench(stream)
-    sim.run()
-    t = out["t"]
-    era = [sum(a > w for w in writes) for a in t.accepted]
-    assert len(writes) == 2 and 0 < era.count(1) and 0 < era.count(2) and 0 < era.count(0)
-    expected = np.array([rows[e][k] for k, e in enumerate(era)])
-    np.testing.assert_array_equal(np.array(t.rows), expected)
+    writes = [
+        {"net": 1, "target": Target.COUNT, "addr": 0, "data": 4},
+        {"net": 0, "target": Target.THETA, "addr": 0, "data": theta},
+    ]
+    writes_during_a_stream(dut, XT, XO, writes, rows, **traffic(idle, backpressure, 9))
     assert not np.array_equal(rows[0], rows[2])  # the writes change decisions
 
 
@@ -211,44 +219,12 @@ def test_a_write_of_nn3s_tables_takes_effect_between_decisions(fixed, nav_codes,
     ww, A = fixed.spec.weight_width, fixed.spec.n_actions
     # The column makes its last action win by far: the decisions change.
     col = [0] * (A - 1) + [(1 << (ww - 2)) - 1]
-    img = [boot]
-    for name, a in (("nn3.u", t_most - 1), ("nn3.v", o_most - 1)):
+    img, writes = [boot], []
+    for target, (name, a) in enumerate((("nn3.u", t_most - 1), ("nn3.v", o_most - 1))):
         img.append(img[-1].write(name, a, img[-1].layouts[name].pack(**{f"a{i}": v for i, v in enumerate(col)})))
+        writes.append({"net": 2, "target": target, "addr": a, "data": img[-1].words[name][a]})
     rows = [expected_rows(i.fixed(), XT, XO, 0x5555) for i in img]
-    writes, out = [], {}
-
-    async def host(ctx):
-        cycle = 0
-        step = 12 * dut.interval + dut.latency
-        for (name, a), target in zip((("nn3.u", t_most - 1), ("nn3.v", o_most - 1)), (0, 1)):
-            at = (writes[-1] if writes else 0) + step
-            while cycle < at:
-                await ctx.tick()
-                cycle += 1
-            word = img[len(writes) + 1].words[name][a]
-            ctx.set(dut.wr.payload, {"net": 2, "target": target, "addr": a, "data": word})
-            ctx.set(dut.wr.valid, 1)
-            while True:
-                ready = ctx.get(dut.wr.ready)
-                await ctx.tick()
-                cycle += 1
-                if ready:
-                    break
-            writes.append(cycle - 1)
-            ctx.set(dut.wr.valid, 0)
-
-    async def stream(ctx):
-        out["t"] = await streams.transfer(ctx, dut, streams.payloads(xt=XT, xo=XO), fields=top_fields(dut))
-
-    sim = Simulator(dut)
-    sim.add_clock(streams.CLOCK_PERIOD_S)
-    sim.add_testbench(host)
-    sim.add_testbench(stream)
-    sim.run()
-    t = out["t"]
-    era = [sum(a > w for w in writes) for a in t.accepted]
-    assert len(writes) == 2 and 0 < era.count(1) and 0 < era.count(2) and 0 < era.count(0)
-    np.testing.assert_array_equal(np.array(t.rows), np.array([rows[e][k] for k, e in enumerate(era)]))
+    writes_during_a_stream(dut, XT, XO, writes, rows)
     assert not np.array_equal(rows[0], rows[1]) and not np.array_equal(rows[1], rows[2])
 
 
