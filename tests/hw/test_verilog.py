@@ -68,9 +68,10 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     d = generate(fixed, tmp_path, parallel=4)
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())
     assert on_disk == json.loads(json.dumps(d))
-    # B2 = ceil(64 / 4) = 16 blocks over the capacity, pipeline depth 3 + 2 * 2 + 3 (fold) = 10,
-    # the skid buffer before, the join, NN3's 3, the FIFO and the output register after.
-    assert d["latency_cycles"] == 1 + (16 + 10 + 1) + 1 + 3 + 1 + 1 and d["interval_cycles"] == 16
+    # B2 = ceil(64 / 4) = 16 blocks over the capacity, pipeline depth 4 (MinSum's partial sums
+    # registered) + 2 * 2 + 4 (fold, with its fin stage) = 12, the skid buffer before, the join,
+    # NN3's 4 (its ReLU stage), the FIFO and the output register after.
+    assert d["latency_cycles"] == 1 + (16 + 12 + 1) + 1 + 4 + 1 + 1 and d["interval_cycles"] == 16
     assert d["capacity"] == {"famnn1": 16, "famnn2": 64} and d["categories"] == {"famnn1": 6, "famnn2": 31}
     host = {k: v["direction"] for k, v in d["ports"].items() if k.startswith(("wr", "rd", "count"))}
     assert host == {
@@ -107,10 +108,10 @@ def test_synthesis_report(fixed, tmp_path):
     for key in ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "logic_levels"):
         assert isinstance(rep[key], int), key
     assert rep["LUT"] > 100 and rep["FF"] > 100 and rep["logic_levels"] > 5
-    # B = 64 blocks over FAMNN2's capacity, depth 3 + 3 (fold); the skid buffer before, 1 + 3 + 1 + 1 after.
+    # B = 64 blocks over FAMNN2's capacity, depth 4 + 4 (fold); the skid buffer before, 1 + 4 + 1 + 1 after.
     assert (
         json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"]
-        == 1 + (64 + 6 + 1) + 1 + 3 + 1 + 1
+        == 1 + (64 + 8 + 1) + 1 + 4 + 1 + 1
     )
     # At P = 1 the classifiers' memories are 16 and 64 words deep: distributed RAM, not registers.
     assert {k: rep["memories"][k] for k in ("famnn1.wmem", "famnn2.wmem")} == {
@@ -266,7 +267,8 @@ def test_timing_wrapper_registers_every_port(fixed, tmp_path):
 def test_timing_report_from_nextpnr(fixed, tmp_path):
     from famnn.hw.timing import timing
 
-    generate(fixed, tmp_path, parallel="all")
+    # P = all needs 161 multipliers, more than the LFE5U-85F's 156 MULT18X18D: it does not place.
+    generate(fixed, tmp_path, parallel=2)
     rep = timing(tmp_path, seeds=(1,))
     on_disk = json.loads((tmp_path / "timing_report.json").read_text())
     assert on_disk["fmax_mhz"] == rep["fmax_mhz"] > 10

@@ -69,7 +69,8 @@ def test_quick_set_covers_every_kind_and_every_mutation():
         *proofs_ports.HOST_INDUCTIVE,
     }
     host = {mu for c in items if c.group == "host" for mu in c.mutations}
-    assert host == set(proofs_ports.HOST_MUTATIONS) - {"second_read"}  # famnn_nav's runs in the full set
+    # famnn_nav's run in the full set
+    assert host == set(proofs_ports.HOST_MUTATIONS) - {"second_read", "tables_rdata_drop"}
     conservation = [c for c in items if c.props == proofs_flow.FLOW_PROPERTIES]
     assert [(c.name, c.mode, bool(c.mutations)) for c in conservation] == [
         ("classifier", "prove", True),
