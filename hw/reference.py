@@ -110,6 +110,23 @@ class RowCodec:
         return f"{len(bad)} of {len(want)} decisions differ; first at vector {i}: " + "; ".join(cols)
 
 
+def tracking_steps(net, I, label: int) -> int:
+    """The match-tracking steps of IntSFAM's search for the complement-coded input ``I`` and
+    ``label`` on ``net`` as it is: the wrong-label categories that resonate before a category of
+    ``label`` accepts, or all of them when none does (the learner scans once more per step)."""
+    W = net.weights_
+    S = np.minimum(W, I).sum(axis=1)
+    a = net.arithmetic()
+    thr, steps = a.baseline, 0
+    for J in a.order(S, W.sum(axis=1)):
+        if S[J] < thr:
+            continue
+        if net.labels_[J] == label:
+            return steps
+        thr, steps = S[J] + a.step, steps + 1
+    return steps
+
+
 def expected_rows(fixed, XT, XO, seed: int, n_int=None) -> np.ndarray:
     """The rows famnn_nav must output for the codes XT, XO (:class:`RowCodec` columns).
 

@@ -19,6 +19,7 @@ import numpy as np
 from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
 
 from famnn.hw.cocotb_tests.common import load_learner_desc
+from famnn.hw.reference import tracking_steps
 from famnn.hw.streams import bernoulli
 from famnn.hw.tb import LearnerTB
 from famnn.model.core.fixedpoint import FixedSpec
@@ -264,25 +265,6 @@ async def vigilance_boundary(dut):
     dut._log.info(f"vigilance boundary at S = {S}: theta = S accepts, theta = S + 1 commits; bit-exact")
 
 
-def tracking_steps(net: IntSFAM, x, label: int) -> int:
-    """The match-tracking steps IntSFAM's search makes for ``(x, label)`` on ``net`` as it is: the
-    wrong-label categories that resonate before the search ends (0 for a refused label)."""
-    if net.n_categories == 0 or not 1 <= label <= net.n_classes:
-        return 0
-    I = net.complement(np.asarray(x)[None])[0]
-    W = net.weights_
-    S = np.minimum(W, I).sum(axis=1)
-    a = net.arithmetic()
-    thr, steps = a.baseline, 0
-    for J in a.order(S, W.sum(axis=1)):
-        if S[J] < thr:
-            continue
-        if net.labels_[J] == label:
-            return steps
-        thr, steps = S[J] + a.step, steps + 1
-    return steps
-
-
 @cocotb.test()
 async def match_tracking_chains(dut):
     """Overlapping inputs with labels over every class, at run-time thresholds for rho 0, 0.3 and 0.8:
@@ -301,7 +283,9 @@ async def match_tracking_chains(dut):
         net.theta = theta
         steps, want = [], []
         for k in range(len(X)):
-            steps.append(tracking_steps(net, X[k], int(y[k])))
+            label = int(y[k])
+            ok = net.n_categories > 0 and 1 <= label <= net.n_classes
+            steps.append(tracking_steps(net, net.complement(np.asarray(X[k])[None])[0], label) if ok else 0)
             want += expected(net, X[k : k + 1], y[k : k + 1])
         rows, _ = await tb.commands([([int(v) for v in X[k]], int(y[k]), 1) for k in range(len(X))])
         msg = first_difference(rows, want)

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from famnn.hw import streams
 from famnn.hw.learner import Outcome, SFAMLearner, Target, learn_latency, learning_cycles
+from famnn.hw.reference import tracking_steps
 from famnn.model import memory
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.fixed import IntSFAM
@@ -194,19 +195,8 @@ def test_hypothesis_streams(case, parallel):
 
 
 def search_passes(net: IntSFAM, I, label) -> int:
-    """The scans the learner makes for one sample: 1 + the match-tracking steps of IntSFAM's
-    search, and 1 more when it ends without a category."""
-    W = net.weights_
-    S = np.minimum(W, I).sum(axis=1)
-    a = net.arithmetic()
-    thr, passes = a.baseline, 1
-    for J in a.order(S, W.sum(axis=1)):
-        if S[J] < thr:
-            continue
-        if net.labels_[J] == label:
-            return passes
-        thr, passes = S[J] + a.step, passes + 1
-    return passes
+    """The scans the learner makes for one sample: 1 + the match-tracking steps of IntSFAM's search."""
+    return 1 + tracking_steps(net, I, label)
 
 
 @pytest.mark.parametrize("parallel", [1, 3])
