@@ -448,10 +448,11 @@ class AxiStreamView(wiring.Component):
     is in flight by design, so the stream contracts are stated for a bus that does not reset the
     core. ``axi`` is the :class:`~famnn.hw.axi.FamnnAxi` inside, ``nav`` its famnn_nav (the
     stream mutations of :func:`stream_contract_spec` replace famnn_nav's output register);
-    ``mutation`` (one of :data:`AXI_MUTATIONS`) builds famnn_axi from one edit of its source.
+    ``mutation`` (one of :data:`AXI_MUTATIONS`) builds famnn_axi from one edit of its source;
+    ``capacity`` is famnn_axi's (default: its own).
     """
 
-    def __init__(self, *, fixed, parallel="all", seed: int = 0xACE1, mutation: str | None = None):
+    def __init__(self, *, fixed, parallel="all", seed: int = 0xACE1, mutation: str | None = None, capacity=None):
         _check_mutation(mutation, AXI_MUTATIONS, "AxiStreamView")
         rm = hw_regmap.load(parameters=regmap_parameters(seed))
         cls = FamnnAxi
@@ -459,7 +460,7 @@ class AxiStreamView(wiring.Component):
             how, anchor, text, _ = AXI_MUTATIONS[mutation]
             cls = mutant_class(FamnnAxi, "elaborate", how, anchor, text, what=f"famnn_axi mutation {mutation!r}")
         self.mutation = mutation
-        self.axi = cls(fixed=fixed, regmap=rm, parallel=parallel, seed=seed)
+        self.axi = cls(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity)
         self.nav = self.axi.nav
         self.latency, self.interval = self.axi.latency, self.axi.interval
         beat = lambda port: data.StructLayout({"tdata": len(port), "tlast": 1})  # noqa: E731

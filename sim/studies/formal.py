@@ -34,7 +34,7 @@ from famnn.hw.top import FamnnNav
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.core.io import atomic_write_text
-from famnn.model.fixed import FixedModel
+from famnn.model.fixed import FixedModel, IntSFAM
 
 # Properties that fail on the current design, each with the issue that will fix it. Their
 # expected status is FAIL: a counterexample is recorded, and a pass would be reported as a change.
@@ -53,6 +53,11 @@ class Check:
     ``mutation_mode`` to ``mutation_depth`` (default: ``mode``, ``depth``); ``known_failing`` the
     properties that fail on the current design, with the reason. A ``probe`` measures whether the
     solver manages at all (the shipped sizes): a TIMEOUT is then an expected outcome, not an error.
+    ``mutation_configs`` names, for a mutation that runs on a smaller design than the properties
+    (see :func:`_stream_checks`' ``mutant``), that design's configuration, which its row reports.
+    ``joint``: the properties prove only together (a law and the lemma its induction assumes):
+    a joint run that times out is reported TIMEOUT for each, not split into runs of one property
+    each, whose induction would fail for want of the others (UNKNOWN, a false alarm).
     """
 
     name: str
@@ -68,11 +73,35 @@ class Check:
     mutation_mode: str | None = None
     mutation_depth: int | None = None
     probe: bool = False
+    mutation_configs: dict = dataclasses.field(default_factory=dict)
+    joint: bool = False
 
 
 CONSERVATION_DEPTH = 2  # the law and its lemma close by 2-induction (docs/formal.md)
 
 SMALL = dict(n=4, m=2, n_categories=8, n_classes=6, seed=1)
+
+# The categories per classifier of the design that the output-register mutations of famnn_nav and
+# famnn_axi at P = all run on (:func:`cut_model`): since issue 14's pipeline (latency 26) their
+# BMC to 30 cycles on the shipped capacities (16 and 64 lanes, 161 multipliers) ran past 600 s
+# without a counterexample; at two lanes each it fails in seconds (docs/formal.md).
+MUTANT_CATEGORIES = 2
+
+
+def cut_model(fixed: FixedModel, categories: int = MUTANT_CATEGORIES) -> FixedModel:
+    """``fixed`` with only the first ``categories`` categories of FAMNN1 and of FAMNN2 (the
+    shipped widths, NN3 and vigilances): a small famnn_nav (``capacity=(categories,) * 2``) with
+    the same pipeline, ports and output register as the shipped one."""
+    if isinstance(categories, bool) or not isinstance(categories, int) or categories < 1:
+        raise ValueError(f"cut_model categories must be a positive integer, not {categories!r}")
+    nets = []
+    for net in (fixed.famnn1, fixed.famnn2):
+        if categories > net.n_categories:
+            raise ValueError(f"cut_model categories must be at most {net.n_categories} (a net's), not {categories}")
+        d = net.to_dict() | {"weights": net.weights_[:categories].tolist(), "labels": net.labels_[:categories].tolist()}
+        d.pop("capacity", None)
+        nets.append(IntSFAM.from_dict(d, fixed.spec))
+    return FixedModel(spec=fixed.spec, famnn1=nets[0], famnn2=nets[1], nn3=fixed.nn3, source=fixed.source)
 
 
 def small_net():
@@ -186,6 +215,8 @@ def _stream_checks(
     extra_mutations=None,
     bound_margin=0,
     bound=None,
+    mutant=None,
+    mutant_config=None,
 ) -> list[Check]:
     """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
     counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
@@ -194,7 +225,9 @@ def _stream_checks(
     (``conservation_mutations``, default ``mutations``) by BMC to the same bound; without
     ``conservation``, not. ``extra_mutations`` (name: (build, property)) are the design's own,
     by BMC; ``bound_margin`` cycles are added to the bound (famnn_axi's reset flip-flops), or
-    ``bound`` replaces it."""
+    ``bound`` replaces it. ``mutant`` (a smaller design, ``mutant_config``) is what the output
+    register's mutations (:data:`famnn.hw.proofs.STREAM_MUTATIONS`) run on, when the design's own
+    BMC to the bound does not finish; its rows say so."""
     if bound is None:  # a design with no fixed latency (the learner) gives its own
         dut = make_dut()
         bound = _latency(dut) + 2 * dut.interval + 2 + bound_margin
@@ -203,11 +236,16 @@ def _stream_checks(
     def build(mu):
         if mu in extra:
             return proofs.stream_contract_spec(extra[mu][0])
-        return proofs.stream_contract_spec(make_dut, mutation=mu)
+        return proofs.stream_contract_spec(make_dut if mu is None or mutant is None else mutant, mutation=mu)
+
+    def on_mutant(mus) -> dict:
+        return {mu: mutant_config for mu in mus if mu in proofs.STREAM_MUTATIONS} if mutant is not None else {}
 
     muts = {mu: prop for mu, (_, prop) in proofs.STREAM_MUTATIONS.items()} if mutations else {}
     muts |= {mu: prop for mu, (_, prop) in extra.items()}
     inductive = ("valid_held", "payload_stable", "no_accept_in_reset")
+    by_induction = {mu: p for mu, p in muts.items() if p in inductive}
+    by_bmc = {mu: p for mu, p in muts.items() if p == "no_duplicate"}
     out = [
         Check(
             name,
@@ -216,12 +254,13 @@ def _stream_checks(
             build,
             "prove",
             3,
-            {mu: p for mu, p in muts.items() if p in inductive},
+            by_induction,
             known_failing=dict(KNOWN_FAILING if known_failing is None else known_failing),
             props=inductive,
             mutation_mode="bmc",
             mutation_depth=bound,
             timeout=timeout,
+            mutation_configs=on_mutant(by_induction),
         ),
         Check(
             name,
@@ -230,21 +269,29 @@ def _stream_checks(
             build,
             "bmc",
             bound,
-            {mu: p for mu, p in muts.items() if p == "no_duplicate"},
+            by_bmc,
             props=("no_duplicate",),
             timeout=timeout,
             probe=probe,
+            mutation_configs=on_mutant(by_bmc),
         ),
     ]
     if not conservation:
         return out
+    flow = (
+        {mu: "conserved" for mu in proofs_flow.FLOW_MUTATIONS}
+        if (mutations if conservation_mutations is None else conservation_mutations)
+        else {}
+    )
+
+    def flow_build(mu):
+        return proofs_flow.conservation_spec(make_dut if mu is None or mutant is None else mutant, mutation=mu)
+
     return out + [
         Check(
-            name, "stream", config, lambda mu: proofs_flow.conservation_spec(make_dut, mutation=mu), "prove",
-            CONSERVATION_DEPTH,
-            {mu: "conserved" for mu in proofs_flow.FLOW_MUTATIONS}
-            if (mutations if conservation_mutations is None else conservation_mutations) else {},
+            name, "stream", config, flow_build, "prove", CONSERVATION_DEPTH, flow,
             props=proofs_flow.FLOW_PROPERTIES, mutation_mode="bmc", mutation_depth=bound, timeout=timeout,
+            mutation_configs=on_mutant(flow), joint=True,
         ),
     ]  # fmt: skip
 
@@ -342,11 +389,20 @@ HOST_BMC_DEPTH = 12  # a read answered in 2 cycles (classifier, learner): a doze
 
 
 def _host_checks(
-    make_dut, *, name, config, mutations, bound=HOST_BMC_DEPTH, inductive=proofs_ports.HOST_INDUCTIVE, timeout=None
+    make_dut,
+    *,
+    name,
+    config,
+    mutations,
+    bound=HOST_BMC_DEPTH,
+    inductive=proofs_ports.HOST_INDUCTIVE,
+    timeout=None,
+    read_timeout=None,
 ) -> list[Check]:
     """The host port's stream contracts (:func:`famnn.hw.proofs_ports.host_port_spec`): the word on
     ``rdata`` held and stable, no request taken in reset, by k-induction; one read outstanding by
-    BMC to ``bound``; each of ``mutations`` (of :data:`famnn.hw.proofs_ports.HOST_MUTATIONS`) by BMC."""
+    BMC to ``bound`` (stopped after ``read_timeout`` seconds, default ``timeout``); each of
+    ``mutations`` (of :data:`famnn.hw.proofs_ports.HOST_MUTATIONS`) by BMC."""
     build = lambda mu: proofs_ports.host_port_spec(make_dut, mutation=mu)  # noqa: E731
     muts = {mu: proofs_ports.HOST_MUTATIONS[mu][-1] for mu in mutations}
     return [
@@ -354,10 +410,11 @@ def _host_checks(
               props=inductive, mutation_mode="bmc", mutation_depth=bound, timeout=timeout),
         Check(name, "host", config, build, "bmc", bound,
               {mu: p for mu, p in muts.items() if p not in inductive},
-              props=("one_read_outstanding",), timeout=timeout),
+              props=("one_read_outstanding",), timeout=read_timeout or timeout),
     ]  # fmt: skip
 
 
+NAV_HOST_READ_TIMEOUT_FACTOR = 3  # famnn_nav_host's one_read_outstanding: 3 x the timeout
 LITE_BMC_DEPTH = 12  # a write answered in 2 cycles after AW and W, a read in 3: a few of each
 
 
@@ -430,12 +487,16 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
         mutations=("learner_accept_in_reset",),
     )
     if fixed is not None:
+        cut, k = cut_model(fixed), MUTANT_CATEGORIES
+        cut_config = f"shipped n={fixed.spec.n} P=all, {k} categories per classifier (capacity {k},{k})"
         out += _stream_checks(
             lambda: FamnnNav(fixed=fixed, parallel="all"),
             name="famnn_nav",
             config=f"shipped n={fixed.spec.n} P=all",
             conservation_mutations=False,  # minutes each; the classifier's run in the quick set
             known_failing={},
+            mutant=lambda: FamnnNav(fixed=cut, parallel="all", capacity=(k, k)),
+            mutant_config=cut_config,
         )
     out += _learner_checks(fixed=fixed, full=full, timeout=timeout)
     if not full:
@@ -465,6 +526,8 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
                 for mu, (*_, prop) in proofs.AXI_MUTATIONS.items()
             },
             bound_margin=4,
+            mutant=lambda: proofs.AxiStreamView(fixed=cut, parallel="all", capacity=(k, k)),
+            mutant_config=f"{cut_config}, AXI4-Lite idle",
         )
         out += _lite_checks(fixed, timeout=timeout)
         out += _host_checks(
@@ -475,6 +538,9 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             bound=30,
             inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,
+            # BMC to 30 cycles of the whole shipped core: 430 s before issue 14's pipeline, over
+            # 600 s after it (docs/formal.md)
+            read_timeout=NAV_HOST_READ_TIMEOUT_FACTOR * timeout,
         )
         c1 = fixed.famnn1.n_categories
         out += _p_checks(
@@ -509,7 +575,7 @@ def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason:
     return {
         "check": check.name,
         "group": check.group,
-        "config": check.config,
+        "config": check.mutation_configs.get(mutation, check.config),
         "mutation": mutation,
         "property": res.prop,
         "mode": res.mode,
@@ -530,7 +596,8 @@ def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason:
 
 def _job_name(check: Check, mu: str | None) -> str:
     """The file name of a run's work files (``work/<name>*``)."""
-    key = f"{check.group}_{check.name}_{check.config}_{'_'.join(check.props or ())}"
+    config = check.mutation_configs.get(mu, check.config)
+    key = f"{check.group}_{check.name}_{config}_{'_'.join(check.props or ())}"
     key = key.replace(" ", "_").replace("=", "")
     key = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in key)
     return key + (f"__{mu}" if mu else "")
@@ -583,7 +650,7 @@ def run_checks(
             solver=solver,
             timeout=check.timeout,
             props=props,
-            split_after_timeout=not check.probe,
+            split_after_timeout=not (check.probe or check.joint),
         )
         rows = []
         for r in results:

@@ -1,12 +1,14 @@
 """famnn formal: the report of the proofs (famnn.sim.studies.formal), and the command."""
 
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
+from amaranth.back import rtlil
 from click.testing import CliRunner
 
-from famnn.hw import proofs, proofs_flow, proofs_learner, proofs_ports
+from famnn.hw import formal, proofs, proofs_flow, proofs_learner, proofs_ports
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.sim import cli
 from famnn.sim.studies import formal as study
@@ -118,6 +120,54 @@ def test_full_set_proves_famnn_navs_host_port(model):
     ]
     assert host[0].mutations == {"tables_rdata_drop": "rdata_valid_held"}
     assert host[1].mutations == {"second_read": "one_read_outstanding"}
+    # the whole shipped core to 30 cycles: three timeouts for the read's BMC, one for the rest
+    assert [c.timeout for c in host] == [600, 600 * study.NAV_HOST_READ_TIMEOUT_FACTOR]
+
+
+def test_output_register_mutations_at_p_all_run_on_the_cut_design(model):
+    fixed = model.fixed["quantised"]
+    items = [c for c in study.checks(full=True, fixed=fixed) if c.name in ("famnn_nav", "famnn_axi")]
+    k = study.MUTANT_CATEGORIES
+    cut = f"shipped n={fixed.spec.n} P=all, {k} categories per classifier (capacity {k},{k})"
+    on_cut = {(c.name, mu): cfg for c in items if c.config.startswith(f"shipped n={fixed.spec.n} P=all")
+              for mu, cfg in c.mutation_configs.items()}  # fmt: skip
+    assert on_cut == {
+        **{("famnn_nav", mu): cut for mu in proofs.STREAM_MUTATIONS},
+        **{("famnn_axi", mu): f"{cut}, AXI4-Lite idle" for mu in proofs.STREAM_MUTATIONS},
+    }
+    # a mutation's design is named only where the mutation runs
+    assert all(set(c.mutation_configs) <= set(c.mutations) for c in items)
+    # each names its own work files, and famnn_axi's own mutations stay on the shipped design
+    names = [study._job_name(c, mu) for c in items for mu in c.mutations]
+    assert len(names) == len(set(names))
+    axi = [c for c in items if c.name == "famnn_axi" and set(c.mutations) & set(proofs.AXI_MUTATIONS)]
+    assert axi and not set(axi[0].mutation_configs) & set(proofs.AXI_MUTATIONS)
+    # the property runs build the shipped design, the mutation runs the cut one (a fraction of its size)
+    (stream,) = [c for c in items if c.name == "famnn_nav" and c.mutation_configs and "valid_held" in c.props]
+    shipped, mutant = (len(rtlil.convert(stream.build(mu))) for mu in (None, "dropped_stall"))
+    assert mutant < shipped / 4, (mutant, shipped)
+
+
+def test_cut_model_keeps_the_first_categories(model):
+    fixed = model.fixed["quantised"]
+    cut = study.cut_model(fixed, 3)
+    for a, b in ((cut.famnn1, fixed.famnn1), (cut.famnn2, fixed.famnn2)):
+        assert a.n_categories == 3 and (a.weights_ == b.weights_[:3]).all() and (a.labels_ == b.labels_[:3]).all()
+        assert (a.rho, a.epsilon) == (b.rho, b.epsilon)
+    assert cut.nn3 is fixed.nn3 and cut.spec == fixed.spec
+
+
+@pytest.mark.parametrize("k, message", [
+    (0, "cut_model categories must be a positive integer, not 0"),
+    (True, "cut_model categories must be a positive integer, not True"),
+    (10_000, "cut_model categories must be at most {c} (a net's), not 10000"),
+])  # fmt: skip
+def test_cut_model_refuses_a_bad_count(model, k, message):
+    fixed = model.fixed["quantised"]
+    c = min(fixed.famnn1.n_categories, fixed.famnn2.n_categories)
+    with pytest.raises(ValueError) as e:
+        study.cut_model(fixed, k)
+    assert str(e.value) == message.format(c=fixed.famnn1.n_categories if k == 10_000 else c)
 
 
 def test_full_set_proves_famnn_axis_lite_channels(model):
@@ -157,3 +207,24 @@ def test_every_run_of_the_full_set_has_its_own_work_files(model):
 def test_jobs_must_be_a_positive_integer(tmp_path, jobs):
     with pytest.raises(ValueError, match=r"run_checks jobs must be a positive integer, not "):
         study.run_checks([vigilance_check()], out=tmp_path, progress=False, jobs=jobs)
+
+
+def test_a_law_and_its_lemma_are_not_split_after_a_timeout(tmp_path, monkeypatch, model):
+    """A conservation run that times out reports TIMEOUT for the law and its lemma: split, the
+    law's induction would fail without the lemma (UNKNOWN, a false alarm)."""
+    asked = []
+
+    def prove(spec, *, props, split_after_timeout, **kw):
+        asked.append(split_after_timeout)
+        r = formal.ProofResult(kw["name"], "", kw["mode"], kw["depth"], kw["solver"], "TIMEOUT", 1.0)
+        return [dataclasses.replace(r, prop=p) for p in props or ["vigilance"]]
+
+    monkeypatch.setattr(study.formal, "prove", prove)
+    flow = [
+        c for c in study.checks(full=False, fixed=model.fixed["quantised"]) if c.props == proofs_flow.FLOW_PROPERTIES
+    ]
+    assert flow and all(c.joint for c in flow)
+    classifier = dataclasses.replace(flow[0], mutations={})
+    rep = study.run_checks([classifier, vigilance_check()], out=tmp_path, progress=False, mutations=False)
+    assert asked == [False, True]
+    assert [r["status"] for r in rep["rows"]] == ["TIMEOUT"] * 3
