@@ -1167,7 +1167,15 @@ def bench_cmd(model_dir: Path, out: Path, repeats: int, quick: bool, cluster):
     type=click.IntRange(min=1),
     help="Proofs run at once (one yowasp-sby process each; --timeout is wall time, so keep it <= the free cores).",
 )
-def formal_cmd(out: Path, model_dir: Path | None, full: bool, solver: str, timeout: int, no_mutations: bool, jobs: int):
+@click.option(
+    "--reuse",
+    default=None,
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    help="An earlier run's --out: a design and proof unchanged since then takes its rows instead of a new proof.",
+)
+def formal_cmd(
+    out: Path, model_dir: Path | None, full: bool, solver: str, timeout: int, no_mutations: bool, jobs: int, reuse
+):
     """Prove the hardware's properties with yowasp-sby; write formal_report.json and formal_report.md."""
     from famnn.sim.studies.formal import checks, formal_table, run_checks, write_formal  # see the note at the top
 
@@ -1178,6 +1186,7 @@ def formal_cmd(out: Path, model_dir: Path | None, full: bool, solver: str, timeo
         solver=solver,
         mutations=not no_mutations,
         jobs=jobs,
+        reuse=reuse,
     )
     write_formal(report, out)
     click.echo(formal_table(report))

@@ -16,6 +16,8 @@ import dataclasses
 import functools
 import json
 import math
+import re
+import shutil
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -591,7 +593,61 @@ def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason:
         "shared_run": res.shared,
         "time_s": res.time_s,
         "note": reason,
+        "reused": False,
     }
+
+
+_SRC = re.compile(r"^ *attribute \\src .*\n", re.M)
+
+
+class _Earlier:
+    """An earlier run's report and work files, for :func:`run_checks`' ``reuse``."""
+
+    def __init__(self, out: Path):
+        path = out / "formal_report.json"
+        try:
+            self.report_rows = json.loads(path.read_text())["rows"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise ValueError(f"run_checks reuse must be the output directory of a famnn formal run: {path}: {e}") from e
+        self.work = out / "work"
+
+    def rows(self, check: Check, mu, job: str, il: str, *, props, mode, depth, solver, work: Path):
+        """The earlier rows of this run, with its work files copied to ``work``; or None when the
+        design, the proof script or the outcome (TIMEOUT, ERROR) asks for a new proof."""
+        try:
+            old_il = (self.work / f"{job}.il").read_text()
+            old_sby = (self.work / f"{job}.sby").read_text()
+        except OSError:
+            return None
+        named = formal.name_checks(il)
+        names = formal.check_names(named)
+        sby = formal.sby_text(
+            il_name=f"{job}.il", names=names, props=names if props is None else list(props), mode=mode,
+            depth=depth, solver=solver, timeout=check.timeout,
+        )  # fmt: skip
+        if old_sby != sby or _SRC.sub("", old_il) != _SRC.sub("", named):
+            return None
+        config = check.mutation_configs.get(mu, check.config)
+        wanted = set(names if props is None else props)
+        rows = [
+            r
+            for r in self.report_rows
+            if (r["group"], r["check"], r["config"], r["mutation"]) == (check.group, check.name, config, mu)
+            and r["property"] in wanted
+        ]
+        if {r["property"] for r in rows} != wanted or len(rows) != len(wanted):
+            return None
+        if any(r["status"] in ("TIMEOUT", "ERROR") for r in rows):
+            return None
+        if self.work.resolve() != work.resolve():
+            work.mkdir(parents=True, exist_ok=True)
+            tasks = {f"{job}_{t}" for t in (*wanted, "all")}
+            for f in self.work.iterdir():
+                if f.is_dir() and f.name in tasks:
+                    shutil.copytree(f, work / f.name, dirs_exist_ok=True)
+                elif f.name in (f"{job}.il", f"{job}.sby"):
+                    shutil.copy2(f, work / f.name)
+        return [dict(r, reused=True) for r in rows]
 
 
 def _job_name(check: Check, mu: str | None) -> str:
@@ -611,6 +667,7 @@ def run_checks(
     mutations: bool = True,
     progress: bool = True,
     jobs: int = 1,
+    reuse=None,
 ) -> dict:
     """Prove every property of every check, then each mutation (only its target property).
 
@@ -619,11 +676,18 @@ def run_checks(
     target of a mutation) and ``ok`` when it has it. ``jobs`` runs that many yowasp-sby proofs at
     once (threads: each proof is a subprocess; elaboration and RTLIL conversion hold a lock); the
     rows keep the order of the runs whatever the order they finish in.
+
+    ``reuse``: the output directory of an earlier run. A run whose design and proof script are
+    those of that run's (its work files ``<name>.il``, with Amaranth's ``src`` attributes left
+    out, and ``<name>.sby``) takes that run's rows (``reused``) and work files instead of
+    proving again; a run whose rows there are TIMEOUT or ERROR, which depend on the machine, is
+    proved again. So after a change only the designs it changed are proved (docs/formal.md).
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"run_checks jobs must be a positive integer, not {jobs!r}")
     out = Path(out)
     work = out / "work"
+    earlier = None if reuse is None else _Earlier(Path(reuse))
     runs = [(c, None) for c in items] + ([(c, mu) for c in items for mu in c.mutations] if mutations else [])
     build_lock = threading.Lock()
 
@@ -640,6 +704,10 @@ def run_checks(
             mode, depth = check.mutation_mode or mode, check.mutation_depth or depth
         with build_lock:
             il = rtlil.convert(check.build(mu))
+        if earlier is not None:
+            rows = earlier.rows(check, mu, job, il, props=props, mode=mode, depth=depth, solver=solver, work=work)
+            if rows is not None:
+                return rows
         results = formal.prove(
             None,
             il=il,
@@ -691,7 +759,8 @@ def run_checks(
         "mutations_caught": sum(1 for r in rows if r["mutation"] is not None and r["ok"]),
         "unexpected": sum(1 for r in rows if not r["ok"]),
         "timeouts": sum(1 for r in rows if r["status"] == "TIMEOUT"),
-        "time_s": round(sum(r["time_s"] for r in rows), 1),
+        "time_s": round(sum(r["time_s"] for r in rows if not r["reused"]), 1),
+        "reused": sum(1 for r in rows if r["reused"]),
         "solver": solver,
     }
     return {"rows": rows, "summary": summary}
@@ -705,7 +774,12 @@ def formal_table(report: dict) -> str:
         "",
         f"{s['proved']} of {s['properties']} properties proved, {s['known_failing']} known to fail "
         f"(expected), {s['mutations_caught']} of {s['mutations']} mutations caught, "
-        f"{s['timeouts']} timed out, {s['unexpected']} unexpected; {s['time_s']} s in yowasp-sby ({s['solver']}).",
+        f"{s['timeouts']} timed out, {s['unexpected']} unexpected; {s['time_s']} s in yowasp-sby ({s['solver']})"
+        + (
+            f"; {s['reused']} rows reused from an earlier run of the same designs (time *r*)."
+            if s.get("reused")
+            else "."
+        ),
         "",
         "| group | check | configuration | mutation | property | mode | depth | status | expected | cex step"
         " | time (s) | counterexample |",
@@ -714,9 +788,10 @@ def formal_table(report: dict) -> str:
     for r in report["rows"]:
         cex = "" if r["cex_depth"] is None else str(r["cex_depth"])
         mark = "" if r["ok"] else " **(unexpected)**"
+        t = f"{r['time_s']} r" if r.get("reused") else r["time_s"]
         lines.append(
             f"| {r['group']} | {r['check']} | {r['config']} | {r['mutation'] or ''} | {r['property']} | {r['mode']}"
-            f" | {r['depth']} | {r['status']}{mark} | {r['expected']} | {cex} | {r['time_s']} | {r['vcd'] or ''} |"
+            f" | {r['depth']} | {r['status']}{mark} | {r['expected']} | {cex} | {t} | {r['vcd'] or ''} |"
         )
     notes = sorted({r["note"] for r in report["rows"] if r["note"] and r["mutation"] is None})
     if notes:

@@ -228,3 +228,56 @@ def test_a_law_and_its_lemma_are_not_split_after_a_timeout(tmp_path, monkeypatch
     rep = study.run_checks([classifier, vigilance_check()], out=tmp_path, progress=False, mutations=False)
     assert asked == [False, True]
     assert [r["status"] for r in rep["rows"]] == ["TIMEOUT"] * 3
+
+
+def test_reuse_takes_the_rows_and_traces_of_an_unchanged_design(tmp_path):
+    first = study.run_checks([vigilance_check()], out=tmp_path / "a", progress=False)
+    study.write_formal(first, tmp_path / "a")
+    # another line number in Amaranth's src attributes is the same design
+    for il in (tmp_path / "a" / "work").glob("*.il"):
+        text = il.read_text()
+        assert '\\src "' in text
+        il.write_text(text.replace('\\src "', '\\src "moved.py:1 '))
+    again = study.run_checks([vigilance_check()], out=tmp_path / "b", progress=False, reuse=tmp_path / "a")
+    assert [r["reused"] for r in again["rows"]] == [True, True]
+    strip = [{k: v for k, v in r.items() if k != "reused"} for r in again["rows"]]
+    assert strip == [{k: v for k, v in r.items() if k != "reused"} for r in first["rows"]]
+    assert again["summary"]["reused"] == 2 and again["summary"]["time_s"] == 0
+    (mutant,) = [r for r in again["rows"] if r["mutation"]]
+    assert (tmp_path / "b" / mutant["vcd"]).is_file()
+    assert "2 rows reused" in study.formal_table(again) and " r |" in study.formal_table(again)
+
+
+def test_reuse_proves_a_changed_design_and_a_timeout_again(tmp_path):
+    first = study.run_checks([vigilance_check()], out=tmp_path / "a", progress=False)
+    first["rows"][1]["status"] = "TIMEOUT"  # the mutation's run, as if the machine had been slow
+    study.write_formal(first, tmp_path / "a")
+    changed = study.Check(
+        "vigilance", "reference", "n=4 M=2 rho=0.5", lambda mu: proofs.vigilance_spec(SPEC, rho=0.6), "bmc", 1
+    )
+    rep = study.run_checks([changed], out=tmp_path / "b", progress=False, reuse=tmp_path / "a")
+    assert [(r["reused"], r["status"]) for r in rep["rows"]] == [(False, "PASS")]
+    rep = study.run_checks([vigilance_check()], out=tmp_path / "c", progress=False, reuse=tmp_path / "a")
+    assert [(r["mutation"], r["reused"], r["status"]) for r in rep["rows"]] == [
+        (None, True, "PASS"),
+        ("off_by_one", False, "FAIL"),
+    ]
+
+
+def test_reuse_must_be_an_earlier_run(tmp_path):
+    with pytest.raises(ValueError) as e:
+        study.run_checks([vigilance_check()], out=tmp_path / "b", progress=False, reuse=tmp_path)
+    assert str(e.value).startswith(
+        f"run_checks reuse must be the output directory of a famnn formal run: {tmp_path / 'formal_report.json'}: "
+    )
+
+
+def test_cli_reuses_an_earlier_run(tmp_path, monkeypatch):
+    monkeypatch.setattr(study, "checks", lambda **kw: [vigilance_check()])
+    assert CliRunner().invoke(cli.main, ["formal", "--out", str(tmp_path / "a")]).exit_code == 0
+    res = CliRunner().invoke(cli.main, ["formal", "--out", str(tmp_path / "b"), "--reuse", str(tmp_path / "a")])
+    assert res.exit_code == 0, res.output
+    rep = json.loads((tmp_path / "b" / "formal_report.json").read_text())
+    assert [r["reused"] for r in rep["rows"]] == [True, True] and "2 rows reused" in res.output
+    res = CliRunner().invoke(cli.main, ["formal", "--out", str(tmp_path / "c"), "--reuse", str(tmp_path / "none")])
+    assert res.exit_code == 2 and "does not exist" in res.output
