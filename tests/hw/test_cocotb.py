@@ -57,6 +57,18 @@ CASES = [
 ]
 
 
+def run_famnn_nav_module(sim: str, d, module: str, *, tests: int, env: dict) -> str:
+    """Build famnn_nav's Verilog in ``d`` on ``sim``, run the cocotb ``module`` with the model's
+    environment and ``env`` (paths, made absolute), check that its ``tests`` tests all passed, and
+    return its log."""
+    runner = cosim.build(sim, cosim.sources(d, hil=False), d / "sim_build", top="famnn_nav")
+    extra = {**cosim.model_env(d), **{k: Path(v).resolve() for k, v in env.items()}}
+    ran, failed, xml = cosim.run(runner, top="famnn_nav", module=module, build_dir=d / "sim_build", extra_env=extra)
+    log = (d / "sim_build" / f"{module}.log").read_text()
+    assert ran == tests and failed == 0, f"{failed} of {ran} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    return log
+
+
 @pytest.mark.parametrize("sim,parallel,n,n_random", CASES)
 def test_cocotb_famnn_nav(model, sim, parallel, n, n_random):
     reason = cosim.unavailable(sim)
@@ -68,13 +80,7 @@ def test_cocotb_famnn_nav(model, sim, parallel, n, n_random):
     obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
     write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])), n_random=n_random)
-    runner = cosim.build(sim, cosim.sources(d, hil=False), d / "sim_build", top="famnn_nav")
-    env = {**cosim.model_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve()}
-    tests, failed, xml = cosim.run(
-        runner, top="famnn_nav", module="test_famnn_nav", build_dir=d / "sim_build", extra_env=env
-    )
-    log = (d / "sim_build" / "test_famnn_nav.log").read_text()
-    assert tests == 6 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    log = run_famnn_nav_module(sim, d, "test_famnn_nav", tests=6, env={"FAMNN_VECTORS": d / "vectors.npz"})
     assert log.count("bit-exact") == 5, log[-3000:]
 
 
@@ -92,13 +98,7 @@ def test_cocotb_famnn_nav_parity(model, sim, parallel):
     obs = navigation_observations(model, n_steps=100, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
     write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:100]), q(obs["X_O"][:100])), n_random=10)
-    runner = cosim.build(sim, cosim.sources(d, hil=False), d / "sim_build", top="famnn_nav")
-    env = {**cosim.model_env(d), "FAMNN_VECTORS": (d / "vectors.npz").resolve()}
-    tests, failed, xml = cosim.run(
-        runner, top="famnn_nav", module="test_famnn_nav_parity", build_dir=d / "sim_build", extra_env=env
-    )
-    log = (d / "sim_build" / "test_famnn_nav_parity.log").read_text()
-    assert tests == 1 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
+    log = run_famnn_nav_module(sim, d, "test_famnn_nav_parity", tests=1, env={"FAMNN_VECTORS": d / "vectors.npz"})
     assert log.count("decisions bit-exact") == 6, log[-3000:]
 
 
@@ -127,13 +127,9 @@ def test_cocotb_famnn_nav_learn_mode(trained, sim, parallel):
         nav_xt=q(obs["X_T"][:100]),
         nav_xo=q(obs["X_O"][:100]),
     )
-    runner = cosim.build(sim, cosim.sources(d, hil=False), d / "sim_build", top="famnn_nav")
-    env = {**cosim.model_env(d), "FAMNN_LEARN_VECTORS": (d / "learn_vectors.npz").resolve()}
-    tests, failed, xml = cosim.run(
-        runner, top="famnn_nav", module="test_famnn_nav_learn", build_dir=d / "sim_build", extra_env=env
+    log = run_famnn_nav_module(
+        sim, d, "test_famnn_nav_learn", tests=1, env={"FAMNN_LEARN_VECTORS": d / "learn_vectors.npz"}
     )
-    log = (d / "sim_build" / "test_famnn_nav_learn.log").read_text()
-    assert tests == 1 and failed == 0, f"{failed} of {tests} cocotb tests failed; see {xml}\n{log[-4000:]}"
     assert "24 + 150 results, the memories (6 + 31 categories) and 100 decisions bit-exact" in log, log[-3000:]
 
 

@@ -286,15 +286,18 @@ def test_a_learning_run_on_verilog_has_the_fixed_backends_trace(model, fixed, na
     np.testing.assert_array_equal(after, expected_rows(learnt, XT, XO, 0xACE1))
 
 
-def test_a_cocotb_session_refuses_a_learner_of_another_capacity(fixed):
+@pytest.mark.parametrize("cls, name", [(CocotbHil, "verilator"), (NativeHil, "native")])
+def test_a_session_refuses_a_learner_of_another_capacity(fixed, cls, name):
     """famnn_nav's Verilog is built when the session opens: the learner must have its capacity (checked
     before any learner is built)."""
-    s = CocotbHil.__new__(CocotbHil)  # no build: learner() checks before it opens anything
-    s.fixed, s.simulator, s.capacity = fixed, "verilator", (16, 64)
+    s = cls.__new__(cls)  # no build: learner() checks before it opens anything
+    s.fixed, s.capacity = fixed, (16, 64)
+    if cls is CocotbHil:
+        s.simulator = "verilator"
     with pytest.raises(ValueError) as e:
         s.learner(capacity=(12, 40))
     assert str(e.value) == (
-        "the verilator session's famnn_nav holds capacity (16, 64), its learner asks for (12, 40): "
+        f"the {name} session's famnn_nav holds capacity (16, 64), its learner asks for (12, 40): "
         "open the session with capacity=(12, 40)"
     )
 
@@ -313,17 +316,6 @@ def test_a_session_without_a_learner_is_refused(model, fixed):
         learning_run(model, n=1, seed=0, backend="hdl", options=LearnOptions(), hdl=s)
     assert str(e.value) == HDL_CANNOT_LEARN
     assert all(cls.can_learn for cls in SESSIONS.values())
-
-
-def test_a_native_session_refuses_a_learner_of_another_capacity(fixed):
-    s = NativeHil.__new__(NativeHil)  # no build: learner() checks before it opens anything
-    s.fixed, s.capacity = fixed, (16, 64)
-    with pytest.raises(ValueError) as e:
-        s.learner(capacity=(12, 40))
-    assert str(e.value) == (
-        "the native session's famnn_nav holds capacity (16, 64), its learner asks for (12, 40): "
-        "open the session with capacity=(12, 40)"
-    )
 
 
 def test_cli_run_learns_on_the_hdl_backend_as_on_the_fixed_one(model_dir, tmp_path):
