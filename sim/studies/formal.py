@@ -611,9 +611,10 @@ class _Earlier:
             raise ValueError(f"run_checks reuse must be the output directory of a famnn formal run: {path}: {e}") from e
         self.work = out / "work"
 
-    def rows(self, check: Check, mu, job: str, il: str, *, props, mode, depth, solver, work: Path):
-        """The earlier rows of this run, with its work files copied to ``work``; or None when the
-        design, the proof script or the outcome (TIMEOUT, ERROR) asks for a new proof."""
+    def results(self, check: Check, mu, job: str, il: str, *, props, mode, depth, solver, out: Path):
+        """The earlier results of this run, with its work files copied to ``out``; or None when
+        the design, the proof script or the outcome (TIMEOUT, ERROR) asks for a new proof. The
+        expected status is the current check's (a property may have become known to fail)."""
         try:
             old_il = (self.work / f"{job}.il").read_text()
             old_sby = (self.work / f"{job}.sby").read_text()
@@ -637,8 +638,10 @@ class _Earlier:
         ]
         if {r["property"] for r in rows} != wanted or len(rows) != len(wanted):
             return None
-        if any(r["status"] in ("TIMEOUT", "ERROR") for r in rows):
+        # A timeout depends on the machine's load: proved again, but for a probe's (its expected outcome).
+        if any(r["status"] == "ERROR" or (r["status"] == "TIMEOUT" and not check.probe) for r in rows):
             return None
+        work = out / "work"
         if self.work.resolve() != work.resolve():
             work.mkdir(parents=True, exist_ok=True)
             tasks = {f"{job}_{t}" for t in (*wanted, "all")}
@@ -647,7 +650,15 @@ class _Earlier:
                     shutil.copytree(f, work / f.name, dirs_exist_ok=True)
                 elif f.name in (f"{job}.il", f"{job}.sby"):
                     shutil.copy2(f, work / f.name)
-        return [dict(r, reused=True) for r in rows]
+        by_prop = {r["property"]: r for r in rows}
+        return [
+            formal.ProofResult(
+                job, p, r["mode"], r["depth"], r["solver"], r["status"], r["time_s"], r["cex_depth"],
+                None if r["vcd"] is None else str((out / r["vcd"]).resolve()), r["induction_only"], r["shared_run"],
+            )
+            for p in (names if props is None else props)
+            for r in [by_prop[p]]
+        ]  # fmt: skip
 
 
 def _job_name(check: Check, mu: str | None) -> str:
@@ -681,7 +692,8 @@ def run_checks(
     those of that run's (its work files ``<name>.il``, with Amaranth's ``src`` attributes left
     out, and ``<name>.sby``) takes that run's rows (``reused``) and work files instead of
     proving again; a run whose rows there are TIMEOUT or ERROR, which depend on the machine, is
-    proved again. So after a change only the designs it changed are proved (docs/formal.md).
+    proved again (but a feasibility probe's TIMEOUT, its expected outcome). So after a change
+    only the designs it changed are proved (docs/formal.md).
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"run_checks jobs must be a positive integer, not {jobs!r}")
@@ -704,11 +716,11 @@ def run_checks(
             mode, depth = check.mutation_mode or mode, check.mutation_depth or depth
         with build_lock:
             il = rtlil.convert(check.build(mu))
+        results = None
         if earlier is not None:
-            rows = earlier.rows(check, mu, job, il, props=props, mode=mode, depth=depth, solver=solver, work=work)
-            if rows is not None:
-                return rows
-        results = formal.prove(
+            results = earlier.results(check, mu, job, il, props=props, mode=mode, depth=depth, solver=solver, out=out)
+        reused = results is not None
+        results = results or formal.prove(
             None,
             il=il,
             name=job,
@@ -730,7 +742,7 @@ def run_checks(
                 expected, reason = "PASS", "feasibility probe at the shipped size: PASS or TIMEOUT"
             else:
                 expected, reason = "PASS", None
-            rows.append(_row(check, mu, r, expected, reason, out))
+            rows.append(_row(check, mu, r, expected, reason, out) | {"reused": reused})
         return rows
 
     if runs:  # the shims and the yowasp tools' first-call banner, once before the threads start

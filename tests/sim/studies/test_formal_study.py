@@ -262,6 +262,12 @@ def test_reuse_proves_a_changed_design_and_a_timeout_again(tmp_path):
         (None, True, "PASS"),
         ("off_by_one", False, "FAIL"),
     ]
+    # a feasibility probe's timeout is its expected outcome: reused
+    first["rows"][0]["status"] = "TIMEOUT"
+    study.write_formal(first, tmp_path / "a")
+    probe = dataclasses.replace(vigilance_check(), probe=True)
+    rep = study.run_checks([probe], out=tmp_path / "d", progress=False, reuse=tmp_path / "a", mutations=False)
+    assert [(r["reused"], r["status"], r["ok"]) for r in rep["rows"]] == [(True, "TIMEOUT", True)]
 
 
 def test_reuse_must_be_an_earlier_run(tmp_path):
