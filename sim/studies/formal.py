@@ -219,6 +219,7 @@ def _stream_checks(
     bound=None,
     mutant=None,
     mutant_config=None,
+    extra_on_mutant=False,
 ) -> list[Check]:
     """valid_held, payload_stable, no_accept_in_reset by k-induction; no_duplicate, which two
     counters keep from closing by induction, and the mutations by BMC: two inputs through, back to
@@ -229,7 +230,8 @@ def _stream_checks(
     by BMC; ``bound_margin`` cycles are added to the bound (famnn_axi's reset flip-flops), or
     ``bound`` replaces it. ``mutant`` (a smaller design, ``mutant_config``) is what the output
     register's mutations (:data:`famnn.hw.proofs.STREAM_MUTATIONS`) run on, when the design's own
-    BMC to the bound does not finish; its rows say so."""
+    BMC to the bound does not finish; its rows say so. ``extra_on_mutant``: the
+    ``extra_mutations`` build that smaller design too (their rows say so)."""
     if bound is None:  # a design with no fixed latency (the learner) gives its own
         dut = make_dut()
         bound = _latency(dut) + 2 * dut.interval + 2 + bound_margin
@@ -241,7 +243,8 @@ def _stream_checks(
         return proofs.stream_contract_spec(make_dut if mu is None or mutant is None else mutant, mutation=mu)
 
     def on_mutant(mus) -> dict:
-        return {mu: mutant_config for mu in mus if mu in proofs.STREAM_MUTATIONS} if mutant is not None else {}
+        small = set(proofs.STREAM_MUTATIONS) | (set(extra) if extra_on_mutant else set())
+        return {mu: mutant_config for mu in mus if mu in small} if mutant is not None else {}
 
     muts = {mu: prop for mu, (_, prop) in proofs.STREAM_MUTATIONS.items()} if mutations else {}
     muts |= {mu: prop for mu, (_, prop) in extra.items()}
@@ -400,10 +403,12 @@ def _host_checks(
     inductive=proofs_ports.HOST_INDUCTIVE,
     timeout=None,
     read_timeout=None,
+    read_probe=False,
 ) -> list[Check]:
     """The host port's stream contracts (:func:`famnn.hw.proofs_ports.host_port_spec`): the word on
     ``rdata`` held and stable, no request taken in reset, by k-induction; one read outstanding by
-    BMC to ``bound`` (stopped after ``read_timeout`` seconds, default ``timeout``); each of
+    BMC to ``bound`` (stopped after ``read_timeout`` seconds, default ``timeout``; with
+    ``read_probe`` a feasibility probe, whose TIMEOUT is expected); each of
     ``mutations`` (of :data:`famnn.hw.proofs_ports.HOST_MUTATIONS`) by BMC."""
     build = lambda mu: proofs_ports.host_port_spec(make_dut, mutation=mu)  # noqa: E731
     muts = {mu: proofs_ports.HOST_MUTATIONS[mu][-1] for mu in mutations}
@@ -412,7 +417,7 @@ def _host_checks(
               props=inductive, mutation_mode="bmc", mutation_depth=bound, timeout=timeout),
         Check(name, "host", config, build, "bmc", bound,
               {mu: p for mu, p in muts.items() if p not in inductive},
-              props=("one_read_outstanding",), timeout=read_timeout or timeout),
+              props=("one_read_outstanding",), timeout=read_timeout or timeout, probe=read_probe),
     ]  # fmt: skip
 
 
@@ -523,10 +528,16 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             known_failing={},
             conservation=False,  # the occupancy is famnn_nav's; famnn_axi adds no storage on the streams
             mutations=True,
+            # famnn_axi's own mutations (edits of FamnnAxi.elaborate) on the cut core too: on the
+            # shipped one, port_gate_only's BMC to 34 cycles timed out at a load of 5 to 9
             extra_mutations={
-                mu: (functools.partial(proofs.AxiStreamView, fixed=fixed, parallel="all", mutation=mu), prop)
+                mu: (
+                    functools.partial(proofs.AxiStreamView, fixed=cut, parallel="all", mutation=mu, capacity=(k, k)),
+                    prop,
+                )
                 for mu, (*_, prop) in proofs.AXI_MUTATIONS.items()
             },
+            extra_on_mutant=True,
             bound_margin=4,
             mutant=lambda: proofs.AxiStreamView(fixed=cut, parallel="all", capacity=(k, k)),
             mutant_config=f"{cut_config}, AXI4-Lite idle",
@@ -541,9 +552,19 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,
             # BMC to 30 cycles of the whole shipped core: 430 s before issue 14's pipeline, over
-            # 600 s after it (docs/formal.md)
+            # 1,800 s after it (docs/formal.md): a probe there, and proved on the cut core below
             read_timeout=NAV_HOST_READ_TIMEOUT_FACTOR * timeout,
+            read_probe=True,
         )
+        out += _host_checks(
+            lambda: FamnnNav(fixed=cut, parallel="all", capacity=(k, k)),
+            name="famnn_nav_host",
+            config=cut_config,
+            mutations=(),
+            bound=30,
+            inductive=proofs_ports.HOST_NAV_INDUCTIVE,
+            timeout=timeout,
+        )[1:]  # its BMC; the inductive contracts are proved on the shipped core
         c1 = fixed.famnn1.n_categories
         out += _p_checks(
             fs, fixed.famnn1, S.N_TARGET_CLASSES, [c1], label=f"shipped FAMNN1 n={fs.n}", timeout=timeout, probe=True

@@ -114,14 +114,17 @@ def test_cli_writes_report_and_fails_on_an_unexpected_status(tmp_path, monkeypat
 def test_full_set_proves_famnn_navs_host_port(model):
     fixed = model.fixed["quantised"]
     host = [c for c in study.checks(full=True, fixed=fixed) if c.name == "famnn_nav_host"]
-    assert [(c.mode, c.depth, c.props) for c in host] == [
-        ("prove", 3, proofs_ports.HOST_NAV_INDUCTIVE),
-        ("bmc", 30, ("one_read_outstanding",)),
+    k = study.MUTANT_CATEGORIES
+    cut = f"shipped n={fixed.spec.n} P=all, {k} categories per classifier (capacity {k},{k})"
+    assert [(c.config, c.mode, c.depth, c.props, c.probe) for c in host] == [
+        (f"shipped n={fixed.spec.n} P=all", "prove", 3, proofs_ports.HOST_NAV_INDUCTIVE, False),
+        (f"shipped n={fixed.spec.n} P=all", "bmc", 30, ("one_read_outstanding",), True),
+        (cut, "bmc", 30, ("one_read_outstanding",), False),
     ]
     assert host[0].mutations == {"tables_rdata_drop": "rdata_valid_held"}
-    assert host[1].mutations == {"second_read": "one_read_outstanding"}
-    # the whole shipped core to 30 cycles: three timeouts for the read's BMC, one for the rest
-    assert [c.timeout for c in host] == [600, 600 * study.NAV_HOST_READ_TIMEOUT_FACTOR]
+    assert host[1].mutations == {"second_read": "one_read_outstanding"} and host[2].mutations == {}
+    # the whole shipped core to 30 cycles (a probe): three timeouts for the read's BMC, one for the rest
+    assert [c.timeout for c in host] == [600, 600 * study.NAV_HOST_READ_TIMEOUT_FACTOR, 600]
 
 
 def test_output_register_mutations_at_p_all_run_on_the_cut_design(model):
@@ -133,15 +136,13 @@ def test_output_register_mutations_at_p_all_run_on_the_cut_design(model):
               for mu, cfg in c.mutation_configs.items()}  # fmt: skip
     assert on_cut == {
         **{("famnn_nav", mu): cut for mu in proofs.STREAM_MUTATIONS},
-        **{("famnn_axi", mu): f"{cut}, AXI4-Lite idle" for mu in proofs.STREAM_MUTATIONS},
+        **{("famnn_axi", mu): f"{cut}, AXI4-Lite idle" for mu in (*proofs.STREAM_MUTATIONS, *proofs.AXI_MUTATIONS)},
     }
     # a mutation's design is named only where the mutation runs
     assert all(set(c.mutation_configs) <= set(c.mutations) for c in items)
-    # each names its own work files, and famnn_axi's own mutations stay on the shipped design
+    # each names its own work files
     names = [study._job_name(c, mu) for c in items for mu in c.mutations]
     assert len(names) == len(set(names))
-    axi = [c for c in items if c.name == "famnn_axi" and set(c.mutations) & set(proofs.AXI_MUTATIONS)]
-    assert axi and not set(axi[0].mutation_configs) & set(proofs.AXI_MUTATIONS)
     # the property runs build the shipped design, the mutation runs the cut one (a fraction of its size)
     (stream,) = [c for c in items if c.name == "famnn_nav" and c.mutation_configs and "valid_held" in c.props]
     shipped, mutant = (len(rtlil.convert(stream.build(mu))) for mu in (None, "dropped_stall"))
