@@ -421,6 +421,9 @@ def _host_checks(
     ]  # fmt: skip
 
 
+# famnn_nav_host's one_read_outstanding: BMC to the core's latency + 4 cycles (a read waits for
+# a quiet core, then a second request during the wait): 30 on the shipped core, 20 on the cut one
+NAV_HOST_BMC_MARGIN = 4
 NAV_HOST_READ_TIMEOUT_FACTOR = 3  # famnn_nav_host's one_read_outstanding: 3 x the timeout
 LITE_BMC_DEPTH = 12  # a write answered in 2 cycles after AW and W, a read in 3: a few of each
 
@@ -548,7 +551,7 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             name="famnn_nav_host",
             config=f"shipped n={fs.n} P=all",
             mutations=("second_read", "tables_rdata_drop"),
-            bound=30,
+            bound=_latency(FamnnNav(fixed=fixed, parallel="all")) + NAV_HOST_BMC_MARGIN,
             inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,
             # BMC to 30 cycles of the whole shipped core: 430 s before issue 14's pipeline, over
@@ -561,7 +564,8 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             name="famnn_nav_host",
             config=cut_config,
             mutations=(),
-            bound=30,
+            # its latency is 16 cycles (26 shipped): BMC to 30 timed out at step 28 (600 s)
+            bound=_latency(FamnnNav(fixed=cut, parallel="all", capacity=(k, k))) + NAV_HOST_BMC_MARGIN,
             inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,
         )[1:]  # its BMC; the inductive contracts are proved on the shipped core
