@@ -19,6 +19,15 @@ word) per clock from a single read port. A pass finds the best candidate, in the
 the next candidate the sequential search would try. With ``step = 0`` a tried candidate could
 resonate again, so the pass also keeps only candidates after the last one tried in the order.
 
+The rules are the classifier's own components (:mod:`famnn.hw.sfam`, issue 13 item 5), as
+submodules: :class:`ComplementCoder`, a :class:`MinSum` per lane, a :class:`VigilanceTest` per
+lane (``S_j >= thr``; its ``step`` widens the threshold to ``sum_max + step``) and one for an
+inference's unfamiliar flag (``S < theta``), and :class:`CrossProducts` with :class:`ChoiceCompare`
+for every comparison: the ``P`` lanes of a block by the classifier's argmax
+(:func:`famnn.hw.pipeline.reduce_tree`, combinational here, ties to the lower lane), its winner
+folded into the best so far (a strict win replaces it), and with ``step = 0`` the order against
+the last candidate tried (``ChoiceCompare(index_width=...)``'s ties rule, the lower index first).
+
 In learning the choice uses ``|w_j|`` summed from the weights read, as ``learn_sample`` does; in
 inference it uses the stored norm, as the classifier and :meth:`IntSFAM.explain` do (they differ
 only after an upset of a norm, :mod:`famnn.model.memory`).
@@ -37,8 +46,16 @@ from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
 
 from famnn.hw import streams
-from famnn.hw.pipeline import adder_tree, index_width
-from famnn.hw.sfam import ChoiceCompare, ComplementCoder, CrossProducts, MinSum, Target, host_write
+from famnn.hw.pipeline import Pipeline, adder_tree, index_width, reduce_tree
+from famnn.hw.sfam import (
+    ChoiceCompare,
+    ComplementCoder,
+    CrossProducts,
+    MinSum,
+    Target,
+    VigilanceTest,
+    host_write,
+)
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.model.training import train
@@ -236,7 +253,6 @@ class SFAMLearner(wiring.Component):
         m.d.comb += coder.x.eq(x)
         I = coder.i  # noqa: E741
 
-        thr = Signal(range(spec.sum_max + self.step + 2))
         cand = data.StructLayout(
             {"S": unsigned(sw), "W": unsigned(sw), "j": unsigned(iw), "label": unsigned(self.label_width)}
         )
@@ -246,49 +262,75 @@ class SFAMLearner(wiring.Component):
         have_last = Signal()
         bd = Signal(range(self.depth))  # the block whose words the read ports deliver
         vd = Signal()  # ... and they are a block of the scan
+        thr = None  # the search threshold, of the shape of VigilanceTest's threshold with this step
 
-        def better(name, s_a, w_a, s_b, w_b):
-            """Does a's choice beat b's (ChoiceCompare's a_beats_b and tie)."""
-            m.submodules[f"x_{name}"] = xp = CrossProducts(spec=spec)
-            m.submodules[f"c_{name}"] = cc = ChoiceCompare(spec=spec)
-            m.d.comb += [
-                xp.s_a.eq(s_a),
-                xp.w_a.eq(w_a),
-                xp.s_b.eq(s_b),
-                xp.w_b.eq(w_b),
-                cc.x_a.eq(xp.x_a),
-                cc.x_b.eq(xp.x_b),
-                cc.s_a.eq(s_a),
-                cc.s_b.eq(s_b),
-            ]
+        def products(a, b):
+            """The cross products of lanes a and b (the classifier's CrossProducts)."""
+            m.submodules[f"cross{len(crosses)}"] = xp = CrossProducts(spec=spec)
+            crosses.append(xp)
+            m.d.comb += [xp.s_a.eq(a.S), xp.w_a.eq(a.W), xp.s_b.eq(b.S), xp.w_b.eq(b.W)]
+            return {"x_a": (unsigned(spec.product_width), xp.x_a), "x_b": (unsigned(spec.product_width), xp.x_b)}
+
+        def compare(a, b, x, *, index=False):
+            """The classifier's ChoiceCompare of a against b, given their cross products ``x``; with
+            ``index``, also its ties rule (``a_first``: the lower index wins a tie)."""
+            m.submodules[f"choice{len(choices)}"] = cc = ChoiceCompare(spec=spec, index_width=iw if index else None)
+            choices.append(cc)
+            m.d.comb += [cc.x_a.eq(x["x_a"][1]), cc.x_b.eq(x["x_b"][1]), cc.s_a.eq(a.S), cc.s_b.eq(b.S)]
+            if index:
+                m.d.comb += [cc.j_a.eq(a.j), cc.j_b.eq(b.j)]
             return cc
 
-        # -- P categories per clock: their match, size (summed in learning, stored in inference) and
-        # label, folded lane by lane into the best so far: a strictly better choice replaces it, so
-        # ties keep the lower index (an earlier block, a lower lane)
-        cur, cur_found = best, found
+        crosses, choices = [], []
+
+        # -- P categories per clock: their match (MinSum), size (summed in learning, stored in
+        # inference), label, and ok: committed and resonant (VigilanceTest against the search
+        # threshold). The block's best by the classifier's argmax (reduce_tree, ties to the lower
+        # lane), then folded into the best so far: a strictly better choice replaces it, so ties
+        # keep the lower index (an earlier block).
+        lane_l = data.StructLayout({**cand.members, "ok": 1})
+        lanes = []
         for p in range(P):
             m.submodules[f"minsum{p}"] = minsum = MinSum(spec=spec)
+            m.submodules[f"vigilance{p}"] = vig = VigilanceTest(spec=spec, theta=None, step=self.step)
+            if thr is None:
+                thr = Signal(vig.threshold.shape(), name="thr")
             w_p = rd_w.data[p]
-            m.d.comb += [minsum.i.eq(I), minsum.w.eq(w_p.w)]
-            lane = Signal(cand, name=f"lane{p}")
+            m.d.comb += [minsum.i.eq(I), minsum.w.eq(w_p.w), vig.s.eq(minsum.s), vig.threshold.eq(thr)]
+            c_p = Signal(cand, name=f"cat{p}")
             m.d.comb += [
-                lane.S.eq(minsum.s),
-                lane.W.eq(Mux(learn, adder_tree(w_p.w[k] for k in range(M2)), w_p.norm)),
-                lane.j.eq(bd * P + p),
-                lane.label.eq(rd_l.data[p]),
+                c_p.S.eq(minsum.s),
+                c_p.W.eq(Mux(learn, adder_tree(w_p.w[k] for k in range(M2)), w_p.norm)),
+                c_p.j.eq(bd * P + p),
+                c_p.label.eq(rd_l.data[p]),
             ]
-            eligible = vd & (lane.j < count) & (lane.S >= thr)
+            eligible = vd & (c_p.j < count) & vig.resonant
             if self.step == 0:
                 # with step 0 a tried candidate keeps S >= thr: keep only those after it in the order
-                c = better(f"last{p}", last.S, last.W, lane.S, lane.W)
-                eligible = eligible & (~have_last | c.a_beats_b | (c.tie & (last.j < lane.j)))
-            c = better(f"best{p}", lane.S, lane.W, cur.S, cur.W)
-            take = Signal(name=f"take{p}")
-            m.d.comb += take.eq(eligible & (~cur_found | c.a_beats_b))
-            nxt, nxt_found = Signal(cand, name=f"best{p}"), Signal(name=f"found{p}")
-            m.d.comb += [nxt.eq(Mux(take, lane, cur)), nxt_found.eq(cur_found | take)]
-            cur, cur_found = nxt, nxt_found
+                eligible = eligible & (~have_last | compare(last, c_p, products(last, c_p), index=True).a_first)
+            # the lane a signal of its own, so that its ok is not a function of its other fields
+            # (a loop through one signal for Verilator, UNOPTFLAT)
+            lane = Signal(lane_l, name=f"lane{p}")
+            m.d.comb += [lane[k].eq(c_p[k]) for k, _ in cand] + [lane.ok.eq(eligible)]
+            lanes.append(lane)
+        win = reduce_tree(
+            lanes,
+            better=lambda pair: compare(pair.b, pair.a, {"x_a": (None, pair.x_b), "x_b": (None, pair.x_a)}).a_beats_b,
+            prepare=products,
+            pipe=Pipeline(m),
+            name="lanes",
+        )
+        block_best = Signal(cand)
+        m.d.comb += [block_best[k].eq(win[k]) for k, _ in cand]
+        c = compare(block_best, best, products(block_best, best))
+        take = Signal()
+        m.d.comb += take.eq(win.ok & (~found | c.a_beats_b))
+        cur, cur_found = Signal(cand, name="best_next"), Signal(name="found_next")
+        m.d.comb += [cur.eq(Mux(take, block_best, best)), cur_found.eq(found | take)]
+
+        # An inference's unfamiliar flag: the winner fails the vigilance, S < theta (the classifier's rule).
+        m.submodules.familiar = familiar = VigilanceTest(spec=spec, theta=None)
+        m.d.comb += [familiar.s.eq(best.S), familiar.threshold.eq(theta)]
 
         blk = Signal(range(self.blocks + 1))  # the next block to read
         raddr = Signal(range(self.depth))
@@ -386,7 +428,7 @@ class SFAMLearner(wiring.Component):
                         category=best.j,
                         label=best.label,
                         outcome=Outcome.INFERRED,
-                        unfamiliar=best.S < theta,
+                        unfamiliar=~familiar.resonant,
                     )
                     m.next = "OUT"
                 with m.Elif(~found):

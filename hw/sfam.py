@@ -291,24 +291,47 @@ class CrossProducts(wiring.Component):
 class ChoiceCompare(wiring.Component):
     """Does category a's choice beat category b's, given the cross products of :class:`CrossProducts`?
 
+    Parameters
+    ----------
+    spec : FixedSpec
+    index_width : int >= 1, or None
+        With it, the component also applies the ties rule, "the lower index wins": inputs
+        ``j_a`` and ``j_b`` (the categories' indices) and the output ``a_first``. None (the
+        default): no indices; a caller that keeps its earlier candidate on a tie needs none.
+
     Ports
     -----
     x_a, x_b : In(unsigned(product_width)) - ``S_a W_b`` and ``S_b W_a``
     s_a, s_b : In(unsigned(sum_width)) - ``S_a`` and ``S_b``
+    j_a, j_b : In(unsigned(index_width)) - the indices of a and b (only with ``index_width``)
     a_beats_b : Out(1) - ``x_a > x_b``, or ``x_a == x_b`` and ``S_a > S_b``
     tie : Out(1) - ``x_a == x_b`` and ``S_a == S_b``: neither beats the other
+    a_first : Out(1) - ``a_beats_b``, or ``tie`` and ``j_a < j_b``: a comes before b in the
+        choice order (only with ``index_width``)
 
     On equal choices the larger match wins, since ``alpha > 0`` in Eq. 3 favours it. A full tie
-    is not a win, so a caller keeps its earlier candidate (ties go to the lower index).
-    Logic: two comparators of ``product_width`` and ``sum_width`` bits. Latency 0.
+    is not a win, so a caller keeps its earlier candidate (ties go to the lower index), or reads
+    ``a_first``. The classifier's combine of its two accumulators and the learner's search
+    (:class:`famnn.hw.learner.SFAMLearner`, step 0) both order by ``a_first``.
+    Logic: two comparators of ``product_width`` and ``sum_width`` bits (and one of
+    ``index_width`` bits). Latency 0.
     """
 
     latency = 0
 
-    def __init__(self, *, spec: FixedSpec):
-        self.spec = spec
+    def __init__(self, *, spec: FixedSpec, index_width: int | None = None):
+        if index_width is not None:
+            if isinstance(index_width, bool) or not isinstance(index_width, numbers.Integral):
+                raise TypeError(f"ChoiceCompare index_width must be a positive integer or None, not {index_width!r}")
+            if index_width < 1:
+                raise ValueError(f"ChoiceCompare index_width must be a positive integer or None, not {index_width!r}")
+            index_width = int(index_width)
+        self.spec, self.index_width = spec, index_width
         s, x = unsigned(spec.sum_width), unsigned(spec.product_width)
-        super().__init__({"x_a": In(x), "x_b": In(x), "s_a": In(s), "s_b": In(s), "a_beats_b": Out(1), "tie": Out(1)})
+        ports = {"x_a": In(x), "x_b": In(x), "s_a": In(s), "s_b": In(s), "a_beats_b": Out(1), "tie": Out(1)}
+        if index_width is not None:
+            ports |= {"j_a": In(unsigned(index_width)), "j_b": In(unsigned(index_width)), "a_first": Out(1)}
+        super().__init__(ports)
 
     def elaborate(self, platform):
         m = Module()
@@ -317,6 +340,8 @@ class ChoiceCompare(wiring.Component):
             self.a_beats_b.eq((self.x_a > self.x_b) | (same & (self.s_a > self.s_b))),
             self.tie.eq(same & (self.s_a == self.s_b)),
         ]
+        if self.index_width is not None:
+            m.d.comb += self.a_first.eq(self.a_beats_b | (self.tie & (self.j_a < self.j_b)))
         return m
 
 
@@ -328,12 +353,18 @@ class VigilanceTest(wiring.Component):
     spec : FixedSpec
     theta : int in [0, sum_max], or None
         The threshold, a constant; None: the threshold is the input ``threshold`` (a register
-        that a host writes, in a classifier with a host port).
+        that a host writes, in a classifier with a host port, or the learner's search threshold).
+    step : int >= 0
+        The match-tracking step ``spec.tracking_step(epsilon)`` of a learner that raises the
+        threshold to just above a match (MT+, ``thr = S_J + step``): the input ``threshold``
+        then holds up to ``sum_max + step`` (:attr:`threshold_max`). 0, the default, for a
+        classifier, whose threshold never exceeds ``sum_max``.
 
     Ports
     -----
     s : In(unsigned(sum_width)) - the match ``S`` of a category
-    threshold : In(unsigned(sum_width)) - ``theta``, only when ``theta`` is None
+    threshold : In(unsigned(bits(threshold_max))) - ``theta``, only when ``theta`` is None
+        (``sum_width`` bits when ``step`` is 0)
     resonant : Out(1) - ``S >= theta``; the classifier's unfamiliar flag is its negation
 
     Latency 0 (combinational).
@@ -341,17 +372,22 @@ class VigilanceTest(wiring.Component):
 
     latency = 0
 
-    def __init__(self, *, spec: FixedSpec, theta: int | None):
+    def __init__(self, *, spec: FixedSpec, theta: int | None, step: int = 0):
+        if isinstance(step, bool) or not isinstance(step, numbers.Integral):
+            raise TypeError(f"VigilanceTest step must be a non-negative integer, not {step!r}")
+        if step < 0:
+            raise ValueError(f"VigilanceTest step must be a non-negative integer, not {step!r}")
+        self.threshold_max = spec.sum_max + int(step)
         ports = {"s": In(unsigned(spec.sum_width)), "resonant": Out(1)}
         if theta is None:
-            ports["threshold"] = In(unsigned(spec.sum_width))
+            ports["threshold"] = In(unsigned(max(spec.sum_width, self.threshold_max.bit_length())))
         else:
             if isinstance(theta, bool) or not isinstance(theta, numbers.Integral):
                 raise TypeError(f"VigilanceTest theta must be an integer or None, not {theta!r}")
             if not 0 <= theta <= spec.sum_max:
                 raise ValueError(f"VigilanceTest theta must lie in [0, {spec.sum_max}], not {theta}")
             theta = int(theta)
-        self.spec, self.theta = spec, theta
+        self.spec, self.theta, self.step = spec, theta, int(step)
         super().__init__(ports)
 
     def elaborate(self, platform):
@@ -888,16 +924,18 @@ class FAMNNClassifier(wiring.Component):
             x_a=(unsigned(pw), cross.x_a),
             x_b=(unsigned(pw), cross.x_b),
         )
-        m.submodules.combine_choice = choice = ChoiceCompare(spec=spec)
+        a0, a1 = cp.acc[0], cp.acc[1]
+        m.submodules.combine_choice = choice = ChoiceCompare(spec=spec, index_width=len(a0.j))
         m.d.comb += [
             choice.x_a.eq(cp.x_a),
             choice.x_b.eq(cp.x_b),
-            choice.s_a.eq(cp.acc[1].S),
-            choice.s_b.eq(cp.acc[0].S),
+            choice.s_a.eq(a1.S),
+            choice.s_b.eq(a0.S),
+            choice.j_a.eq(a1.j),
+            choice.j_b.eq(a0.j),
         ]
-        a0, a1 = cp.acc[0], cp.acc[1]
         odd = Signal()
-        m.d.comb += odd.eq(a1.ok & (~a0.ok | choice.a_beats_b | (choice.tie & (a1.j < a0.j))))
+        m.d.comb += odd.eq(a1.ok & (~a0.ok | choice.a_first))
         win = Signal(held)
         m.d.comb += win.eq(Mux(odd, a1, a0))
         emit(cp.ctl.valid, win, Mux(odd, cp.resonant[1], cp.resonant[0]), cp.ctl.perr if self.parity else None)

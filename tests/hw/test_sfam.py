@@ -189,6 +189,58 @@ def test_vigilance_test_refuses_a_bad_theta():
     assert str(e.value) == "VigilanceTest theta must be an integer or None, not 0.5"
 
 
+def test_choice_compare_ties_rule_lower_index_wins():
+    """``a_first`` (with ``index_width``): a beats b, or a full tie and ``j_a < j_b``."""
+    dut = ChoiceCompare(spec=SPEC, index_width=3)
+    # (x_a, x_b, s_a, s_b, j_a, j_b, a_first)
+    cases = [(7, 5, 1, 9, 6, 0, 1), (5, 7, 9, 1, 0, 6, 0), (4, 4, 3, 2, 5, 1, 1), (4, 4, 2, 3, 1, 5, 0)]
+    cases += [(4, 4, 3, 3, 1, 5, 1), (4, 4, 3, 3, 5, 1, 0), (4, 4, 3, 3, 2, 2, 0)]
+
+    async def check(ctx):
+        for *values, want in cases:
+            for port, v in zip((dut.x_a, dut.x_b, dut.s_a, dut.s_b, dut.j_a, dut.j_b), values):
+                ctx.set(port, v)
+            assert ctx.get(dut.a_first) == want, values
+
+    run_comb(dut, check)
+    assert "j_a" not in ChoiceCompare(spec=SPEC).signature.members
+
+
+def test_choice_compare_refuses_a_bad_index_width():
+    with pytest.raises(ValueError) as e:
+        ChoiceCompare(spec=SPEC, index_width=0)
+    assert str(e.value) == "ChoiceCompare index_width must be a positive integer or None, not 0"
+    with pytest.raises(TypeError) as e:
+        ChoiceCompare(spec=SPEC, index_width=2.0)
+    assert str(e.value) == "ChoiceCompare index_width must be a positive integer or None, not 2.0"
+
+
+def test_vigilance_test_threshold_holds_a_raised_threshold():
+    """With a match-tracking step the threshold input holds up to ``sum_max + step``: a threshold
+    above every match is never met (a port of ``sum_width`` bits would wrap it to a small one)."""
+    step = 400  # sum_max = 630 (10 bits); 630 + 400 = 1030 needs 11
+    dut = VigilanceTest(spec=SPEC, theta=None, step=step)
+    assert dut.threshold_max == SPEC.sum_max + step and len(dut.threshold) == 11
+    assert len(VigilanceTest(spec=SPEC, theta=None).threshold) == SPEC.sum_width
+
+    async def check(ctx):
+        for s, thr, want in ((SPEC.sum_max, SPEC.sum_max + step, 0), (SPEC.sum_max, SPEC.sum_max + 1, 0), (7, 7, 1)):
+            ctx.set(dut.s, s)
+            ctx.set(dut.threshold, thr)
+            assert ctx.get(dut.resonant) == want, (s, thr)
+
+    run_comb(dut, check)
+
+
+def test_vigilance_test_refuses_a_bad_step():
+    with pytest.raises(ValueError) as e:
+        VigilanceTest(spec=SPEC, theta=None, step=-1)
+    assert str(e.value) == "VigilanceTest step must be a non-negative integer, not -1"
+    with pytest.raises(TypeError) as e:
+        VigilanceTest(spec=SPEC, theta=None, step=True)
+    assert str(e.value) == "VigilanceTest step must be a non-negative integer, not True"
+
+
 # -- the classifier --------------------------------------------------------------------------------
 
 
