@@ -245,6 +245,7 @@ class FamnnAxi(wiring.Component):
         learn: bool = False,
         parity: bool = False,
         freq_hz: int = 100_000_000,
+        target: str = "generic",
     ):
         if not isinstance(regmap, RegMap):
             raise TypeError(f"FamnnAxi regmap must be a RegMap, not {regmap!r}")
@@ -259,6 +260,7 @@ class FamnnAxi(wiring.Component):
                 parity=parity,
                 user_width=1,
                 seed_port=True,
+                target=target,
             )
         except (TypeError, ValueError):
             _silence(self)  # refused by famnn_nav (its message names the parameter)

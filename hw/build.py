@@ -86,6 +86,7 @@ def describe(top: FamnnNav) -> dict:
         "reset": "rst, synchronous, active high; clears the streams and reloads the LFSR seed; "
         "i__ready is low while rst is high",
         "parallel": {"requested": top.parallel, "famnn1": top.c1.parallel, "famnn2": top.c2.parallel},
+        "target": top.target,
         "latency_cycles": top.latency,
         "interval_cycles": top.interval,
         "timing": "latency = max(B1, B2) + D + 9 cycles from the accepting cycle to the first valid cycle, "
@@ -154,16 +155,28 @@ def describe_markdown(d: dict) -> str:
 
 
 def generate(
-    fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False, parity: bool = False
+    fixed,
+    out: Path,
+    *,
+    parallel="all",
+    seed: int = 0xACE1,
+    capacity=None,
+    learn: bool = False,
+    parity: bool = False,
+    target: str = "generic",
 ) -> dict:
     """Write famnn_nav.v, famnn_nav.json and famnn_nav.md into ``out``; return the description.
 
     ``capacity``: ``(C1, C2)``, the categories FAMNN1's and FAMNN2's memories hold (default 16, 64);
     ``learn``: the learn-mode top (``FamnnNav(learn=True)``); ``parity``: a parity bit per memory
-    word, checked at every read (``FamnnNav(parity=True)``, docs/hardware.md).
+    word, checked at every read (``FamnnNav(parity=True)``, docs/hardware.md); ``target``: where the
+    multipliers keep their registers, ``"generic"`` (fabric) or ``"ecp5"`` (MULT18X18D, for ``famnn
+    timing``; :mod:`famnn.hw.dsp`).
     """
     out = Path(out)
-    top = FamnnNav(fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn, parity=parity)
+    top = FamnnNav(
+        fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn, parity=parity, target=target
+    )
     text = verilog.convert(top, name=TOP, emit_src=False)
     d = describe(top)
     for name, content in (
@@ -226,7 +239,15 @@ def describe_axi_markdown(d: dict) -> str:
 
 
 def generate_axi(
-    fixed, out: Path, *, parallel="all", seed: int = 0xACE1, capacity=None, learn: bool = False, parity: bool = False
+    fixed,
+    out: Path,
+    *,
+    parallel="all",
+    seed: int = 0xACE1,
+    capacity=None,
+    learn: bool = False,
+    parity: bool = False,
+    target: str = "generic",
 ) -> dict:
     """Write famnn_axi.v, famnn_axi.json, famnn_axi.md and the register-map views (famnn_axi.h,
     registers.md, famnn_axi_regs.py, famnn_axi.regmap.json) into ``out``; return the description.
@@ -236,7 +257,16 @@ def generate_axi(
     """
     out = Path(out)
     rm = hw_regmap.generate_all(out, parameters=regmap_parameters(seed))
-    core = FamnnAxi(fixed=fixed, regmap=rm, parallel=parallel, seed=seed, capacity=capacity, learn=learn, parity=parity)
+    core = FamnnAxi(
+        fixed=fixed,
+        regmap=rm,
+        parallel=parallel,
+        seed=seed,
+        capacity=capacity,
+        learn=learn,
+        parity=parity,
+        target=target,
+    )
     text = verilog.convert(core, name=AXI_TOP, emit_src=False)
     problems = check_attributes(text, AXI_TOP, core.attributes)
     if problems:
@@ -264,9 +294,17 @@ def verilator_env() -> dict:
     return env
 
 
-def lint(vfile: Path, *, waivers=tuple(LINT_WAIVERS), top: str = TOP) -> subprocess.CompletedProcess:
-    """``verilator --lint-only -Wall`` with the named waivers; any other warning is fatal."""
+# The model of the ECP5 multiplier that a target="ecp5" netlist instantiates (famnn.hw.dsp), for lint and simulation.
+ECP5_MULT_MODEL = Path(__file__).parent / "mult18x18d_sim.v"
+
+
+def lint(
+    vfile: Path, *, waivers=tuple(LINT_WAIVERS), top: str = TOP, target: str = "generic"
+) -> subprocess.CompletedProcess:
+    """``verilator --lint-only -Wall`` with the named waivers; any other warning is fatal. With
+    ``target="ecp5"`` the netlist's MULT18X18D instances are linted against :data:`ECP5_MULT_MODEL`."""
     cmd = ["verilator", "--lint-only", "-Wall", "--top-module", top] + [f"-Wno-{w}" for w in waivers] + [str(vfile)]
+    cmd += [str(ECP5_MULT_MODEL)] if target == "ecp5" else []
     return subprocess.run(cmd, env=verilator_env(), capture_output=True, text=True)
 
 

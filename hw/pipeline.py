@@ -147,6 +147,12 @@ class Pipeline:
 
     def __init__(self, m: Module, *, en=None, ctl: data.View | None = None):
         self.m, self.en, self.ctl = m, en, ctl
+        self.nexts = {}  # stage name -> the value it loads (a view of its layout)
+
+    def next(self, name: str) -> data.View:
+        """The value that stage ``name`` loads when the pipeline advances (its register's input),
+        for a component whose own input registers stand beside the stage (:class:`famnn.hw.dsp.Multiplier`)."""
+        return self.nexts[name]
 
     def register(self, name: str, layout, value) -> data.View:
         """One stage register of ``layout``, loaded from ``value`` (see :func:`load`).
@@ -167,6 +173,7 @@ class Pipeline:
             return reg
         nxt = signals(layout, name=f"{name}_next")
         self.m.d.comb += load(nxt, value)
+        self.nexts[name] = nxt
         flops = []
         for path, offset, width in _leaves(layout, name):
             q = Signal(width, name=path)
@@ -200,7 +207,15 @@ def select(take, a: data.View, b: data.View) -> data.View:
 
 
 def reduce_tree(
-    lanes, *, better, prepare=None, pipe: Pipeline | None = None, trailing_mask: bool = False, name: str = "tree"
+    lanes,
+    *,
+    better,
+    prepare=None,
+    pipe: Pipeline | None = None,
+    trailing_mask: bool = False,
+    name: str = "tree",
+    prepared=None,
+    lanes_next=None,
 ) -> data.View:
     """The best of ``lanes`` by a balanced tree of pairwise choices, ties to the earlier lane.
 
@@ -218,6 +233,14 @@ def reduce_tree(
         Holds every level: a prepare stage (with ``prepare``) and a choice stage, registers when
         the pipeline has an enable, named wires when it has none. Without it the tree is one
         expression, which is fine for a few lanes (the simulator evaluates a deep one slowly).
+    prepared : callable(a_next, b_next) -> dict of name -> value, optional
+        Instead of ``prepare``: values that a component registers itself, at the prep stage's
+        time, from the two lanes' *next* values (the inputs of the registers that hold them):
+        a :class:`~famnn.hw.dsp.Multiplier`, whose input registers stand beside that stage and
+        whose product register beside the prep stage. It needs ``pipe`` with an enable and
+        ``lanes_next``; each later level's next values are the previous level's winners.
+    lanes_next : list of View, optional
+        With ``prepared``: the values that ``lanes``' registers load (``pipe.next(stage)``).
     trailing_mask : bool
         A promise that only trailing lanes can have ``ok`` low (the padding of a last block):
         then the earlier lane of a pair always holds a candidate when the later one does, and
@@ -245,12 +268,27 @@ def reduce_tree(
     lanes = list(lanes)
     layout = lanes[0].shape()
     masked = "ok" in layout.members
+    if prepared is not None:
+        if prepare is not None:
+            raise ValueError("reduce_tree takes prepare or prepared, not both")
+        if pipe is None or pipe.en is None or lanes_next is None or len(lanes_next) != len(lanes):
+            raise ValueError("reduce_tree prepared needs a pipe with an enable and one lanes_next per lane")
+        lanes_next = list(lanes_next)
     level = 0
     while len(lanes) > 1:
         halves = [(lanes[k], lanes[k + 1]) for k in range(0, len(lanes) - 1, 2)]
         odd = lanes[-1:] if len(lanes) % 2 else []
         extra = [prepare(a, b) for a, b in halves] if prepare is not None else [{} for _ in halves]
-        if prepare is not None and pipe is not None:
+        if prepared is not None:
+            ready = [prepared(lanes_next[k], lanes_next[k + 1]) for k in range(0, len(lanes) - 1, 2)]
+            pair_layout = data.StructLayout({"a": layout, "b": layout})
+            fields = {"pairs": (data.ArrayLayout(pair_layout, len(halves)), [{"a": a, "b": b} for a, b in halves])}
+            if odd:
+                fields["odd"] = (layout, odd[0])
+            st = pipe.stage(f"{name}{level}_prep", **fields)
+            pairs = [SimpleNamespace(a=st.pairs[k].a, b=st.pairs[k].b, **ready[k]) for k in range(len(halves))]
+            odd = [st.odd] if odd else []
+        elif prepare is not None and pipe is not None:
             pair_layout = data.StructLayout({"a": layout, "b": layout, **{k: s for k, (s, _) in extra[0].items()}})
             values = [{"a": a, "b": b, **{k: v for k, (_, v) in e.items()}} for (a, b), e in zip(halves, extra)]
             fields = {"pairs": (data.ArrayLayout(pair_layout, len(halves)), values)}
@@ -268,6 +306,7 @@ def reduce_tree(
                 take = p.b.ok & (take if trailing_mask else ~p.a.ok | take)
             winners.append(select(take, p.a, p.b))
         winners += odd
+        lanes_next = winners
         if pipe is not None:
             st = pipe.stage(f"{name}{level}", lanes=(data.ArrayLayout(layout, len(winners)), winners))
             winners = [st.lanes[k] for k in range(len(winners))]

@@ -10,6 +10,7 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.fifo import SyncFIFO
 from amaranth.lib.wiring import In, Out
 
+from famnn.hw.dsp import check_target
 from famnn.hw.learner import SFAMLearner
 from famnn.hw.lfsr import NoiseLFSR
 from famnn.hw.nn3 import NN3
@@ -194,6 +195,11 @@ class FamnnNav(wiring.Component):
         host write and checked at every read (docs/hardware.md, "Parity per memory word"): a
         category whose weight or label word fails is left out of the choice, a failing
         threshold is used as read, and the decision is marked. Not with ``learn``.
+    target : "generic" or "ecp5"
+        Where the classifiers' multipliers keep their registers (:class:`~famnn.hw.dsp.Multiplier`):
+        in the fabric (the default, for Xilinx, whose synthesis packs them into the DSP48E1) or
+        inside ECP5 MULT18X18D blocks (``famnn verilog --target ecp5``, what ``famnn timing``
+        measures). The behaviour and the latency are the same.
 
     Ports
     -----
@@ -286,8 +292,10 @@ class FamnnNav(wiring.Component):
         user_width: int = 0,
         seed_port: bool = False,
         parity: bool = False,
+        target: str = "generic",
     ):
         try:
+            self.target = check_target(target, owner="FamnnNav")
             C1, C2 = check_capacity(capacity, fixed)
             if not isinstance(learn, bool):
                 raise TypeError(f"FamnnNav learn must be a bool, not {learn!r}")
@@ -345,6 +353,7 @@ class FamnnNav(wiring.Component):
             host=not learn,
             learner=self.l1,
             parity=parity,
+            target=target,
         )
         self.c2 = FAMNNClassifier(
             spec=spec,
@@ -357,6 +366,7 @@ class FamnnNav(wiring.Component):
             host=not learn,
             learner=self.l2,
             parity=parity,
+            target=target,
         )
         self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True, tables=True)
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)

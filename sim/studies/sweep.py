@@ -171,8 +171,11 @@ def timing_figures(rep: dict) -> dict:
     }
 
 
-def _timing(d: Path) -> tuple[dict, bool]:
-    """The point's timing report: nextpnr's (seed 1), kept when the Verilog did not change."""
+def _timing(fixed, parallel, d: Path) -> tuple[dict, bool]:
+    """The point's timing report: nextpnr's (seed 1) on the design written for ECP5 into ``d/ecp5``
+    (famnn.hw.dsp), kept when the Verilog did not change."""
+    d = d / "ecp5"
+    generate(fixed, d, parallel=parallel, target="ecp5")
     report_file = d / "timing_report.json"
     if _fresh(report_file, d / "famnn_nav.v"):
         rep = json.loads(report_file.read_text())
@@ -198,7 +201,7 @@ def sweep_point(model, job) -> dict:
     cyc = measure_cycles(fixed, parallel)
     learn = measure_learn_cycles(fixed, training_data(model), parallel)
     t3 = time.perf_counter()
-    timed, timing_cached = _timing(d) if with_timing else (None, False)
+    timed, timing_cached = _timing(fixed, parallel, d) if with_timing else (None, False)
     t4 = time.perf_counter()
     return {
         "parallel": parallel,

@@ -464,7 +464,7 @@ def test_parity_is_a_flag_of_verilog_and_seu_map_only():
     assert sorted(parity) == ["seu-map", "verilog"]
     for p in parity.values():
         assert p.is_flag and p.default is False and p.secondary_opts == ["--no-parity"]
-    assert len(main.commands["seu-map"].params) == 9 and len(main.commands["verilog"].params) == 10
+    assert len(main.commands["seu-map"].params) == 9 and len(main.commands["verilog"].params) == 11
 
 
 def test_timing_is_a_flag_of_sweep_hw_only():
@@ -494,3 +494,10 @@ def test_cli_verilog_parity_builds_both_tops_with_parity(model_dir, tmp_path):
     assert "parity" in json.loads((out / "famnn_nav.json").read_text())
     assert json.loads((out / "famnn_axi.json").read_text())["parity"] is True
     assert json.loads((out / "famnn_axi.json").read_text())["memory_word_bits"] == 115  # n = 10, with parity
+
+
+def test_target_is_an_option_of_verilog_only():
+    target = _params("--target")
+    assert sorted(target) == ["verilog"]
+    (p,) = target.values()
+    assert p.default == "generic" and list(p.type.choices) == ["generic", "ecp5"]

@@ -1,0 +1,122 @@
+"""The one multiplier of famnn's pipelines, registered in and out, for a generic or an ECP5 target.
+
+:class:`Multiplier` is ``p = a b`` with a register on each operand and one on the product, so
+that its latency is 2 and no path enters or leaves it through the multiply:
+
+* ``target="generic"`` (the default; what ``famnn verilog`` writes): ``a * b`` between fabric
+  registers. Yosys' ``synth_xilinx`` packs them into the DSP48E1's AREG/BREG/MREG.
+* ``target="ecp5"``: an ``Instance("MULT18X18D")`` with the same three registers inside the DSP
+  block (``REG_INPUTA_CLK``, ``REG_INPUTB_CLK``, ``REG_OUTPUT_CLK = "CLK0"``, clock enable
+  ``CE0``, synchronous reset ``RST0``). Yosys' ``synth_ecp5`` maps a ``$mul`` to a bare
+  MULT18X18D and never packs registers into it, so without this the multiply sits between two
+  fabric registers with the routing to and from the DSP on the same path (issue 14).
+
+The two targets are the same function of the cycle-by-cycle inputs; tests/hw/test_dsp.py
+simulates the ECP5 netlist (with a model of the primitive, the only one, since Yosys ships it as a
+black box) against the generic one on random vectors with stalls and resets.
+"""
+
+from __future__ import annotations
+
+from amaranth import ClockSignal, Const, Instance, Module, ResetSignal, Shape, Signal
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+TARGETS = ("generic", "ecp5")
+ECP5_WIDTH = 18  # MULT18X18D operands, each signed or not by its SIGNEDA / SIGNEDB pin
+
+
+def check_target(target, *, owner: str) -> str:
+    """``target`` read as one of :data:`TARGETS`; ``owner`` names the caller in the error."""
+    if not isinstance(target, str):
+        raise TypeError(f"{owner} target must be one of {', '.join(TARGETS)}, not {target!r}")
+    if target not in TARGETS:
+        raise ValueError(f"{owner} target must be one of {', '.join(TARGETS)}, not {target!r}")
+    return target
+
+
+class Multiplier(wiring.Component):
+    """``p = a b``, with the operands and the product registered: latency 2 cycles.
+
+    Parameters
+    ----------
+    a_shape, b_shape : Shape
+        The operands, each signed or unsigned.
+    target : "generic" or "ecp5"
+        Fabric registers around an Amaranth ``*``, or the registers of an ECP5 MULT18X18D.
+
+    Ports
+    -----
+    a : In(a_shape), b : In(b_shape) - the operands, loaded into the input registers when ``en``
+    en : In(1) - the pipeline advances: every register loads (a clock enable)
+    p : Out(shape of ``a * b``) - the product register, ``a b`` of the operands loaded one
+        advancing cycle before it loads
+
+    Notes
+    -----
+    ``p[t] = a[t'] b[t']`` where ``t'`` is the second-last advancing cycle before ``t``; the sync
+    reset clears all three registers. Throughput: one product per clock. On ECP5 each operand must
+    fit the primitive's 18 bits (a signed one is sign-extended, an unsigned one zero-extended).
+    """
+
+    latency = 2
+
+    def __init__(self, *, a_shape, b_shape, target: str = "generic"):
+        try:
+            self.target = check_target(target, owner="Multiplier")
+            a_shape, b_shape = Shape.cast(a_shape), Shape.cast(b_shape)
+            for name, s in (("a_shape", a_shape), ("b_shape", b_shape)):
+                if target == "ecp5" and s.width > ECP5_WIDTH:
+                    raise ValueError(
+                        f"Multiplier {name} must be at most {ECP5_WIDTH} bits wide on target ecp5 "
+                        f"(one MULT18X18D), not {s.width} ({s!r})"
+                    )
+        except (TypeError, ValueError):
+            self._MustUse__silence = True  # refused: never to be elaborated
+            raise
+        p_shape = (Signal(a_shape) * Signal(b_shape)).shape()
+        self.a_shape, self.b_shape = a_shape, b_shape
+        super().__init__({"a": In(a_shape), "b": In(b_shape), "en": In(1), "p": Out(p_shape)})
+
+    def elaborate(self, platform):
+        m = Module()
+        if self.target == "generic":
+            a_q, b_q = Signal(self.a_shape, name="a_q"), Signal(self.b_shape, name="b_q")
+            with m.If(self.en):
+                m.d.sync += [a_q.eq(self.a), b_q.eq(self.b), self.p.eq(a_q * b_q)]
+            return m
+        # The operands extended to 18 bits by their own signedness, the pins telling the DSP.
+        a18, b18 = Signal(ECP5_WIDTH), Signal(ECP5_WIDTH)
+        m.d.comb += [a18.eq(self.a), b18.eq(self.b)]
+        p36 = Signal(2 * ECP5_WIDTH)
+        ports = {f"i_A{k}": a18[k] for k in range(ECP5_WIDTH)} | {f"i_B{k}": b18[k] for k in range(ECP5_WIDTH)}
+        ports |= {f"i_C{k}": Const(0, 1) for k in range(ECP5_WIDTH)}
+        ports |= {f"i_SRIA{k}": Const(0, 1) for k in range(ECP5_WIDTH)}
+        ports |= {f"i_SRIB{k}": Const(0, 1) for k in range(ECP5_WIDTH)}
+        ports |= {f"o_P{k}": p36[k] for k in range(2 * ECP5_WIDTH)}
+        ports |= {
+            "i_SIGNEDA": Const(int(self.a_shape.signed), 1),
+            "i_SIGNEDB": Const(int(self.b_shape.signed), 1),
+            "i_SOURCEA": Const(0, 1),
+            "i_SOURCEB": Const(0, 1),
+            "i_CLK0": ClockSignal(),
+            "i_CE0": self.en,
+            "i_RST0": ResetSignal(),
+        }
+        for k in (1, 2, 3):
+            ports |= {f"i_CLK{k}": Const(0, 1), f"i_CE{k}": Const(0, 1), f"i_RST{k}": Const(0, 1)}
+        params = {f"p_REG_{r}_{f}": v for r in ("INPUTA", "INPUTB", "OUTPUT") for f, v in _REG.items()}
+        m.submodules.mult = Instance(
+            "MULT18X18D",
+            **params,
+            p_REG_INPUTC_CLK="NONE",
+            p_REG_PIPELINE_CLK="NONE",
+            p_RESETMODE="SYNC",
+            p_GSR="DISABLED",
+            **ports,
+        )
+        m.d.comb += self.p.eq(p36)
+        return m
+
+
+_REG = {"CLK": "CLK0", "CE": "CE0", "RST": "RST0"}
