@@ -91,7 +91,7 @@ def describe(top: FamnnNav) -> dict:
         "interval_cycles": top.interval,
         "timing": "latency = max(B1, B2) + D + 9 cycles from the accepting cycle to the first valid cycle, "
         "with B = ceil(C/P) blocks and D the classifiers' common pipeline depth "
-        "(3 + 2 ceil(log2 P), plus 3 for the fold when B > 1, the larger of the two); "
+        "(4 + 2 ceil(log2 P), plus 5 when B > 1: the memory words' register and the fold, the larger of the two); "
         "one decision every max(B1, B2) cycles",
         "streams": "i__ready and o__valid/o__payload come from registers (a skid buffer on the input, an "
         "output register after a FIFO): no path from an input port to an output port is combinational; "
@@ -304,7 +304,8 @@ def lint(
     """``verilator --lint-only -Wall`` with the named waivers; any other warning is fatal. With
     ``target="ecp5"`` the netlist's MULT18X18D instances are linted against :data:`ECP5_MULT_MODEL`."""
     cmd = ["verilator", "--lint-only", "-Wall", "--top-module", top] + [f"-Wno-{w}" for w in waivers] + [str(vfile)]
-    cmd += [str(ECP5_MULT_MODEL)] if target == "ecp5" else []
+    # The MULT18X18D instances leave the shift chains and spare clocks unconnected (famnn.hw.dsp).
+    cmd += [str(ECP5_MULT_MODEL), "-Wno-PINMISSING"] if target == "ecp5" else []
     return subprocess.run(cmd, env=verilator_env(), capture_output=True, text=True)
 
 

@@ -36,7 +36,7 @@ def check_target(target, *, owner: str) -> str:
 
 
 class Multiplier(wiring.Component):
-    """``p = a b``, with the operands and the product registered: latency 2 cycles.
+    """``p = a b``, with the operands and the product registered: latency 2 cycles (:attr:`latency`).
 
     Parameters
     ----------
@@ -44,6 +44,11 @@ class Multiplier(wiring.Component):
         The operands, each signed or unsigned.
     target : "generic" or "ecp5"
         Fabric registers around an Amaranth ``*``, or the registers of an ECP5 MULT18X18D.
+    registered_inputs : bool
+        True (the default): the operand registers are the multiplier's own, latency 2. False: the
+        operands are registers already (the caller's), only the product is registered, latency 1;
+        for a loop whose operands are the output of a select (the classifier's fold), where an
+        operand register inside the DSP would put the DSP's routing out and back in one cycle.
 
     Ports
     -----
@@ -54,16 +59,17 @@ class Multiplier(wiring.Component):
 
     Notes
     -----
-    ``p[t] = a[t'] b[t']`` where ``t'`` is the second-last advancing cycle before ``t``; the sync
+    ``p[t] = a[t'] b[t']`` where ``t'`` is the second-last advancing cycle before ``t`` (the last
+    with ``registered_inputs=False``); the sync
     reset clears all three registers. Throughput: one product per clock. On ECP5 each operand must
     fit the primitive's 18 bits (a signed one is sign-extended, an unsigned one zero-extended).
     """
 
-    latency = 2
-
-    def __init__(self, *, a_shape, b_shape, target: str = "generic"):
+    def __init__(self, *, a_shape, b_shape, target: str = "generic", registered_inputs: bool = True):
         try:
             self.target = check_target(target, owner="Multiplier")
+            if not isinstance(registered_inputs, bool):
+                raise TypeError(f"Multiplier registered_inputs must be a bool, not {registered_inputs!r}")
             a_shape, b_shape = Shape.cast(a_shape), Shape.cast(b_shape)
             for name, s in (("a_shape", a_shape), ("b_shape", b_shape)):
                 if target == "ecp5" and s.width > ECP5_WIDTH:
@@ -75,15 +81,23 @@ class Multiplier(wiring.Component):
             self._MustUse__silence = True  # refused: never to be elaborated
             raise
         p_shape = (Signal(a_shape) * Signal(b_shape)).shape()
-        self.a_shape, self.b_shape = a_shape, b_shape
+        self.a_shape, self.b_shape, self.registered_inputs = a_shape, b_shape, registered_inputs
         super().__init__({"a": In(a_shape), "b": In(b_shape), "en": In(1), "p": Out(p_shape)})
+
+    @property
+    def latency(self) -> int:
+        return 2 if self.registered_inputs else 1
 
     def elaborate(self, platform):
         m = Module()
         if self.target == "generic":
-            a_q, b_q = Signal(self.a_shape, name="a_q"), Signal(self.b_shape, name="b_q")
+            a_q, b_q = self.a, self.b
+            if self.registered_inputs:
+                a_q, b_q = Signal(self.a_shape, name="a_q"), Signal(self.b_shape, name="b_q")
+                with m.If(self.en):
+                    m.d.sync += [a_q.eq(self.a), b_q.eq(self.b)]
             with m.If(self.en):
-                m.d.sync += [a_q.eq(self.a), b_q.eq(self.b), self.p.eq(a_q * b_q)]
+                m.d.sync += self.p.eq(a_q * b_q)
             return m
         # The operands extended to 18 bits by their own signedness, the pins telling the DSP.
         a18, b18 = Signal(ECP5_WIDTH), Signal(ECP5_WIDTH)
@@ -91,8 +105,6 @@ class Multiplier(wiring.Component):
         p36 = Signal(2 * ECP5_WIDTH)
         ports = {f"i_A{k}": a18[k] for k in range(ECP5_WIDTH)} | {f"i_B{k}": b18[k] for k in range(ECP5_WIDTH)}
         ports |= {f"i_C{k}": Const(0, 1) for k in range(ECP5_WIDTH)}
-        ports |= {f"i_SRIA{k}": Const(0, 1) for k in range(ECP5_WIDTH)}
-        ports |= {f"i_SRIB{k}": Const(0, 1) for k in range(ECP5_WIDTH)}
         ports |= {f"o_P{k}": p36[k] for k in range(2 * ECP5_WIDTH)}
         ports |= {
             "i_SIGNEDA": Const(int(self.a_shape.signed), 1),
@@ -103,9 +115,13 @@ class Multiplier(wiring.Component):
             "i_CE0": self.en,
             "i_RST0": ResetSignal(),
         }
-        for k in (1, 2, 3):
-            ports |= {f"i_CLK{k}": Const(0, 1), f"i_CE{k}": Const(0, 1), f"i_RST{k}": Const(0, 1)}
-        params = {f"p_REG_{r}_{f}": v for r in ("INPUTA", "INPUTB", "OUTPUT") for f, v in _REG.items()}
+        # The shift chains (SRIA, SRIB) and the other clocks, enables and resets are left
+        # unconnected, as Yosys' own mapping leaves them (lattice/dsp_map_18x18.v): tied to a
+        # constant, their 20-odd pins per block make nextpnr fail to route the ground net.
+        regs = ("INPUTA", "INPUTB", "OUTPUT") if self.registered_inputs else ("OUTPUT",)
+        params = {f"p_REG_{r}_{f}": v for r in regs for f, v in _REG.items()}
+        if not self.registered_inputs:
+            params |= {"p_REG_INPUTA_CLK": "NONE", "p_REG_INPUTB_CLK": "NONE"}
         m.submodules.mult = Instance(
             "MULT18X18D",
             **params,

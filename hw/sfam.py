@@ -467,6 +467,8 @@ class FAMNNClassifier(wiring.Component):
     1. ``sel``: the complement-coded input (:class:`ComplementCoder`), ``j`` and ``ok =
        j < count``; the block's words are read from the memories in the same cycle (the
        read ports' data registers are this stage's weights, norms ``W_j`` and labels);
+    1b. with ``B > 1``, ``word``: the words read again, into fabric registers (a block RAM's
+       read data come late in the cycle: an ECP5 DP16KD's clock-to-out is 5.8 ns);
     2. ``min``: the minima, inside each lane's :class:`MinSum` (``pipelined``), then ``part``:
        its partial sums (``split``);
     3. ``sum``: each lane ``{S, W, j, ok, label}``;
@@ -608,9 +610,9 @@ class FAMNNClassifier(wiring.Component):
     @staticmethod
     def min_depth(parallel: int, blocks: int = 1) -> int:
         """Registers from issue to the output register: weights, minima, partial sums, sums, two
-        per comparator-tree level, and, when there are several blocks, four for the fold (fin,
-        fprod, combine, cprod)."""
-        return 4 + 2 * (parallel - 1).bit_length() + (4 if blocks > 1 else 0)
+        per comparator-tree level, and, when there are several blocks, the memory words' fabric
+        register (word) and four for the fold (fin, fprod, combine, cprod)."""
+        return 4 + 2 * (parallel - 1).bit_length() + (5 if blocks > 1 else 0)
 
     @property
     def latency(self) -> int:
@@ -700,12 +702,24 @@ class FAMNNClassifier(wiring.Component):
             i=(row, coder.i),
             at=(data.ArrayLayout(place, P), [{"j": blk * P + k, "ok": blk * P + k < count} for k in range(P)]),
         )
+        words, labels = rd_w.data, rd_l.data
+        if B > 1:
+            # -- 1b. word: the memory words again, in fabric registers: a block RAM's read data
+            # come late in the cycle (an ECP5 DP16KD's clock-to-out is 5.8 ns; issue 14).
+            sel = pipe.stage(
+                "word",
+                i=(row, sel.i),
+                at=(data.ArrayLayout(place, P), sel.at),
+                w=(words.shape(), words),
+                l=(labels.shape(), labels),
+            )
+            words, labels = sel.w, sel.l
         category = data.StructLayout({"W": unsigned(sw), "j": lane["j"].shape, "ok": 1, "label": unsigned(lw)})
         # With parity, a committed category whose weight word or label word fails its check is
         # left out of the choice (ok low), and the block is marked.
         ok = [sel.at[k].ok for k in range(P)]
         if self.parity:
-            bad = [rd_w.data[k].as_value().xor() | rd_l.data[k].xor() for k in range(P)]
+            bad = [words[k].as_value().xor() | labels[k].xor() for k in range(P)]
             pipe.ctl = pack(
                 ctl,
                 **{n: pipe.ctl[n] for n, _ in ctl if n != "perr"},
@@ -717,13 +731,13 @@ class FAMNNClassifier(wiring.Component):
         matches = []
         for k in range(P):
             m.submodules[f"minsum{k}"] = minsum = MinSum(spec=spec, pipelined=True, split=True)
-            m.d.comb += [minsum.i.eq(sel.i), minsum.w.eq(rd_w.data[k].w), minsum.en.eq(~stall)]
+            m.d.comb += [minsum.i.eq(sel.i), minsum.w.eq(words[k].w), minsum.en.eq(~stall)]
             matches.append(minsum.s)
         mid = pipe.stage(
             "min",
             cat=(
                 data.ArrayLayout(category, P),
-                [{"W": rd_w.data[k].norm, "j": sel.at[k].j, "ok": ok[k], "label": rd_l.data[k][:lw]} for k in range(P)],
+                [{"W": words[k].norm, "j": sel.at[k].j, "ok": ok[k], "label": labels[k][:lw]} for k in range(P)],
             ),
         )
         mid = pipe.stage("part", cat=(data.ArrayLayout(category, P), mid.cat))  # beside MinSum's partial sums
@@ -747,17 +761,19 @@ class FAMNNClassifier(wiring.Component):
         # -- 4. the comparator tree: cross products, then compare and select, per level --------
         crosses, choices = itertools.count(), itertools.count()
 
-        def multiply(x, y):
-            """``x y`` two advancing cycles later: a :class:`Multiplier` (CrossProducts' products)."""
+        def multiply(x, y, registered_inputs=True):
+            """``x y`` two advancing cycles later (one without ``registered_inputs``): a
+            :class:`Multiplier` (CrossProducts' products)."""
             m.submodules[f"mul{next(crosses)}"] = mul = Multiplier(
-                a_shape=unsigned(sw), b_shape=unsigned(sw), target=self.target
+                a_shape=unsigned(sw), b_shape=unsigned(sw), target=self.target, registered_inputs=registered_inputs
             )
             m.d.comb += [mul.a.eq(x), mul.b.eq(y), mul.en.eq(~stall)]
             return mul.p[:pw]  # exact: S W <= sum_max ** 2
 
-        def products(a, b):
-            """``x_a = S_a W_b``, ``x_b = S_b W_a`` of the lanes that the next stage loads."""
-            return {"x_a": multiply(a.S, b.W), "x_b": multiply(b.S, a.W)}
+        def products(a, b, registered_inputs=True):
+            """``x_a = S_a W_b``, ``x_b = S_b W_a`` of the lanes that the next stage loads (of
+            the lanes in a stage, without ``registered_inputs``)."""
+            return {"x_a": multiply(a.S, b.W, registered_inputs), "x_b": multiply(b.S, a.W, registered_inputs)}
 
         def b_beats_a(pair):
             m.submodules[f"choice{next(choices)}"] = choice = ChoiceCompare(spec=spec)
@@ -843,8 +859,10 @@ class FAMNNClassifier(wiring.Component):
         )
         nacc = signals(held, name="fold_acc")  # the accumulator after the block in fprod
         fin = pipe.stage("fin", cand=(held, best), acc=(held, nacc))
-        nxt = pipe.next("fin")  # the multipliers' input registers stand beside fin
-        x_a, x_b = products(nxt.cand, nxt.acc).values()
+        # The fold's loop: fin's operands come from the select, so they stay in fabric registers
+        # (fin itself); only the products are the DSP's (ECP5: 7.6 ns of routing out of the DSP
+        # and back in one cycle with its input registers, 97 MHz at P = 1).
+        x_a, x_b = products(fin.cand, fin.acc, registered_inputs=False).values()
         fp = pipe.stage("fprod", cand=(held, fin.cand), acc=(held, fin.acc))
         m.submodules.fold_choice = choice = ChoiceCompare(spec=spec)
         m.d.comb += [

@@ -43,11 +43,11 @@ def vectors(a_shape, b_shape, seed=1):
     return draw(a_shape), draw(b_shape), en, rst
 
 
-def generic_trace(a_shape, b_shape, vecs):
+def generic_trace(a_shape, b_shape, vecs, registered_inputs=True):
     """``p`` after each clock edge, by Amaranth's simulator of the generic Multiplier."""
     m = Module()
     m.domains.sync = cd = ClockDomain()
-    m.submodules.mul = mul = Multiplier(a_shape=a_shape, b_shape=b_shape)
+    m.submodules.mul = mul = Multiplier(a_shape=a_shape, b_shape=b_shape, registered_inputs=registered_inputs)
     out = []
 
     async def tb(ctx):
@@ -66,9 +66,9 @@ def generic_trace(a_shape, b_shape, vecs):
     return out
 
 
-def ecp5_trace(a_shape, b_shape, vecs, tmp: Path):
+def ecp5_trace(a_shape, b_shape, vecs, tmp: Path, registered_inputs=True):
     """``p`` after each clock edge, by Icarus on the ECP5 Multiplier's Verilog and the primitive's model."""
-    mul = Multiplier(a_shape=a_shape, b_shape=b_shape, target="ecp5")
+    mul = Multiplier(a_shape=a_shape, b_shape=b_shape, target="ecp5", registered_inputs=registered_inputs)
     text = verilog.convert(mul, name="mul_ecp5", emit_src=False)
     assert "MULT18X18D" in text
     (tmp / "mul.v").write_text(text)
@@ -109,11 +109,12 @@ needs_icarus = pytest.mark.skipif(not shutil.which("iverilog"), reason="Icarus V
 
 
 @needs_icarus
+@pytest.mark.parametrize("registered_inputs", [True, False], ids=["in-and-out", "out-only"])
 @pytest.mark.parametrize(("a_shape", "b_shape"), SHAPES)
-def test_ecp5_multiplier_equals_the_generic_one(a_shape, b_shape, tmp_path):
+def test_ecp5_multiplier_equals_the_generic_one(a_shape, b_shape, registered_inputs, tmp_path):
     vecs = vectors(a_shape, b_shape)
-    want = generic_trace(a_shape, b_shape, vecs)
-    got = ecp5_trace(a_shape, b_shape, vecs, tmp_path)
+    want = generic_trace(a_shape, b_shape, vecs, registered_inputs)
+    got = ecp5_trace(a_shape, b_shape, vecs, tmp_path, registered_inputs)
     assert got == want
     # The vectors tell a register too few or too many, and an operand read with the wrong sign.
     assert got[1:] != want[:-1] and got[:-1] != want[1:]
@@ -122,20 +123,26 @@ def test_ecp5_multiplier_equals_the_generic_one(a_shape, b_shape, tmp_path):
         assert unsigned_view != want
 
 
-def test_generic_multiplier_is_registered_in_and_out():
-    """``p`` is the product of the operands loaded two advancing cycles earlier; a stall holds it."""
+@pytest.mark.parametrize("registered_inputs", [True, False], ids=["in-and-out", "out-only"])
+def test_generic_multiplier_is_registered_in_and_out(registered_inputs):
+    """``p`` is the product of the operands loaded two advancing cycles earlier (one, with the
+    operand registers outside); a stall holds it."""
     a_shape, b_shape = signed(9), unsigned(8)
     vecs = vectors(a_shape, b_shape, seed=2)
-    got = generic_trace(a_shape, b_shape, vecs)
+    got = generic_trace(a_shape, b_shape, vecs, registered_inputs)
     a_q = b_q = p = 0
     want = []
     for a, b, en, rst in zip(*vecs):
         if rst:
             a_q = b_q = p = 0
         elif en:
-            a_q, b_q, p = a, b, a_q * b_q
+            p = a_q * b_q if registered_inputs else a * b
+            a_q, b_q = a, b
         want.append(p)
     assert got == want
+    assert Multiplier(a_shape=a_shape, b_shape=b_shape, registered_inputs=registered_inputs).latency == (
+        2 if registered_inputs else 1
+    )
 
 
 def test_multiplier_errors():
@@ -150,3 +157,5 @@ def test_multiplier_errors():
     with pytest.raises(ValueError, match=message):
         Multiplier(a_shape=unsigned(8), b_shape=unsigned(19), target="ecp5")
     assert len(Multiplier(a_shape=unsigned(8), b_shape=unsigned(19)).p) == 27  # generic: any width
+    with pytest.raises(TypeError, match=r"^Multiplier registered_inputs must be a bool, not 1$"):
+        Multiplier(a_shape=unsigned(8), b_shape=unsigned(8), registered_inputs=1)

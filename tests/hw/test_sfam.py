@@ -265,11 +265,11 @@ def test_parameter_errors(fixed):
             TypeError,
             "FAMNNClassifier parallel must be an integer in [1, 6] (the capacity), not 'all'",
         ),
-        (dict(parallel=4, depth=6), ValueError, "FAMNNClassifier depth must be an integer >= 12 for parallel=4, not 6"),
+        (dict(parallel=4, depth=6), ValueError, "FAMNNClassifier depth must be an integer >= 13 for parallel=4, not 6"),
         (
             dict(parallel=4, depth=10.0),
             TypeError,
-            "FAMNNClassifier depth must be an integer >= 12 for parallel=4, not 10.0",
+            "FAMNNClassifier depth must be an integer >= 13 for parallel=4, not 10.0",
         ),
         (
             dict(parallel=1, capacity=5),
@@ -287,6 +287,7 @@ def test_parameter_errors(fixed):
             "FAMNNClassifier parallel must be an integer in [1, 8] (the capacity), not 9",
         ),
         (dict(parallel=1, host=1), TypeError, "FAMNNClassifier host must be a bool, not 1"),
+        (dict(parallel=1, target="xc7"), ValueError, "FAMNNClassifier target must be one of generic, ecp5, not 'xc7'"),
     ]
     for kwargs, kind, message in cases:
         with pytest.raises(kind) as e:
