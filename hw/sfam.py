@@ -487,7 +487,8 @@ class FAMNNClassifier(wiring.Component):
 
     Every cross product is a :class:`~famnn.hw.dsp.Multiplier` (the products of
     :class:`CrossProducts`, registered in and out), whose input registers stand beside the stage
-    that holds its operands (``sum``, a tree level, ``fin``, ``combine``) and whose product
+    that holds its operands (``sum``, a tree level, ``combine``; the fold's are ``fin`` itself,
+    ``registered_inputs=False``) and whose product
     register beside the next (a tree level's ``_prep``, ``fprod``, ``cprod``); ``target``
     (``"generic"`` or ``"ecp5"``) puts these registers in the fabric, where synth_xilinx packs them
     into the DSP48E1, or inside an ECP5 MULT18X18D (issue 14). The latency is the same.

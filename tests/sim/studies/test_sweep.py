@@ -149,6 +149,8 @@ def test_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypat
     )
     (row,) = report["rows"]
     assert calls == ["synth_ecp5", "nextpnr"] and report["timing"]
+    # nextpnr times the point written again for ECP5 beside it (famnn.hw.dsp's MULT18X18D registers)
+    assert json.loads((Path(row["directory"]) / "ecp5" / "famnn_nav.json").read_text())["target"] == "ecp5"
     t = row["timing"]
     assert t["fmax_mhz"] == 91.12 and t["seeds"] == [1] and not t["meets_goal"] and t["goal_mhz"] == 100.0
     assert t["critical_path"]["total_ns"] == 10.974 and t["critical_path"]["start"].startswith("dut.famnn2.")
