@@ -122,6 +122,8 @@ class _ChoiceTieWins(ChoiceCompare):
             self.a_beats_b.eq((self.x_a > self.x_b) | (same & (self.s_a >= self.s_b))),
             self.tie.eq(same & (self.s_a == self.s_b)),
         ]
+        if self.index_width is not None:  # the index rule as ChoiceCompare's, on the mutated win
+            m.d.comb += self.a_first.eq(self.a_beats_b | (self.tie & (self.j_a < self.j_b)))
         return m
 
 
