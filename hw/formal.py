@@ -181,6 +181,22 @@ def _result(job_dir: Path, *, proof, prop, mode, depth, solver, wall) -> ProofRe
     return r
 
 
+def work_files(il: str, *, name: str, props, mode: str, depth: int, solver: str, timeout: int | None):
+    """``(il, props, sby)``: the RTLIL with its checks named, the properties proved (``props``, or
+    every assert) and the sby script, as :func:`prove` writes them to ``<name>.il`` and
+    ``<name>.sby``."""
+    il = name_checks(il)
+    names = check_names(il)
+    props = names if props is None else list(props)
+    missing = sorted(set(props) - set(names))
+    if missing or not props:
+        raise ValueError(f"prove {name}: no assert named {missing or props} in the spec (asserts: {names})")
+    sby = sby_text(
+        il_name=f"{name}.il", names=names, props=props, mode=mode, depth=depth, solver=solver, timeout=timeout
+    )
+    return il, props, sby
+
+
 def prove(
     spec,
     *,
@@ -216,16 +232,9 @@ def prove(
     env = tool_env(bin_dir)
     if il is None:
         il = rtlil.convert(spec)
-    il = name_checks(il)
-    names = check_names(il)
-    props = names if props is None else list(props)
-    missing = sorted(set(props) - set(names))
-    if missing or not props:
-        raise ValueError(f"prove {name}: no assert named {missing or props} in the spec (asserts: {names})")
+    il, props, sby = work_files(il, name=name, props=props, mode=mode, depth=depth, solver=solver, timeout=timeout)
     (workdir / f"{name}.il").write_text(il)
-    (workdir / f"{name}.sby").write_text(
-        sby_text(il_name=f"{name}.il", names=names, props=props, mode=mode, depth=depth, solver=solver, timeout=timeout)
-    )
+    (workdir / f"{name}.sby").write_text(sby)
     out = []
     if len(props) > 1:
         # All together first: when every property holds, one run shows it (each result then has

@@ -499,13 +499,17 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
     if fixed is not None:
         cut, k = cut_model(fixed), MUTANT_CATEGORIES
         cut_config = f"shipped n={fixed.spec.n} P=all, {k} categories per classifier (capacity {k},{k})"
+
+        def cut_nav():
+            return FamnnNav(fixed=cut, parallel="all", capacity=(k, k))
+
         out += _stream_checks(
             lambda: FamnnNav(fixed=fixed, parallel="all"),
             name="famnn_nav",
             config=f"shipped n={fixed.spec.n} P=all",
             conservation_mutations=False,  # minutes each; the classifier's run in the quick set
             known_failing={},
-            mutant=lambda: FamnnNav(fixed=cut, parallel="all", capacity=(k, k)),
+            mutant=cut_nav,
             mutant_config=cut_config,
         )
     out += _learner_checks(fixed=fixed, full=full, timeout=timeout)
@@ -560,12 +564,12 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             read_probe=True,
         )
         out += _host_checks(
-            lambda: FamnnNav(fixed=cut, parallel="all", capacity=(k, k)),
+            cut_nav,
             name="famnn_nav_host",
             config=cut_config,
             mutations=(),
             # its latency is 16 cycles (26 shipped): BMC to 30 timed out at step 28 (600 s)
-            bound=_latency(FamnnNav(fixed=cut, parallel="all", capacity=(k, k))) + NAV_HOST_BMC_MARGIN,
+            bound=_latency(cut_nav()) + NAV_HOST_BMC_MARGIN,
             inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,
         )[1:]  # its BMC; the inductive contracts are proved on the shipped core
@@ -592,7 +596,9 @@ def _with_timeout(items: list[Check], timeout: int) -> list[Check]:
     return [c if c.timeout else dataclasses.replace(c, timeout=timeout) for c in items]
 
 
-def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason: str | None, out: Path) -> dict:
+def _row(
+    check: Check, mutation, res: formal.ProofResult, expected: str, reason: str | None, out: Path, reused: bool = False
+) -> dict:
     vcd = None
     if res.vcd:
         try:
@@ -618,7 +624,7 @@ def _row(check: Check, mutation, res: formal.ProofResult, expected: str, reason:
         "shared_run": res.shared,
         "time_s": res.time_s,
         "note": reason,
-        "reused": False,
+        "reused": reused,
     }
 
 
@@ -645,16 +651,13 @@ class _Earlier:
             old_sby = (self.work / f"{job}.sby").read_text()
         except OSError:
             return None
-        named = formal.name_checks(il)
-        names = formal.check_names(named)
-        sby = formal.sby_text(
-            il_name=f"{job}.il", names=names, props=names if props is None else list(props), mode=mode,
-            depth=depth, solver=solver, timeout=check.timeout,
-        )  # fmt: skip
+        named, props, sby = formal.work_files(
+            il, name=job, props=props, mode=mode, depth=depth, solver=solver, timeout=check.timeout
+        )
         if old_sby != sby or _SRC.sub("", old_il) != _SRC.sub("", named):
             return None
         config = check.mutation_configs.get(mu, check.config)
-        wanted = set(names if props is None else props)
+        wanted = set(props)
         rows = [
             r
             for r in self.report_rows
@@ -681,7 +684,7 @@ class _Earlier:
                 job, p, r["mode"], r["depth"], r["solver"], r["status"], r["time_s"], r["cex_depth"],
                 None if r["vcd"] is None else str((out / r["vcd"]).resolve()), r["induction_only"], r["shared_run"],
             )
-            for p in (names if props is None else props)
+            for p in props
             for r in [by_prop[p]]
         ]  # fmt: skip
 
@@ -767,7 +770,7 @@ def run_checks(
                 expected, reason = "PASS", "feasibility probe at the shipped size: PASS or TIMEOUT"
             else:
                 expected, reason = "PASS", None
-            rows.append(_row(check, mu, r, expected, reason, out) | {"reused": reused})
+            rows.append(_row(check, mu, r, expected, reason, out, reused))
         return rows
 
     if runs:  # the shims and the yowasp tools' first-call banner, once before the threads start
