@@ -89,7 +89,7 @@ def describe(top: FamnnNav) -> dict:
         "target": top.target,
         "latency_cycles": top.latency,
         "interval_cycles": top.interval,
-        "timing": "latency = max(B1, B2) + D + 9 cycles from the accepting cycle to the first valid cycle, "
+        "timing": "latency = max(B1, B2) + D + 10 cycles from the accepting cycle to the first valid cycle, "
         "with B = ceil(C/P) blocks and D the classifiers' common pipeline depth "
         "(4 + 2 ceil(log2 P), plus 5 when B > 1: the memory words' register and the fold, the larger of the two); "
         "one decision every max(B1, B2) cycles",

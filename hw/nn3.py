@@ -21,11 +21,13 @@ class NN3(wiring.Component):
     U, V : integer tables (5 x 6, 5 x 30) in the ``weight_frac`` format
     pipelined : bool
         False: all combinational (latency 0), the argmax a :func:`~famnn.hw.pipeline.reduce_tree`.
-        True: a stage after the sums, one after the ReLU (the multipliers' input registers), one
-        after the products, and a stage of the argmax's ten pairwise compares, all loaded when
-        ``en`` is high (latency 4 enabled cycles); a one-hot encode of the compares follows
-        the fourth (issue 14: the tree's three 25-bit compares in series were the critical path
-        on ECP5).
+        True: a stage after the table look-ups (``words``: the tables' words, so that a look-up
+        and the add are in different cycles), one after the sums, one after the ReLU (the
+        multipliers' input registers), one after the products, and a stage of the argmax's ten
+        pairwise compares, all loaded when ``en`` is high (latency 5 enabled cycles); a one-hot
+        encode of the compares follows the fifth (issue 14: the tree's three 25-bit compares in
+        series, then the V table's asynchronous LUTRAM read followed by the add, were the
+        critical paths on ECP5).
     tables : bool
         False: ``U`` and ``V`` are constants of the netlist. True: they are two memories
         (``amaranth.lib.memory.Memory``, initialised from ``U`` and ``V``): ``nn3.u``, a word per
@@ -100,7 +102,7 @@ class NN3(wiring.Component):
 
     @property
     def latency(self) -> int:
-        return 4 if self.pipelined else 0
+        return 5 if self.pipelined else 0
 
     def elaborate(self, platform):
         m = Module()
@@ -113,20 +115,31 @@ class NN3(wiring.Component):
         has_o = (self.o_class >= 1) & (self.o_class <= S.N_OBSTACLE_CLASSES)
         if self.tables:
             us, vs = self._tables(m, has_o)
-        pre, n_int = [], []
-        for i in range(A):
-            if self.tables:
-                u, v = us[i], vs[i]
-            else:
-                u = Array([Const(0, signed(ww))] + [Const(v, signed(ww)) for v in self.U[i]])[self.t_class]
-                v = Array([Const(0, signed(ww))] + [Const(x, signed(ww)) for x in self.V[i]] + [Const(0, signed(ww))])[
-                    self.o_class
-                ]
-            pre.append(u + Mux(has_o, v, 0))
-            n_int.append(self.noise[i] + 1)
+        if not self.tables:
+            us = [Array([Const(0, signed(ww))] + [Const(v, signed(ww)) for v in row])[self.t_class] for row in self.U]
+            vs = [
+                Mux(
+                    has_o,
+                    Array([Const(0, signed(ww))] + [Const(x, signed(ww)) for x in row] + [Const(0, signed(ww))])[
+                        self.o_class
+                    ],
+                    0,
+                )
+                for row in self.V
+            ]
+        words = data.ArrayLayout(signed(ww), A)
+        looked = pipe.stage(
+            "words",
+            stop=(1, stop),
+            u=(words, us),
+            v=(words, vs),
+            noise=(self.noise.shape(), self.noise),
+        )
+        pre = [looked.u[i] + looked.v[i] for i in range(A)]
+        n_int = [looked.noise[i] + 1 for i in range(A)]
         sums = pipe.stage(
             "sums",
-            stop=(1, stop),
+            stop=(1, looked.stop),
             pre=(data.ArrayLayout(signed(pw), A), pre),
             n_int=(data.ArrayLayout(unsigned(spec.noise_width), A), n_int),
         )

@@ -274,9 +274,9 @@ class FamnnNav(wiring.Component):
     together on each accepted input and have the same pipeline depth ``D`` (the deeper one's), so
     they finish ``B2 - B1`` cycles apart.
 
-    * latency: ``max(B1, B2) + D + 9`` cycles from the accepting cycle to the first cycle the
+    * latency: ``max(B1, B2) + D + 10`` cycles from the accepting cycle to the first cycle the
       decision is valid (:attr:`latency`): the skid buffer 1, the classifier ``B + D + 1``, the
-      join register 1, NN3 4, the FIFO 1 and the output register 1;
+      join register 1, NN3 5, the FIFO 1 and the output register 1;
     * throughput: one decision every ``max(B1, B2)`` cycles (:attr:`interval`), so one
       per clock when ``P`` covers every category.
     """

@@ -568,7 +568,8 @@ def checks(*, full: bool, fixed: FixedModel | None = None, timeout: int = 600) -
             name="famnn_nav_host",
             config=cut_config,
             mutations=(),
-            # its latency is 16 cycles (26 shipped): BMC to 30 timed out at step 28 (600 s)
+            # its latency is 17 cycles (27 shipped; 16 and 26 before NN3's `words` stage, when BMC to 30
+            # timed out at step 28 after 600 s)
             bound=_latency(cut_nav()) + NAV_HOST_BMC_MARGIN,
             inductive=proofs_ports.HOST_NAV_INDUCTIVE,
             timeout=timeout,

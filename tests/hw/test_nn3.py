@@ -45,9 +45,9 @@ def test_nn3_on_every_class_pair(fixed):
 
 @pytest.mark.parametrize("hold_every", [0, 3])
 def test_pipelined_nn3_as_the_top_uses_it(fixed, hold_every):
-    """Four stages loaded on en: a result comes four enabled cycles after its input; en low holds."""
+    """Five stages loaded on en: a result comes five enabled cycles after its input; en low holds."""
     dut = NN3(spec=fixed.spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
-    assert dut.latency == 4
+    assert dut.latency == 5
     rng = np.random.default_rng(4)
     inputs = [(int(rng.integers(1, 7)), int(rng.integers(0, 32)), rng.integers(0, 256, 5)) for _ in range(150)]
     inputs += [(1, ALL_BLOCKED, np.zeros(5, int)), (6, 0, np.full(5, 255))]

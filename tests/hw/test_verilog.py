@@ -71,8 +71,8 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     assert on_disk == json.loads(json.dumps(d))
     # B2 = ceil(64 / 4) = 16 blocks over the capacity, pipeline depth 4 (MinSum's partial sums
     # registered) + 2 * 2 + 5 (the memory words' register, the fold with its fin stage) = 13, the skid
-    # buffer before, the join, NN3's 4 (its ReLU stage), the FIFO and the output register after.
-    assert d["latency_cycles"] == 1 + (16 + 13 + 1) + 1 + 4 + 1 + 1 and d["interval_cycles"] == 16
+    # buffer before, the join, NN3's 5 (its words and ReLU stages), the FIFO and the output register after.
+    assert d["latency_cycles"] == 1 + (16 + 13 + 1) + 1 + 5 + 1 + 1 and d["interval_cycles"] == 16
     assert d["capacity"] == {"famnn1": 16, "famnn2": 64} and d["categories"] == {"famnn1": 6, "famnn2": 31}
     host = {k: v["direction"] for k, v in d["ports"].items() if k.startswith(("wr", "rd", "count"))}
     assert host == {
@@ -109,10 +109,10 @@ def test_synthesis_report(fixed, tmp_path):
     for key in ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "logic_levels"):
         assert isinstance(rep[key], int), key
     assert rep["LUT"] > 100 and rep["FF"] > 100 and rep["logic_levels"] > 5
-    # B = 64 blocks over FAMNN2's capacity, depth 4 + 5 (words, fold); the skid buffer before, 1 + 4 + 1 + 1 after.
+    # B = 64 blocks over FAMNN2's capacity, depth 4 + 5 (words, fold); the skid buffer before, 1 + 5 + 1 + 1 after.
     assert (
         json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"]
-        == 1 + (64 + 9 + 1) + 1 + 4 + 1 + 1
+        == 1 + (64 + 9 + 1) + 1 + 5 + 1 + 1
     )
     # At P = 1 the classifiers' memories are 16 and 64 words deep: distributed RAM, not registers.
     assert {k: rep["memories"][k] for k in ("famnn1.wmem", "famnn2.wmem")} == {
