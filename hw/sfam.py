@@ -838,10 +838,14 @@ class FAMNNClassifier(wiring.Component):
             best = pipe.stage(f"pad{k}", lane=(lane, best)).lane
 
         # Inputs accepted whose result has not reached the output register: the memories are read
-        # at issue, the threshold at the end, so a write waits until there is none.
+        # at issue, the threshold at the end, so a write waits until there is none. The count
+        # takes an accepted input one cycle late (``taken_r``, a register), so that the issue
+        # stage's handshake does not reach the counter's carry chain in the same cycle (ECP5's
+        # critical path at P = 2, issue 14); ``taken_r`` itself counts as in flight meanwhile.
         inflight = Signal(range(self.latency + 2))
         taken, done = issue.i.valid & issue.i.ready, result.i.valid & result.i.ready
-        m.d.sync += inflight.eq(inflight + taken - done)
+        taken_r = Signal()
+        m.d.sync += [taken_r.eq(taken), inflight.eq(inflight + taken_r - done)]
         theta_bad = Const(0, 1)
         if self.host:
             theta = Signal(sw, init=net.theta, reset_less=True)
@@ -853,7 +857,7 @@ class FAMNNClassifier(wiring.Component):
             # With none in flight the issue stage is idle and the pipeline unstalled, so an input
             # offered is an input taken: testing its valid, not its transfer, keeps the issue
             # logic (block index, stall) off the path to the memories' write ports (issue 14).
-            free = (inflight == 0) & ~issue.i.valid
+            free = (inflight == 0) & ~taken_r & ~issue.i.valid
             self._host(
                 m,
                 issue=issue,
@@ -866,7 +870,7 @@ class FAMNNClassifier(wiring.Component):
                 theta_parity=theta_parity,
             )
         if self.learner is not None:
-            m.d.comb += [threshold.eq(self.threshold), self.busy.eq((inflight != 0) | taken)]
+            m.d.comb += [threshold.eq(self.threshold), self.busy.eq((inflight != 0) | taken_r | taken)]
 
         def emit(valid, win, resonant, perr=None):
             """The result of an input into the output register (stalls when it is full)."""
