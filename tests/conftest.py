@@ -1,7 +1,17 @@
+import os
+
 import pytest
 
 from famnn.model.training import train
 from famnn.sim.studies.evaluate import navigation_observations
+
+# The Verilator builds of the cocotb tests compile the model's C++ at -O1 (OPT_FAST) and Verilator's runtime
+# at -O1 (OPT_GLOBAL), not verilated.mk's -Os: on famnn_nav at P = 4, n = 8 the build took 40 s of CPU against
+# 57 s and the 14,400 decisions of test_cocotb_famnn_nav 16 s against 17 s (docs/hil.md, "Test time").
+# OPT_SLOW (the constructors and the symbol table) stays unoptimised, as verilated.mk has it: -O1 there took
+# minutes. make reads variables from MAKEFLAGS as if given on its command line; famnn.hw.cosim adds its own.
+if "OPT_FAST=" not in os.environ.get("MAKEFLAGS", ""):
+    os.environ["MAKEFLAGS"] = (os.environ.get("MAKEFLAGS", "") + " OPT_FAST=-O1 OPT_GLOBAL=-O1").strip()
 
 
 @pytest.fixture(scope="session")

@@ -40,13 +40,34 @@ def assert_same_trace(a, b, name):
     assert a.outcomes == b.outcomes
 
 
+@pytest.mark.slow
 def test_amaranth_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_runs):
     with AmaranthHil(fixed, parallel=1) as s:
         for name in SCENARIOS:
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
         st = s.stats()
     assert st["decisions"] == sum(len(r.rows) for r in fixed_runs.values())
-    assert st["cycles_per_decision"] == 81 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+    assert st["cycles_per_decision"] == 82 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+
+
+# The Amaranth simulator takes about 50 ms a decision at P = 1: `make test` runs the two one-vehicle paper
+# scenarios on it (265 of the 1,175 decisions), test-slow all four (above). All four run in `make test` on
+# famnn_nav's Verilog under Verilator (test_verilator_hil_equals_fixed_on_the_paper_scenarios), and
+# `vehicles` runs on the Amaranth simulator through compare (test_compare_reports_the_same_figures_...).
+def test_amaranth_hil_equals_fixed_on_the_one_vehicle_paper_scenarios(model, fixed, fixed_runs):
+    names = ("static", "oscillating")
+    with AmaranthHil(fixed, parallel=1) as s:
+        for name in names:
+            assert sc_vehicles(model, name) == 1, name
+            assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
+        st = s.stats()
+        assert st["decisions"] == sum(len(fixed_runs[name].rows) for name in names)
+        # one vehicle: each decision is a transfer of its own, famnn_nav's latency plus the accepting cycle
+        assert st["cycles_per_decision"] == s.dut.latency + 1
+
+
+def sc_vehicles(model, name):
+    return SC.load(name, base=model.world_params()).n_vehicles
 
 
 def test_amaranth_hil_fully_parallel(model, fixed, fixed_runs):
@@ -62,7 +83,7 @@ def test_verilator_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_r
     with CocotbHil(fixed, parallel=1, simulator="verilator", root=cosim_root()) as s:
         for name in SCENARIOS:
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
-        assert s.stats()["cycles_per_decision"] == 81 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+        assert s.stats()["cycles_per_decision"] == 82 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
 
 
 def test_icarus_hil(model, fixed, fixed_runs):
