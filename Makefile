@@ -59,10 +59,10 @@ formal: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest -n $(JOBS) -m "not slow" --durations=30
+	$(BIN)/python -m pytest -n $(JOBS) --dist worksteal -m "not slow" --durations=30
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -n $(JOBS) -m slow
+	$(BIN)/python -m pytest -n $(JOBS) --dist worksteal -m slow
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

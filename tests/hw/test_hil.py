@@ -23,8 +23,10 @@ from tests.hw.test_cocotb import ROOT as COCOTB_ROOT
 SCENARIOS = ("static", "vehicles", "oscillating", "complex")
 
 
-def run(model, name, backend, session=None, seed=0):
+def run(model, name, backend, session=None, seed=0, max_steps=None):
     sc = SC.load(name, base=model.world_params())
+    if max_steps is not None:
+        sc = dataclasses.replace(sc, params=dataclasses.replace(sc.params, max_steps=max_steps))
     return run_world(sc.world(make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, hdl=session)))
 
 
@@ -126,10 +128,14 @@ def test_compare_reports_the_same_figures_for_hdl_as_for_fixed(model, fixed):
     assert rh["backend"] == "hdl" and rh["hdl"]["decisions"] > 0
 
 
-def test_vcd_marks_every_decision(model, fixed, tmp_path):
+# The Amaranth simulator writing a VCD took 34 s for the 134 steps of `static`, 10 s for 40 (at load 4):
+# `make test` marks the first 40 steps, test-slow the whole run.
+@pytest.mark.parametrize("max_steps", [40, pytest.param(None, id="whole", marks=pytest.mark.slow)])
+def test_vcd_marks_every_decision(model, fixed, tmp_path, max_steps):
     vcd = tmp_path / "w" / "hil.vcd"
     with open_session(fixed, simulator="amaranth", parallel=1, vcd=vcd) as s:
-        r = run(model, "static", "hdl", s)
+        r = run(model, "static", "hdl", s, max_steps=max_steps)
+    assert len(r.rows) == (max_steps or 134)
     text = vcd.read_text()
     code = re.search(r"\$var \w+ 32 (\S+) world_step", text).group(1)
     changes = re.findall(rf"^b([01]+) {re.escape(code)}$", text, re.M)
