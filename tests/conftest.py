@@ -1,4 +1,5 @@
 import os
+from pathlib import Path
 
 import pytest
 
@@ -7,11 +8,15 @@ from famnn.sim.studies.evaluate import navigation_observations
 
 # The Verilator builds of the cocotb tests compile the model's C++ at -O1 (OPT_FAST) and Verilator's runtime
 # at -O1 (OPT_GLOBAL), not verilated.mk's -Os: on famnn_nav at P = 4, n = 8 the build took 40 s of CPU against
-# 57 s and the 14,400 decisions of test_cocotb_famnn_nav 16 s against 17 s (docs/hil.md, "Test time").
-# OPT_SLOW (the constructors and the symbol table) stays unoptimised, as verilated.mk has it: -O1 there took
-# minutes. make reads variables from MAKEFLAGS as if given on its command line; famnn.hw.cosim adds its own.
+# 57 s, and the run of its six scenarios 16 s against 17 s (docs/hil.md). OPT_SLOW (the constructors and the
+# symbol table) stays unoptimised, as verilated.mk has it: -O1 there took minutes. Verilator's runtime objects,
+# the same in every build folder, compile once (tests/hw/objcache.py). make reads variables from MAKEFLAGS as
+# if given on its command line; famnn.hw.cosim adds its own. A MAKEFLAGS that sets OPT_FAST already is kept.
+OBJCACHE = Path(__file__).parent / "hw" / "objcache.py"
 if "OPT_FAST=" not in os.environ.get("MAKEFLAGS", ""):
-    os.environ["MAKEFLAGS"] = (os.environ.get("MAKEFLAGS", "") + " OPT_FAST=-O1 OPT_GLOBAL=-O1").strip()
+    flags = f"OPT_FAST=-O1 OPT_GLOBAL=-O1 OBJCACHE={OBJCACHE}"
+    os.environ["MAKEFLAGS"] = (os.environ.get("MAKEFLAGS", "") + " " + flags).strip()
+os.environ.setdefault("FAMNN_OBJCACHE_DIR", str(Path(__file__).parents[1] / "build" / "verilator-objcache"))
 
 
 @pytest.fixture(scope="session")
