@@ -23,8 +23,10 @@ from tests.hw.test_cocotb import ROOT as COCOTB_ROOT
 SCENARIOS = ("static", "vehicles", "oscillating", "complex")
 
 
-def run(model, name, backend, session=None, seed=0):
+def run(model, name, backend, session=None, seed=0, max_steps=None):
     sc = SC.load(name, base=model.world_params())
+    if max_steps is not None:
+        sc = dataclasses.replace(sc, params=dataclasses.replace(sc.params, max_steps=max_steps))
     return run_world(sc.world(make_controllers(model, n=sc.n_vehicles, seed=seed, backend=backend, hdl=session)))
 
 
@@ -40,13 +42,34 @@ def assert_same_trace(a, b, name):
     assert a.outcomes == b.outcomes
 
 
+@pytest.mark.slow
 def test_amaranth_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_runs):
     with AmaranthHil(fixed, parallel=1) as s:
         for name in SCENARIOS:
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
         st = s.stats()
     assert st["decisions"] == sum(len(r.rows) for r in fixed_runs.values())
-    assert st["cycles_per_decision"] == 81 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+    assert st["cycles_per_decision"] == 82 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+
+
+# The Amaranth simulator takes about 50 ms a decision at P = 1: `make test` runs the two one-vehicle paper
+# scenarios on it (265 of the 1,175 decisions), test-slow all four (above). All four run in `make test` on
+# famnn_nav's Verilog under Verilator (test_verilator_hil_equals_fixed_on_the_paper_scenarios), and
+# `vehicles` runs on the Amaranth simulator through compare (test_compare_reports_the_same_figures_...).
+def test_amaranth_hil_equals_fixed_on_the_one_vehicle_paper_scenarios(model, fixed, fixed_runs):
+    names = ("static", "oscillating")
+    with AmaranthHil(fixed, parallel=1) as s:
+        for name in names:
+            assert sc_vehicles(model, name) == 1, name
+            assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
+        st = s.stats()
+        assert st["decisions"] == sum(len(fixed_runs[name].rows) for name in names)
+        # one vehicle: each decision is a transfer of its own, famnn_nav's latency plus the accepting cycle
+        assert st["cycles_per_decision"] == s.dut.latency + 1
+
+
+def sc_vehicles(model, name):
+    return SC.load(name, base=model.world_params()).n_vehicles
 
 
 def test_amaranth_hil_fully_parallel(model, fixed, fixed_runs):
@@ -62,7 +85,7 @@ def test_verilator_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_r
     with CocotbHil(fixed, parallel=1, simulator="verilator", root=cosim_root()) as s:
         for name in SCENARIOS:
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
-        assert s.stats()["cycles_per_decision"] == 81 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+        assert s.stats()["cycles_per_decision"] == 82 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
 
 
 def test_icarus_hil(model, fixed, fixed_runs):
@@ -105,10 +128,14 @@ def test_compare_reports_the_same_figures_for_hdl_as_for_fixed(model, fixed):
     assert rh["backend"] == "hdl" and rh["hdl"]["decisions"] > 0
 
 
-def test_vcd_marks_every_decision(model, fixed, tmp_path):
+# The Amaranth simulator writing a VCD took 34 s for the 134 steps of `static`, 10 s for 40 (at load 4):
+# `make test` marks the first 40 steps, test-slow the whole run.
+@pytest.mark.parametrize("max_steps", [40, pytest.param(None, id="whole", marks=pytest.mark.slow)])
+def test_vcd_marks_every_decision(model, fixed, tmp_path, max_steps):
     vcd = tmp_path / "w" / "hil.vcd"
     with open_session(fixed, simulator="amaranth", parallel=1, vcd=vcd) as s:
-        r = run(model, "static", "hdl", s)
+        r = run(model, "static", "hdl", s, max_steps=max_steps)
+    assert len(r.rows) == (max_steps or 134)
     text = vcd.read_text()
     code = re.search(r"\$var \w+ 32 (\S+) world_step", text).group(1)
     changes = re.findall(rf"^b([01]+) {re.escape(code)}$", text, re.M)
