@@ -12,6 +12,7 @@ from amaranth.hdl import Fragment
 
 from famnn.hw import sfam
 from famnn.hw.learner import Outcome, SFAMLearner
+from famnn.hw.proofs import _ChoiceTieWins as TieWins  # a full tie counts as a win, in every output
 from famnn.hw.sfam import FAMNNClassifier
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.fixed import IntSFAM
@@ -118,21 +119,6 @@ class StrictVigilance(sfam.VigilanceTest):
     def elaborate(self, platform):
         m = Module()
         m.d.comb += self.resonant.eq(self.s > (self.threshold if self.theta is None else self.theta))
-        return m
-
-
-class TieWins(sfam.ChoiceCompare):
-    """A mutant: a full tie counts as a win (``S_a >= S_b`` on equal choices), in every output."""
-
-    def elaborate(self, platform):
-        m = Module()
-        same = self.x_a == self.x_b
-        m.d.comb += [
-            self.a_beats_b.eq((self.x_a > self.x_b) | (same & (self.s_a >= self.s_b))),
-            self.tie.eq(same & (self.s_a == self.s_b)),
-        ]
-        if self.index_width is not None:
-            m.d.comb += self.a_first.eq(self.a_beats_b)
         return m
 
 
