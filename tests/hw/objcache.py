@@ -9,7 +9,8 @@ so), so one compile serves every build with the same command. tests/conftest.py 
 
 ``objcache.py CXX ARGS...`` runs ``CXX ARGS...`` unless the source (the last argument) is one of
 those four files in ``$VERILATOR_ROOT/include``; then the object and its ``.d`` come from the cache
-when an entry for the same command, source and compiler exists, and go into it otherwise. Any
+when an entry for the same command, source, headers (those under the source's folder) and compiler
+exists, and go into it otherwise. Any
 other compile (the design's own files, cocotb's ``verilator.cpp``, which includes ``Vtop.h``)
 runs unchanged. Only the standard library: make runs it with the ``python3`` on PATH.
 """
@@ -39,8 +40,13 @@ def cacheable(argv: list[str]) -> Path | None:
 
 
 def key(argv: list[str], src: Path) -> str:
+    """The entry of ``argv`` compiling ``src``: the command, the source, the headers beside it (a
+    Verilator whose headers changed and its .cpp not makes a new entry) and the compiler."""
     h = hashlib.sha256("\0".join(argv).encode())
     h.update(src.read_bytes())
+    for header in sorted(src.parent.rglob("*.h")):
+        h.update(f"\0{header.relative_to(src.parent)}\0".encode())
+        h.update(header.read_bytes())
     cxx = shutil.which(argv[0])
     if cxx:  # a compiler installed again invalidates the entries it made
         st = Path(cxx).resolve().stat()

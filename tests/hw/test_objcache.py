@@ -72,6 +72,19 @@ def test_a_changed_runtime_source_compiles_again(setup):
     assert n_calls() == 2
 
 
+def test_a_changed_runtime_header_compiles_again(setup):
+    compile_in, n_calls, tmp_path = setup
+    (tmp_path / "verilator" / "include" / "vltstd").mkdir()
+    header = tmp_path / "verilator" / "include" / "vltstd" / "vpi_user.h"
+    header.write_text("// one Verilator\n")
+    compile_in("build_a", "verilated_vpi.cpp", "-O1")
+    compile_in("build_b", "verilated_vpi.cpp", "-O1")
+    assert n_calls() == 1
+    header.write_text("// another Verilator, its .cpp unchanged\n")
+    compile_in("build_c", "verilated_vpi.cpp", "-O1")
+    assert n_calls() == 2
+
+
 def test_other_sources_always_compile(setup, tmp_path):
     compile_in, n_calls, _ = setup
     design = tmp_path / "Vtop___024root__0.cpp"
