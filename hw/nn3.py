@@ -115,7 +115,7 @@ class NN3(wiring.Component):
         has_o = (self.o_class >= 1) & (self.o_class <= S.N_OBSTACLE_CLASSES)
         if self.tables:
             us, vs = self._tables(m, has_o)
-        if not self.tables:
+        else:
             us = [Array([Const(0, signed(ww))] + [Const(v, signed(ww)) for v in row])[self.t_class] for row in self.U]
             vs = [
                 Mux(
