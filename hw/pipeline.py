@@ -216,6 +216,7 @@ def reduce_tree(
     name: str = "tree",
     prepared=None,
     lanes_next=None,
+    decide: bool = False,
 ) -> data.View:
     """The best of ``lanes`` by a balanced tree of pairwise choices, ties to the earlier lane.
 
@@ -245,6 +246,12 @@ def reduce_tree(
         A promise that only trailing lanes can have ``ok`` low (the padding of a last block):
         then the earlier lane of a pair always holds a candidate when the later one does, and
         its ``ok`` need not be tested.
+    decide : bool
+        With ``pipe`` (with an enable): a register between each level's choice and its select,
+        ``{name}{level}_cmp``, that holds the pair and the choice bit, so that a compare and the
+        select it drives are in two cycles (the classifier's tree, where the compare of two
+        DSP products then the select into the next level's multipliers was ECP5's critical path
+        at P = 4, issue 14). One more stage per level.
     name : str
         Prefix of the stage names.
 
@@ -256,7 +263,8 @@ def reduce_tree(
     Notes
     -----
     ``L = ceil(log2 len(lanes))`` levels; pipelined, a level costs one stage, or two with
-    ``prepare``, so the tree's latency is ``L`` or ``2 L`` stages. An odd lane out of a level
+    ``prepare`` (or ``prepared``), and one more with ``decide``, so the tree's latency is ``L``,
+    ``2 L`` or ``3 L`` stages. An odd lane out of a level
     passes to the next unchanged.
 
     Masking: where the lane layout has a 1-bit field ``ok``, a lane whose ``ok`` is low never
@@ -274,6 +282,8 @@ def reduce_tree(
         if pipe is None or pipe.en is None or lanes_next is None or len(lanes_next) != len(lanes):
             raise ValueError("reduce_tree prepared needs a pipe with an enable and one lanes_next per lane")
         lanes_next = list(lanes_next)
+    if decide and (pipe is None or pipe.en is None):
+        raise ValueError("reduce_tree decide needs a pipe with an enable")
     level = 0
     while len(lanes) > 1:
         halves = [(lanes[k], lanes[k + 1]) for k in range(0, len(lanes) - 1, 2)]
@@ -299,12 +309,25 @@ def reduce_tree(
             odd = [st.odd] if odd else []
         else:
             pairs = [SimpleNamespace(a=a, b=b, **{k: v for k, (_, v) in e.items()}) for (a, b), e in zip(halves, extra)]
-        winners = []
+        takes = []
         for p in pairs:
             take = better(p)
             if masked:
                 take = p.b.ok & (take if trailing_mask else ~p.a.ok | take)
-            winners.append(select(take, p.a, p.b))
+            takes.append(take)
+        if decide:  # the pairs and their choices in a register; the select in the next cycle
+            pair_layout = data.StructLayout({"a": layout, "b": layout})
+            fields = {
+                "pairs": (data.ArrayLayout(pair_layout, len(pairs)), [{"a": p.a, "b": p.b} for p in pairs]),
+                "take": (data.ArrayLayout(1, len(pairs)), takes),
+            }
+            if odd:
+                fields["odd"] = (layout, odd[0])
+            st = pipe.stage(f"{name}{level}_cmp", **fields)
+            pairs = [SimpleNamespace(a=st.pairs[k].a, b=st.pairs[k].b) for k in range(len(pairs))]
+            takes = [st.take[k] for k in range(len(pairs))]
+            odd = [st.odd] if odd else []
+        winners = [select(take, p.a, p.b) for take, p in zip(takes, pairs)]
         winners += odd
         lanes_next = winners
         if pipe is not None:

@@ -121,8 +121,8 @@ def host_mutant(dut, mutation: str):
 
 def _nav_host_lemma(nav):
     """famnn_nav elaborated, and the lemma its host-port induction needs: ``host_read_busy`` is
-    high exactly while one classifier holds the word of the read taken (on its read registers,
-    ``waiting``, or on its ``rdata``) or NN3's tables' read register holds it
+    high exactly while one classifier holds the read taken (reading its address, ``reading``;
+    its word on its read registers, ``waiting``, or on its ``rdata``) or NN3's tables' read register holds it
     (``tables_rdata_valid``), and never two. Without it the induction starts from a state
     where a word waits on rdata with ``busy`` low, takes a read from the other classifier and
     switches the word under a stall: unreachable, but not excluded by 3 cycles of history."""
@@ -132,7 +132,8 @@ def _nav_host_lemma(nav):
     held = flow._need(top, "tables_rdata_valid", "famnn_nav")
     for name in ("famnn1", "famnn2"):
         own = flow._assigned(flow._sub(fragment, name))
-        held = held + flow._need(own, "waiting", name) + flow._need(own, "rdata__valid", name)
+        held = held + flow._need(own, "reading", name) + flow._need(own, "waiting", name)
+        held = held + flow._need(own, "rdata__valid", name)
     return fragment, held == busy
 
 

@@ -509,8 +509,9 @@ class FAMNNClassifier(wiring.Component):
        its partial sums (``split``);
     3. ``sum``: each lane ``{S, W, j, ok, label}``;
     4. for each of the ``L = ceil(log2 P)`` levels of the comparator tree
-       (:func:`~famnn.hw.pipeline.reduce_tree`), a stage of :class:`CrossProducts` and a stage
-       of :class:`ChoiceCompare` and select, ties to the lower index;
+       (:func:`~famnn.hw.pipeline.reduce_tree`), a stage of :class:`CrossProducts`, a stage
+       of :class:`ChoiceCompare` (``_cmp``: the pair and the choice bit) and a stage of the
+       select, ties to the lower index;
     5. padding up to ``depth``.
 
     With ``B > 1`` the block winners are folded into two accumulators, even and odd blocks,
@@ -523,8 +524,8 @@ class FAMNNClassifier(wiring.Component):
 
     Every cross product is a :class:`~famnn.hw.dsp.Multiplier` (the products of
     :class:`CrossProducts`, registered in and out), whose input registers stand beside the stage
-    that holds its operands (``sum``, a tree level, ``combine``; the fold's are ``fin`` itself,
-    ``registered_inputs=False``) and whose product
+    that holds its operands (``sum``, a tree level; the fold's and the combine's are ``fin`` and
+    ``combine`` themselves, ``registered_inputs=False``) and whose product
     register beside the next (a tree level's ``_prep``, ``fprod``, ``cprod``); ``target``
     (``"generic"`` or ``"ecp5"``) puts these registers in the fabric, where synth_xilinx packs them
     into the DSP48E1, or inside an ECP5 MULT18X18D (issue 14). The latency is the same.
@@ -646,10 +647,11 @@ class FAMNNClassifier(wiring.Component):
 
     @staticmethod
     def min_depth(parallel: int, blocks: int = 1) -> int:
-        """Registers from issue to the output register: weights, minima, partial sums, sums, two
-        per comparator-tree level, and, when there are several blocks, the memory words' fabric
-        register (word) and four for the fold (fin, fprod, combine, cprod)."""
-        return 4 + 2 * (parallel - 1).bit_length() + (5 if blocks > 1 else 0)
+        """Registers from issue to the output register: weights, minima, partial sums, sums, three
+        per comparator-tree level (products, choice, winners), and, when there are several
+        blocks, the memory words' fabric register (word) and four for the fold (fin, fprod,
+        combine, cprod)."""
+        return 4 + 3 * (parallel - 1).bit_length() + (5 if blocks > 1 else 0)
 
     @property
     def latency(self) -> int:
@@ -831,6 +833,7 @@ class FAMNNClassifier(wiring.Component):
             lanes_next=[pipe.next("sum").lanes[k] for k in range(P)],
             pipe=pipe,
             trailing_mask=not self.parity,
+            decide=True,
         )
 
         # -- 5. padding, so that two classifiers of one top finish together -------------------
@@ -936,8 +939,10 @@ class FAMNNClassifier(wiring.Component):
         # one is nacc: both are loaded into combine, the combine's multipliers' input registers.
         pipe.ctl = pack(done, valid=fp.ctl.valid & fp.ctl.last, tag=fp.ctl.tag, **perr_in)
         cb = pipe.stage("combine", acc=(data.ArrayLayout(held, 2), [fin.acc, nacc]))
-        nxt = pipe.next("combine")
-        x_a, x_b = products(nxt.acc[1], nxt.acc[0]).values()
+        # The combine's operands are combine itself, fabric registers, as the fold's are fin: the
+        # select into the multipliers' own input registers was ECP5's critical path at P = 1
+        # (the fold's products, compare, select, then the routing into the DSP; issue 14).
+        x_a, x_b = products(cb.acc[1], cb.acc[0], registered_inputs=False).values()
         # The vigilance test of both accumulators here, so that it does not follow the select.
         resonant = [vigilance(cb.acc[p].S) for p in (0, 1)]
         cp = pipe.stage(
@@ -980,20 +985,28 @@ class FAMNNClassifier(wiring.Component):
                        word_width=self.word_width, label_width=self.label_width,
                        theta_parity=theta_parity)  # fmt: skip
 
-        # A read borrows the read ports in an idle, unstalled cycle; the word is on the read
-        # registers in the next cycle, and held on rdata until it is taken.
+        # A read is taken in an idle, unstalled cycle with no input offered, so that no block is
+        # issued in the next: the read ports read the taken address, from a register, in that
+        # next cycle (``reading``), and the word is on the read registers in the one after, held
+        # on rdata until it is taken. The address comes from registers, not from the handshake:
+        # the host's request, through the top's gates, to the address of every LUTRAM was ECP5's
+        # critical path at P = 2 (issue 14). A read costs one cycle more.
         q = self.rd.payload
+        reading = Signal()  # the read ports read the host's address in this cycle
         waiting = Signal()  # the read ports deliver the host's word in this cycle
         target = Signal(Target)
         haddr = Signal(self.index_width)
         take = Signal()
-        quiet = idle & ~stall & ~self.wr.valid
+        quiet = idle & ~stall & ~self.wr.valid & ~self.i.valid & ~reading
         m.d.comb += take.eq(self.rd.valid & quiet & ~waiting & ~self.rdata.valid & ~ResetSignal())
         m.d.comb += self.rd.ready.eq(take)
         with m.If(take):
-            m.d.comb += [rd_w.addr.eq(q.addr // P), rd_l.addr.eq(q.addr // P)]
             m.d.sync += [haddr.eq(q.addr), target.eq(q.target)]
-        m.d.sync += waiting.eq(take)
+        # The pipeline may stall in that cycle: its sel stage then holds no block (none was
+        # issued), so the read registers load the word all the same.
+        with m.If(reading):
+            m.d.comb += [rd_w.addr.eq(haddr // P), rd_l.addr.eq(haddr // P), rd_w.en.eq(1), rd_l.en.eq(1)]
+        m.d.sync += [reading.eq(take), waiting.eq(reading)]
 
         def lane_of(array, index, shape):
             out = Signal(shape)

@@ -37,15 +37,16 @@ class Argmax(wiring.Component):
     prepare stage instead, as the classifier reads its cross products.
     """
 
-    def __init__(self, n, *, pipelined=False, prepared=False, trailing_mask=False):
+    def __init__(self, n, *, pipelined=False, prepared=False, trailing_mask=False, decide=False):
         self.n, self.pipelined, self.prepared, self.trailing_mask = n, pipelined, prepared, trailing_mask
+        self.decide = decide
         self.lane = data.StructLayout({"v": unsigned(BITS), "j": unsigned(index_width(n)), "ok": 1})
         super().__init__({"lanes": In(data.ArrayLayout(self.lane, n)), "en": In(1), "winner": Out(self.lane)})
 
     @property
     def latency(self):
         levels = (self.n - 1).bit_length()
-        return levels * (1 + self.prepared) if self.pipelined else 0
+        return levels * (1 + self.prepared + self.decide) if self.pipelined else 0
 
     def elaborate(self, platform):
         m = Module()
@@ -65,7 +66,9 @@ class Argmax(wiring.Component):
                 return pair.b.v > pair.a.v
 
         lanes = [self.lanes[k] for k in range(self.n)]
-        best = reduce_tree(lanes, better=better, prepare=prepare, pipe=pipe, trailing_mask=self.trailing_mask)
+        best = reduce_tree(
+            lanes, better=better, prepare=prepare, pipe=pipe, trailing_mask=self.trailing_mask, decide=self.decide
+        )
         m.d.comb += self.winner.eq(best)
         return m
 
@@ -120,11 +123,24 @@ CORNERS = [
 ]
 
 
-@pytest.mark.parametrize(("pipelined", "prepared"), [(False, False), (True, False), (True, True)])
-def test_reduce_tree_picks_the_first_best_unmasked_lane(pipelined, prepared):
+@pytest.mark.parametrize(
+    ("pipelined", "prepared", "decide"),
+    [(False, False, False), (True, False, False), (True, True, False), (True, False, True), (True, True, True)],
+)
+def test_reduce_tree_picks_the_first_best_unmasked_lane(pipelined, prepared, decide):
+    # With decide each level has one more stage (the choice register): the winner comes exactly
+    # one cycle per level later, and is the same.
     rng = np.random.default_rng(0)
     cases = CORNERS + [(rng.integers(0, 16, 5), rng.random(5) < 0.8) for _ in range(60)]
-    check_argmax(Argmax(5, pipelined=pipelined, prepared=prepared), cases)
+    check_argmax(Argmax(5, pipelined=pipelined, prepared=prepared, decide=decide), cases)
+
+
+def test_reduce_tree_decide_needs_an_enabled_pipe():
+    m = Module()
+    lanes = [Signal(data.StructLayout({"v": unsigned(BITS)})) for _ in range(2)]
+    for pipe in (None, Pipeline(m)):
+        with pytest.raises(ValueError, match="reduce_tree decide needs a pipe with an enable"):
+            reduce_tree(lanes, better=lambda p: p.b.v > p.a.v, pipe=pipe, decide=True)
 
 
 @pytest.mark.parametrize("n", [3, 6, 7])

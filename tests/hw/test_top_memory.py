@@ -146,7 +146,7 @@ def writes_during_a_stream(dut, XT, XO, writes, rows, **gaps):
 
     async def host(ctx):
         cycle = 0
-        step = 12 * dut.interval + dut.latency
+        step = 12 * dut.interval  # then the write waits about a latency for the core to drain
         for w in writes:
             at = (taken[-1] if taken else 0) + step
             while cycle < at:
