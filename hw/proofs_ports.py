@@ -122,14 +122,15 @@ def host_mutant(dut, mutation: str):
 def _nav_host_lemma(nav):
     """famnn_nav elaborated, and the lemma its host-port induction needs: ``host_read_busy`` is
     high exactly while one classifier holds the read taken (reading its address, ``reading``;
-    its word on its read registers, ``waiting``, or on its ``rdata``) or NN3's tables' read register holds it
-    (``tables_rdata_valid``), and never two. Without it the induction starts from a state
-    where a word waits on rdata with ``busy`` low, takes a read from the other classifier and
-    switches the word under a stall: unreachable, but not excluded by 3 cycles of history."""
+    its word on its read registers, ``waiting``, or on its ``rdata``) or NN3's tables hold it
+    (``tables_reading``, then their read register, ``tables_rdata_valid``), and never two.
+    Without it the induction starts from a state where a word waits on rdata with ``busy`` low,
+    takes a read from the other classifier and switches the word under a stall: unreachable,
+    but not excluded by 3 cycles of history."""
     fragment = Fragment.get(nav, None)
     top = flow._assigned(fragment)
     busy = flow._need(top, "host_read_busy", "famnn_nav")
-    held = flow._need(top, "tables_rdata_valid", "famnn_nav")
+    held = flow._need(top, "tables_reading", "famnn_nav") + flow._need(top, "tables_rdata_valid", "famnn_nav")
     for name in ("famnn1", "famnn2"):
         own = flow._assigned(flow._sub(fragment, name))
         held = held + flow._need(own, "reading", name) + flow._need(own, "waiting", name)

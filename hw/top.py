@@ -642,8 +642,6 @@ class FamnnNav(wiring.Component):
             nn3.w_table.eq(w.target.as_value()[0]),
             nn3.w_addr.eq(w.addr),
             nn3.w_data.eq(w.data),
-            nn3.r_table.eq(r.target.as_value()[0]),
-            nn3.r_addr.eq(r.addr),
         ]
         ready_w = Array([c1.wr.ready & ok, c2.wr.ready & ok, t_ok, t_ok])[w.net]
         ready_r = Array([c1.rd.ready & ok, c2.rd.ready & ok, t_ok, t_ok])[r.net] & ~busy
@@ -653,9 +651,23 @@ class FamnnNav(wiring.Component):
             self.rdata.valid.eq(c1.rdata.valid | c2.rdata.valid | t_valid),
             self.rdata.payload.eq(Mux(t_valid, t_word, Mux(c2.rdata.valid, c2.rdata.payload, c1.rdata.payload))),
         ]
+        # A read taken is looked up in the next cycle, from registers (``tables_reading``), so
+        # that the gates of the take (the skid buffer, the classifiers' outputs) do not reach the
+        # read register's enable through the tables' LUTRAM (ECP5's critical path at P = 1,
+        # issue 14). Reads of the tables are in order with writes: a write taken in that cycle
+        # writes at its end.
+        t_reading = Signal(name="tables_reading")
+        t_live, t_table, t_addr = Signal(), Signal(), Signal.like(r.addr, name="tables_raddr")
+        m.d.comb += [nn3.r_table.eq(t_table), nn3.r_addr.eq(t_addr)]
+        m.d.sync += t_reading.eq(self.rd.valid & self.rd.ready & (r.net >= NET_NN3))
         with m.If(self.rd.valid & self.rd.ready & (r.net >= NET_NN3)):
-            live = (r.net == NET_NN3) & (r.target.as_value() < 2)
-            m.d.sync += [t_valid.eq(1), t_word.eq(Mux(live, nn3.r_data, 0))]
+            m.d.sync += [
+                t_live.eq((r.net == NET_NN3) & (r.target.as_value() < 2)),
+                t_table.eq(r.target.as_value()[0]),
+                t_addr.eq(r.addr),
+            ]
+        with m.If(t_reading):
+            m.d.sync += [t_valid.eq(1), t_word.eq(Mux(t_live, nn3.r_data, 0))]
         with m.If(t_valid & self.rdata.ready):
             m.d.sync += t_valid.eq(0)
         with m.If(self.rd.valid & self.rd.ready):
