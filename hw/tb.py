@@ -16,6 +16,14 @@ are sampled in the read-only phase after it, so a transfer is counted for the
 rising edge that follows. This holds on every simulator (Verilator and Icarus
 order their callbacks differently around the rising edge).
 
+A driver waiting for ``ready``, and a monitor whose ``ready`` stays high waiting for
+``valid``, do not wake on every falling edge: after a sample of 0 they wait for the
+signal to rise (:func:`next_sample_after_rise`) and sample at the first falling edge
+where it can be 1. They see the same values at the same edges as a sample on every
+edge (every input changes at a falling edge, so an output changes only there or
+after a rising edge), at a few Python wake-ups per transfer instead of two a cycle:
+Python, not the simulator, was most of a cocotb run's time.
+
 This module imports cocotb and runs inside the simulator process only.
 """
 
@@ -29,6 +37,7 @@ from cocotb.clock import Clock
 from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
 
 from famnn.hw.reference import RowCodec
+from famnn.hw.streams import bernoulli
 from famnn.model.core.fixedpoint import FixedSpec
 
 CLOCK_NS = 10
@@ -59,6 +68,27 @@ def sim_cycle() -> int:
     return int(cocotb.utils.get_sim_time("ns") // CLOCK_NS)
 
 
+def stalls(p: float, seed: int):
+    """The idle or back-pressure generator of :func:`famnn.hw.streams.bernoulli` (``p``, ``seed``), or
+    None for ``p`` = 0: the same traffic, and :class:`StreamMonitor` then waits on ``valid`` instead
+    of sampling every cycle."""
+    return None if p == 0 else bernoulli(p, seed)
+
+
+async def next_sample_after_rise(clk, signal):
+    """Wait from a read-only sample where ``signal`` was 0 to the next falling edge of ``clk`` at which it
+    can be 1, ready for the next :class:`~cocotb.triggers.ReadOnly` sample.
+
+    Only the testbench's inputs, written at falling edges, and the design's registers, at rising edges,
+    move an output. A rise while ``clk`` is low came from an input written at this falling edge, so this
+    edge's sample sees it; a rise while ``clk`` is high (a register) shows at the next falling edge. A
+    glitch that falls again before the sample is seen as 0 there, and the caller waits again.
+    """
+    await RisingEdge(signal)
+    if int(clk.value):
+        await FallingEdge(clk)
+
+
 class StreamDriver:
     """Drives ``valid`` and ``payload`` of a valid/ready stream into the design.
 
@@ -85,7 +115,7 @@ class StreamDriver:
                 await ReadOnly()
                 if int(self.ready.value):
                     break
-                await FallingEdge(self.clk)
+                await next_sample_after_rise(self.clk, self.ready)
             self.sent += 1
             self.accepted_at.append(sim_cycle())
         await FallingEdge(self.clk)
@@ -106,22 +136,38 @@ class StreamMonitor:
         self.received_at = []
 
     async def receive(self, count: int, backpressure=None) -> list[dict]:
-        """Record ``count`` transfers; ``backpressure`` yields True for each cycle ``ready`` is held low."""
-        backpressure = backpressure if backpressure is not None else itertools.repeat(False)
+        """Record ``count`` transfers; ``backpressure`` yields True for each cycle ``ready`` is held low
+        (None: ``ready`` stays high, and the monitor wakes only when ``valid`` can be 1)."""
         out = []
+        if backpressure is None and count:
+            await FallingEdge(self.clk)
+            self.ready.value = 1
+            await ReadOnly()
+            while True:
+                if int(self.valid.value):
+                    self._record(out)
+                    if len(out) == count:
+                        break
+                    await FallingEdge(self.clk)  # valid may stay high for the next transfer
+                else:
+                    await next_sample_after_rise(self.clk, self.valid)
+                await ReadOnly()
         while len(out) < count:
             await FallingEdge(self.clk)
             take = not next(backpressure)
             self.ready.value = int(take)
             await ReadOnly()
             if take and int(self.valid.value):
-                got = self.codec.unpack(int(self.payload.value))
-                got.update({name: int(h.value) for name, h in self.extra.items()})
-                out.append(got)
-                self.received_at.append(sim_cycle())
+                self._record(out)
         await FallingEdge(self.clk)
         self.ready.value = 0
         return out
+
+    def _record(self, out: list):
+        got = self.codec.unpack(int(self.payload.value))
+        got.update({name: int(h.value) for name, h in self.extra.items()})
+        out.append(got)
+        self.received_at.append(sim_cycle())
 
 
 class ClockedTB:

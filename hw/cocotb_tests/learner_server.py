@@ -16,8 +16,7 @@ from multiprocessing.connection import Listener
 import cocotb
 
 from famnn.hw.cocotb_tests.common import load_learner_desc
-from famnn.hw.streams import bernoulli
-from famnn.hw.tb import LearnerTB
+from famnn.hw.tb import LearnerTB, stalls
 
 AUTHKEY = b"famnn-learner"
 
@@ -26,7 +25,7 @@ async def answer(tb: LearnerTB, msg):
     kind = msg[0]
     if kind == "commands":
         _, items, idle, backpressure, seed = msg
-        return await tb.commands(items, idle=bernoulli(idle, seed), backpressure=bernoulli(backpressure, seed + 1))
+        return await tb.commands(items, idle=stalls(idle, seed), backpressure=stalls(backpressure, seed + 1))
     if kind == "write":
         return await tb.write(msg[1])
     if kind == "read":

@@ -14,8 +14,7 @@ from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly
 
 from famnn.hw.cocotb_tests.common import load_desc, load_fixed
 from famnn.hw.reference import expected_rows
-from famnn.hw.streams import bernoulli
-from famnn.hw.tb import FamnnNavTB
+from famnn.hw.tb import FamnnNavTB, stalls
 
 
 def vectors(name: str):
@@ -31,7 +30,7 @@ async def check(dut, name: str, *, idle: float = 0.0, backpressure: float = 0.0,
     if limit is not None:
         XT, XO = XT[:limit], XO[:limit]
     t0 = tb.cycle
-    got = await tb.run(XT, XO, idle=bernoulli(idle, 1), backpressure=bernoulli(backpressure, 2))
+    got = await tb.run(XT, XO, idle=stalls(idle, 1), backpressure=stalls(backpressure, 2))
     cycles = tb.cycle - t0
     want = expected_rows(fixed, XT, XO, desc["lfsr_seed"])
     msg = tb.rows.first_mismatch(got, want)

@@ -21,7 +21,7 @@ from cocotb.triggers import FallingEdge, ReadOnly, RisingEdge
 from famnn.hw.cocotb_tests.common import load_learner_desc
 from famnn.hw.reference import tracking_steps
 from famnn.hw.streams import bernoulli
-from famnn.hw.tb import LearnerTB
+from famnn.hw.tb import LearnerTB, stalls
 from famnn.model.core.fixedpoint import FixedSpec
 from famnn.model.fixed import IntSFAM
 from famnn.model.memory import layouts
@@ -115,7 +115,7 @@ async def learn_and_check(dut, name, X, y, *, idle=0.0, backpressure=0.0, expect
     await tb.start()
     await clear(tb, case)
     items = [([int(v) for v in X[k]], int(y[k]), 1) for k in range(len(X))]
-    rows, cycles = await tb.commands(items, idle=bernoulli(idle, 5), backpressure=bernoulli(backpressure, 6))
+    rows, cycles = await tb.commands(items, idle=stalls(idle, 5), backpressure=stalls(backpressure, 6))
     net = case.net()
     want = expected(net, X, y)
     msg = first_difference(rows, want)
