@@ -125,7 +125,9 @@ def test_the_worst_learn_case_through_the_top_is_measured(model, parallel):
 def test_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypatch):
     """--timing: each point's row gets famnn timing's Fmax and critical path, and the table a column.
     nextpnr and its Yosys run are replaced by a stand-in that writes a recorded nextpnr report (P = 4,
-    n = 10, seed 1); the point's Xilinx synthesis and its simulation are real."""
+    n = 10, seed 1); the point's Xilinx synthesis and its simulation are real. The point is the sweep's
+    cheapest, P = 1 at n = 6 (the recorded report does not depend on it): the test took 85 s of CPU
+    (user + sys) at P = 3 and 48 s at P = 1."""
     import subprocess
     from pathlib import Path
 
@@ -145,7 +147,7 @@ def test_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypat
 
     monkeypatch.setattr(subprocess, "run", fake_run)
     report = sweep_hw(
-        model_dir, tmp_path, parallel=(3,), widths=(6,), cluster=Cluster.here(), progress=False, timing=True
+        model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False, timing=True
     )
     (row,) = report["rows"]
     assert calls == ["synth_ecp5", "nextpnr"] and report["timing"]
@@ -159,8 +161,8 @@ def test_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypat
     assert "| 91.12 | 10.974 ns," in table
     # a second run keeps the report of unchanged Verilog; without --timing there is no column
     again = sweep_hw(
-        model_dir, tmp_path, parallel=(3,), widths=(6,), cluster=Cluster.here(), progress=False, timing=True
+        model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False, timing=True
     )
     assert again["rows"][0]["seconds"]["timing_cached"] and calls == ["synth_ecp5", "nextpnr"]
-    plain = sweep_hw(model_dir, tmp_path, parallel=(3,), widths=(6,), cluster=Cluster.here(), progress=False)
+    plain = sweep_hw(model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False)
     assert plain["rows"][0]["timing"] is None and "Fmax" not in sweep_table(plain)
