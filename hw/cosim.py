@@ -199,13 +199,28 @@ def run(
     return tests, failed, xml
 
 
+# cocotb hands every module the simulator's Python imports ("*.py") to pytest's assertion rewriting, and
+# keeps no cache of it: about 5 s of CPU a simulator start (famnn_nav at P = 4 under Verilator, 17.5 s
+# against 12.5 s; docs/hil.md). The test modules (test_*.py) keep pytest's failure messages.
+REWRITE_ASSERTIONS = "COCOTB_REWRITE_ASSERTION_FILES"
+
+
+def simulator_env(extra_env: dict) -> dict:
+    """The environment the simulator gets beside ``os.environ``: ``extra_env`` (values as strings),
+    and assertion rewriting for the test modules only, unless ``os.environ`` chooses otherwise."""
+    env = {k: str(v) for k, v in extra_env.items()}
+    if REWRITE_ASSERTIONS not in os.environ:
+        env.setdefault(REWRITE_ASSERTIONS, "test_*.py")
+    return env
+
+
 def _test(runner, module, top, build_dir, extra_env, waves, testcase, test_args, log, xml):
     return runner.test(
         test_module=f"{TEST_MODULES}.{module}",
         hdl_toplevel=top,
         build_dir=str(build_dir),
         test_dir=str(build_dir),
-        extra_env={k: str(v) for k, v in extra_env.items()},
+        extra_env=simulator_env(extra_env),
         waves=waves,
         testcase=testcase,
         test_args=list(test_args),

@@ -61,6 +61,14 @@ CASES = [
 ]
 
 
+def test_the_simulator_rewrites_the_assertions_of_the_test_modules_only(monkeypatch):
+    """cocotb's default rewrites every module the simulator imports, without a cache (5 s a start)."""
+    monkeypatch.delenv(cosim.REWRITE_ASSERTIONS, raising=False)
+    assert cosim.simulator_env({"FAMNN_X": 1}) == {"FAMNN_X": "1", "COCOTB_REWRITE_ASSERTION_FILES": "test_*.py"}
+    monkeypatch.setenv(cosim.REWRITE_ASSERTIONS, "*.py")  # a user's choice stands
+    assert cosim.simulator_env({"FAMNN_X": 1}) == {"FAMNN_X": "1"}
+
+
 def run_famnn_nav_module(sim: str, d, module: str, *, tests: int, env: dict) -> str:
     """Build famnn_nav's Verilog in ``d`` on ``sim``, run the cocotb ``module`` with the model's
     environment and ``env`` (paths, made absolute), check that its ``tests`` tests all passed, and
