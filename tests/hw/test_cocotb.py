@@ -3,7 +3,7 @@
 Each parametrisation gets its own build folder under build/cocotb/ (reused by later runs); a case with
 fewer random vectors than the full set adds -r<count> to its folder's name.
 The vectors: the corner cases, random codes (10,000; Icarus's `make test` case takes
-N_RANDOM_QUICK below), and 400 codes a navigation run produced.
+N_RANDOM_QUICK below), and 400 codes a navigation run produced (Icarus's `make test` case: N_NAV_QUICK).
 """
 
 from pathlib import Path
@@ -22,12 +22,15 @@ from tests.hw.conftest import corner_inputs
 
 ROOT = Path(__file__).resolve().parents[2] / "build" / "cocotb"
 N_RANDOM = 10_000
-# Icarus runs cocotb's Python through VPI on every clock, about thirty times slower than Verilator (at
-# P = 1, 64 cycles a decision: 10,000 simulated ns a second against 350,000; docs/hil.md): in `make test` it gets
-# 200 random vectors (the idle and back-pressure tests take their first 2,000 of them, so 200 each),
-# beside the corners, the 400 navigation codes and the reset; the full 10,000 run on Icarus is the
-# `slow` case icarus-P1-n10-full.
-N_RANDOM_QUICK = 200
+# Icarus is about thirty times slower than Verilator here (at P = 1, 64 cycles a decision: 10,000 simulated ns
+# a second against 350,000; docs/hil.md), and the time is vvp's own, not cocotb's: famnn_axi at P = 4, n = 8
+# under a plain Verilog testbench (no VPI) took 0.12 ms a cycle idle and 5.8 ms a cycle deciding, most of it
+# in vvp_vector4_t::set_bit (perf). In `make test` Icarus gets 100 random vectors (each of the full-rate, idle
+# and back-pressure scenarios decides all 100; the reset, 40 in flight and 60 after it) and the first 200
+# navigation codes, beside the corners: every scenario still runs on both simulators, and Verilator decides
+# all 10,000 and 400. The full run on Icarus is the `slow` case icarus-P1-n10-full.
+N_RANDOM_QUICK = 100
+N_NAV_QUICK = 200
 
 
 def corner_vectors(spec):
@@ -88,12 +91,14 @@ def test_cocotb_famnn_nav(model, sim, parallel, n, n_random):
         pytest.skip(f"{sim} testbench skipped: {reason}")
     fixed = fixed_model_for(model, spec=FixedSpec(n=n))
     d = cosim.build_dir_for(ROOT, sim=sim, top="famnn_nav", parallel=parallel, n=n)
+    n_nav = 400 if n_random == N_RANDOM else N_NAV_QUICK
     if n_random != N_RANDOM:  # its own folder: a full case may run at the same time (pytest -n without -m)
         d = d.with_name(f"{d.name}-r{n_random}")
     cosim.prepare(fixed, d, parallel=parallel)
     obs = navigation_observations(model, n_steps=400, seed=7, params=model.world_params())
     q = Quantiser(fixed.spec)
-    write_vectors(d / "vectors.npz", fixed.spec, (q(obs["X_T"][:400]), q(obs["X_O"][:400])), n_random=n_random)
+    nav = q(obs["X_T"][:n_nav]), q(obs["X_O"][:n_nav])
+    write_vectors(d / "vectors.npz", fixed.spec, nav, n_random=n_random)
     log = run_famnn_nav_module(sim, d, "test_famnn_nav", tests=6, env={"FAMNN_VECTORS": d / "vectors.npz"})
     assert log.count("bit-exact") == 5, log[-3000:]
 
