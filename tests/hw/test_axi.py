@@ -94,8 +94,11 @@ def test_generation_is_reproducible(fixed, tmp_path):
 
 # -- cocotbext-axi on both simulators ---------------------------------------------------------------
 
+# Icarus's time goes to vvp deciding (tests/hw/test_cocotb.py), so it gets fewer observations: 200 in
+# stream_with_gaps (each of the four gap mixes still ends two to four episodes), 50 after the load (of
+# which models A and B decide some apart, or the test fails) and 50 per parity phase.
 N_QUICK = {"verilator": 1500, "icarus": 200}
-N_LOAD = {"verilator": 400, "icarus": 100}  # observations decided by the loaded model B
+N_LOAD = {"verilator": 400, "icarus": 50}  # observations decided by the loaded model B
 # The cocotb tests of a build without learn mode: all but learn_over_axi.
 INFERENCE_TESTS = [
     "reset_holds_tready_low",
@@ -200,7 +203,7 @@ def test_cocotb_famnn_axi_learns_over_axi(model, sim, parallel, n):
 
 PARITY_CASES = [
     pytest.param("verilator", 4, 10, 300, id="verilator-P4-n10-parity"),
-    pytest.param("icarus", 4, 8, 100, id="icarus-P4-n8-parity"),
+    pytest.param("icarus", 4, 8, 50, id="icarus-P4-n8-parity"),
 ]
 
 
