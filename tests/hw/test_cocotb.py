@@ -56,7 +56,9 @@ def write_vectors(path, spec, nav, seed=2026, n_random=N_RANDOM):
 
 CASES = [
     pytest.param("verilator", 1, 10, N_RANDOM, id="verilator-P1-n10"),
-    pytest.param("verilator", 4, 8, N_RANDOM, id="verilator-P4-n8"),
+    # slow: in make test, lanes (P = 4) on Verilator run under famnn_axi and the parity and learn-mode builds,
+    # and n = 8 under famnn_axi on Icarus; this case took 46 s of CPU, its build included.
+    pytest.param("verilator", 4, 8, N_RANDOM, id="verilator-P4-n8", marks=pytest.mark.slow),
     pytest.param("verilator", "all", 10, N_RANDOM, id="verilator-Pall-n10", marks=pytest.mark.slow),
     pytest.param("icarus", 1, 10, N_RANDOM_QUICK, id="icarus-P1-n10"),
     pytest.param("icarus", 1, 10, N_RANDOM, id="icarus-P1-n10-full", marks=pytest.mark.slow),
