@@ -6,6 +6,7 @@ The vectors: the corner cases, random codes (10,000; Icarus's `make test` case t
 N_RANDOM_QUICK below), and 400 codes a navigation run produced (Icarus's `make test` case: N_NAV_QUICK).
 """
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,8 @@ import pytest
 
 from famnn.hw import cosim
 from famnn.hw.learning import DEFAULT_CAPACITY, LEARNER_TOP, LearnerConfig, generate_learner, learner_build_dir
+from famnn.hw.streams import bernoulli
+from famnn.hw.tb import stalls
 from famnn.model.core.fixedpoint import FixedSpec, Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.model.learning import N_CLASSES
@@ -72,6 +75,15 @@ def test_the_simulator_rewrites_the_assertions_of_the_test_modules_only(monkeypa
     assert cosim.simulator_env({"FAMNN_X": 1}) == {"FAMNN_X": "1", "COCOTB_REWRITE_ASSERTION_FILES": "test_*.py"}
     monkeypatch.setenv(cosim.REWRITE_ASSERTIONS, "*.py")  # a user's choice stands
     assert cosim.simulator_env({"FAMNN_X": 1}) == {"FAMNN_X": "1"}
+
+
+def test_stalls_is_bernoulli_or_none_at_zero():
+    """None at 0 lets the testbench's monitor wait on valid (famnn.hw.tb); otherwise bernoulli's draws."""
+    assert stalls(0.0, 1) is None
+    assert list(itertools.islice(stalls(0.3, 1), 50)) == list(itertools.islice(bernoulli(0.3, 1), 50))
+    with pytest.raises(ValueError) as e:
+        stalls(1.0, 1)
+    assert str(e.value) == "a stall probability must lie in [0, 1), not 1.0"
 
 
 def run_famnn_nav_module(sim: str, d, module: str, *, tests: int, env: dict) -> str:
