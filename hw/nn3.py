@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from amaranth import Array, Cat, Const, Module, Mux, Signal, signed, unsigned
+from amaranth import Array, Cat, Const, Module, Mux, Shape, Signal, signed, unsigned
 from amaranth.lib import data, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from famnn.hw.pipeline import Pipeline, pack, reduce_tree
+from famnn.hw.dsp import Multiplier, check_target
+from famnn.hw.pipeline import Pipeline, pack, reduce_tree, signals
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
 
@@ -34,6 +35,10 @@ class NN3(wiring.Component):
         target class, and ``nn3.v``, a word per obstacle class (:mod:`famnn.model.memory`'s words:
         action ``i`` at bits ``i * weight_width``, two's complement), written through ``w_*`` and
         read through ``r_*`` (famnn_nav's host port, net 2).
+    target : "generic" or "ecp5"
+        With ``pipelined``: the five products are :class:`~famnn.hw.dsp.Multiplier` s, their
+        registers those of the ``relus`` and ``acts`` stages (fabric ones, or an ECP5
+        MULT18X18D's own); the latency is the same.
 
     Ports
     -----
@@ -57,8 +62,8 @@ class NN3(wiring.Component):
     ``i`` wins when ``a_i > a_j`` for every ``j < i`` and ``a_i >= a_j`` for every ``j > i``).
     """
 
-    def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False, tables: bool = False):
-        self.spec = spec
+    def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False, tables: bool = False, target="generic"):
+        self.spec, self.target = spec, check_target(target, owner="NN3")
         self.U = [[int(v) for v in row] for row in U]
         self.V = [[int(v) for v in row] for row in V]
         self.pipelined = bool(pipelined)
@@ -151,8 +156,24 @@ class NN3(wiring.Component):
             relu=(data.ArrayLayout(unsigned(spec.relu_width), A), relu),
             n_int=(data.ArrayLayout(unsigned(spec.noise_width), A), [sums.n_int[i] for i in range(A)]),
         )
-        prods = [relus.relu[i] * relus.n_int[i] for i in range(A)]
-        acts = pipe.stage("acts", stop=(1, relus.stop), a=(self.a.shape(), prods))
+        if self.pipelined:
+            # Each product a Multiplier (hw/dsp.py), its operand registers beside relus and its
+            # product register beside acts: on ECP5 the MULT18X18D's own (a bare one, used
+            # combinationally between fabric registers, was the critical path at P = 1, issue 14).
+            nxt, prods = pipe.next("relus"), []
+            for i in range(A):
+                m.submodules[f"mul{i}"] = mul = Multiplier(
+                    a_shape=unsigned(spec.relu_width), b_shape=unsigned(spec.noise_width), target=self.target
+                )
+                m.d.comb += [mul.a.eq(nxt.relu[i]), mul.b.eq(nxt.n_int[i]), mul.en.eq(self.en)]
+                prods.append(mul.p[: Shape.cast(self.a.shape().elem_shape).width])
+            acts = pipe.stage("acts", stop=(1, relus.stop))
+            acts_a = signals(self.a.shape(), name="acts_a")
+            m.d.comb += [acts_a[i].eq(prods[i]) for i in range(A)]
+        else:
+            prods = [relus.relu[i] * relus.n_int[i] for i in range(A)]
+            acts = pipe.stage("acts", stop=(1, relus.stop), a=(self.a.shape(), prods))
+            acts_a = acts.a
 
         if self.pipelined:
             # The argmax as ten compares in parallel, registered, then a one-hot encode: one
@@ -161,8 +182,8 @@ class NN3(wiring.Component):
             cmp = pipe.stage(
                 "cmp",
                 stop=(1, acts.stop),
-                a=(self.a.shape(), acts.a),
-                gt=(unsigned(len(pairs)), Cat(*[acts.a[j] > acts.a[i] for i, j in pairs])),
+                a=(self.a.shape(), acts_a),
+                gt=(unsigned(len(pairs)), Cat(*[acts_a[j] > acts_a[i] for i, j in pairs])),
             )
             gt = {pair: cmp.gt[k] for k, pair in enumerate(pairs)}
             code = Const(0, 3)

@@ -61,6 +61,11 @@ def result_layout(capacity: int, n_classes: int, tag_width: int = 1, *, parity: 
     )
 
 
+# The fold's accumulators, and the cycles of its loop (products, compare, select): each block b
+# goes to accumulator b mod 3 (issue 14: two left the compare and its select in one cycle).
+FOLD_ACCUMULATORS = 3
+
+
 def lane_layout(spec: FixedSpec, n_categories: int, label_width: int = 0) -> data.StructLayout:
     """A lane of the choice: a category's match ``S``, size ``W = |w|``, index ``j``, and ``ok``
     (the lane holds a committed category; the padding lanes of a last block and the lanes beyond
@@ -514,13 +519,19 @@ class FAMNNClassifier(wiring.Component):
        select, ties to the lower index;
     5. padding up to ``depth``.
 
-    With ``B > 1`` the block winners are folded into two accumulators, even and odd blocks,
-    each with a two-cycle loop (``fin``: the block's winner and its accumulator; ``fprod``: their
-    cross products; compare and select into ``fin``); after the last block the two are combined
-    (``combine``, ``cprod``: products, compare; ties to the lower category). A block with no
+    With ``B > 1`` the block winners are folded into three accumulators (``FOLD_ACCUMULATORS``),
+    blocks ``b mod 3``, each with a three-cycle loop (``fin``: the block's winner and its
+    accumulator; ``fprod``: their cross products; ``fchoice``: the compare's choice bit; the
+    select into ``fin``); after the last block the accumulators (two when ``B = 2``) are combined
+    (``combine``, ``cprod``: the products of every pair, ``cchoice``: each pair's choice bit,
+    ties to the lower category; the select). A block with no
     committed category never replaces an accumulator that holds one. The winner's (with ``B >
     1``, each accumulator's, before the select) ``S`` goes through a :class:`VigilanceTest`,
     and the label, category and flag into the :class:`~famnn.hw.pipeline.OutputRegister`.
+
+    A host write is made in the cycle after it is taken, from registers; a host read's address
+    is read in the cycle after it is taken, from registers, and its word is on ``rdata`` in
+    the one after (issue 14: the request's gates stay off the memories' ports).
 
     Every cross product is a :class:`~famnn.hw.dsp.Multiplier` (the products of
     :class:`CrossProducts`, registered in and out), whose input registers stand beside the stage
@@ -649,9 +660,9 @@ class FAMNNClassifier(wiring.Component):
     def min_depth(parallel: int, blocks: int = 1) -> int:
         """Registers from issue to the output register: weights, minima, partial sums, sums, three
         per comparator-tree level (products, choice, winners), and, when there are several
-        blocks, the memory words' fabric register (word) and four for the fold (fin, fprod,
-        combine, cprod)."""
-        return 4 + 3 * (parallel - 1).bit_length() + (5 if blocks > 1 else 0)
+        blocks, the memory words' fabric register (word) and six for the fold (fin, fprod,
+        fchoice, combine, cprod, cchoice)."""
+        return 4 + 3 * (parallel - 1).bit_length() + (7 if blocks > 1 else 0)
 
     @property
     def latency(self) -> int:
@@ -719,7 +730,7 @@ class FAMNNClassifier(wiring.Component):
 
         # The control of a block: valid, its parity and place for the fold, the tag.
         perr = {"perr": 1} if self.parity else {}  # a word of the block failed its parity check
-        ctl = data.StructLayout({"valid": 1, "last": 1, "par": 1, "firstp": 1, "tag": unsigned(tw), **perr})
+        ctl = data.StructLayout({"valid": 1, "last": 1, "first": 1, "firstp": 1, "tag": unsigned(tw), **perr})
         pipe = Pipeline(
             m,
             en=~stall,
@@ -727,8 +738,8 @@ class FAMNNClassifier(wiring.Component):
                 ctl,
                 valid=issue.valid,
                 last=blk == B - 1,
-                par=blk[0],
-                firstp=blk < 2,
+                first=blk == 0,
+                firstp=blk < FOLD_ACCUMULATORS,
                 tag=issue.data.tag,
                 **{k: Const(0, 1) for k in perr},
             ),
@@ -892,16 +903,20 @@ class FAMNNClassifier(wiring.Component):
             emit(pipe.ctl.valid, best, vigilance(best.S), pipe.ctl.perr if self.parity else None)
             return m
 
-        # -- the fold, B > 1: the block winners go to two accumulators, even and odd blocks,
-        # each a two-cycle loop through the registers of the fold: ``fin`` (the block's winner
-        # and its accumulator, the multipliers' input registers), then ``fprod`` (their cross
-        # products, the multipliers' output registers), whose compare and select load the
-        # accumulator into ``fin`` again two blocks later. After the last block the two are
-        # combined the same way: ``combine`` (inputs), ``cprod`` (products), compare.
+        # -- the fold, B > 1: the block winners go to three accumulators, blocks b mod 3, each a
+        # three-cycle loop through the registers of the fold: ``fin`` (the block's winner and its
+        # accumulator, the multipliers' operands), ``fprod`` (their cross products, the
+        # multipliers' output registers), ``fchoice`` (the pair and the compare's choice bit),
+        # whose select loads the accumulator into ``fin`` again three blocks later. So a compare
+        # and the select it drives are in two cycles (compare, then select, in one was ECP5's
+        # critical path at P = 2, issue 14). After the last block the accumulators (two when
+        # B = 2) are combined: ``combine`` (operands), ``cprod`` (the products of every pair),
+        # ``cchoice`` (each pair's choice bit), then the select into the output register.
         held = data.StructLayout(
             {"S": unsigned(sw), "W": unsigned(sw), "j": lane["j"].shape, "ok": 1, "label": unsigned(lw)}
         )
-        nacc = signals(held, name="fold_acc")  # the accumulator after the block in fprod
+        K = min(FOLD_ACCUMULATORS, B)
+        nacc = signals(held, name="fold_acc")  # the accumulator after the block in fchoice
         fin = pipe.stage("fin", cand=(held, best), acc=(held, nacc))
         # The fold's loop: fin's operands come from the select, so they stay in fabric registers
         # (fin itself); only the products are the DSP's (ECP5: 7.6 ns of routing out of the DSP
@@ -918,58 +933,77 @@ class FAMNNClassifier(wiring.Component):
         # Blocks in order, so a block's winner is only ever later than its accumulator's: with no
         # committed category it never replaces one (and only trailing blocks lack them; with
         # parity any block may, so an accumulator without a candidate takes any that has one).
-        # The first two blocks of an input start the accumulators afresh. The blocks of an input
-        # are issued in consecutive advancing cycles, so block b + 2 is in fin when b's
+        # The first three blocks of an input start the accumulators afresh. The blocks of an
+        # input are issued in consecutive advancing cycles, so block b + 3 is in fin when b's
         # accumulator is loaded there.
         if self.parity:
             take = fp.ctl.firstp | (fp.cand.ok & (~fp.acc.ok | choice.a_beats_b))
         else:
             take = fp.ctl.firstp | (fp.cand.ok & choice.a_beats_b)
-        m.d.comb += nacc.eq(Mux(take, fp.cand, fp.acc))
+        fc = pipe.stage("fchoice", cand=(held, fp.cand), acc=(held, fp.acc), take=(1, take))
+        m.d.comb += nacc.eq(Mux(fc.take, fc.cand, fc.acc))
 
         done = data.StructLayout({"valid": 1, "tag": unsigned(tw), **perr})
         perr_in = {}
         if self.parity:  # the blocks' marks, or'ed over the input (the first block starts afresh)
             seen = Signal(name="perr_seen")
-            first = fp.ctl.firstp & ~fp.ctl.par
-            with m.If(fp.ctl.valid & ~stall):
-                m.d.sync += seen.eq(Mux(first, 0, seen) | fp.ctl.perr)
-            perr_in = {"perr": Mux(first, 0, seen) | fp.ctl.perr}
-        # With the last block in fprod, the other accumulator (block B - 2's) is in fin and this
-        # one is nacc: both are loaded into combine, the combine's multipliers' input registers.
-        pipe.ctl = pack(done, valid=fp.ctl.valid & fp.ctl.last, tag=fp.ctl.tag, **perr_in)
-        cb = pipe.stage("combine", acc=(data.ArrayLayout(held, 2), [fin.acc, nacc]))
+            with m.If(fc.ctl.valid & ~stall):
+                m.d.sync += seen.eq(Mux(fc.ctl.first, 0, seen) | fc.ctl.perr)
+            perr_in = {"perr": Mux(fc.ctl.first, 0, seen) | fc.ctl.perr}
+        # With the last block in fchoice, its accumulator is nacc, block B - 2's is in fin (loaded
+        # a cycle ago) and block B - 3's in fprod: all are loaded into combine, in block order.
+        pipe.ctl = pack(done, valid=fc.ctl.valid & fc.ctl.last, tag=fc.ctl.tag, **perr_in)
+        accs = [fp.acc, fin.acc, nacc][3 - K :]
+        cb = pipe.stage("combine", acc=(data.ArrayLayout(held, K), accs))
+        pairs = [(p, q) for p in range(K) for q in range(p + 1, K)]
         # The combine's operands are combine itself, fabric registers, as the fold's are fin: the
         # select into the multipliers' own input registers was ECP5's critical path at P = 1
         # (the fold's products, compare, select, then the routing into the DSP; issue 14).
-        x_a, x_b = products(cb.acc[1], cb.acc[0], registered_inputs=False).values()
-        # The vigilance test of both accumulators here, so that it does not follow the select.
-        resonant = [vigilance(cb.acc[p].S) for p in (0, 1)]
+        prods = [products(cb.acc[q], cb.acc[p], registered_inputs=False) for p, q in pairs]
+        # The vigilance test of every accumulator here, so that it does not follow the select.
+        resonant = [vigilance(cb.acc[p].S) for p in range(K)]
         cp = pipe.stage(
             "cprod",
-            acc=(data.ArrayLayout(held, 2), cb.acc),
-            resonant=(data.ArrayLayout(1, 2), resonant),
+            acc=(data.ArrayLayout(held, K), cb.acc),
+            resonant=(data.ArrayLayout(1, K), resonant),
         )
-        a0, a1 = cp.acc[0], cp.acc[1]
-        m.submodules.combine_choice = choice = ChoiceCompare(spec=spec, index_width=len(a0.j))
-        m.d.comb += [
-            choice.x_a.eq(x_a),
-            choice.x_b.eq(x_b),
-            choice.s_a.eq(a1.S),
-            choice.s_b.eq(a0.S),
-            choice.j_a.eq(a1.j),
-            choice.j_b.eq(a0.j),
-        ]
-        odd = Signal()
-        m.d.comb += odd.eq(a1.ok & (~a0.ok | choice.a_first))
-        win = Signal(held)
-        m.d.comb += win.eq(Mux(odd, a1, a0))
-        emit(cp.ctl.valid, win, Mux(odd, cp.resonant[1], cp.resonant[0]), cp.ctl.perr if self.parity else None)
+        # later[k]: accumulator q comes before p in the choice order (ties to the lower category).
+        later = []
+        for k, ((p, q), x) in enumerate(zip(pairs, prods)):
+            a, b = cp.acc[q], cp.acc[p]
+            m.submodules[f"combine_choice{k or ''}"] = choice = ChoiceCompare(spec=spec, index_width=len(a.j))
+            m.d.comb += [
+                choice.x_a.eq(x["x_a"]),
+                choice.x_b.eq(x["x_b"]),
+                choice.s_a.eq(a.S),
+                choice.s_b.eq(b.S),
+                choice.j_a.eq(a.j),
+                choice.j_b.eq(b.j),
+            ]
+            later.append(a.ok & (~b.ok | choice.a_first))
+        cc = pipe.stage(
+            "cchoice",
+            acc=(data.ArrayLayout(held, K), cp.acc),
+            resonant=(data.ArrayLayout(1, K), cp.resonant),
+            later=(data.ArrayLayout(1, len(pairs)), later),
+        )
+        # Accumulator k wins when it comes before every other (the order is total on the
+        # accumulators that hold a candidate; with none, the last is taken, its ok low).
+        before = {}
+        for k, (p, q) in enumerate(pairs):
+            before[p, q], before[q, p] = ~cc.later[k], cc.later[k]
+        win, resonant_w = Signal(held), Signal()
+        m.d.comb += [win.eq(cc.acc[K - 1]), resonant_w.eq(cc.resonant[K - 1])]
+        for k in reversed(range(K - 1)):
+            with m.If(Cat(*[before[k, o] for o in range(K) if o != k]).all()):
+                m.d.comb += [win.eq(cc.acc[k]), resonant_w.eq(cc.resonant[k])]
+        emit(cc.ctl.valid, win, resonant_w, cc.ctl.perr if self.parity else None)
         return m
 
     def _host(self, m, *, issue, free, stall, rd_w, rd_l, count, theta, theta_parity=None):
         """The host port: writes and reads of raw words between inputs (see the class docstring)."""
         P, C = self.parallel, self.capacity
+
         wr_w, wr_l = self.wmem.write_port(granularity=1), self.lmem.write_port(granularity=1)
         # A block of an input is issued in this cycle or held for the next: the read ports are busy.
         idle = ~issue.valid
@@ -978,10 +1012,18 @@ class FAMNNClassifier(wiring.Component):
         # does not clear (host_no_accept_in_reset, hw/proofs_ports.py).
         live = free & ~ResetSignal()
         m.d.comb += self.wr.ready.eq(live)
-        # The write address whether or not a write is taken (only the enables depend on it).
-        m.d.comb += [wr_w.addr.eq(p.addr // P), wr_l.addr.eq(p.addr // P)]
-        with m.If(self.wr.valid & live):
-            host_write(m, p, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P, capacity=C,
+        # A write taken is made in the next cycle, from registers (``host_wr``, ``host_wr_valid``):
+        # the memories' write enables then come from registers, not from the request's gates and
+        # the reset (the reset -> every LUTRAM's write enable was ECP5's critical path at P = 4,
+        # issue 14). Reset-less, as the memories: a write taken lands. A read or an input taken
+        # in that cycle is served in the next, after the write.
+        wq = Signal(p.shape(), name="host_wr", reset_less=True)
+        wv = Signal(name="host_wr_valid", reset_less=True)
+        m.d.sync += [wv.eq(self.wr.valid & live), wq.eq(p)]
+        # The write address whether or not a write is made (only the enables depend on it).
+        m.d.comb += [wr_w.addr.eq(wq.addr // P), wr_l.addr.eq(wq.addr // P)]
+        with m.If(wv):
+            host_write(m, wq, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P, capacity=C,
                        word_width=self.word_width, label_width=self.label_width,
                        theta_parity=theta_parity)  # fmt: skip
 

@@ -368,7 +368,7 @@ class FamnnNav(wiring.Component):
             parity=parity,
             target=target,
         )
-        self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True, tables=True)
+        self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True, tables=True, target=target)
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)
         ports = {
             "i": In(stream.Signature(nav_input_layout(spec, user_width, learn=learn))),
@@ -637,12 +637,22 @@ class FamnnNav(wiring.Component):
         t_word = Signal(nn3.word_width, name="tables_rdata")
         t_valid = Signal(name="tables_rdata_valid")
         t_w = self.wr.valid & (w.net >= NET_NN3) & t_ok
-        m.d.comb += [
-            nn3.w_en.eq(t_w & (w.net == NET_NN3) & (w.target.as_value() < 2)),
-            nn3.w_table.eq(w.target.as_value()[0]),
-            nn3.w_addr.eq(w.addr),
-            nn3.w_data.eq(w.data),
+        # A write of the tables taken is made in the next cycle, from registers, so that the
+        # tables' write enables are a register, not the reset and the gates of the take (ECP5's
+        # critical path at P = 4, issue 14). No decision reads the tables in that cycle
+        # (``tables_ok``: the classifiers hold no input and no result); a read taken then reads
+        # in the cycle after (``tables_reading``). Reset-less: a write taken lands.
+        t_wen = Signal(name="tables_wr_en", reset_less=True)
+        t_wtable = Signal(name="tables_wr_table", reset_less=True)
+        t_waddr = Signal.like(w.addr, name="tables_wr_addr", reset_less=True)
+        t_wdata = Signal(nn3.word_width, name="tables_wr_data", reset_less=True)
+        m.d.sync += [
+            t_wen.eq(t_w & (w.net == NET_NN3) & (w.target.as_value() < 2)),
+            t_wtable.eq(w.target.as_value()[0]),
+            t_waddr.eq(w.addr),
+            t_wdata.eq(w.data),
         ]
+        m.d.comb += [nn3.w_en.eq(t_wen), nn3.w_table.eq(t_wtable), nn3.w_addr.eq(t_waddr), nn3.w_data.eq(t_wdata)]
         ready_w = Array([c1.wr.ready & ok, c2.wr.ready & ok, t_ok, t_ok])[w.net]
         ready_r = Array([c1.rd.ready & ok, c2.rd.ready & ok, t_ok, t_ok])[r.net] & ~busy
         m.d.comb += [

@@ -43,7 +43,7 @@ INSTANCES = {
     "ComplementCoder": r"famnn[12]\.coder",
     "MinSum": r"famnn[12]\.minsum\d+",
     "Multiplier": r"famnn[12]\.mul\d+",  # the classifier's cross products (CrossProducts: the learner's)
-    "ChoiceCompare": r"famnn[12]\.(choice\d+|fold_choice|combine_choice)",
+    "ChoiceCompare": r"famnn[12]\.(choice\d+|fold_choice|combine_choice\d*)",
     "VigilanceTest": r"famnn[12]\.vigilance",
 }
 
@@ -59,8 +59,10 @@ def test_every_documented_component_is_in_the_verilog(fixed, tmp_path, parallel)
     lanes = {"famnn1": 16 if parallel == "all" else parallel, "famnn2": 64 if parallel == "all" else parallel}
     for net, P in lanes.items():
         assert sum(re.fullmatch(rf"{net}\.minsum\d+", name) is not None for name in modules) == P
-        # P lanes, P - 1 choices in the tree; two more in the fold when there are several blocks
-        fold = 2 if P < {"famnn1": 16, "famnn2": 64}[net] else 0
+        # P lanes, P - 1 choices in the tree; with several blocks, the fold's one and the combine's,
+        # one per pair of its accumulators (three of them when there are three blocks or more)
+        B = -(-{"famnn1": 16, "famnn2": 64}[net] // P)
+        fold = {1: 0, 2: 1 + 1}.get(B, 1 + 3)
         assert sum(re.fullmatch(rf"{net}\.\w*choice\d*", name) is not None for name in modules) == P - 1 + fold
         assert sum(re.fullmatch(rf"{net}\.mul\d+", name) is not None for name in modules) == 2 * (P - 1 + fold)
 
@@ -70,9 +72,10 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())
     assert on_disk == json.loads(json.dumps(d))
     # B2 = ceil(64 / 4) = 16 blocks over the capacity, pipeline depth 4 (MinSum's partial sums
-    # registered) + 2 * 2 + 5 (the memory words' register, the fold with its fin stage) = 13, the skid
-    # buffer before, the join, NN3's 5 (its words and ReLU stages), the FIFO and the output register after.
-    assert d["latency_cycles"] == 1 + (16 + 13 + 1) + 1 + 5 + 1 + 1 and d["interval_cycles"] == 16
+    # registered) + 3 * 2 (products, choice, winners per tree level) + 7 (the memory words' register,
+    # the fold's fin, fprod, fchoice, the combine's three) = 17, the skid buffer before, the join,
+    # NN3's 5 (its words and ReLU stages), the FIFO and the output register after.
+    assert d["latency_cycles"] == 1 + (16 + 17 + 1) + 1 + 5 + 1 + 1 and d["interval_cycles"] == 16
     assert d["capacity"] == {"famnn1": 16, "famnn2": 64} and d["categories"] == {"famnn1": 6, "famnn2": 31}
     host = {k: v["direction"] for k, v in d["ports"].items() if k.startswith(("wr", "rd", "count"))}
     assert host == {
@@ -109,10 +112,11 @@ def test_synthesis_report(fixed, tmp_path):
     for key in ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "logic_levels"):
         assert isinstance(rep[key], int), key
     assert rep["LUT"] > 100 and rep["FF"] > 100 and rep["logic_levels"] > 5
-    # B = 64 blocks over FAMNN2's capacity, depth 4 + 5 (words, fold); the skid buffer before, 1 + 5 + 1 + 1 after.
+    # B = 64 blocks over FAMNN2's capacity, depth 4 + 7 (word, the fold's three stages, the combine's
+    # three); the skid buffer before, 1 + 5 + 1 + 1 after.
     assert (
         json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"]
-        == 1 + (64 + 9 + 1) + 1 + 5 + 1 + 1
+        == 1 + (64 + 11 + 1) + 1 + 5 + 1 + 1
     )
     # At P = 1 the classifiers' memories are 16 and 64 words deep: distributed RAM, not registers.
     assert {k: rep["memories"][k] for k in ("famnn1.wmem", "famnn2.wmem")} == {
@@ -325,10 +329,11 @@ def test_ecp5_target_puts_every_cross_product_in_a_registered_mult18x18d(fixed, 
     """The same design, its cross products in MULT18X18D blocks with their three registers; lint clean."""
     d = generate(fixed, tmp_path, parallel=4, target="ecp5")
     text = (tmp_path / "famnn_nav.v").read_text()
-    # Per classifier at P = 4 with several blocks: 3 tree pairs, the fold and the combine, two products each.
-    assert text.count("MULT18X18D #(") == 2 * (3 + 1 + 1) * 2
-    # The fold's four keep their operand registers in the fabric (fin, the loop's select): output only.
-    for reg, count in (("INPUTA", 16), ("INPUTB", 16), ("OUTPUT", 20)):
+    # Per classifier at P = 4 with several blocks: 3 tree pairs, the fold and the combine's three pairs
+    # (three accumulators), two products each; and NN3's five.
+    assert text.count("MULT18X18D #(") == 2 * (3 + 1 + 3) * 2 + 5
+    # The fold's and the combine's keep their operand registers in the fabric (fin, combine): output only.
+    for reg, count in (("INPUTA", 2 * 6 + 5), ("INPUTB", 2 * 6 + 5), ("OUTPUT", 2 * 14 + 5)):
         assert text.count(f'.REG_{reg}_CLK("CLK0")') == count, reg
     assert (
         d["target"] == "ecp5" and d["latency_cycles"] == generate(fixed, tmp_path / "g", parallel=4)["latency_cycles"]

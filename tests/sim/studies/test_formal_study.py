@@ -118,8 +118,8 @@ def test_full_set_proves_famnn_navs_host_port(model):
     cut = f"shipped n={fixed.spec.n} P=all, {k} categories per classifier (capacity {k},{k})"
     assert [(c.config, c.mode, c.depth, c.props, c.probe) for c in host] == [
         (f"shipped n={fixed.spec.n} P=all", "prove", 3, proofs_ports.HOST_NAV_INDUCTIVE, False),
-        (f"shipped n={fixed.spec.n} P=all", "bmc", 27 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), True),
-        (cut, "bmc", 17 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), False),
+        (f"shipped n={fixed.spec.n} P=all", "bmc", 33 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), True),
+        (cut, "bmc", 18 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), False),
     ]
     assert host[0].mutations == {"tables_rdata_drop": "rdata_valid_held"}
     assert host[1].mutations == {"second_read": "one_read_outstanding"} and host[2].mutations == {}
