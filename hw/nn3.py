@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from amaranth import Array, Cat, Const, Module, Mux, Shape, Signal, signed, unsigned
+from amaranth import Array, Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import data, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from famnn.hw.dsp import Multiplier, check_target
-from famnn.hw.pipeline import Pipeline, pack, reduce_tree, signals
+from famnn.hw.pipeline import Pipeline, pack, reduce_tree
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
 
@@ -166,10 +166,9 @@ class NN3(wiring.Component):
                     a_shape=unsigned(spec.relu_width), b_shape=unsigned(spec.noise_width), target=self.target
                 )
                 m.d.comb += [mul.a.eq(nxt.relu[i]), mul.b.eq(nxt.n_int[i]), mul.en.eq(self.en)]
-                prods.append(mul.p[: Shape.cast(self.a.shape().elem_shape).width])
+                prods.append(mul.p[: spec.activation_width])
             acts = pipe.stage("acts", stop=(1, relus.stop))
-            acts_a = signals(self.a.shape(), name="acts_a")
-            m.d.comb += [acts_a[i].eq(prods[i]) for i in range(A)]
+            acts_a = prods  # the product registers are this stage's
         else:
             prods = [relus.relu[i] * relus.n_int[i] for i in range(A)]
             acts = pipe.stage("acts", stop=(1, relus.stop), a=(self.a.shape(), prods))

@@ -953,7 +953,11 @@ class FAMNNClassifier(wiring.Component):
         # With the last block in fchoice, its accumulator is nacc, block B - 2's is in fin (loaded
         # a cycle ago) and block B - 3's in fprod: all are loaded into combine, in block order.
         pipe.ctl = pack(done, valid=fc.ctl.valid & fc.ctl.last, tag=fc.ctl.tag, **perr_in)
-        accs = [fp.acc, fin.acc, nacc][3 - K :]
+        # One accumulator per register of the loop (fprod, fin, fchoice's select): the loop's
+        # length is FOLD_ACCUMULATORS, so the constant names this structure, it does not tune it.
+        loop = [fp.acc, fin.acc, nacc]
+        assert len(loop) == FOLD_ACCUMULATORS
+        accs = loop[FOLD_ACCUMULATORS - K :]
         cb = pipe.stage("combine", acc=(data.ArrayLayout(held, K), accs))
         pairs = [(p, q) for p in range(K) for q in range(p + 1, K)]
         # The combine's operands are combine itself, fabric registers, as the fold's are fin: the
@@ -1003,7 +1007,6 @@ class FAMNNClassifier(wiring.Component):
     def _host(self, m, *, issue, free, stall, rd_w, rd_l, count, theta, theta_parity=None):
         """The host port: writes and reads of raw words between inputs (see the class docstring)."""
         P, C = self.parallel, self.capacity
-
         wr_w, wr_l = self.wmem.write_port(granularity=1), self.lmem.write_port(granularity=1)
         # A block of an input is issued in this cycle or held for the next: the read ports are busy.
         idle = ~issue.valid

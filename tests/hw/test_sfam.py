@@ -259,6 +259,20 @@ def test_famnn2_on_corners_random_and_a_navigation_trace(fixed, nav_codes, paral
     np.testing.assert_array_equal(run_classifier(dut, X, idle=idle, backpressure=backpressure), expect(net, X))
 
 
+@pytest.mark.parametrize("parallel", [16, 11])
+def test_famnn2_with_two_and_three_blocks(fixed, nav_codes, parallel):
+    # 31 categories: B = 2 (two accumulators, one pair in the combine) and B = 3 (three, one block
+    # each); the winner may be in any accumulator.
+    net = fixed.famnn2
+    rng = np.random.default_rng(parallel)
+    X = np.concatenate([corner_inputs(fixed.spec), rng.integers(0, fixed.spec.q_max + 1, (60, 5)), nav_codes[1][:80]])
+    dut = FAMNNClassifier(spec=fixed.spec, net=net, n_classes=30, parallel=parallel)
+    assert dut.blocks == {16: 2, 11: 3}[parallel]
+    got = run_classifier(dut, X, idle=0.2, backpressure=0.2)
+    np.testing.assert_array_equal(got, expect(net, X))
+    assert len(set(got[:, 1] // parallel)) == dut.blocks  # a winner from every block
+
+
 def test_ties_go_to_the_lowest_index():
     # Three identical categories with different labels: every input ties, category 0 wins.
     spec = FixedSpec(n=4)
