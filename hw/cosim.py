@@ -11,6 +11,7 @@ other and a second run reuses the first's compiled model.
 from __future__ import annotations
 
 import fcntl
+import itertools
 import json
 import os
 import shutil
@@ -185,10 +186,14 @@ def run(
     testcase=None,
     test_args=(),
     log=None,
+    xml=None,
 ) -> tuple[int, int, Path]:
-    """Run cocotb ``module`` against the build; return (tests, failures, results.xml)."""
+    """Run cocotb ``module`` against the build; return (tests, failures, results.xml).
+
+    ``log`` and ``xml`` default to ``{module}.log`` and ``{module}.results.xml`` in ``build_dir``; a
+    session that shares its build with others takes its own (:func:`session_files`)."""
     build_dir = Path(build_dir).resolve()
-    xml = build_dir / f"{module}.results.xml"
+    xml = Path(xml or build_dir / f"{module}.results.xml")
     log = Path(log or build_dir / f"{module}.log")
     try:
         _test(runner, module, top, build_dir, extra_env, waves, testcase, test_args, log, xml)
@@ -299,6 +304,27 @@ def connect_server(address, *, authkey: bytes, thread, simulator: str, name: str
             if time.monotonic() > deadline:
                 raise RuntimeError(f"the {simulator} {name} did not start within {timeout_s:.0f} s") from None
             time.sleep(0.05)
+
+
+_SESSIONS = itertools.count()
+
+
+def session_files(build_dir: Path, module: str) -> tuple[Path, Path]:
+    """A log and a results file for one run of ``module`` in ``build_dir`` that no other run uses.
+
+    Sessions of one configuration (a learner's, famnn_hil's) share a build folder, also across the
+    processes of ``pytest -n``. cocotb's runner truncates the log and deletes the results file before it
+    starts the simulator, so a shared name lets a second session destroy the first one's results (the
+    first then "did not finish"). The names carry the process ID and a per-process count."""
+    tag = f"{os.getpid()}-{next(_SESSIONS)}"
+    build_dir = Path(build_dir)
+    return build_dir / f"{module}.{tag}.log", build_dir / f"{module}.{tag}.results.xml"
+
+
+def remove_session_files(*paths: Path) -> None:
+    """Delete a finished session's :func:`session_files` (a failed one keeps them for its error)."""
+    for p in paths:
+        Path(p).unlink(missing_ok=True)
 
 
 def server_failure(log: Path, error, what: str) -> str:

@@ -60,7 +60,7 @@ AUTHKEY = b"famnn-hil"
 
 
 class HilSession:
-    """The common part: statistics and the context-manager protocol."""
+    """The common part: statistics, the learners it made, and the context-manager protocol."""
 
     simulator = "?"
     # Whether :meth:`learner` gives a learner whose learning the session's decisions follow.
@@ -72,6 +72,16 @@ class HilSession:
         self.decisions = 0
         self.cycles = 0
         self.seconds = 0.0
+        self._learners = []
+
+    def _owned(self, learner):
+        """``learner``, closed with this session: its simulators (a cocotb learner's) end with it."""
+        self._learners.append(learner)
+        return learner
+
+    def _close_learners(self):
+        while self._learners:
+            self._learners.pop().close()
 
     def decide(self, xt_q, xo_q, state: int, *, step: int = 0, vehicle: int = 0):
         """Decide rows (n, 5) of codes from LFSR ``state``: (rows, new state, cycles).
@@ -114,7 +124,7 @@ class HilSession:
         }
 
     def close(self):
-        pass
+        self._close_learners()
 
     def __enter__(self):
         return self
@@ -189,7 +199,7 @@ class AmaranthHil(HilSession):
                 if isinstance(obj, wiring.Component):
                     obj._MustUse__silence = True
             self.dut = FamnnNav(fixed=self.fixed, parallel=self.parallel, capacity=want)
-        return lr
+        return self._owned(lr)
 
     def host_write(self, words) -> int:
         """Write ``(net, target, addr, data)`` words through famnn_nav's host port; the cycles it took."""
@@ -237,6 +247,7 @@ class AmaranthHil(HilSession):
         return answer
 
     def close(self):
+        self._close_learners()
         self._stack.close()
 
 
@@ -290,6 +301,7 @@ class CocotbHil(HilSession):
             simulator, cosim.sources(d, hil=True), self.build_dir, top=cosim.HIL_TOP, waves=waves
         )
         self.build_seconds = time.perf_counter() - t
+        self.log, self._xml = cosim.session_files(self.build_dir, "hil_server")
         self._tmp = tempfile.TemporaryDirectory(prefix="famnn-hil-")
         self.address = str(Path(self._tmp.name) / "socket")
         env = {**cosim.model_env(d), "FAMNN_HIL_ADDRESS": self.address}
@@ -311,6 +323,8 @@ class CocotbHil(HilSession):
                 extra_env=env,
                 waves=bool(self.waves),
                 test_args=args,
+                log=self.log,
+                xml=self._xml,
             )
         except BaseException as e:  # reported by close() / the next decide()
             self._result["error"] = e
@@ -327,7 +341,7 @@ class CocotbHil(HilSession):
         )
 
     def _failure(self, what: str) -> str:
-        return cosim.server_failure(self.build_dir / "hil_server.log", self._result.get("error", ""), what)
+        return cosim.server_failure(self.log, self._result.get("error", ""), what)
 
     def _call(self, *msg):
         try:
@@ -359,9 +373,10 @@ class CocotbHil(HilSession):
                 f"the {self.simulator} session's famnn_nav holds capacity {self.capacity}, its learner asks for "
                 f"{want}: open the session with capacity={want}"
             )
-        return NavLearner(self, capacity=capacity, simulator=self.simulator, root=self.learner_root)
+        return self._owned(NavLearner(self, capacity=capacity, simulator=self.simulator, root=self.learner_root))
 
     def close(self):
+        self._close_learners()
         if getattr(self, "_conn", None) is not None:
             try:
                 self._conn.send(("close",))
@@ -376,6 +391,7 @@ class CocotbHil(HilSession):
             tests = self._result.get("tests")
             if tests is None or tests[1]:
                 raise RuntimeError(self._failure("the HIL server test failed"))
+            cosim.remove_session_files(self.log, self._xml)  # kept when the session failed
             if self.waves and self.wave_path:
                 # Verilator writes where --trace-file says; cocotb's Icarus flow writes <top>.fst.
                 src = self.build_dir / (
@@ -430,7 +446,7 @@ class NativeHil(HilSession):
                 f"the native session's famnn_nav holds capacity {self.capacity}, its learner asks for "
                 f"{want}: open the session with capacity={want}"
             )
-        return NavLearner(self, capacity=capacity, simulator="verilator", root=self.learner_root)
+        return self._owned(NavLearner(self, capacity=capacity, simulator="verilator", root=self.learner_root))
 
     def decide_vehicles(self, xt_q, xo_q, states):
         """Rows (n, 5) of codes, row ``k`` a vehicle's from LFSR ``states[k]``: (rows, new states, cycles)."""
@@ -451,6 +467,7 @@ class NativeHil(HilSession):
         return BatchWorld(list(scenarios), HdlBatchController(self, states), noise=states)
 
     def close(self):
+        self._close_learners()
         if getattr(self, "nav", None) is not None:
             self.nav.close()
             self.nav = None

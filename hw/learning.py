@@ -396,6 +396,7 @@ class CocotbLearnerSession(LearnerSession):
         t = time.perf_counter()
         self._runner = cosim.build(simulator, [d / f"{LEARNER_TOP}.v"], self.build_dir, top=LEARNER_TOP)
         self.build_seconds = time.perf_counter() - t
+        self.log, self._xml = cosim.session_files(self.build_dir, "learner_server")
         self._tmp = tempfile.TemporaryDirectory(prefix="famnn-learner-")
         self.address = str(Path(self._tmp.name) / "socket")
         env = {"FAMNN_LEARNER_DESC": (d / f"{LEARNER_TOP}.json").resolve(), "FAMNN_LEARNER_ADDRESS": self.address}
@@ -407,7 +408,13 @@ class CocotbLearnerSession(LearnerSession):
     def _serve(self, env):
         try:
             self._result["tests"] = cosim.run(
-                self._runner, top=LEARNER_TOP, module="learner_server", build_dir=self.build_dir, extra_env=env
+                self._runner,
+                top=LEARNER_TOP,
+                module="learner_server",
+                build_dir=self.build_dir,
+                extra_env=env,
+                log=self.log,
+                xml=self._xml,
             )
         except BaseException as e:  # reported by close() / the next call
             self._result["error"] = e
@@ -424,7 +431,7 @@ class CocotbLearnerSession(LearnerSession):
         )
 
     def _failure(self, what: str) -> str:
-        return cosim.server_failure(self.build_dir / "learner_server.log", self._result.get("error", ""), what)
+        return cosim.server_failure(self.log, self._result.get("error", ""), what)
 
     def _call(self, *msg):
         try:
@@ -467,6 +474,7 @@ class CocotbLearnerSession(LearnerSession):
             tests = self._result.get("tests")
             if tests is None or tests[1]:
                 raise RuntimeError(self._failure("the learner server test failed"))
+            cosim.remove_session_files(self.log, self._xml)  # kept when the session failed
         if getattr(self, "_tmp", None) is not None:
             self._tmp.cleanup()
             self._tmp = None
@@ -608,6 +616,7 @@ class HardwareLearner:
         self.capacity = {c: lay[f"{c}.w"].depth for c in CLASSIFIERS}
         self.fixed = copy.deepcopy(fixed)
         self.sessions = {}
+        self._closed_stats = {}
         for c in CLASSIFIERS:
             net = getattr(self.fixed, c)
             if net.n_categories > self.capacity[c]:
@@ -681,9 +690,14 @@ class HardwareLearner:
         return self.fixed
 
     def stats(self) -> dict:
+        """Each classifier's session statistics; after :meth:`close`, those they had when it closed them."""
+        if not self.sessions:
+            return dict(self._closed_stats)
         return {c: s.stats() for c, s in self.sessions.items()}
 
     def close(self):
+        if self.sessions:
+            self._closed_stats = self.stats()
         for s in self.sessions.values():
             s.close()
         self.sessions = {}

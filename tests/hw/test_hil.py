@@ -305,7 +305,9 @@ def test_a_learning_run_on_verilog_has_the_fixed_backends_trace(model, fixed, na
     assert h[1:3] == f[1:3]
     summary, lr, after = h[1], h[3], h[4]
     assert summary["famnn1"]["created"] + summary["famnn2"]["created"] > 0
-    assert {s.simulator for s in lr.sessions.values()} == {"verilator" if sim == "native" else sim}
+    assert lr.sessions == {}, "the session closes the learner it made (its simulators end with it)"
+    learners = {c: lr.stats()[c]["simulator"] for c in ("famnn1", "famnn2")}
+    assert set(learners.values()) == {"verilator" if sim == "native" else sim}
     assert lr.stats()["famnn_nav_host"]["writes"] > 0
     assert lr.stats()["famnn_nav_host"]["cycles"] >= lr.stats()["famnn_nav_host"]["writes"]
     learnt = lr.state()

@@ -139,3 +139,23 @@ def test_hypothesis_streams_on_verilator(verilator_session, case):
     assert np.array_equal(W, net.weights_) and np.array_equal(L, net.labels_)
     assert np.array_equal(norms, net.weights_.sum(axis=1))
     assert s.status() == (net.n_categories, net.n_refused_)
+
+
+def test_sessions_that_share_a_build_keep_their_own_log_and_results(fixed):
+    """Two Verilator sessions of one configuration (one build folder), open at once: each runs with its own
+    log and results file, both serve, both close without error, and a clean close leaves neither file.
+
+    cocotb's runner truncates the log and deletes the results file before it starts a simulator; with one
+    name per folder, a session that started as another ended deleted that one's results (make test, stop 25)."""
+    available("verilator")
+    config = LearnerConfig.for_net(fixed.famnn1, capacity=16, n_classes=6)
+    a = open_learner(config, simulator="verilator", root=ROOT)
+    b = open_learner(config, simulator="verilator", root=ROOT)
+    try:
+        assert a.build_dir == b.build_dir and a.log != b.log
+        assert a.log.exists() and b.log.exists()
+        assert a.status() == b.status() == (0, 0)
+    finally:
+        a.close()
+        b.close()
+    assert not any(p.exists() for p in (a.log, a._xml, b.log, b._xml))
