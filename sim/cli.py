@@ -997,7 +997,14 @@ def synth_cmd(directory: Path, family: str):
     help="nextpnr placement seeds, comma-separated; the report gives the worst.",
 )
 @click.option("--freq", type=click.FloatRange(min=1), default=100.0, show_default=True, help="Goal, MHz.")
-def timing_cmd(directory: Path, seeds: tuple, freq: float):
+@click.option(
+    "--seed-timeout",
+    type=click.FloatRange(min=1),
+    default=None,
+    help="Stop a nextpnr seed after this many seconds (default 1800: famnn.hw.timing.SEED_TIMEOUT_S); "
+    "the report lists it and gives the seeds that finished.",
+)
+def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float):
     """Place and route DIR/famnn_nav.v on a Lattice ECP5 (LFE5U-85F-6) with nextpnr; write timing_report.json.
     DIR is written by famnn verilog --target ecp5 (the multipliers' registers inside the MULT18X18D).
 
@@ -1009,7 +1016,8 @@ def timing_cmd(directory: Path, seeds: tuple, freq: float):
 
     with user_errors(failure=(FileNotFoundError, RuntimeError, ValueError)):
         with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
-            timing(directory, seeds=seeds, freq_mhz=freq, progress=lambda run: bar.update(1))
+            limit = {} if seed_timeout is None else {"seed_timeout_s": seed_timeout}
+            timing(directory, seeds=seeds, freq_mhz=freq, progress=lambda run: bar.update(1), **limit)
     click.echo((directory / "timing_report.txt").read_text().strip())
     click.echo(f"report: {directory / 'timing_report.json'}")
 

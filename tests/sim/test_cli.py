@@ -501,3 +501,10 @@ def test_target_is_an_option_of_verilog_only():
     assert sorted(target) == ["verilog"]
     (p,) = target.values()
     assert p.default == "generic" and list(p.type.choices) == ["generic", "ecp5"]
+
+
+def test_the_seed_timeout_help_names_the_librarys_default():
+    from famnn.hw.timing import SEED_TIMEOUT_S
+
+    (p,) = _params("--seed-timeout").values()
+    assert p.default is None and f"default {SEED_TIMEOUT_S:.0f}: famnn.hw.timing.SEED_TIMEOUT_S" in p.help
