@@ -143,7 +143,16 @@ class Pipeline:
 
     A stage is a view of a ``StructLayout`` (:meth:`stage`, :meth:`register`) over one register
     (:func:`signals`), so a stage reads like a datasheet row: ``sum.lanes[k].S``.
+
+    Only a stage's control is reset: its fields named in :data:`RESET_FIELDS` (``ctl``, and
+    ``valid`` for a pipeline that carries its valid bit as a field); the data fields are
+    reset-less, since a stage whose valid bit is low holds nothing. So the reset reaches control
+    alone (issue 14), and a data register that holds a constant (a lane's index bits) is a plain
+    flop, not one whose set/reset needs the reset and the enable combined (P = 4's critical path
+    on ECP5 at stop 25: the stall through a LUT into such flops' LSR; docs/hardware.md).
     """
+
+    RESET_FIELDS = ("ctl", "valid")
 
     def __init__(self, m: Module, *, en=None, ctl: data.View | None = None):
         self.m, self.en, self.ctl = m, en, ctl
@@ -175,8 +184,10 @@ class Pipeline:
         self.m.d.comb += load(nxt, value)
         self.nexts[name] = nxt
         flops = []
+        control = [f"{name}__{f}" for f in self.RESET_FIELDS]
         for path, offset, width in _leaves(layout, name):
-            q = Signal(width, name=path)
+            reset = any(path == c or path.startswith(c + "__") for c in control)
+            q = Signal(width, name=path, reset_less=not reset)
             with self.m.If(self.en):
                 self.m.d.sync += q.eq(nxt.as_value()[offset : offset + width])
             flops.append(q)

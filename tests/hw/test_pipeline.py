@@ -6,7 +6,7 @@ the output register and the join, each on its own, in the Amaranth simulator."""
 
 import numpy as np
 import pytest
-from amaranth import Module, Signal, unsigned
+from amaranth import Module, ResetInserter, Signal, unsigned
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
@@ -342,3 +342,39 @@ def test_join_transfers_both_sides_together():
     sim.add_testbench(tb)
     sim.run()
     assert got == [(k, 100 + k) for k in range(len(got))] and sum(fired) > 50
+
+
+@pytest.mark.parametrize("with_ctl", [True, False], ids=["ctl", "valid-field"])
+def test_a_reset_clears_a_stages_control_and_keeps_its_data(with_ctl):
+    """Only the control is reset (issue 14): ``ctl`` (or a pipeline's own ``valid`` field), not the data,
+    so that no data flop needs the reset, and one that holds a constant is a plain flop."""
+    m, rst, en = Module(), Signal(), Signal()
+    ctl_layout = data.StructLayout({"valid": 1, "tag": 2})
+    x = Signal(8)
+    if with_ctl:
+        pipe = Pipeline(m, en=en, ctl=pack(ctl_layout, valid=1, tag=3))
+        stage = pipe.stage("s", x=(unsigned(8), x))
+        valid, tag = stage.ctl.valid, stage.ctl.tag
+    else:
+        pipe = Pipeline(m, en=en)
+        stage = pipe.register("s", data.StructLayout({"valid": 1, "x": 8}), {"valid": 1, "x": x})
+        valid, tag = stage.valid, None
+    dut = ResetInserter(rst)(m)
+    got = []
+
+    async def tb(ctx):
+        ctx.set(en, 1)
+        ctx.set(x, 0xA5)
+        await ctx.tick()
+        ctx.set(en, 0)
+        got.append((ctx.get(valid), ctx.get(stage.x), tag is None or ctx.get(tag)))
+        ctx.set(rst, 1)
+        await ctx.tick()
+        ctx.set(rst, 0)
+        got.append((ctx.get(valid), ctx.get(stage.x), tag is None or ctx.get(tag) == 0))
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(tb)
+    sim.run()
+    assert got == [(1, 0xA5, True if tag is None else 3), (0, 0xA5, True)]
