@@ -228,6 +228,7 @@ def reduce_tree(
     prepared=None,
     lanes_next=None,
     decide: bool = False,
+    hold: bool = False,
 ) -> data.View:
     """The best of ``lanes`` by a balanced tree of pairwise choices, ties to the earlier lane.
 
@@ -263,6 +264,12 @@ def reduce_tree(
         select it drives are in two cycles (the classifier's tree, where the compare of two
         DSP products then the select into the next level's multipliers was ECP5's critical path
         at P = 4, issue 14). One more stage per level.
+    hold : bool
+        With ``prepare`` or ``prepared`` (and ``pipe`` with an enable): a register after each
+        level's prep stage, ``{name}{level}_hold``, that holds the pairs and the prepared values
+        again, in the fabric, so that the compare reads fabric registers, not a DSP's product
+        register (the routing out of an ECP5 MULT18X18D into the compare was the critical path
+        at P = 2 and 4, issue 14). One more stage per level.
     name : str
         Prefix of the stage names.
 
@@ -275,7 +282,7 @@ def reduce_tree(
     -----
     ``L = ceil(log2 len(lanes))`` levels; pipelined, a level costs one stage, or two with
     ``prepare`` (or ``prepared``), and one more with ``decide``, so the tree's latency is ``L``,
-    ``2 L`` or ``3 L`` stages. An odd lane out of a level
+    ``2 L`` or ``3 L`` stages (``4 L`` with ``hold`` too). An odd lane out of a level
     passes to the next unchanged.
 
     Masking: where the lane layout has a 1-bit field ``ok``, a lane whose ``ok`` is low never
@@ -295,6 +302,8 @@ def reduce_tree(
         lanes_next = list(lanes_next)
     if decide and (pipe is None or pipe.en is None):
         raise ValueError("reduce_tree decide needs a pipe with an enable")
+    if hold and (pipe is None or pipe.en is None or (prepare is None and prepared is None)):
+        raise ValueError("reduce_tree hold needs prepare or prepared and a pipe with an enable")
     level = 0
     while len(lanes) > 1:
         halves = [(lanes[k], lanes[k + 1]) for k in range(0, len(lanes) - 1, 2)]
@@ -320,6 +329,17 @@ def reduce_tree(
             odd = [st.odd] if odd else []
         else:
             pairs = [SimpleNamespace(a=a, b=b, **{k: v for k, (_, v) in e.items()}) for (a, b), e in zip(halves, extra)]
+        if hold:  # the pairs and the prepared values again, in fabric registers
+            names = list(ready[0]) if prepared is not None else list(extra[0])
+            shapes = {k: getattr(pairs[0], k).shape() for k in names}
+            held = data.StructLayout({"a": layout, "b": layout, **shapes})
+            values = [{"a": p.a, "b": p.b, **{k: getattr(p, k) for k in names}} for p in pairs]
+            fields = {"pairs": (data.ArrayLayout(held, len(pairs)), values)}
+            if odd:
+                fields["odd"] = (layout, odd[0])
+            st = pipe.stage(f"{name}{level}_hold", **fields)
+            pairs = [st.pairs[k] for k in range(len(pairs))]
+            odd = [st.odd] if odd else []
         takes = []
         for p in pairs:
             take = better(p)

@@ -658,11 +658,11 @@ class FAMNNClassifier(wiring.Component):
 
     @staticmethod
     def min_depth(parallel: int, blocks: int = 1) -> int:
-        """Registers from issue to the output register: weights, minima, partial sums, sums, three
-        per comparator-tree level (products, choice, winners), and, when there are several
-        blocks, the memory words' fabric register (word) and six for the fold (fin, fprod,
-        fchoice, combine, cprod, cchoice)."""
-        return 4 + 3 * (parallel - 1).bit_length() + (7 if blocks > 1 else 0)
+        """Registers from issue to the output register: weights, minima, partial sums, sums, four
+        per comparator-tree level (products, their fabric copy, choice, winners), and, when there
+        are several blocks, the memory words' fabric register (word) and seven for the fold (fin,
+        fprod, fchoice, combine, cprod, chold, cchoice)."""
+        return 4 + 4 * (parallel - 1).bit_length() + (8 if blocks > 1 else 0)
 
     @property
     def latency(self) -> int:
@@ -845,6 +845,7 @@ class FAMNNClassifier(wiring.Component):
             pipe=pipe,
             trailing_mask=not self.parity,
             decide=True,
+            hold=True,
         )
 
         # -- 5. padding, so that two classifiers of one top finish together -------------------
@@ -971,14 +972,26 @@ class FAMNNClassifier(wiring.Component):
             acc=(data.ArrayLayout(held, K), cb.acc),
             resonant=(data.ArrayLayout(1, K), resonant),
         )
+        # chold: the products again, in fabric registers, so that the compares read no DSP's
+        # product register (the routing out of an ECP5 MULT18X18D into this compare was the
+        # critical path at P = 4, issue 14).
+        ch = pipe.stage(
+            "chold",
+            acc=(data.ArrayLayout(held, K), cp.acc),
+            resonant=(data.ArrayLayout(1, K), cp.resonant),
+            prods=(
+                data.ArrayLayout(data.StructLayout({"x_a": unsigned(pw), "x_b": unsigned(pw)}), len(pairs)),
+                prods,
+            ),
+        )
         # later[k]: accumulator q comes before p in the choice order (ties to the lower category).
         later = []
-        for k, ((p, q), x) in enumerate(zip(pairs, prods)):
-            a, b = cp.acc[q], cp.acc[p]
+        for k, (p, q) in enumerate(pairs):
+            a, b, x = ch.acc[q], ch.acc[p], ch.prods[k]
             m.submodules[f"combine_choice{k or ''}"] = choice = ChoiceCompare(spec=spec, index_width=len(a.j))
             m.d.comb += [
-                choice.x_a.eq(x["x_a"]),
-                choice.x_b.eq(x["x_b"]),
+                choice.x_a.eq(x.x_a),
+                choice.x_b.eq(x.x_b),
                 choice.s_a.eq(a.S),
                 choice.s_b.eq(b.S),
                 choice.j_a.eq(a.j),
@@ -987,8 +1000,8 @@ class FAMNNClassifier(wiring.Component):
             later.append(a.ok & (~b.ok | choice.a_first))
         cc = pipe.stage(
             "cchoice",
-            acc=(data.ArrayLayout(held, K), cp.acc),
-            resonant=(data.ArrayLayout(1, K), cp.resonant),
+            acc=(data.ArrayLayout(held, K), ch.acc),
+            resonant=(data.ArrayLayout(1, K), ch.resonant),
             later=(data.ArrayLayout(1, len(pairs)), later),
         )
         # Accumulator k wins when it comes before every other (the order is total on the

@@ -64,9 +64,9 @@ def test_famnn_nav_conserves_every_input(tmp_path, fixed, parallel):
 def test_occupancy_counts_each_stage_of_the_classifier(net):
     dut = classifier(net, 2)()
     (terms,), lemmas = proofs_flow.occupancy(dut, Fragment.get(dut, None))
-    # issue, sel, word, min, part, sum, the tree (prep, cmp, level), fin, fprod, fchoice, combine, cprod,
-    # cchoice, the output register
-    assert len(terms) == 16 and len(lemmas) == 1
+    # issue, sel, word, min, part, sum, the tree (prep, hold, cmp, level), fin, fprod, fchoice, combine,
+    # cprod, chold, cchoice, the output register
+    assert len(terms) == 18 and len(lemmas) == 1
 
 
 @pytest.mark.parametrize("parallel", [1, "all"])

@@ -49,7 +49,7 @@ def test_amaranth_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_ru
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
         st = s.stats()
     assert st["decisions"] == sum(len(r.rows) for r in fixed_runs.values())
-    assert st["cycles_per_decision"] == 85 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+    assert st["cycles_per_decision"] == 86 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
 
 
 # The Amaranth simulator takes about 50 ms a decision at P = 1: `make test` runs the two one-vehicle paper
@@ -85,7 +85,7 @@ def test_verilator_hil_equals_fixed_on_the_paper_scenarios(model, fixed, fixed_r
     with CocotbHil(fixed, parallel=1, simulator="verilator", root=cosim_root()) as s:
         for name in SCENARIOS:
             assert_same_trace(fixed_runs[name], run(model, name, "hdl", s), name)
-        assert s.stats()["cycles_per_decision"] == 85 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
+        assert s.stats()["cycles_per_decision"] == 86 + 1  # latency at P=1 (capacity 64), plus the accepting cycle
 
 
 def test_icarus_hil(model, fixed, fixed_runs):

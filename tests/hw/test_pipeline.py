@@ -37,16 +37,16 @@ class Argmax(wiring.Component):
     prepare stage instead, as the classifier reads its cross products.
     """
 
-    def __init__(self, n, *, pipelined=False, prepared=False, trailing_mask=False, decide=False):
+    def __init__(self, n, *, pipelined=False, prepared=False, trailing_mask=False, decide=False, hold=False):
         self.n, self.pipelined, self.prepared, self.trailing_mask = n, pipelined, prepared, trailing_mask
-        self.decide = decide
+        self.decide, self.hold = decide, hold
         self.lane = data.StructLayout({"v": unsigned(BITS), "j": unsigned(index_width(n)), "ok": 1})
         super().__init__({"lanes": In(data.ArrayLayout(self.lane, n)), "en": In(1), "winner": Out(self.lane)})
 
     @property
     def latency(self):
         levels = (self.n - 1).bit_length()
-        return levels * (1 + self.prepared + self.decide) if self.pipelined else 0
+        return levels * (1 + self.prepared + self.hold + self.decide) if self.pipelined else 0
 
     def elaborate(self, platform):
         m = Module()
@@ -67,7 +67,13 @@ class Argmax(wiring.Component):
 
         lanes = [self.lanes[k] for k in range(self.n)]
         best = reduce_tree(
-            lanes, better=better, prepare=prepare, pipe=pipe, trailing_mask=self.trailing_mask, decide=self.decide
+            lanes,
+            better=better,
+            prepare=prepare,
+            pipe=pipe,
+            trailing_mask=self.trailing_mask,
+            decide=self.decide,
+            hold=self.hold,
         )
         m.d.comb += self.winner.eq(best)
         return m
@@ -124,15 +130,23 @@ CORNERS = [
 
 
 @pytest.mark.parametrize(
-    ("pipelined", "prepared", "decide"),
-    [(False, False, False), (True, False, False), (True, True, False), (True, False, True), (True, True, True)],
+    ("pipelined", "prepared", "decide", "hold"),
+    [
+        (False, False, False, False),
+        (True, False, False, False),
+        (True, True, False, False),
+        (True, False, True, False),
+        (True, True, True, False),
+        (True, True, False, True),
+        (True, True, True, True),
+    ],
 )
-def test_reduce_tree_picks_the_first_best_unmasked_lane(pipelined, prepared, decide):
-    # With decide each level has one more stage (the choice register): the winner comes exactly
-    # one cycle per level later, and is the same.
+def test_reduce_tree_picks_the_first_best_unmasked_lane(pipelined, prepared, decide, hold):
+    # With decide (the choice register) or hold (the prepared values again) each level has one
+    # more stage: the winner comes exactly one cycle per level later, and is the same.
     rng = np.random.default_rng(0)
     cases = CORNERS + [(rng.integers(0, 16, 5), rng.random(5) < 0.8) for _ in range(60)]
-    check_argmax(Argmax(5, pipelined=pipelined, prepared=prepared, decide=decide), cases)
+    check_argmax(Argmax(5, pipelined=pipelined, prepared=prepared, decide=decide, hold=hold), cases)
 
 
 def test_reduce_tree_decide_needs_an_enabled_pipe():
@@ -141,6 +155,20 @@ def test_reduce_tree_decide_needs_an_enabled_pipe():
     for pipe in (None, Pipeline(m)):
         with pytest.raises(ValueError, match="reduce_tree decide needs a pipe with an enable"):
             reduce_tree(lanes, better=lambda p: p.b.v > p.a.v, pipe=pipe, decide=True)
+
+
+def test_reduce_tree_hold_needs_prepared_values_and_an_enabled_pipe():
+    m = Module()
+    lanes = [Signal(data.StructLayout({"v": unsigned(BITS)})) for _ in range(2)]
+
+    def prepare(a, b):
+        return {"d": (unsigned(BITS + 1), b.v - a.v)}
+
+    message = "reduce_tree hold needs prepare or prepared and a pipe with an enable"
+    for pipe, prep in ((Pipeline(m, en=Signal()), None), (None, prepare), (Pipeline(m), prepare)):
+        with pytest.raises(ValueError) as e:
+            reduce_tree(lanes, better=lambda p: p.b.v > p.a.v, prepare=prep, pipe=pipe, hold=True)
+        assert str(e.value) == message
 
 
 @pytest.mark.parametrize("n", [3, 6, 7])

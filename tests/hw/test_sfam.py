@@ -331,11 +331,11 @@ def test_parameter_errors(fixed):
             TypeError,
             "FAMNNClassifier parallel must be an integer in [1, 6] (the capacity), not 'all'",
         ),
-        (dict(parallel=4, depth=6), ValueError, "FAMNNClassifier depth must be an integer >= 17 for parallel=4, not 6"),
+        (dict(parallel=4, depth=6), ValueError, "FAMNNClassifier depth must be an integer >= 20 for parallel=4, not 6"),
         (
             dict(parallel=4, depth=10.0),
             TypeError,
-            "FAMNNClassifier depth must be an integer >= 17 for parallel=4, not 10.0",
+            "FAMNNClassifier depth must be an integer >= 20 for parallel=4, not 10.0",
         ),
         (
             dict(parallel=1, capacity=5),

@@ -35,9 +35,9 @@ def test_top_latency_and_one_decision_per_clock_at_full_parallelism(fixed, paral
     assert np.all(np.diff(delivered[:6]) == dut.interval)
     if parallel == "all":
         # Both classifiers have a lane per category of their capacity, 16 and 64: 6 tree levels,
-        # depth 4 + 3 * 6 = 22.
+        # depth 4 + 4 * 6 = 28.
         assert dut.capacity == (16, 64)
-        assert dut.interval == 1 and dut.latency == 1 + (1 + 22 + 1) + 1 + 5 + 1 + 1
+        assert dut.interval == 1 and dut.latency == 1 + (1 + 28 + 1) + 1 + 5 + 1 + 1
 
 
 def test_the_fork_gives_each_input_to_both_classifiers_or_to_neither(fixed):

@@ -72,10 +72,10 @@ def test_description_gives_ports_and_latency(fixed, tmp_path):
     on_disk = json.loads((tmp_path / "famnn_nav.json").read_text())
     assert on_disk == json.loads(json.dumps(d))
     # B2 = ceil(64 / 4) = 16 blocks over the capacity, pipeline depth 4 (MinSum's partial sums
-    # registered) + 3 * 2 (products, choice, winners per tree level) + 7 (the memory words' register,
-    # the fold's fin, fprod, fchoice, the combine's three) = 17, the skid buffer before, the join,
+    # registered) + 4 * 2 (products, their fabric copy, choice, winners per tree level) + 8 (the memory
+    # words' register, the fold's fin, fprod, fchoice, the combine's four) = 20, the skid buffer before, the join,
     # NN3's 5 (its words and ReLU stages), the FIFO and the output register after.
-    assert d["latency_cycles"] == 1 + (16 + 17 + 1) + 1 + 5 + 1 + 1 and d["interval_cycles"] == 16
+    assert d["latency_cycles"] == 1 + (16 + 20 + 1) + 1 + 5 + 1 + 1 and d["interval_cycles"] == 16
     assert d["capacity"] == {"famnn1": 16, "famnn2": 64} and d["categories"] == {"famnn1": 6, "famnn2": 31}
     host = {k: v["direction"] for k, v in d["ports"].items() if k.startswith(("wr", "rd", "count"))}
     assert host == {
@@ -112,11 +112,11 @@ def test_synthesis_report(fixed, tmp_path):
     for key in ("LUT", "FF", "CARRY4", "DSP48E1", "BRAM", "LUTRAM", "logic_levels"):
         assert isinstance(rep[key], int), key
     assert rep["LUT"] > 100 and rep["FF"] > 100 and rep["logic_levels"] > 5
-    # B = 64 blocks over FAMNN2's capacity, depth 4 + 7 (word, the fold's three stages, the combine's
-    # three); the skid buffer before, 1 + 5 + 1 + 1 after.
+    # B = 64 blocks over FAMNN2's capacity, depth 4 + 8 (word, the fold's three stages, the combine's
+    # four); the skid buffer before, 1 + 5 + 1 + 1 after.
     assert (
         json.loads((tmp_path / "synth_report.json").read_text())["design"]["latency_cycles"]
-        == 1 + (64 + 11 + 1) + 1 + 5 + 1 + 1
+        == 1 + (64 + 12 + 1) + 1 + 5 + 1 + 1
     )
     # At P = 1 the classifiers' memories are 16 and 64 words deep: distributed RAM, not registers.
     assert {k: rep["memories"][k] for k in ("famnn1.wmem", "famnn2.wmem")} == {

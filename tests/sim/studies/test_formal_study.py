@@ -118,12 +118,12 @@ def test_full_set_proves_famnn_navs_host_port(model):
     cut = f"shipped n={fixed.spec.n} P=all, {k} categories per classifier (capacity {k},{k})"
     assert [(c.config, c.mode, c.depth, c.props, c.probe) for c in host] == [
         (f"shipped n={fixed.spec.n} P=all", "prove", 3, proofs_ports.HOST_NAV_INDUCTIVE, False),
-        (f"shipped n={fixed.spec.n} P=all", "bmc", 33 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), True),
-        (cut, "bmc", 18 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), False),
+        (f"shipped n={fixed.spec.n} P=all", "bmc", 39 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), True),
+        (cut, "bmc", 19 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), False),
     ]
     assert host[0].mutations == {"tables_rdata_drop": "rdata_valid_held"}
     assert host[1].mutations == {"second_read": "one_read_outstanding"} and host[2].mutations == {}
-    # the whole shipped core to 31 cycles (a probe): three timeouts for the read's BMC, one for the rest
+    # the whole shipped core to 43 cycles (a probe): three timeouts for the read's BMC, one for the rest
     assert [c.timeout for c in host] == [600, 600 * study.NAV_HOST_READ_TIMEOUT_FACTOR, 600]
 
 
