@@ -390,7 +390,8 @@ class BlockIssue(wiring.Component):
     -----
     i : In(stream.Signature(layout)) - the inputs
     en : In(1) - the pipeline behind advances: issue a block, and accept an input if one is due
-    data : Out(layout) - the input whose blocks are being issued (a register)
+    data : Out(layout) - the input whose blocks are being issued (a register; it loads in
+        every cycle that ``i.ready`` is high, so it holds an input only while ``valid``)
     valid : Out(1) - a block of ``data`` is issued in this cycle (when ``en``)
     block : Out(range(max(B, 2))) - that block's index, 0 to B - 1
 
@@ -431,8 +432,15 @@ class BlockIssue(wiring.Component):
             m.d.sync += self.block.eq(Mux(last, 0, self.block + 1))
             with m.If(last):
                 m.d.sync += self.valid.eq(0)
+        # The input register loads whenever it may (ready), valid or not: a load with no input
+        # leaves ``valid`` low, so nothing reads it. Its clock enable is then this issue stage's
+        # own ``ready``, not the transfer: the upstream valid, and in famnn_nav the credit and the
+        # other classifier's ready, stay off the enable of its wide register (ECP5's critical path
+        # at P = 8, issue 14).
+        with m.If(self.i.ready):
+            m.d.sync += held.eq(self.i.payload)
         with m.If(self.i.valid & self.i.ready):
-            m.d.sync += [held.eq(self.i.payload), self.valid.eq(1), self.block.eq(0)]
+            m.d.sync += [self.valid.eq(1), self.block.eq(0)]
         return m
 
 

@@ -333,6 +333,35 @@ def test_block_issue_issues_every_block_of_every_input_in_order(blocks, idle, ba
         assert np.all(np.diff(out.accepted[:5]) == dut.issue.interval)
 
 
+def test_block_issue_loads_its_input_register_on_ready_alone():
+    # The input register's enable is the issue stage's ready, not the transfer: with ready high
+    # and no valid input it loads the payload (and stays not valid); while blocks are being issued
+    # (ready low) it holds its input, whatever the payload does.
+    dut = BlockIssue(layout=unsigned(8), blocks=3)
+    seen = []
+
+    async def tb(ctx):
+        ctx.set(dut.en, 1)
+        ctx.set(dut.i.payload, 7)
+        await ctx.tick()
+        seen.append((ctx.get(dut.data), ctx.get(dut.valid)))  # loaded with no valid input
+        ctx.set(dut.i.payload, 9)
+        ctx.set(dut.i.valid, 1)
+        await ctx.tick()
+        ctx.set(dut.i.valid, 0)
+        for p in (1, 2):
+            ctx.set(dut.i.payload, p)
+            seen.append((ctx.get(dut.data), ctx.get(dut.valid), ctx.get(dut.block), ctx.get(dut.i.ready)))
+            await ctx.tick()
+        seen.append((ctx.get(dut.data), ctx.get(dut.valid), ctx.get(dut.block), ctx.get(dut.i.ready)))
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(tb)
+    sim.run()
+    assert seen == [(7, 0), (9, 1, 0, 0), (9, 1, 1, 0), (9, 1, 2, 1)]
+
+
 def test_block_issue_refuses_a_bad_block_count():
     with pytest.raises(ValueError) as e:
         BlockIssue(layout=unsigned(8), blocks=0)
