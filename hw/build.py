@@ -91,7 +91,7 @@ def describe(top: FamnnNav) -> dict:
         "interval_cycles": top.interval,
         "timing": "latency = max(B1, B2) + D + 10 cycles from the accepting cycle to the first valid cycle, "
         "with B = ceil(C/P) blocks and D the classifiers' common pipeline depth "
-        "(4 + 3 ceil(log2 P), plus 7 when B > 1: the memory words' register and the fold, the larger of the two); "
+        "(4 + 4 ceil(log2 P), plus 8 when B > 1: the memory words' register and the fold, the larger of the two); "
         "one decision every max(B1, B2) cycles",
         "streams": "i__ready and o__valid/o__payload come from registers (a skid buffer on the input, an "
         "output register after a FIFO): no path from an input port to an output port is combinational; "

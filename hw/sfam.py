@@ -515,7 +515,8 @@ class FAMNNClassifier(wiring.Component):
     3. ``sum``: each lane ``{S, W, j, ok, label}``;
     4. for each of the ``L = ceil(log2 P)`` levels of the comparator tree
        (:func:`~famnn.hw.pipeline.reduce_tree`), a stage of :class:`CrossProducts`, a stage
-       of :class:`ChoiceCompare` (``_cmp``: the pair and the choice bit) and a stage of the
+       that holds the products again in fabric registers (``_hold``), a stage of
+       :class:`ChoiceCompare` (``_cmp``: the pair and the choice bit) and a stage of the
        select, ties to the lower index;
     5. padding up to ``depth``.
 
@@ -523,11 +524,12 @@ class FAMNNClassifier(wiring.Component):
     blocks ``b mod 3``, each with a three-cycle loop (``fin``: the block's winner and its
     accumulator; ``fprod``: their cross products; ``fchoice``: the compare's choice bit; the
     select into ``fin``); after the last block the accumulators (two when ``B = 2``) are combined
-    (``combine``, ``cprod``: the products of every pair, ``cchoice``: each pair's choice bit,
-    ties to the lower category; the select). A block with no
-    committed category never replaces an accumulator that holds one. The winner's (with ``B >
-    1``, each accumulator's, before the select) ``S`` goes through a :class:`VigilanceTest`,
-    and the label, category and flag into the :class:`~famnn.hw.pipeline.OutputRegister`.
+    (``combine``, ``cprod``: the products of every pair, ``chold``: the products again in fabric
+    registers, ``cchoice``: each pair's choice bit, ties to the lower category; the select). A
+    block with no committed category never replaces an accumulator that holds one. The winner's
+    (with ``B > 1``, each accumulator's, before the select) ``S`` goes through a
+    :class:`VigilanceTest`, and the label, category and flag into the
+    :class:`~famnn.hw.pipeline.OutputRegister`.
 
     A host write is made in the cycle after it is taken, from registers; a host read's address
     is read in the cycle after it is taken, from registers, and its word is on ``rdata`` in
@@ -912,7 +914,8 @@ class FAMNNClassifier(wiring.Component):
         # and the select it drives are in two cycles (compare, then select, in one was ECP5's
         # critical path at P = 2, issue 14). After the last block the accumulators (two when
         # B = 2) are combined: ``combine`` (operands), ``cprod`` (the products of every pair),
-        # ``cchoice`` (each pair's choice bit), then the select into the output register.
+        # ``chold`` (the products in fabric registers), ``cchoice`` (each pair's choice bit), then
+        # the select into the output register.
         held = data.StructLayout(
             {"S": unsigned(sw), "W": unsigned(sw), "j": lane["j"].shape, "ok": 1, "label": unsigned(lw)}
         )
