@@ -426,12 +426,27 @@ class BlockIssue(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         held = signals(self.data.shape(), name="held")
-        last = self.valid & (self.block == self.blocks - 1)
-        m.d.comb += [self.i.ready.eq(self.en & (~self.valid | last)), self.data.eq(held)]
+        B = self.blocks
+        # ``at_end`` is ``~valid | (block == B - 1)`` (no input, or its last block), kept in a
+        # register computed from the next state, so that ``i.ready`` is ``en`` and one flop:
+        # in famnn_nav, where ``en`` is 1, the fork's transfer is an AND of registers (the block
+        # index's compare before it was ECP5's critical path at P = 8, issue 14).
+        at_end = Signal(init=1, name="at_end")
+        last = self.valid & at_end
+        valid_n, block_n = Signal(name="valid_next"), Signal.like(self.block, name="block_next")
+        m.d.comb += [
+            self.i.ready.eq(self.en & at_end),
+            self.data.eq(held),
+            valid_n.eq(self.valid),
+            block_n.eq(self.block),
+        ]
         with m.If(self.en & self.valid):
-            m.d.sync += self.block.eq(Mux(last, 0, self.block + 1))
+            m.d.comb += block_n.eq(Mux(last, 0, self.block + 1))
             with m.If(last):
-                m.d.sync += self.valid.eq(0)
+                m.d.comb += valid_n.eq(0)
+        with m.If(self.i.valid & self.i.ready):
+            m.d.comb += [valid_n.eq(1), block_n.eq(0)]
+        m.d.sync += [self.valid.eq(valid_n), self.block.eq(block_n), at_end.eq(~valid_n | (block_n == B - 1))]
         # The input register loads whenever it may (ready), valid or not: a load with no input
         # leaves ``valid`` low, so nothing reads it. Its clock enable is then this issue stage's
         # own ``ready``, not the transfer: the upstream valid, and in famnn_nav the credit and the
@@ -439,8 +454,6 @@ class BlockIssue(wiring.Component):
         # at P = 8, issue 14).
         with m.If(self.i.ready):
             m.d.sync += held.eq(self.i.payload)
-        with m.If(self.i.valid & self.i.ready):
-            m.d.sync += [self.valid.eq(1), self.block.eq(0)]
         return m
 
 
