@@ -104,7 +104,22 @@ def test_training_to_stability_learns_consistent_data_perfectly(data):
     X, y, rho = data
     net = SFAM(rho=rho).fit(X, y, epochs=100, until_stable=True)
     assert net.score(X, y) == 1.0
-    assert net.n_categories <= len(X)
+    # At most one new category per presentation; not one per sample (below).
+    assert net.n_categories <= net.n_epochs_ * len(X)
+
+
+def test_match_tracking_can_make_more_categories_than_samples():
+    # Found by hypothesis for the test above. With rho = 0 the first category, (0, 1) of x = 0,
+    # takes x = 1 and shrinks to (0, 0): it covers every input, with choice 0 / (alpha + 0) = 0.
+    # x = 0.05 (class 1) resonates with it, match tracking raises rho above 0 and a new category
+    # is made; in epoch 2, x = 0 and x = 1 both choose that class-1 category first, are refused,
+    # and no earlier category passes the raised vigilance (their match is 0), so each makes its
+    # own. The first category never wins again: 4 categories for 3 samples, all learnt.
+    X, y = np.array([[0.0], [1.0], [0.05]]), np.array([0, 0, 1])
+    net = SFAM(rho=0.0).fit(X, y, epochs=100, until_stable=True)
+    assert net.score(X, y) == 1.0 and net.n_epochs_ == 3
+    assert net.weights_.tolist() == [[0.0, 0.0], [0.05, 0.95], [0.0, 1.0], [1.0, 0.0]]
+    assert net.labels_.tolist() == [0, 1, 0, 0]
 
 
 @pytest.mark.parametrize(
