@@ -28,12 +28,13 @@ N_RANDOM = 10_000
 # Icarus is about thirty times slower than Verilator here (at P = 1, 64 cycles a decision: 10,000 simulated ns
 # a second against 350,000; docs/hil.md), and the time is vvp's own, not cocotb's: famnn_axi at P = 4, n = 8
 # under a plain Verilog testbench (no VPI) took 0.12 ms a cycle idle and 5.8 ms a cycle deciding, most of it
-# in vvp_vector4_t::set_bit (perf). In `make test` Icarus gets 100 random vectors (each of the full-rate, idle
-# and back-pressure scenarios decides all 100; the reset, 40 in flight and 60 after it) and the first 200
+# in vvp_vector4_t::set_bit (perf). In `make test` Icarus gets 60 random vectors (each of the full-rate, idle
+# and back-pressure scenarios decides all 60; the reset, 40 in flight and 20 after it) and the first 100
 # navigation codes, beside the corners: every scenario still runs on both simulators, and Verilator decides
-# all 10,000 and 400. The full run on Icarus is the `slow` case icarus-P1-n10-full.
-N_RANDOM_QUICK = 100
-N_NAV_QUICK = 200
+# all 10,000 and 400. The full run on Icarus is the `slow` case icarus-P1-n10-full. With 100 and 200 this
+# case was the suite's longest (118 s of a 34-minute serial run).
+N_RANDOM_QUICK = 60
+N_NAV_QUICK = 100
 
 
 def corner_vectors(spec):

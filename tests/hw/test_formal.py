@@ -269,9 +269,11 @@ def test_famnn_axi_keeps_the_stream_contracts(tmp_path, axi_view):
     assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
 
 
-def test_famnn_axi_without_its_reset_gate_takes_a_beat_in_reset(tmp_path, axi_view):
+def test_famnn_axi_without_its_reset_gate_takes_a_beat_in_reset(tmp_path, fixed):
+    """The mutation is of FamnnAxi's gate, not of the core inside it: at P = 1 its BMC fails at the
+    same property in 5 s; at P = all (the full set of famnn formal) it took 44 s of a serial run."""
     prop = proofs.AXI_MUTATIONS["ungated_reset"][3]
-    h = proofs.stream_contract_spec(lambda: axi_view("ungated_reset"))
+    h = proofs.stream_contract_spec(lambda: proofs.AxiStreamView(fixed=fixed, parallel=1, mutation="ungated_reset"))
     (r,) = formal.prove(h, name="famnn_axi_ungated", workdir=tmp_path, mode="bmc", depth=8, props=[prop])
     assert_fails_with_trace(r)
 

@@ -72,9 +72,13 @@ def sc_vehicles(model, name):
     return SC.load(name, base=model.world_params()).n_vehicles
 
 
-def test_amaranth_hil_fully_parallel(model, fixed, fixed_runs):
+# P = all in the Amaranth simulator: the whole of `static` (134 steps) took 43 s of a 34-minute serial run;
+# `make test` runs its first 60 steps, test-slow the whole run.
+@pytest.mark.parametrize("max_steps", [60, pytest.param(None, id="whole", marks=pytest.mark.slow)])
+def test_amaranth_hil_fully_parallel(model, fixed, fixed_runs, max_steps):
+    want = fixed_runs["static"] if max_steps is None else run(model, "static", "fixed", max_steps=max_steps)
     with AmaranthHil(fixed, parallel="all") as s:
-        assert_same_trace(fixed_runs["static"], run(model, "static", "hdl", s), "static")
+        assert_same_trace(want, run(model, "static", "hdl", s, max_steps=max_steps), "static")
         assert s.stats()["cycles_per_decision"] == s.dut.latency + 1
 
 

@@ -12,6 +12,7 @@ from click.testing import CliRunner
 from distributed import Client
 
 from famnn.sim.cli import main
+from famnn.sim.studies import jobs
 from famnn.sim.studies.evaluate import bench_worlds, scenario_study
 from famnn.sim.studies.jobs import Campaign, Cluster, JobFailed, run_jobs
 
@@ -246,7 +247,9 @@ def test_the_command_sends_its_jobs_to_the_scheduler(model_dir, scheduler, tmp_p
     assert (tmp_path / "a" / "bench_worlds.json").read_bytes() == (tmp_path / "b" / "bench_worlds.json").read_bytes()
 
 
-def test_the_command_reports_an_unreachable_scheduler(model_dir, tmp_path):
+def test_the_command_reports_an_unreachable_scheduler(model_dir, tmp_path, monkeypatch):
+    """The real Client's failure to connect, waited for 1 s instead of Cluster's 20 (28 s of the test)."""
+    monkeypatch.setattr(jobs, "Client", lambda address, timeout, **kw: Client(address, timeout=1, **kw))
     args = ["bench-worlds", "--model", str(model_dir), "--out", str(tmp_path), "--n", "3"]
     r = CliRunner().invoke(main, [*args, "--scheduler", "tcp://127.0.0.1:9"])
     assert r.exit_code == 1 and "Error: cannot reach the dask scheduler at tcp://127.0.0.1:9" in r.output

@@ -2,6 +2,8 @@
 
 import copy
 import json
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,7 +30,7 @@ def test_pareto_marks_dominated_points_per_width():
     assert [r["pareto"] for r in rows] == [True, True, False, True, True]
 
 
-def test_a_small_sweep_measures_every_point(model_dir, tmp_path):
+def test_a_small_sweep_measures_every_point(model_dir, tmp_path, monkeypatch):
     report = sweep_hw(model_dir, tmp_path, parallel=(1, 3), widths=(6,), cluster=Cluster.here(), progress=False)
     rows = report["rows"]
     assert [(r["parallel"], r["n"]) for r in rows] == [(1, 6), (3, 6)]
@@ -49,6 +51,7 @@ def test_a_small_sweep_measures_every_point(model_dir, tmp_path):
     # a second run reuses the synthesis of unchanged Verilog, with the same figures
     again = sweep_hw(model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False)["rows"][0]
     assert again["seconds"]["synth_cached"] and again["LUT"] == one["LUT"]
+    check_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypatch)
 
 
 def test_command_refuses_bad_lists(model_dir, tmp_path):
@@ -122,15 +125,12 @@ def test_the_worst_learn_case_through_the_top_is_measured(model, parallel):
     assert cycles == [6 + 65 * (-(-64 // parallel) + 2)]  # 4,296 at P = 1, 1,176 at P = 4
 
 
-def test_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypatch):
+def check_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypatch):
     """--timing: each point's row gets famnn timing's Fmax and critical path, and the table a column.
     nextpnr and its Yosys run are replaced by a stand-in that writes a recorded nextpnr report (P = 4,
-    n = 10, seed 1); the point's Xilinx synthesis and its simulation are real. The point is the sweep's
-    cheapest, P = 1 at n = 6 (the recorded report does not depend on it): the test took 85 s of CPU
-    (user + sys) at P = 3 and 48 s at P = 1."""
-    import subprocess
-    from pathlib import Path
-
+    n = 10, seed 1); the point's Xilinx synthesis (cached by the small sweep before it) and its
+    simulation are real. The point is P = 1 at n = 6 (the recorded report does not depend on it). As a
+    test of its own, with its own synthesis, this took 37 s of a 34-minute serial run."""
     recorded = (Path(__file__).parents[2] / "hw" / "data" / "nextpnr_report_P4_n10_seed1.json").read_text()
     real, calls = subprocess.run, []
 
