@@ -103,6 +103,7 @@ def host_write(
     word_width: int,
     label_width: int,
     theta_parity=None,
+    high=None,
 ):
     """The statements of one host write ``p`` (a host-write payload: target, addr, data) taken
     this cycle: a weight word or a label through the write ports ``wr_w`` / ``wr_l`` of memories
@@ -113,7 +114,13 @@ def host_write(
     With parity (``theta_parity``, the threshold's parity register, given; ``p`` has the field
     ``inject``): each word is stored with its even-parity bit above it, the parity of the data
     written, inverted when ``inject`` is 1 (an error injected on purpose, as Xilinx's
-    ``injectsbiterr``)."""
+    ``injectsbiterr``).
+
+    The count's clamp is ``data > capacity`` split in two: any bit of ``data`` above the count's
+    width, or its low bits above ``capacity``. ``high``, when given, is the first, loaded into a
+    register by the caller a cycle before (:class:`FAMNNClassifier`'s ``host_wr_high``): the
+    compare of the whole data word was ECP5's critical path at P = 4, a 112-cell carry chain into
+    the count's set/reset (issue 14)."""
     P, C = parallel, capacity
 
     def word(value):
@@ -133,7 +140,9 @@ def host_write(
             if theta_parity is not None:
                 m.d.sync += theta_parity.eq(word(p.data[: len(theta)])[-1])
         with m.Case(Target.COUNT):
-            m.d.sync += count.eq(Mux(p.data > C, C, p.data))
+            w = len(count)
+            over = p.data[w:].any() if high is None else high
+            m.d.sync += count.eq(Mux(over | (p.data[:w] > C), C, p.data[:w]))
 
 
 def weight_word_layout(spec: FixedSpec, parity: bool = False) -> data.StructLayout:
@@ -1038,13 +1047,14 @@ class FAMNNClassifier(wiring.Component):
         # in that cycle is served in the next, after the write.
         wq = Signal(p.shape(), name="host_wr", reset_less=True)
         wv = Signal(name="host_wr_valid", reset_less=True)
-        m.d.sync += [wv.eq(self.wr.valid & live), wq.eq(p)]
+        wh = Signal(name="host_wr_high", reset_less=True)  # the data has a bit above the count's width
+        m.d.sync += [wv.eq(self.wr.valid & live), wq.eq(p), wh.eq(p.data[len(count) :].any())]
         # The write address whether or not a write is made (only the enables depend on it).
         m.d.comb += [wr_w.addr.eq(wq.addr // P), wr_l.addr.eq(wq.addr // P)]
         with m.If(wv):
             host_write(m, wq, wr_w=wr_w, wr_l=wr_l, theta=theta, count=count, parallel=P, capacity=C,
                        word_width=self.word_width, label_width=self.label_width,
-                       theta_parity=theta_parity)  # fmt: skip
+                       theta_parity=theta_parity, high=wh)  # fmt: skip
 
         # A read is taken in an idle, unstalled cycle with no input offered, so that no block is
         # issued in the next: the read ports read the taken address, from a register, in that

@@ -264,6 +264,10 @@ def test_categories_beyond_the_count_never_win(fixed, nav_codes):
         # A count above the capacity is clamped to it.
         await host_write(ctx, dut, 0, Target.COUNT, 0, 31)
         assert await host_read(ctx, dut, 0, Target.COUNT, 0) == 16 == ctx.get(dut.count_t)
+        # So is one with a bit above the count's width (host_wr_high), whatever its low bits.
+        for value, want in (((1 << 40) | 3, 16), (5, 5), ((1 << 5) | 2, 16), ((1 << 84) | 1, 16)):
+            await host_write(ctx, dut, 0, Target.COUNT, 0, value)
+            assert await host_read(ctx, dut, 0, Target.COUNT, 0) == want == ctx.get(dut.count_t), value
 
     sim = Simulator(dut)
     sim.add_clock(streams.CLOCK_PERIOD_S)
