@@ -1004,12 +1004,20 @@ def synth_cmd(directory: Path, family: str):
     help="Stop a nextpnr seed after this many seconds (default 1800: famnn.hw.timing.SEED_TIMEOUT_S); "
     "the report lists it and gives the seeds that finished.",
 )
-def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float):
+@click.option(
+    "--router",
+    type=click.Choice(["router1", "router2"]),
+    default="router1",
+    show_default=True,
+    help="nextpnr's router: router1 (every figure on record) or router2 (negotiated congestion).",
+)
+def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float, router: str):
     """Place and route DIR/famnn_nav.v on a Lattice ECP5 (LFE5U-85F-6) with nextpnr; write timing_report.json.
     DIR is written by famnn verilog --target ecp5 (the multipliers' registers inside the MULT18X18D).
 
     A cross-check of the register-to-register paths by a real place-and-route tool, not Xilinx sign-off
-    (docs/hardware.md). About 1 to 10 CPU-minutes per seed, depending on P.
+    (docs/hardware.md). About 1 to 10 CPU-minutes per seed up to P = 8 on a quiet machine; P = 16 did not
+    route in an hour.
     """
 
     from famnn.hw.timing import timing  # see the note at the top
@@ -1017,7 +1025,7 @@ def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float):
     with user_errors(failure=(FileNotFoundError, RuntimeError, ValueError)):
         with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
             limit = {} if seed_timeout is None else {"seed_timeout_s": seed_timeout}
-            timing(directory, seeds=seeds, freq_mhz=freq, progress=lambda run: bar.update(1), **limit)
+            timing(directory, seeds=seeds, freq_mhz=freq, progress=lambda run: bar.update(1), router=router, **limit)
     click.echo((directory / "timing_report.txt").read_text().strip())
     click.echo(f"report: {directory / 'timing_report.json'}")
 
