@@ -1011,7 +1011,14 @@ def synth_cmd(directory: Path, family: str):
     show_default=True,
     help="nextpnr's router: router1 (every figure on record) or router2 (negotiated congestion).",
 )
-def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float, router: str):
+@click.option(
+    "--placer",
+    type=click.Choice(["heap", "static"]),
+    default="heap",
+    show_default=True,
+    help="nextpnr's placer: heap (analytic) or static (electrostatic, spreads cells; see docs/hardware.md).",
+)
+def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float, router: str, placer: str):
     """Place and route DIR/famnn_nav.v on a Lattice ECP5 (LFE5U-85F-6) with nextpnr; write timing_report.json.
     DIR is written by famnn verilog --target ecp5 (the multipliers' registers inside the MULT18X18D).
 
@@ -1025,7 +1032,15 @@ def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float, 
     with user_errors(failure=(FileNotFoundError, RuntimeError, ValueError)):
         with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
             limit = {} if seed_timeout is None else {"seed_timeout_s": seed_timeout}
-            timing(directory, seeds=seeds, freq_mhz=freq, progress=lambda run: bar.update(1), router=router, **limit)
+            timing(
+                directory,
+                seeds=seeds,
+                freq_mhz=freq,
+                progress=lambda run: bar.update(1),
+                router=router,
+                placer=placer,
+                **limit,
+            )
     click.echo((directory / "timing_report.txt").read_text().strip())
     click.echo(f"report: {directory / 'timing_report.json'}")
 
