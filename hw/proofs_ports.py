@@ -35,6 +35,10 @@ HOST_INDUCTIVE = ("rdata_valid_held", "rdata_payload_stable", "host_no_accept_in
 # famnn_nav's induction needs a lemma on its read registers: its two classifiers' and NN3's tables'
 # (_nav_host_lemma).
 HOST_NAV_INDUCTIVE = (*HOST_INDUCTIVE, "host_read_accounted")
+# k for the k-induction of HOST_INDUCTIVE: a read passes reading, waiting and picking (the two
+# registered steps of its select, stop 29) before rdata, so 3 cycles of history no longer rule out
+# a word loaded onto an rdata that already holds one; 4 do.
+HOST_PROVE_DEPTH = 4
 
 # Mutations of the host port, each one edit of a method: (the class, the method, how, anchor,
 # text, the property it breaks). ``FAMNNClassifier`` mutations reach a famnn_nav through its two
@@ -122,7 +126,8 @@ def host_mutant(dut, mutation: str):
 def _nav_host_lemma(nav):
     """famnn_nav elaborated, and the lemma its host-port induction needs: ``host_read_busy`` is
     high exactly while one classifier holds the read taken (reading its address, ``reading``;
-    its word on its read registers, ``waiting``, or on its ``rdata``) or NN3's tables hold it
+    its word on its read registers, ``waiting``; its lane groups' words in ``host_group``,
+    ``picking``; or on its ``rdata``) or NN3's tables hold it
     (``tables_reading``, then their read register, ``tables_rdata_valid``), and never two.
     Without it the induction starts from a state where a word waits on rdata with ``busy`` low,
     takes a read from the other classifier and switches the word under a stall: unreachable,
@@ -134,6 +139,7 @@ def _nav_host_lemma(nav):
     for name in ("famnn1", "famnn2"):
         own = flow._assigned(flow._sub(fragment, name))
         held = held + flow._need(own, "reading", name) + flow._need(own, "waiting", name)
+        held = held + flow._need(own, "picking", name)
         held = held + flow._need(own, "rdata__valid", name)
     return fragment, held == busy
 

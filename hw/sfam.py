@@ -64,6 +64,10 @@ def result_layout(capacity: int, n_classes: int, tag_width: int = 1, *, parity: 
 # The fold's accumulators, and the cycles of its loop (products, compare, select): each block b
 # goes to accumulator b mod 3 (issue 14: two left the compare and its select in one cycle).
 FOLD_ACCUMULATORS = 3
+# The host's read picks its word out of the P lanes in two registered steps: first within groups of
+# this many lanes (docs/hardware.md, "P = 16": the one-step select was the critical path on ECP5).
+# Four: a 4-to-1 select is two LUT4s and a PFUMX on ECP5, one LUT6 on a 7-series.
+READ_GROUP = 4
 
 
 def lane_layout(spec: FixedSpec, n_categories: int, label_width: int = 0) -> data.StructLayout:
@@ -1062,14 +1066,20 @@ class FAMNNClassifier(wiring.Component):
         # on rdata until it is taken. The address comes from registers, not from the handshake:
         # the host's request, through the top's gates, to the address of every LUTRAM was ECP5's
         # critical path at P = 2 (issue 14). A read costs one cycle more.
+        # The word is picked out of the P lanes in two registered steps: its lane within each
+        # group of READ_GROUP lanes (``host_group``, in the cycle ``waiting``), then its group and
+        # the target (``picking``, into rdata). The P lanes' read registers lie beside their
+        # lanes, across the chip: the P-to-1 select, then the target's, from haddr to rdata in one
+        # cycle, was ECP5's critical path at P = 16 (11.86 ns, 10.1 of it routing; issue 14).
         q = self.rd.payload
         reading = Signal()  # the read ports read the host's address in this cycle
         waiting = Signal()  # the read ports deliver the host's word in this cycle
+        picking = Signal()  # the word of each group of lanes is in host_group in this cycle
         target = Signal(Target)
         haddr = Signal(self.index_width)
         take = Signal()
         quiet = idle & ~stall & ~self.wr.valid & ~self.i.valid & ~reading
-        m.d.comb += take.eq(self.rd.valid & quiet & ~waiting & ~self.rdata.valid & ~ResetSignal())
+        m.d.comb += take.eq(self.rd.valid & quiet & ~picking & ~waiting & ~self.rdata.valid & ~ResetSignal())
         m.d.comb += self.rd.ready.eq(take)
         with m.If(take):
             m.d.sync += [haddr.eq(q.addr), target.eq(q.target)]
@@ -1077,30 +1087,50 @@ class FAMNNClassifier(wiring.Component):
         # issued), so the read registers load the word all the same.
         with m.If(reading):
             m.d.comb += [rd_w.addr.eq(haddr // P), rd_l.addr.eq(haddr // P), rd_w.en.eq(1), rd_l.en.eq(1)]
-        m.d.sync += [reading.eq(take), waiting.eq(reading)]
+        m.d.sync += [reading.eq(take), waiting.eq(reading), picking.eq(waiting)]
 
-        def lane_of(array, index, shape):
+        def lane_of(index, shape, lanes):
             out = Signal(shape)
             with m.Switch(index):
-                for k in range(P):
+                for k, value in enumerate(lanes):
                     with m.Case(k):
-                        m.d.comb += out.eq(array[k])
+                        m.d.comb += out.eq(value)
             return out
 
         pb = int(self.parity)
-        word = lane_of(rd_w.data, haddr % P, weight_word_layout(self.spec, self.parity))
-        label = lane_of(rd_l.data, haddr % P, unsigned(self.label_width + pb))
+        G = min(P, READ_GROUP)
+        groups = -(-P // G)
+        wl = weight_word_layout(self.spec, self.parity)
+        entry = data.StructLayout({"w": wl, "l": unsigned(self.label_width + pb)})
+        picked = Signal(data.ArrayLayout(entry, groups), name="host_group", reset_less=True)
+        lane = haddr % P
+        in_group = [
+            {
+                "w": lane_of(lane % G, wl, [rd_w.data[k] for k in range(g * G, min(P, (g + 1) * G))]),
+                "l": lane_of(lane % G, entry["l"].shape, [rd_l.data[k] for k in range(g * G, min(P, (g + 1) * G))]),
+            }
+            for g in range(groups)
+        ]
+        # The threshold and the count are read in the same cycle as before the two steps, so that a
+        # write taken after the read is never seen by it.
         stored_theta = theta if theta_parity is None else Cat(theta, theta_parity)
+        other = Signal(len(self.rdata.payload), name="host_other", reset_less=True)
+        with m.If(waiting):
+            for g in range(groups):
+                m.d.sync += [picked[g].w.eq(in_group[g]["w"]), picked[g].l.eq(in_group[g]["l"])]
+            m.d.sync += other.eq(Mux(target == Target.THETA, stored_theta, count))
+        one = lane_of(lane // G, entry, [picked[g] for g in range(groups)])
+        word, label = one.w, one.l
         with m.If(self.rdata.valid & self.rdata.ready):
             m.d.sync += self.rdata.valid.eq(0)
-        with m.If(waiting):
+        with m.If(picking):
             m.d.sync += [
                 self.rdata.valid.eq(1),
                 self.rdata.payload.eq(
                     Mux(
                         target == Target.W,
                         word.as_value(),
-                        Mux(target == Target.LABEL, label, Mux(target == Target.THETA, stored_theta, count)),
+                        Mux(target == Target.LABEL, label, other),
                     )
                 ),
             ]

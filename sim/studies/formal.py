@@ -413,7 +413,8 @@ def _host_checks(
     build = lambda mu: proofs_ports.host_port_spec(make_dut, mutation=mu)  # noqa: E731
     muts = {mu: proofs_ports.HOST_MUTATIONS[mu][-1] for mu in mutations}
     return [
-        Check(name, "host", config, build, "prove", 3, {mu: p for mu, p in muts.items() if p in inductive},
+        Check(name, "host", config, build, "prove", proofs_ports.HOST_PROVE_DEPTH,
+              {mu: p for mu, p in muts.items() if p in inductive},
               props=inductive, mutation_mode="bmc", mutation_depth=bound, timeout=timeout),
         Check(name, "host", config, build, "bmc", bound,
               {mu: p for mu, p in muts.items() if p not in inductive},

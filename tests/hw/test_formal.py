@@ -340,7 +340,8 @@ HOST_DESIGNS = ["classifier", "learner", pytest.param("famnn_nav", marks=pytest.
 def test_host_port_contracts_hold(tmp_path, host_duts, design):
     h = proofs_ports.host_port_spec(host_duts[design])
     props = list(proofs_ports.HOST_NAV_INDUCTIVE if design == "famnn_nav" else proofs_ports.HOST_INDUCTIVE)
-    res = formal.prove(h, name=f"host_{design}", workdir=tmp_path, mode="prove", depth=3, props=props)
+    res = formal.prove(h, name=f"host_{design}", workdir=tmp_path, mode="prove", depth=proofs_ports.HOST_PROVE_DEPTH,
+                       props=props)  # fmt: skip
     assert {r.prop: r.status for r in res} == dict.fromkeys(props, "PASS")
 
 

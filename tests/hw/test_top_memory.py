@@ -228,6 +228,52 @@ def test_a_write_of_nn3s_tables_takes_effect_between_decisions(fixed, nav_codes,
     assert not np.array_equal(rows[0], rows[1]) and not np.array_equal(rows[1], rows[2])
 
 
+# A classifier's word is on rdata this many cycles after its read request is taken: the address
+# register (reading), the read registers (waiting), the lane groups' register (picking), rdata.
+CLASSIFIER_READ_CYCLES = 4
+
+
+@pytest.mark.parametrize(("parallel", "capacity"), [(6, (8, 40)), (16, (16, 64))])
+def test_a_classifier_read_answers_in_four_cycles_from_any_lane(fixed, parallel, capacity):
+    """Every word of both classifiers read back at a P that leaves the last lane group short (6:
+    groups of 4 and 2) and at P = 16 (four full groups), each answered CLASSIFIER_READ_CYCLES
+    cycles after its request was taken, whatever its lane."""
+    dut = FamnnNav(fixed=fixed, parallel=parallel, capacity=capacity)
+    boot = memory.image(fixed, capacity=capacity)
+    got, waits = {}, set()
+
+    async def timed_read(ctx, net, target, addr):
+        ctx.set(dut.rd.payload, {"net": net, "target": target, "addr": addr})
+        ctx.set(dut.rd.valid, 1)
+        await ctx.tick().until(dut.rd.ready)
+        ctx.set(dut.rd.valid, 0)
+        ctx.set(dut.rdata.ready, 1)
+        cycles = 1
+        while not ctx.get(dut.rdata.valid):
+            await ctx.tick()
+            cycles += 1
+        waits.add(cycles)
+        word = ctx.get(dut.rdata.payload)
+        await ctx.tick()
+        ctx.set(dut.rdata.ready, 0)
+        return word
+
+    async def tb(ctx):
+        for (c, net), C in zip(NETS, capacity):
+            got[f"{c}.w"] = [await timed_read(ctx, net, Target.W, a) for a in range(C)]
+            got[f"{c}.label"] = [await timed_read(ctx, net, Target.LABEL, a) for a in range(C)]
+            got[f"{c}.count"] = await timed_read(ctx, net, Target.COUNT, 0)
+
+    sim = Simulator(dut)
+    sim.add_clock(streams.CLOCK_PERIOD_S)
+    sim.add_testbench(tb)
+    sim.run()
+    for c, _ in NETS:
+        assert got[f"{c}.w"] == boot.words[f"{c}.w"] and got[f"{c}.label"] == boot.words[f"{c}.label"]
+        assert got[f"{c}.count"] == boot.count[c]
+    assert waits == {CLASSIFIER_READ_CYCLES}
+
+
 def test_unmapped_host_words_read_zero_and_ignore_writes(fixed):
     """Net 3, and targets 2 and 3 of net 2, read 0; a write there changes no table; an address
     beyond a table reads 0 and is ignored."""
