@@ -124,17 +124,18 @@ def parse_report(report: dict) -> dict:
 # on this design a seed takes 2 to 10 CPU-minutes, and a few placements never converge (P = 4, seed 1,
 # stopped after 13 and 17 CPU-minutes at stop 25; docs/hardware.md).
 SEED_TIMEOUT_S = 1800.0
-# nextpnr's routers. router1, the default, gave every figure on record. At P = 16 (122,017 arcs) it
-# had not finished seed 1 in an hour; router2 (negotiated congestion) did not converge either, its
-# overused wires rising again after 10 iterations (docs/hardware.md, "Every P on one commit").
+# nextpnr's routers. router1, the default, gave every figure on record. router2 (negotiated
+# congestion) did not converge at P = 16 after the heap placer, and failed on the clock net after the
+# static one (docs/hardware.md, "P = 16 routes").
 ROUTERS = ("router1", "router2")
 ROUTER = "router1"
-# nextpnr's placers: heap (analytic, the default; every figure up to stop 28) and static (electrostatic,
-# spreads cells by a density penalty; tried at P = 16, docs/hardware.md). The heap placer's density knob
-# is no knob here: --placer-heap-beta 0.5 placed P = 16 exactly as the default did (the same wirelength
-# at every iteration, stop 29), so the placer itself is the option.
+# nextpnr's placers. static (electrostatic: it spreads cells by a density penalty) is the default
+# since stop 29: after the heap placer, the default up to stop 28, no router finished P = 16 in an
+# hour (its overuse packed in the middle of the die); after static, router1 routes it in 7 to 11
+# minutes, and P = 1 to 8 come out faster than with heap (docs/hardware.md). heap's density knob is
+# no knob here: --placer-heap-beta 0.5 placed P = 16 exactly as the default did.
 PLACERS = ("heap", "static")
-PLACER = "heap"
+PLACER = "static"
 
 
 def failure(tool: str, r: subprocess.CompletedProcess) -> str:

@@ -1014,17 +1014,18 @@ def synth_cmd(directory: Path, family: str):
 @click.option(
     "--placer",
     type=click.Choice(["heap", "static"]),
-    default="heap",
+    default="static",
     show_default=True,
-    help="nextpnr's placer: heap (analytic) or static (electrostatic, spreads cells; see docs/hardware.md).",
+    help="nextpnr's placer: static (electrostatic, spreads cells; every P routes) or heap (analytic; the "
+    "figures up to stop 28; P = 16 does not route). See docs/hardware.md.",
 )
 def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float, router: str, placer: str):
     """Place and route DIR/famnn_nav.v on a Lattice ECP5 (LFE5U-85F-6) with nextpnr; write timing_report.json.
     DIR is written by famnn verilog --target ecp5 (the multipliers' registers inside the MULT18X18D).
 
     A cross-check of the register-to-register paths by a real place-and-route tool, not Xilinx sign-off
-    (docs/hardware.md). About 1 to 10 CPU-minutes per seed up to P = 8 on a quiet machine; P = 16 did not
-    route in an hour.
+    (docs/hardware.md). About 1 to 3 CPU-minutes per seed up to P = 8, 7 to 11 at P = 16, with the
+    static placer (P = 16 did not route in an hour after the heap placer).
     """
 
     from famnn.hw.timing import timing  # see the note at the top

@@ -298,8 +298,8 @@ def test_timing_report_from_a_recorded_nextpnr_run(fixed, tmp_path, monkeypatch)
     assert cp["total_ns"] == 10.974 and cp["start"].startswith("dut.famnn2.combine_cross")
     assert rep["utilization"]["MULT18X18D"]["used"] == 25
     assert "NOT met" in (tmp_path / "timing_report.txt").read_text()
-    assert rep["router"] == "router1" and "(router1, heap placer)" in rep["tools"]
-    assert rep["placer"] == "heap"
+    assert rep["router"] == "router1" and "(router1, static placer)" in rep["tools"]
+    assert rep["placer"] == "static"
 
 
 def test_timing_passes_its_router_to_nextpnr(fixed, tmp_path, monkeypatch):
@@ -311,7 +311,7 @@ def test_timing_passes_its_router_to_nextpnr(fixed, tmp_path, monkeypatch):
     fake_tools(monkeypatch, T, routers=routers)
     generate(fixed, tmp_path, parallel=4, target="ecp5")
     rep = T.timing(tmp_path, seeds=(1,), router="router2")
-    assert routers == ["router2"] and rep["router"] == "router2" and "(router2, heap placer)" in rep["tools"]
+    assert routers == ["router2"] and rep["router"] == "router2" and "(router2, static placer)" in rep["tools"]
     T.timing(tmp_path, seeds=(1,))
     assert routers == ["router2", "router1"]
     with pytest.raises(ValueError, match=r"^the router must be one of router1, router2, not 'router3'$"):
@@ -321,19 +321,19 @@ def test_timing_passes_its_router_to_nextpnr(fixed, tmp_path, monkeypatch):
 
 
 def test_timing_passes_its_placer_to_nextpnr(fixed, tmp_path, monkeypatch):
-    """--placer: heap by default, static on request, anything else refused; the report names it."""
+    """--placer: static by default, heap on request, anything else refused; the report names it."""
     from famnn.hw import timing as T
     from famnn.sim.cli import main
 
     placers = []
     fake_tools(monkeypatch, T, placers=placers)
     generate(fixed, tmp_path, parallel=4, target="ecp5")
-    rep = T.timing(tmp_path, seeds=(1, 2), placer="static")
-    assert placers == ["static", "static"] and rep["placer"] == "static"
-    assert "(router1, static placer)" in rep["tools"]
-    assert json.loads((tmp_path / "timing_report.json").read_text())["placer"] == "static"
+    rep = T.timing(tmp_path, seeds=(1, 2), placer="heap")
+    assert placers == ["heap", "heap"] and rep["placer"] == "heap"
+    assert "(router1, heap placer)" in rep["tools"]
+    assert json.loads((tmp_path / "timing_report.json").read_text())["placer"] == "heap"
     T.timing(tmp_path, seeds=(1,))
-    assert placers == ["static", "static", "heap"]
+    assert placers == ["heap", "heap", "static"]
     with pytest.raises(ValueError, match=r"^the placer must be one of heap, static, not 'sa'$"):
         T.timing(tmp_path, seeds=(1,), placer="sa")
     option = next(p for p in main.commands["timing"].params if p.name == "placer")
