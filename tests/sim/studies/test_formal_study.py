@@ -116,8 +116,9 @@ def test_full_set_proves_famnn_navs_host_port(model):
     host = [c for c in study.checks(full=True, fixed=fixed) if c.name == "famnn_nav_host"]
     k = study.MUTANT_CATEGORIES
     cut = f"shipped n={fixed.spec.n} P=all, {k} categories per classifier (capacity {k},{k})"
+    k_ind = proofs_ports.HOST_PROVE_DEPTH
     assert [(c.config, c.mode, c.depth, c.props, c.probe) for c in host] == [
-        (f"shipped n={fixed.spec.n} P=all", "prove", 3, proofs_ports.HOST_NAV_INDUCTIVE, False),
+        (f"shipped n={fixed.spec.n} P=all", "prove", k_ind, proofs_ports.HOST_NAV_INDUCTIVE, False),
         (f"shipped n={fixed.spec.n} P=all", "bmc", 39 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), True),
         (cut, "bmc", 19 + study.NAV_HOST_BMC_MARGIN, ("one_read_outstanding",), False),
     ]
