@@ -1104,12 +1104,13 @@ class FAMNNClassifier(wiring.Component):
         entry = data.StructLayout({"w": wl, "l": unsigned(self.label_width + pb)})
         picked = Signal(data.ArrayLayout(entry, groups), name="host_group", reset_less=True)
         lane = haddr % P
+        members = [range(g * G, min(P, (g + 1) * G)) for g in range(groups)]
         in_group = [
             {
-                "w": lane_of(lane % G, wl, [rd_w.data[k] for k in range(g * G, min(P, (g + 1) * G))]),
-                "l": lane_of(lane % G, entry["l"].shape, [rd_l.data[k] for k in range(g * G, min(P, (g + 1) * G))]),
+                "w": lane_of(lane % G, wl, [rd_w.data[k] for k in ks]),
+                "l": lane_of(lane % G, entry["l"].shape, [rd_l.data[k] for k in ks]),
             }
-            for g in range(groups)
+            for ks in members
         ]
         # The threshold and the count are read in the same cycle as before the two steps, so that a
         # write taken after the read is never seen by it.

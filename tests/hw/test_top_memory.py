@@ -31,14 +31,19 @@ async def host_write(ctx, dut, net: int, target, addr: int, data: int):
     ctx.set(dut.wr.valid, 0)
 
 
-async def host_read(ctx, dut, net: int, target, addr: int) -> int:
+async def host_read(ctx, dut, net: int, target, addr: int, waits: set | None = None) -> int:
+    """The word at ``addr``; the cycles from the request's transfer to rdata go into ``waits``."""
     ctx.set(dut.rd.payload, {"net": net, "target": target, "addr": addr})
     ctx.set(dut.rd.valid, 1)
     await ctx.tick().until(dut.rd.ready)
     ctx.set(dut.rd.valid, 0)
     ctx.set(dut.rdata.ready, 1)
+    cycles = 1
     while not ctx.get(dut.rdata.valid):
         await ctx.tick()
+        cycles += 1
+    if waits is not None:
+        waits.add(cycles)
     word = ctx.get(dut.rdata.payload)
     await ctx.tick()
     ctx.set(dut.rdata.ready, 0)
@@ -242,27 +247,11 @@ def test_a_classifier_read_answers_in_four_cycles_from_any_lane(fixed, parallel,
     boot = memory.image(fixed, capacity=capacity)
     got, waits = {}, set()
 
-    async def timed_read(ctx, net, target, addr):
-        ctx.set(dut.rd.payload, {"net": net, "target": target, "addr": addr})
-        ctx.set(dut.rd.valid, 1)
-        await ctx.tick().until(dut.rd.ready)
-        ctx.set(dut.rd.valid, 0)
-        ctx.set(dut.rdata.ready, 1)
-        cycles = 1
-        while not ctx.get(dut.rdata.valid):
-            await ctx.tick()
-            cycles += 1
-        waits.add(cycles)
-        word = ctx.get(dut.rdata.payload)
-        await ctx.tick()
-        ctx.set(dut.rdata.ready, 0)
-        return word
-
     async def tb(ctx):
         for (c, net), C in zip(NETS, capacity):
-            got[f"{c}.w"] = [await timed_read(ctx, net, Target.W, a) for a in range(C)]
-            got[f"{c}.label"] = [await timed_read(ctx, net, Target.LABEL, a) for a in range(C)]
-            got[f"{c}.count"] = await timed_read(ctx, net, Target.COUNT, 0)
+            got[f"{c}.w"] = [await host_read(ctx, dut, net, Target.W, a, waits) for a in range(C)]
+            got[f"{c}.label"] = [await host_read(ctx, dut, net, Target.LABEL, a, waits) for a in range(C)]
+            got[f"{c}.count"] = await host_read(ctx, dut, net, Target.COUNT, 0, waits)
 
     sim = Simulator(dut)
     sim.add_clock(streams.CLOCK_PERIOD_S)
