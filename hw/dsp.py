@@ -11,19 +11,37 @@ that its latency is 2 and no path enters or leaves it through the multiply:
   MULT18X18D and never packs registers into it, so without this the multiply sits between two
   fabric registers with the routing to and from the DSP on the same path (issue 14).
 
-The two targets are the same function of the cycle-by-cycle inputs; tests/hw/test_dsp.py
+On either target, ``style="fabric"`` builds the product from shifted partial products in the
+fabric (adders, no multiplier block), with the same registers and latency: in the input stage the
+partial products of each group of :data:`FABRIC_GROUP` bits of ``b`` are summed and registered, in
+the product stage the groups' sums are added. It is for a design that has more products than its
+device has multiplier blocks: famnn_nav at P = all on the ECP5 (161 products, 156 MULT18X18D) puts
+NN3's five there (``FamnnNav(nn3_products="fabric")``, ``famnn verilog --nn3-products fabric``).
+
+The targets and styles are the same function of the cycle-by-cycle inputs; tests/hw/test_dsp.py
 simulates the ECP5 netlist (with a model of the primitive, the only one, since Yosys ships it as a
-black box) against the generic one on random vectors with stalls and resets.
+black box) and the fabric style against the generic one on random vectors with stalls and resets.
 """
 
 from __future__ import annotations
 
-from amaranth import ClockSignal, Const, Instance, Module, ResetSignal, Shape, Signal
+from amaranth import ClockSignal, Const, Instance, Module, Mux, ResetSignal, Shape, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 TARGETS = ("generic", "ecp5")
+STYLES = ("dsp", "fabric")  # a multiplier block (Yosys' inference, or the MULT18X18D), or adders
 ECP5_WIDTH = 18  # MULT18X18D operands, each signed or not by its SIGNEDA / SIGNEDB pin
+FABRIC_GROUP = 3  # bits of b per partial-product sum in the fabric style's input stage
+
+
+def check_style(style, *, owner: str) -> str:
+    """``style`` read as one of :data:`STYLES`; ``owner`` names the caller in the error."""
+    if not isinstance(style, str):
+        raise TypeError(f"{owner} style must be one of {', '.join(STYLES)}, not {style!r}")
+    if style not in STYLES:
+        raise ValueError(f"{owner} style must be one of {', '.join(STYLES)}, not {style!r}")
+    return style
 
 
 def check_target(target, *, owner: str) -> str:
@@ -49,6 +67,10 @@ class Multiplier(wiring.Component):
         operands are registers already (the caller's), only the product is registered, latency 1;
         for a loop whose operands are the output of a select (the classifier's fold), where an
         operand register inside the DSP would put the DSP's routing out and back in one cycle.
+    style : "dsp" or "fabric"
+        "dsp" (the default): a multiplier block. "fabric": shifted partial products and adders,
+        the same registers and latency (``b`` unsigned only; with ``registered_inputs`` the input
+        stage registers the sums of each :data:`FABRIC_GROUP` bits of ``b``' partial products).
 
     Ports
     -----
@@ -65,18 +87,23 @@ class Multiplier(wiring.Component):
     fit the primitive's 18 bits (a signed one is sign-extended, an unsigned one zero-extended).
     """
 
-    def __init__(self, *, a_shape, b_shape, target: str = "generic", registered_inputs: bool = True):
+    def __init__(
+        self, *, a_shape, b_shape, target: str = "generic", registered_inputs: bool = True, style: str = "dsp"
+    ):
         try:
             self.target = check_target(target, owner="Multiplier")
+            self.style = check_style(style, owner="Multiplier")
             if not isinstance(registered_inputs, bool):
                 raise TypeError(f"Multiplier registered_inputs must be a bool, not {registered_inputs!r}")
             a_shape, b_shape = Shape.cast(a_shape), Shape.cast(b_shape)
             for name, s in (("a_shape", a_shape), ("b_shape", b_shape)):
-                if target == "ecp5" and s.width > ECP5_WIDTH:
+                if target == "ecp5" and style == "dsp" and s.width > ECP5_WIDTH:
                     raise ValueError(
                         f"Multiplier {name} must be at most {ECP5_WIDTH} bits wide on target ecp5 "
                         f"(one MULT18X18D), not {s.width} ({s!r})"
                     )
+            if style == "fabric" and b_shape.signed:
+                raise ValueError(f"Multiplier b_shape must be unsigned in the fabric style, not {b_shape!r}")
         except (TypeError, ValueError):
             self._MustUse__silence = True  # refused: never to be elaborated
             raise
@@ -90,6 +117,8 @@ class Multiplier(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
+        if self.style == "fabric":
+            return self._fabric(m)
         if self.target == "generic":
             a_q, b_q = self.a, self.b
             if self.registered_inputs:
@@ -132,6 +161,31 @@ class Multiplier(wiring.Component):
             **ports,
         )
         m.d.comb += self.p.eq(p36)
+        return m
+
+    def _fabric(self, m):
+        """``a b`` as ``sum_i b[i] (a << i)``: in the input stage (with ``registered_inputs``) the
+        sum of each group of :data:`FABRIC_GROUP` bits, registered; in the product stage the sum
+        of the groups, each shifted to its place. No ``$mul`` reaches Yosys, so no DSP block."""
+
+        def partial(a, b, lo, hi):  # sum over i in [lo, hi) of b[i] (a << (i - lo))
+            terms = [Mux(b[i], a << (i - lo), 0) for i in range(lo, hi)]
+            return sum(terms[1:], terms[0])
+
+        w = self.b_shape.width
+        groups = [(lo, min(lo + FABRIC_GROUP, w)) for lo in range(0, w, FABRIC_GROUP)]
+        sums = [partial(self.a, self.b, lo, hi) for lo, hi in groups]
+        if self.registered_inputs:
+            regs = [
+                Signal(Shape(self.a_shape.width + FABRIC_GROUP, self.a_shape.signed), name=f"g{k}")
+                for k in range(len(groups))
+            ]
+            with m.If(self.en):
+                m.d.sync += [r.eq(v) for r, v in zip(regs, sums)]
+            sums = regs
+        total = sum(v << lo for v, (lo, _) in zip(sums, groups))
+        with m.If(self.en):
+            m.d.sync += self.p.eq(total)  # the exact product, which fits p's shape
         return m
 
 
