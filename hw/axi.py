@@ -229,6 +229,9 @@ class FamnnAxi(wiring.Component):
         Without it those read 0 and inject is ignored.
     freq_hz : int
         The ``FREQ_HZ`` of the interface attributes.
+    target, nn3_products
+        famnn_nav's (:class:`~famnn.hw.top.FamnnNav`): where the multipliers keep their registers,
+        and NN3's products in multiplier blocks or in the fabric.
 
     Timing: latency of famnn_nav plus 0 (the stream ports are famnn_nav's, re-packed); one
     decision every ``interval`` cycles; AXI4-Lite as :class:`~famnn.hw.axil.AxiLiteRegisters`.
@@ -246,6 +249,7 @@ class FamnnAxi(wiring.Component):
         parity: bool = False,
         freq_hz: int = 100_000_000,
         target: str = "generic",
+        nn3_products: str = "dsp",
     ):
         if not isinstance(regmap, RegMap):
             raise TypeError(f"FamnnAxi regmap must be a RegMap, not {regmap!r}")
@@ -261,6 +265,7 @@ class FamnnAxi(wiring.Component):
                 user_width=1,
                 seed_port=True,
                 target=target,
+                nn3_products=nn3_products,
             )
         except (TypeError, ValueError):
             _silence(self)  # refused by famnn_nav (its message names the parameter)

@@ -87,6 +87,7 @@ def describe(top: FamnnNav) -> dict:
         "i__ready is low while rst is high",
         "parallel": {"requested": top.parallel, "famnn1": top.c1.parallel, "famnn2": top.c2.parallel},
         "target": top.target,
+        "nn3_products": top.nn3_products,
         "latency_cycles": top.latency,
         "interval_cycles": top.interval,
         "timing": "latency = max(B1, B2) + D + 10 cycles from the accepting cycle to the first valid cycle, "
@@ -164,6 +165,7 @@ def generate(
     learn: bool = False,
     parity: bool = False,
     target: str = "generic",
+    nn3_products: str = "dsp",
 ) -> dict:
     """Write famnn_nav.v, famnn_nav.json and famnn_nav.md into ``out``; return the description.
 
@@ -171,11 +173,19 @@ def generate(
     ``learn``: the learn-mode top (``FamnnNav(learn=True)``); ``parity``: a parity bit per memory
     word, checked at every read (``FamnnNav(parity=True)``, docs/hardware.md); ``target``: where the
     multipliers keep their registers, ``"generic"`` (fabric) or ``"ecp5"`` (MULT18X18D, for ``famnn
-    timing``; :mod:`famnn.hw.dsp`).
+    timing``; :mod:`famnn.hw.dsp`); ``nn3_products``: NN3's five products in multiplier blocks
+    (``"dsp"``) or in adders (``"fabric"``, for P = all on the ECP5).
     """
     out = Path(out)
     top = FamnnNav(
-        fixed=fixed, parallel=parallel, seed=seed, capacity=capacity, learn=learn, parity=parity, target=target
+        fixed=fixed,
+        parallel=parallel,
+        seed=seed,
+        capacity=capacity,
+        learn=learn,
+        parity=parity,
+        target=target,
+        nn3_products=nn3_products,
     )
     text = verilog.convert(top, name=TOP, emit_src=False)
     d = describe(top)
@@ -248,6 +258,7 @@ def generate_axi(
     learn: bool = False,
     parity: bool = False,
     target: str = "generic",
+    nn3_products: str = "dsp",
 ) -> dict:
     """Write famnn_axi.v, famnn_axi.json, famnn_axi.md and the register-map views (famnn_axi.h,
     registers.md, famnn_axi_regs.py, famnn_axi.regmap.json) into ``out``; return the description.
@@ -266,6 +277,7 @@ def generate_axi(
         learn=learn,
         parity=parity,
         target=target,
+        nn3_products=nn3_products,
     )
     text = verilog.convert(core, name=AXI_TOP, emit_src=False)
     problems = check_attributes(text, AXI_TOP, core.attributes)

@@ -7,7 +7,7 @@ from amaranth.lib import data, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from famnn.hw.dsp import Multiplier, check_target
+from famnn.hw.dsp import Multiplier, check_style, check_target
 from famnn.hw.pipeline import Pipeline, pack, reduce_tree
 from famnn.model.core import situations as S
 from famnn.model.core.fixedpoint import FixedSpec
@@ -39,6 +39,11 @@ class NN3(wiring.Component):
         With ``pipelined``: the five products are :class:`~famnn.hw.dsp.Multiplier` s, their
         registers those of the ``relus`` and ``acts`` stages (fabric ones, or an ECP5
         MULT18X18D's own); the latency is the same.
+    products : "dsp" or "fabric"
+        With ``pipelined``: the :class:`~famnn.hw.dsp.Multiplier` style of the five products, a
+        multiplier block each (the default) or adders in the fabric (for famnn_nav at P = all on the
+        ECP5: its classifiers' 156 products take all 156 MULT18X18D of the LFE5U-85F); the same
+        latency and results.
 
     Ports
     -----
@@ -62,8 +67,19 @@ class NN3(wiring.Component):
     ``i`` wins when ``a_i > a_j`` for every ``j < i`` and ``a_i >= a_j`` for every ``j > i``).
     """
 
-    def __init__(self, *, spec: FixedSpec, U, V, pipelined: bool = False, tables: bool = False, target="generic"):
+    def __init__(
+        self,
+        *,
+        spec: FixedSpec,
+        U,
+        V,
+        pipelined: bool = False,
+        tables: bool = False,
+        target="generic",
+        products: str = "dsp",
+    ):
         self.spec, self.target = spec, check_target(target, owner="NN3")
+        self.products = check_style(products, owner="NN3 products")
         self.U = [[int(v) for v in row] for row in U]
         self.V = [[int(v) for v in row] for row in V]
         self.pipelined = bool(pipelined)
@@ -163,7 +179,10 @@ class NN3(wiring.Component):
             nxt, prods = pipe.next("relus"), []
             for i in range(A):
                 m.submodules[f"mul{i}"] = mul = Multiplier(
-                    a_shape=unsigned(spec.relu_width), b_shape=unsigned(spec.noise_width), target=self.target
+                    a_shape=unsigned(spec.relu_width),
+                    b_shape=unsigned(spec.noise_width),
+                    target=self.target,
+                    style=self.products,
                 )
                 m.d.comb += [mul.a.eq(nxt.relu[i]), mul.b.eq(nxt.n_int[i]), mul.en.eq(self.en)]
                 prods.append(mul.p[: spec.activation_width])

@@ -34,6 +34,7 @@ from famnn.model.core.io import atomic_write_text
 WRAPPER = "famnn_timing"
 DEVICE = ["--85k", "--package", "CABGA381", "--speed", "6"]
 DEVICE_NAME = "LFE5U-85F-6 CABGA381"
+DEVICE_MULTIPLIERS = 156  # MULT18X18D sites of the LFE5U-85F, the ECP5 family's largest part
 
 
 def wrapper_verilog(desc: dict) -> str:
@@ -181,6 +182,13 @@ def timing(
             f"timing needs a design written for target ecp5 (famnn verilog --target ecp5 --out {directory}), "
             f"not {desc.get('target', 'generic')!r}: synth_ecp5 puts no register of a generic multiplier in its DSP"
         )
+    multipliers = vfile.read_text().count("MULT18X18D #(")
+    if multipliers > DEVICE_MULTIPLIERS:
+        raise ValueError(
+            f"{vfile} has {multipliers} MULT18X18D and the {DEVICE_NAME} {DEVICE_MULTIPLIERS}: it cannot be placed "
+            f"(famnn verilog --nn3-products fabric takes NN3's five out of the multiplier blocks; "
+            f"a smaller --parallel takes fewer)"
+        )
     if seed_timeout_s is not None and seed_timeout_s <= 0:
         raise ValueError(f"the seed time limit must be positive seconds or None, not {seed_timeout_s}")
     if router not in ROUTERS:
@@ -244,6 +252,7 @@ def timing(
         "synth_s": round(synth_s, 1),
         "pnr_s": {str(r["seed"]): r["pnr_s"] for r in runs},
         "design": {k: desc[k] for k in ("parallel", "target", "latency_cycles", "interval_cycles")}
+        | {"nn3_products": desc.get("nn3_products", "dsp")}
         | {"n": desc["spec"]["chosen"]["n"]},
         "note": "Lattice ECP5 figure, a cross-check by a real place-and-route tool; not Xilinx sign-off",
     }

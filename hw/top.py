@@ -10,7 +10,7 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.fifo import SyncFIFO
 from amaranth.lib.wiring import In, Out
 
-from famnn.hw.dsp import check_target
+from famnn.hw.dsp import check_style, check_target
 from famnn.hw.learner import SFAMLearner
 from famnn.hw.lfsr import NoiseLFSR
 from famnn.hw.nn3 import NN3
@@ -200,6 +200,11 @@ class FamnnNav(wiring.Component):
         in the fabric (the default, for Xilinx, whose synthesis packs them into the DSP48E1) or
         inside ECP5 MULT18X18D blocks (``famnn verilog --target ecp5``, what ``famnn timing``
         measures). The behaviour and the latency are the same.
+    nn3_products : "dsp" or "fabric"
+        NN3's five products in multiplier blocks (the default) or in adders
+        (:class:`~famnn.hw.dsp.Multiplier` ``style``; ``famnn verilog --nn3-products``): at P = all
+        the classifiers' 156 products fill the LFE5U-85F's 156 MULT18X18D, so that point fits the
+        ECP5 only with ``"fabric"``. The behaviour and the latency are the same.
 
     Ports
     -----
@@ -293,9 +298,11 @@ class FamnnNav(wiring.Component):
         seed_port: bool = False,
         parity: bool = False,
         target: str = "generic",
+        nn3_products: str = "dsp",
     ):
         try:
             self.target = check_target(target, owner="FamnnNav")
+            self.nn3_products = check_style(nn3_products, owner="FamnnNav nn3_products")
             C1, C2 = check_capacity(capacity, fixed)
             if not isinstance(learn, bool):
                 raise TypeError(f"FamnnNav learn must be a bool, not {learn!r}")
@@ -368,7 +375,15 @@ class FamnnNav(wiring.Component):
             parity=parity,
             target=target,
         )
-        self.nn3 = NN3(spec=spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True, tables=True, target=target)
+        self.nn3 = NN3(
+            spec=spec,
+            U=fixed.nn3.U,
+            V=fixed.nn3.V,
+            pipelined=True,
+            tables=True,
+            target=target,
+            products=nn3_products,
+        )
         self.lfsr = NoiseLFSR(spec=spec, seed=self.seed, loadable=seed_port)
         ports = {
             "i": In(stream.Signature(nav_input_layout(spec, user_width, learn=learn))),

@@ -168,14 +168,22 @@ def timing_figures(rep: dict) -> dict:
         "seeds": [int(k) for k in rep["fmax_mhz_by_seed"]],
         "critical_path": {k: cp[k] for k in ("total_ns", "by_type_ns", "logic_cells", "start", "end")},
         "device": rep["device"],
+        "nn3_products": rep["design"].get("nn3_products", "dsp"),
     }
+
+
+def timing_nn3_products(parallel) -> str:
+    """NN3's products in a point's ECP5 design (``famnn verilog --nn3-products``): in the fabric at
+    P = all, whose classifiers' 156 products (capacities 16 and 64) take every MULT18X18D of the
+    LFE5U-85F, in multiplier blocks at every other P."""
+    return "fabric" if parallel == "all" else "dsp"
 
 
 def _timing(fixed, parallel, d: Path) -> tuple[dict, bool]:
     """The point's timing report: nextpnr's (seed 1) on the design written for ECP5 into ``d/ecp5``
-    (famnn.hw.dsp), kept when the Verilog did not change."""
+    (famnn.hw.dsp; NN3's products by :func:`timing_nn3_products`), kept when the Verilog did not change."""
     d = d / "ecp5"
-    generate(fixed, d, parallel=parallel, target="ecp5")
+    generate(fixed, d, parallel=parallel, target="ecp5", nn3_products=timing_nn3_products(parallel))
     report_file = d / "timing_report.json"
     if _fresh(report_file, d / "famnn_nav.v"):
         rep = json.loads(report_file.read_text())

@@ -43,10 +43,12 @@ def test_nn3_on_every_class_pair(fixed):
     sim.run()
 
 
+@pytest.mark.parametrize("products", ["dsp", "fabric"])
 @pytest.mark.parametrize("hold_every", [0, 3])
-def test_pipelined_nn3_as_the_top_uses_it(fixed, hold_every):
-    """Five stages loaded on en: a result comes five enabled cycles after its input; en low holds."""
-    dut = NN3(spec=fixed.spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True)
+def test_pipelined_nn3_as_the_top_uses_it(fixed, hold_every, products):
+    """Five stages loaded on en: a result comes five enabled cycles after its input; en low holds.
+    The same with the products in multiplier blocks or in the fabric's adders."""
+    dut = NN3(spec=fixed.spec, U=fixed.nn3.U, V=fixed.nn3.V, pipelined=True, products=products)
     assert dut.latency == 5
     rng = np.random.default_rng(4)
     inputs = [(int(rng.integers(1, 7)), int(rng.integers(0, 32)), rng.integers(0, 256, 5)) for _ in range(150)]

@@ -27,6 +27,15 @@ def test_top_is_bit_exact_with_the_fixed_model(fixed, nav_codes, parallel, idle,
     np.testing.assert_array_equal(got, expected_rows(fixed, XT, XO, 0x1234))
 
 
+def test_top_with_nn3_products_in_the_fabric_is_bit_exact(fixed, nav_codes):
+    """``nn3_products="fabric"`` (the P = all point on the ECP5): the same decisions, the same latency."""
+    XT, XO = top_inputs(fixed, nav_codes)
+    dut = FamnnNav(fixed=fixed, parallel="all", seed=0x4321, nn3_products="fabric")
+    assert dut.latency == FamnnNav(fixed=fixed, parallel="all").latency
+    got = run_top(dut, XT, XO, idle=0.2, backpressure=0.2)
+    np.testing.assert_array_equal(got, expected_rows(fixed, XT, XO, 0x4321))
+
+
 @pytest.mark.parametrize("parallel", [1, 4, 6, 16, "all"])
 def test_top_latency_and_one_decision_per_clock_at_full_parallelism(fixed, parallel):
     dut = FamnnNav(fixed=fixed, parallel=parallel)
@@ -107,6 +116,9 @@ def test_top_with_other_widths_and_the_trained_model(model, trained):
 
 
 def test_parameter_errors(fixed):
+    with pytest.raises(ValueError) as e:
+        FamnnNav(fixed=fixed, nn3_products="lut")
+    assert str(e.value) == "FamnnNav nn3_products style must be one of dsp, fabric, not 'lut'"
     with pytest.raises(ValueError) as e:
         FamnnNav(fixed=fixed, parallel=0)
     assert str(e.value) == "FamnnNav parallel must be a positive integer or 'all', not 0"

@@ -464,7 +464,7 @@ def test_parity_is_a_flag_of_verilog_and_seu_map_only():
     assert sorted(parity) == ["seu-map", "verilog"]
     for p in parity.values():
         assert p.is_flag and p.default is False and p.secondary_opts == ["--no-parity"]
-    assert len(main.commands["seu-map"].params) == 9 and len(main.commands["verilog"].params) == 11
+    assert len(main.commands["seu-map"].params) == 9 and len(main.commands["verilog"].params) == 12
 
 
 def test_timing_is_a_flag_of_sweep_hw_only():
@@ -501,6 +501,27 @@ def test_target_is_an_option_of_verilog_only():
     assert sorted(target) == ["verilog"]
     (p,) = target.values()
     assert p.default == "generic" and list(p.type.choices) == ["generic", "ecp5"]
+
+
+def test_nn3_products_is_an_option_of_verilog_only():
+    from famnn.hw.dsp import STYLES
+
+    products = _params("--nn3-products")
+    assert sorted(products) == ["verilog"]
+    (p,) = products.values()
+    assert p.default == "dsp" and tuple(p.type.choices) == STYLES
+
+
+def test_verilog_writes_nn3_products_in_the_fabric(model_dir, tmp_path):
+    out = tmp_path / "v"
+    args = ["verilog", "--model", str(model_dir), "--out", str(out), "--parallel", "2", "--target", "ecp5"]
+    r = CliRunner().invoke(main, [*args, "--nn3-products", "fabric", "--no-lint"])
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "famnn_nav.json").read_text())["nn3_products"] == "fabric"
+    text = (out / "famnn_nav.v").read_text()
+    muls = [m.split("endmodule", 1)[0] for m in text.split("module \\famnn_nav.nn3.mul")[1:]]
+    assert len(muls) == 5 and not any("MULT18X18D" in m for m in muls)
+    assert "MULT18X18D" in text  # the classifiers' are still there
 
 
 def test_the_seed_timeout_help_names_the_librarys_default():

@@ -15,7 +15,14 @@ from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.sim.cli import main
 from famnn.sim.studies.jobs import Cluster
-from famnn.sim.studies.sweep import learn_command_cycles, pareto, sweep_hw, sweep_table, write_sweep
+from famnn.sim.studies.sweep import (
+    learn_command_cycles,
+    pareto,
+    sweep_hw,
+    sweep_table,
+    timing_nn3_products,
+    write_sweep,
+)
 
 
 def test_pareto_marks_dominated_points_per_width():
@@ -52,6 +59,11 @@ def test_a_small_sweep_measures_every_point(model_dir, tmp_path, monkeypatch):
     again = sweep_hw(model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False)["rows"][0]
     assert again["seconds"]["synth_cached"] and again["LUT"] == one["LUT"]
     check_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypatch)
+
+
+def test_only_p_all_puts_nn3s_products_in_the_fabric_for_ecp5():
+    """P = all's classifiers take the LFE5U-85F's 156 MULT18X18D; every other point keeps NN3's in them."""
+    assert [timing_nn3_products(P) for P in (1, 2, 4, 8, 16, "all")] == ["dsp"] * 5 + ["fabric"]
 
 
 def test_command_refuses_bad_lists(model_dir, tmp_path):
@@ -154,6 +166,7 @@ def check_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypa
     # nextpnr times the point written again for ECP5 beside it (famnn.hw.dsp's MULT18X18D registers)
     assert json.loads((Path(row["directory"]) / "ecp5" / "famnn_nav.json").read_text())["target"] == "ecp5"
     t = row["timing"]
+    assert t["nn3_products"] == "dsp"  # in the fabric only at P = all (timing_nn3_products)
     assert t["fmax_mhz"] == 91.12 and t["seeds"] == [1] and not t["meets_goal"] and t["goal_mhz"] == 100.0
     assert t["critical_path"]["total_ns"] == 10.974 and t["critical_path"]["start"].startswith("dut.famnn2.")
     table = sweep_table(report)
