@@ -35,22 +35,24 @@ ECP5_WIDTH = 18  # MULT18X18D operands, each signed or not by its SIGNEDA / SIGN
 FABRIC_GROUP = 3  # bits of b per partial-product sum in the fabric style's input stage
 
 
+def _one_of(value, choices, *, what: str, owner: str) -> str:
+    """``value`` if it is one of ``choices`` (strings), else a TypeError or ValueError naming ``owner``'s ``what``."""
+    message = f"{owner} {what} must be one of {', '.join(choices)}, not {value!r}"
+    if not isinstance(value, str):
+        raise TypeError(message)
+    if value not in choices:
+        raise ValueError(message)
+    return value
+
+
 def check_style(style, *, owner: str) -> str:
     """``style`` read as one of :data:`STYLES`; ``owner`` names the caller in the error."""
-    if not isinstance(style, str):
-        raise TypeError(f"{owner} style must be one of {', '.join(STYLES)}, not {style!r}")
-    if style not in STYLES:
-        raise ValueError(f"{owner} style must be one of {', '.join(STYLES)}, not {style!r}")
-    return style
+    return _one_of(style, STYLES, what="style", owner=owner)
 
 
 def check_target(target, *, owner: str) -> str:
     """``target`` read as one of :data:`TARGETS`; ``owner`` names the caller in the error."""
-    if not isinstance(target, str):
-        raise TypeError(f"{owner} target must be one of {', '.join(TARGETS)}, not {target!r}")
-    if target not in TARGETS:
-        raise ValueError(f"{owner} target must be one of {', '.join(TARGETS)}, not {target!r}")
-    return target
+    return _one_of(target, TARGETS, what="target", owner=owner)
 
 
 class Multiplier(wiring.Component):
