@@ -14,7 +14,9 @@ Both are checked against the design's own ``latency`` and ``interval``: a
 mismatch is reported, not hidden. With ``timing`` (``famnn sweep-hw --timing``), each point is
 also placed and routed on a Lattice ECP5 by nextpnr (``famnn.hw.timing.timing``, seed 1):
 ``timing`` gives its Fmax and a summary of its critical path (a cross-check, not Xilinx
-sign-off; minutes per point). Where learn mode can be built (``P`` below both
+sign-off; minutes per point). A point that gives no figure (no seed finished within
+``famnn.hw.timing.SEED_TIMEOUT_S``, a tool failed, or it does not fit the device) keeps its other
+figures, with ``timing`` None and the reason in ``timing_error``. Where learn mode can be built (``P`` below both
 capacities), ``learn_cycles`` gives the cycles of one learn command through the learn-mode
 top (``FamnnNav(learn=True)``), from its acceptance to its result on ``lo``, both
 included, for each classifier's training set learnt from its first sample, with the
@@ -209,7 +211,12 @@ def sweep_point(model, job) -> dict:
     cyc = measure_cycles(fixed, parallel)
     learn = measure_learn_cycles(fixed, training_data(model), parallel)
     t3 = time.perf_counter()
-    timed, timing_cached = _timing(fixed, parallel, d) if with_timing else (None, False)
+    timed, timing_cached, timing_error = None, False, None
+    if with_timing:
+        try:
+            timed, timing_cached = _timing(fixed, parallel, d)
+        except (RuntimeError, ValueError) as e:  # no seed finished, a tool failed, or it does not fit
+            timing_error = str(e)  # the point's other figures are kept, and the table says why
     t4 = time.perf_counter()
     return {
         "parallel": parallel,
@@ -219,6 +226,7 @@ def sweep_point(model, job) -> dict:
         **cyc,
         "learn_cycles": learn,
         "timing": timing_figures(timed) if timed else None,
+        **({"timing_error": timing_error} if timing_error else {}),
         "memory_bits": fixed.memory_bits()["total"],
         "directory": str(d),
         "seconds": {
@@ -307,6 +315,8 @@ def sweep_table(report: dict) -> str:
         lanes = f"{r['lanes']['famnn1']}/{r['lanes']['famnn2']}"
         t = r.get("timing")
         cells = f" {t['fmax_mhz']} | {_path_summary(t)} |" if timed and t else (" - | - |" if timed else "")
+        if timed and r.get("timing_error"):
+            cells = f" no figure | {r['timing_error'].splitlines()[0][:160]} |"
         lines.append(
             f"| {r['n']} | {r['parallel']} | {lanes} | {r['LUT']} | {r['FF']} | {r['CARRY4']} | {r['DSP48E1']} "
             f"| {r['BRAM']} | {r['logic_levels']} | {r['cycles_one_at_a_time']} | {r['cycles_streamed']:g} "

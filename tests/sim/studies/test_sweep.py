@@ -14,6 +14,7 @@ from famnn.hw.top import FamnnNav
 from famnn.model.core.fixedpoint import Quantiser
 from famnn.model.fixed import IntSFAM
 from famnn.sim.cli import main
+from famnn.sim.studies import sweep
 from famnn.sim.studies.jobs import Cluster
 from famnn.sim.studies.sweep import (
     learn_command_cycles,
@@ -179,3 +180,17 @@ def check_the_timing_column_is_filled_from_nextpnr(model_dir, tmp_path, monkeypa
     assert again["rows"][0]["seconds"]["timing_cached"] and calls == ["synth_ecp5", "nextpnr"]
     plain = sweep_hw(model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False)
     assert plain["rows"][0]["timing"] is None and "Fmax" not in sweep_table(plain)
+
+    # a point whose place and route gives no figure keeps its other figures and says why
+    def no_seed_finished(d, seeds):
+        raise RuntimeError(f"no nextpnr seed of {d} finished within 1800 s (seeds 1):\nmore")
+
+    monkeypatch.setattr(sweep, "place_and_route", no_seed_finished)
+    (Path(row["directory"]) / "ecp5" / "timing_report.json").unlink()  # not the cached report
+    failed = sweep_hw(
+        model_dir, tmp_path, parallel=(1,), widths=(6,), cluster=Cluster.here(), progress=False, timing=True
+    )
+    (r,) = failed["rows"]
+    assert r["timing"] is None and r["timing_error"].startswith("no nextpnr seed of ")
+    assert r["LUT"] == plain["rows"][0]["LUT"]
+    assert "| no figure | no nextpnr seed of " in sweep_table(failed) and "more" not in sweep_table(failed)
