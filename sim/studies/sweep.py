@@ -314,9 +314,14 @@ def sweep_table(report: dict) -> str:
     for r in report["rows"]:
         lanes = f"{r['lanes']['famnn1']}/{r['lanes']['famnn2']}"
         t = r.get("timing")
-        cells = f" {t['fmax_mhz']} | {_path_summary(t)} |" if timed and t else (" - | - |" if timed else "")
-        if timed and r.get("timing_error"):
+        if not timed:
+            cells = ""
+        elif t:
+            cells = f" {t['fmax_mhz']} | {_path_summary(t)} |"
+        elif r.get("timing_error"):
             cells = f" no figure | {r['timing_error'].splitlines()[0][:160]} |"
+        else:
+            cells = " - | - |"
         lines.append(
             f"| {r['n']} | {r['parallel']} | {lanes} | {r['LUT']} | {r['FF']} | {r['CARRY4']} | {r['DSP48E1']} "
             f"| {r['BRAM']} | {r['logic_levels']} | {r['cycles_one_at_a_time']} | {r['cycles_streamed']:g} "
