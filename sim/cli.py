@@ -1028,7 +1028,16 @@ def synth_cmd(directory: Path, family: str):
     help="nextpnr's placer: static (electrostatic, spreads cells; every P routes) or heap (analytic; the "
     "figures up to stop 28; P = 16 does not route). See docs/hardware.md.",
 )
-def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float, router: str, placer: str):
+@click.option(
+    "--heatmap/--no-heatmap",
+    default=False,
+    show_default=True,
+    help="With --router router2: keep its congestion heatmaps; write congestion_report.json and congestion.png "
+    "(per seed, finished or stopped: overuse per iteration, where on the die, which nets).",
+)
+def timing_cmd(
+    directory: Path, seeds: tuple, freq: float, seed_timeout: float, router: str, placer: str, heatmap: bool
+):
     """Place and route DIR/famnn_nav.v on a Lattice ECP5 (LFE5U-85F-6) with nextpnr; write timing_report.json.
     DIR is written by famnn verilog --target ecp5 (the multipliers' registers inside the MULT18X18D).
 
@@ -1037,22 +1046,46 @@ def timing_cmd(directory: Path, seeds: tuple, freq: float, seed_timeout: float, 
     static placer (P = 16 did not route in an hour after the heap placer).
     """
 
-    from famnn.hw.timing import timing  # see the note at the top
+    from famnn.hw.timing import CONGESTION_REPORT, timing  # see the note at the top
 
     with user_errors(failure=(FileNotFoundError, RuntimeError, ValueError)):
-        with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
-            limit = {} if seed_timeout is None else {"seed_timeout_s": seed_timeout}
-            timing(
-                directory,
-                seeds=seeds,
-                freq_mhz=freq,
-                progress=lambda run: bar.update(1),
-                router=router,
-                placer=placer,
-                **limit,
-            )
+        try:
+            with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
+                limit = {} if seed_timeout is None else {"seed_timeout_s": seed_timeout}
+                timing(
+                    directory,
+                    seeds=seeds,
+                    freq_mhz=freq,
+                    progress=lambda run: bar.update(1),
+                    router=router,
+                    placer=placer,
+                    heatmap=heatmap,
+                    **limit,
+                )
+        finally:  # a run that gives no figure still says where it was congested
+            if heatmap and (directory / CONGESTION_REPORT).exists():
+                _echo_congestion(directory, json.loads((directory / CONGESTION_REPORT).read_text()))
     click.echo((directory / "timing_report.txt").read_text().strip())
     click.echo(f"report: {directory / 'timing_report.json'}")
+
+
+def _echo_congestion(directory: Path, report: dict) -> None:
+    """router2's congestion per seed, and its figure when a heatmap was written."""
+    from famnn.sim.studies.plots import plot_congestion  # see the note at the top
+
+    for seed, c in report["by_seed"].items():
+        if not c.get("iterations"):
+            click.echo(f"seed {seed}: router2 wrote no heatmap", err=True)
+            continue
+        curve = ", ".join(str(i["overuse"]) for i in c["iterations"][-4:])
+        top = "; ".join(f"{g['group']} {100 * g['share']:.1f} %" for g in c["by_group"][:5])
+        state = "finished" if c["finished"] else "stopped"
+        click.echo(
+            f"seed {seed} ({state}): overuse {curve} at iterations up to {c['last_iteration']}; most: {top}", err=True
+        )
+    if any(c.get("map") for c in report["by_seed"].values()):
+        plot_congestion(report, directory / "congestion.png")
+        click.echo(f"congestion: {directory / 'congestion_report.json'}, {directory / 'congestion.png'}", err=True)
 
 
 @main.command("sweep-hw")

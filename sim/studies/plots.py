@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from famnn.model.core import situations as S  # noqa: E402
 
@@ -464,4 +465,43 @@ def plot_learn_study(report, path):
         f"{report['backend']} backend, learn on {report['learn_on']}, blocks of {report['every']}"
     )
     fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_congestion(report, path):
+    """router2's congestion (``famnn timing --router router2 --heatmap``, its congestion_report.json).
+
+    Left: the overuse of every tile of the die at the last iteration written, for the seed with the
+    most (the number of nets on each wire that more than one takes, summed per tile; x across, y
+    down). Middle: the overuse summed over the die per routing iteration, per seed (log scale; a run
+    that converges falls to zero). Right: the groups of nets with the most overused wires then.
+    """
+    seeds = {s: c for s, c in report["by_seed"].items() if c.get("map")}
+    if not seeds:
+        raise ValueError("the congestion report holds no heatmap (router2 wrote none)")
+    worst = max(seeds, key=lambda s: seeds[s]["overuse"])
+    c = seeds[worst]
+    fig, (ax_map, ax_it, ax_g) = plt.subplots(
+        1, 3, figsize=(17, 5), layout="constrained", gridspec_kw={"width_ratios": [1.3, 1, 1.2]}
+    )
+    image = ax_map.imshow(np.array(c["map"], dtype=float).T, cmap="magma", interpolation="nearest", aspect="auto")
+    fig.colorbar(image, ax=ax_map, fraction=0.04, pad=0.02, label="overuse per tile")
+    state = "finished" if c["finished"] else "stopped"
+    ax_map.set_title(f"seed {worst} ({state}), iteration {c['last_iteration']}", fontsize=9)
+    ax_map.set_xlabel("x (tile)")
+    ax_map.set_ylabel("y (tile)")
+    for s, cs in seeds.items():
+        its = [i["iteration"] for i in cs["iterations"]]
+        ax_it.plot(its, [max(i["overuse"], 1) for i in cs["iterations"]], marker=".", label=f"seed {s}")
+    ax_it.set_yscale("log")
+    ax_it.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax_it.set_xlabel("router2 iteration")
+    ax_it.set_ylabel("overuse over the die")
+    ax_it.legend(fontsize=7)
+    groups = c["by_group"][:12][::-1]
+    ax_g.barh([g["group"].removeprefix("dut.") for g in groups], [100 * g["share"] for g in groups], color="tab:red")
+    ax_g.set_xlabel("share of the overused wires (%)")
+    ax_g.tick_params(axis="y", labelsize=7)
+    ax_g.set_title("nets on overused wires, by group", fontsize=9)
+    fig.suptitle(f"{report['device']}: router2 congestion", fontsize=10)
     _save(fig, path)
