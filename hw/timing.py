@@ -178,7 +178,8 @@ def congestion(directory: Path, prefix: str = HEATMAP_PREFIX, *, top: int = 15) 
     group of nets (:func:`net_group`; the ``top`` largest, with their share of all nets' count);
     ``grid``, the overuse summed over an 8 x 8 grid of the die (row j: y from j/8 to (j+1)/8 of the
     height; column i likewise in x); ``hottest``, the five tiles with the most; ``map``, every tile's
-    (x major), for a figure.
+    (x major), for a figure. ``first_map`` is every tile's at the first iteration: the demand of the
+    placement as first routed.
     """
     directory = Path(directory)
 
@@ -220,6 +221,7 @@ def congestion(directory: Path, prefix: str = HEATMAP_PREFIX, *, top: int = 15) 
         "grid": grid,
         "hottest": [{"x": x, "y": y, "overuse": v} for v, x, y in sorted(cells, reverse=True)[:5]],
         "map": tiles,
+        "first_map": maps[min(maps)],
         "die_tiles": [W, H],
     }
 

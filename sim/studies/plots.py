@@ -471,10 +471,12 @@ def plot_learn_study(report, path):
 def plot_congestion(report, path):
     """router2's congestion (``famnn timing --router router2 --heatmap``, its congestion_report.json).
 
-    Left: the overuse of every tile of the die at the last iteration written, for the seed with the
-    most (the number of nets on each wire that more than one takes, summed per tile; x across, y
-    down). Middle: the overuse summed over the die per routing iteration, per seed (log scale; a run
-    that converges falls to zero). Right: the groups of nets with the most overused wires then.
+    Left: the overuse of every tile of the die (the number of nets on each wire that more than one
+    takes, summed per tile; x across, y down) for the seed with the most at the end: at the last
+    iteration written when the seed was stopped (where it is stuck), at the first when it finished
+    (where the placement asked for the most). Middle: the overuse summed over the die per routing
+    iteration, per seed (log scale; a run that converges falls to zero). Right: the groups of nets
+    with the most overused wires at the last iteration written.
     """
     seeds = {s: c for s, c in report["by_seed"].items() if c.get("map")}
     if not seeds:
@@ -484,10 +486,13 @@ def plot_congestion(report, path):
     fig, (ax_map, ax_it, ax_g) = plt.subplots(
         1, 3, figsize=(17, 5), layout="constrained", gridspec_kw={"width_ratios": [1.3, 1, 1.2]}
     )
-    image = ax_map.imshow(np.array(c["map"], dtype=float).T, cmap="magma", interpolation="nearest", aspect="auto")
+    if c["finished"]:
+        tiles, title = c["first_map"], f"seed {worst} (finished), iteration {c['iterations'][0]['iteration']}"
+    else:
+        tiles, title = c["map"], f"seed {worst} (stopped), iteration {c['last_iteration']}"
+    image = ax_map.imshow(np.array(tiles, dtype=float).T, cmap="magma", interpolation="nearest", aspect="auto")
     fig.colorbar(image, ax=ax_map, fraction=0.04, pad=0.02, label="overuse per tile")
-    state = "finished" if c["finished"] else "stopped"
-    ax_map.set_title(f"seed {worst} ({state}), iteration {c['last_iteration']}", fontsize=9)
+    ax_map.set_title(title, fontsize=9)
     ax_map.set_xlabel("x (tile)")
     ax_map.set_ylabel("y (tile)")
     for s, cs in seeds.items():

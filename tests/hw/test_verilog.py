@@ -434,7 +434,7 @@ def test_congestion_sums_router2s_heatmaps(tmp_path):
         {"group": "dut.famnn1.host_wr", "wires": 3, "share": 0.1667},
     ]
     assert c["hottest"] == [{"x": 2, "y": 1, "overuse": 30}, {"x": 0, "y": 3, "overuse": 10}]
-    assert c["map"][2][1] == 30 and sum(map(sum, c["grid"])) == 40
+    assert c["map"][2][1] == 30 and c["first_map"][2][1] == 60 and sum(map(sum, c["grid"])) == 40
     write_heatmap(tmp_path / "heat", 3)
     assert congestion(tmp_path)["last_iteration"] == 3
 
