@@ -21,13 +21,15 @@ COLOURS = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:
 
 
 def _save(fig, path):
-    """Save through a temporary file, so that an interrupted run leaves no half figure."""
+    """Save through a temporary file, so that an interrupted run leaves no half figure; mode 0644, as
+    every file famnn writes (``atomic_write_text``), not the temporary file's 0600."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)

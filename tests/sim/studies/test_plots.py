@@ -26,5 +26,6 @@ def test_plot_congestion_draws_a_report_and_refuses_one_without_a_map(tmp_path):
     plot_congestion(report, tmp_path / "a.png")
     plot_congestion(report, tmp_path / "b.png")
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    assert (tmp_path / "a.png").stat().st_mode & 0o777 == 0o644  # readable by another user, as every output
     with pytest.raises(ValueError, match="no heatmap"):
         plot_congestion({"device": "x", "by_seed": {"1": {"finished": False}}}, tmp_path / "c.png")
