@@ -129,9 +129,10 @@ def parse_report(report: dict) -> dict:
 SEED_TIMEOUT_S = 1800.0
 # nextpnr's routers. router1, the default, gave every figure on record. router2 (negotiated
 # congestion) did not converge at P = 16 after the heap placer, and failed on the clock net after the
-# static one in one run at P = 16 (docs/hardware.md, "P = 16 routes"); after the static placer it
-# routes P = 1 (test_timing_reads_the_heatmaps_of_a_real_router2_run) and routed the clock of P = all's
-# placement (stop 31). It alone writes congestion heatmaps (``heatmap``).
+# static one in one run at P = 16 (docs/hardware.md, "P = 16 routes"); since, after the static placer
+# it routed P = 1 (test_timing_reads_the_heatmaps_of_a_real_router2_run) and P = 16, at 66.64 MHz
+# against router1's 103.57 on the same placement: it routes for congestion, not timing (stop 31). It
+# alone writes congestion heatmaps (``heatmap``): the tool for finding out why a netlist does not route.
 ROUTERS = ("router1", "router2")
 ROUTER = "router1"
 # nextpnr's placers. static (electrostatic: it spreads cells by a density penalty) is the default
@@ -342,6 +343,11 @@ def timing(
         raise RuntimeError(
             f"no nextpnr seed of {vfile} finished within {seed_timeout_s:.0f} s (seeds {', '.join(map(str, seeds))}):"
             " no Fmax; try other seeds or a longer --seed-timeout"
+            + (
+                f"; router2's congestion is in {directory / CONGESTION_REPORT}"
+                if heatmap
+                else "; --router router2 --heatmap says where the routing is congested"
+            )
         )
     worst = min(runs, key=lambda r: r["fmax_mhz"])
     reg2reg = [p for p in worst["critical_paths"] if "<async>" not in (p["from"], p["to"])] or worst["critical_paths"]

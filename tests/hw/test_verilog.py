@@ -454,7 +454,7 @@ def test_timing_writes_router2s_congestion_even_when_no_seed_finishes(fixed, tmp
     T.timing(tmp_path, seeds=(1,), router="router2")
     assert not (tmp_path / "congestion_report.json").exists()
     fake_tools(monkeypatch, T, stop_seeds=(1,))
-    with pytest.raises(RuntimeError, match="no nextpnr seed"):
+    with pytest.raises(RuntimeError, match=r"; router2's congestion is in .*congestion_report.json$"):
         T.timing(tmp_path, seeds=(1,), seed_timeout_s=5.0, router="router2", heatmap=True)
     by_seed = json.loads((tmp_path / "congestion_report.json").read_text())["by_seed"]
     assert list(by_seed) == ["1"] and by_seed["1"]["by_group"][0]["group"] == "dut.famnn2.minsum*.port"
@@ -491,7 +491,10 @@ def test_timing_reports_the_seeds_it_stopped(fixed, tmp_path, monkeypatch):
     assert [r["seed"] for r in seen] == [1, 2, 3] and seen[1]["timed_out"]
     assert "seeds 2 stopped after 5 s" in (tmp_path / "timing_report.txt").read_text()
     fake_tools(monkeypatch, T, stop_seeds=(1, 2))
-    message = r"no nextpnr seed of .*famnn_nav.v finished within 5 s \(seeds 1, 2\): no Fmax"
+    message = (
+        r"no nextpnr seed of .*famnn_nav.v finished within 5 s \(seeds 1, 2\): no Fmax; try other seeds or a longer "
+        r"--seed-timeout; --router router2 --heatmap says where the routing is congested$"
+    )
     with pytest.raises(RuntimeError, match=message):
         T.timing(tmp_path, seeds=(1, 2), seed_timeout_s=5.0)
     with pytest.raises(ValueError, match=r"^the seed time limit must be positive seconds or None, not 0$"):
