@@ -1049,6 +1049,7 @@ def timing_cmd(
     from famnn.hw.timing import CONGESTION_REPORT, timing  # see the note at the top
 
     with user_errors(failure=(FileNotFoundError, RuntimeError, ValueError)):
+        (directory / "congestion.png").unlink(missing_ok=True)  # as timing does its report: none of an earlier run
         try:
             with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
                 limit = {} if seed_timeout is None else {"seed_timeout_s": seed_timeout}

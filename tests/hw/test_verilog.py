@@ -475,6 +475,10 @@ def test_timing_cli_prints_and_draws_the_congestion_of_a_stopped_run(fixed, tmp_
     assert r.exit_code != 0 and "no nextpnr seed" in r.output
     assert "seed 1 (stopped): overuse 80, 40 at iterations up to 2; most: dut.famnn2.minsum*.port 83.3 %" in r.output
     assert (tmp_path / "congestion.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    fake_tools(monkeypatch, T)
+    r = CliRunner().invoke(main, ["timing", str(tmp_path), "--seeds", "1"])
+    assert r.exit_code == 0, r.output
+    assert not (tmp_path / "congestion.png").exists() and not (tmp_path / "congestion_report.json").exists()
 
 
 def test_timing_reports_the_seeds_it_stopped(fixed, tmp_path, monkeypatch):
