@@ -147,6 +147,7 @@ PLACER = "static"
 # router2's congestion heatmaps (--router2-heatmap): the files of one run start with this prefix.
 HEATMAP_PREFIX = "heat"
 CONGESTION_REPORT = "congestion_report.json"
+CONGESTION_FIGURE = "congestion.png"  # drawn by the command line (famnn.sim.studies.plots.plot_congestion)
 # A component of a net's name that names one lane or one copy (minsum10, mul37, host_group[5], bit [3])
 # is grouped with its siblings; the classifiers' and NN3's own names are not (famnn1, famnn2, nn3).
 _COPY = re.compile(r"(?<=[A-Za-z_])\d+$")
@@ -163,9 +164,8 @@ def net_group(name: str) -> str:
     return re.sub(r"(\[\*\])+$", "", ".".join(parts)) or "(unnamed)"
 
 
-def _rows(path: Path) -> list[list[str]]:
-    with open(path, newline="") as f:
-        return [[c for c in row if c != ""] for row in csv.reader(f)]
+def _rows(text: str) -> list[list[str]]:
+    return [[c for c in row if c != ""] for row in csv.reader(text.splitlines())]
 
 
 def congestion(directory: Path, prefix: str = HEATMAP_PREFIX, *, top: int = 15) -> dict | None:
@@ -184,22 +184,24 @@ def congestion(directory: Path, prefix: str = HEATMAP_PREFIX, *, top: int = 15) 
     """
     directory = Path(directory)
 
-    def whole(f: Path) -> bool:  # a run stopped while nextpnr wrote a file leaves it cut short
-        return f.exists() and f.read_bytes().endswith(b"\n")
+    def whole(f: Path) -> str | None:  # a run stopped while nextpnr wrote a file leaves it cut short
+        text = f.read_text() if f.exists() else ""
+        return text if text.endswith("\n") else None
 
-    found = {}
+    maps, nets = {}, {}
     for f in directory.glob(f"{prefix}_congestion_by_coordinate_*.csv"):
         k = f.stem.rsplit("_", 1)[1]
-        if k.isdigit() and whole(f) and whole(directory / f"{prefix}_congestion_by_net_{k}.csv"):
-            found[int(k)] = f
-    if not found:
+        if k.isdigit() and (tiles := whole(f)) and (by_net := whole(directory / f"{prefix}_congestion_by_net_{k}.csv")):
+            maps[int(k)] = [[int(c) for c in row] for row in _rows(tiles)]
+            nets[int(k)] = by_net
+    if not maps:
         return None
-    maps = {k: [[int(c) for c in row] for row in _rows(found[k])] for k in sorted(found)}
+    maps = dict(sorted(maps.items()))
     last = max(maps)
     tiles = maps[last]
     total = sum(map(sum, tiles))
     groups: dict[str, int] = {}
-    for row in _rows(directory / f"{prefix}_congestion_by_net_{last}.csv"):
+    for row in _rows(nets[last]):
         if len(row) >= 2 and row[-1].isdigit():
             g = net_group(",".join(row[:-1]))
             groups[g] = groups.get(g, 0) + int(row[-1])
@@ -296,7 +298,8 @@ def timing(
         raise ValueError(f"the placer must be one of {', '.join(PLACERS)}, not {placer!r}")
     if heatmap and router != "router2":
         raise ValueError(f"the congestion heatmap is router2's (--router router2), not {router}'s")
-    (directory / CONGESTION_REPORT).unlink(missing_ok=True)  # never a report of an earlier run
+    for name in (CONGESTION_REPORT, CONGESTION_FIGURE):  # never the congestion of an earlier run
+        (directory / name).unlink(missing_ok=True)
     runs, timed_out, congested = [], [], {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)  # yowasp tools see the working directory: relative paths only

@@ -1049,7 +1049,6 @@ def timing_cmd(
     from famnn.hw.timing import CONGESTION_REPORT, timing  # see the note at the top
 
     with user_errors(failure=(FileNotFoundError, RuntimeError, ValueError)):
-        (directory / "congestion.png").unlink(missing_ok=True)  # as timing does its report: none of an earlier run
         try:
             with tqdm(total=len(seeds), desc="nextpnr seeds", unit="seed") as bar:
                 limit = {} if seed_timeout is None else {"seed_timeout_s": seed_timeout}
@@ -1072,7 +1071,8 @@ def timing_cmd(
 
 def _echo_congestion(directory: Path, report: dict) -> None:
     """router2's congestion per seed, and its figure when a heatmap was written."""
-    from famnn.sim.studies.plots import plot_congestion  # see the note at the top
+    from famnn.hw.timing import CONGESTION_FIGURE, CONGESTION_REPORT  # see the note at the top
+    from famnn.sim.studies.plots import plot_congestion
 
     for seed, c in report["by_seed"].items():
         if not c.get("iterations"):
@@ -1085,8 +1085,8 @@ def _echo_congestion(directory: Path, report: dict) -> None:
             f"seed {seed} ({state}): overuse {curve} at iterations up to {c['last_iteration']}; most: {top}", err=True
         )
     if any(c.get("map") for c in report["by_seed"].values()):
-        plot_congestion(report, directory / "congestion.png")
-        click.echo(f"congestion: {directory / 'congestion_report.json'}, {directory / 'congestion.png'}", err=True)
+        plot_congestion(report, directory / CONGESTION_FIGURE)
+        click.echo(f"congestion: {directory / CONGESTION_REPORT}, {directory / CONGESTION_FIGURE}", err=True)
 
 
 @main.command("sweep-hw")

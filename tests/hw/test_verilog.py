@@ -359,9 +359,9 @@ def write_heatmap(prefix: Path, iterations: int, *, cut_last=False):
     """router2's congestion files as nextpnr writes them (common/route/router2.cc): per iteration k, a
     tile map (one line per x, each value followed by a comma) in ``PREFIX_congestion_by_coordinate_k.csv``
     and ``net,wires`` lines in ``PREFIX_congestion_by_net_k.csv``. Iteration k's overuse is 60 / k at tile
-    (2, 1) and 20 / k at (0, 3) of a 4 x 5 die; the nets: two lanes' copies of one register (3 and 2
-    wires / k over two bits), one of FAMNN1's own (1). With ``cut_last`` the last net file is cut short,
-    as when nextpnr is stopped while writing it."""
+    (2, 1) and 20 / k at (0, 3) of a 4 x 5 die; the nets: two lanes' copies of one register (18 / k and
+    12 / k wires, on two bits), and one of FAMNN1's own (6 / k). With ``cut_last`` the last net file is
+    cut short, as when nextpnr is stopped while writing it."""
     for k in range(1, iterations + 1):
         tiles = [[0] * 5 for _ in range(4)]
         tiles[2][1], tiles[0][3] = 60 // k, 20 // k
@@ -460,6 +460,7 @@ def test_timing_writes_router2s_congestion_even_when_no_seed_finishes(fixed, tmp
     assert list(by_seed) == ["1"] and by_seed["1"]["by_group"][0]["group"] == "dut.famnn2.minsum*.port"
     with pytest.raises(ValueError, match=r"^the congestion heatmap is router2's \(--router router2\), not router1's$"):
         T.timing(tmp_path, seeds=(1,), heatmap=True)
+    assert (tmp_path / "congestion_report.json").exists()  # a refused call removes nothing
 
 
 def test_timing_cli_prints_and_draws_the_congestion_of_a_stopped_run(fixed, tmp_path, monkeypatch):
